@@ -1,0 +1,1 @@
+"""ipwec model package: equations of motion, simulator, signals, metrics and trial files."""

@@ -1,0 +1,187 @@
+"""Compiled right-hand sides of the equations of motion (SPEC sections 3 and 4).
+
+State, for every configuration: (theta_1, theta_2, omega_1, omega_2), global angles.
+- ``swing``: pendulum locked, theta_2 = theta_1, omega_2 = omega_1 (only theta_1 evolves).
+- ``pendulum``: swing locked at theta_1 = 0, so theta_2 = theta_rel.
+- ``system``: both free.
+
+``p`` is the flat parameter vector of :mod:`model.layout`; ``kind, knots, coefs`` the
+spring curve (0 = T_peak sin, 1 = PCHIP table as PPoly coefficients). Effect slots of the
+catalogue (SPEC section 10) act only in the ``nonlinear`` variant and vanish when zero.
+Every function returns (d theta_1, d theta_2, d omega_1, d omega_2).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .trig import fsin, sincos
+
+from .layout import (B1, BREL, CQ_PD, CQ_SW, COG_A, COG_N, DELTA, DMU_PD, DMU_SW, G, J1, J2,
+                     K3, KAVG, KB, LX, LY, M1, M2, MU1, MU2, N1, N2, R2, RX, RY, THS, TPEAK,
+                     VS_PD, VS_SW, WC)
+
+__all__ = ["rhs", "spring_curve", "spring_tau", "friction"]
+
+SWING, PENDULUM, SYSTEM = 0, 1, 2
+NONLINEAR, LINEAR = 0, 1
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def spring_curve(th, kind, tpeak, knots, coefs):
+    """T_s(th), N m: T_peak sin(th) or the odd extension of the PCHIP table."""
+    if kind == 0:
+        return tpeak * fsin(th)
+    a = abs(th)
+    n = knots.shape[0]
+    if a >= knots[n - 1]:
+        # hold the last tabulated torque
+        i = n - 2
+        dx = knots[n - 1] - knots[i]
+    else:
+        lo, hi = 0, n - 1
+        while hi - lo > 1:
+            mid = (lo + hi) >> 1
+            if knots[mid] <= a:
+                lo = mid
+            else:
+                hi = mid
+        i = lo
+        dx = a - knots[i]
+    v = ((coefs[0, i] * dx + coefs[1, i]) * dx + coefs[2, i]) * dx + coefs[3, i]
+    return v if th >= 0.0 else -v
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def spring_tau(phi, p, kind, knots, coefs, nonlinear):
+    """Spring torque on the pendulum, tau_s = -N_2 k_eq theta_mag (N m)."""
+    thm = p[N2] * phi - p[THS]
+    kb = p[KB]
+    if not nonlinear:
+        kav = p[KAVG]
+        keq = kb * kav / (kb + kav)
+        return -p[N2] * keq * thm
+    delta = p[DELTA]
+    if delta > 0.0:
+        if thm > delta:
+            thm = thm - delta
+        elif thm < -delta:
+            thm = thm + delta
+        else:
+            return 0.0
+    ts = spring_curve(thm, kind, p[TPEAK], knots, coefs) + p[K3] * thm * thm * thm
+    # k_eq thm = kb k_rel thm / (kb + k_rel) with k_rel = ts / thm, in one division
+    if abs(thm) < 1e-9:
+        krel = p[TPEAK] if kind == 0 else coefs[2, 0]
+        return -p[N2] * (kb * krel / (kb + krel)) * thm
+    den = kb * thm + ts
+    if den == 0.0:
+        return 0.0
+    return -p[N2] * kb * ts * thm / den
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def friction(w, b, mu, wc, dmu, vs, cq, nonlinear):
+    """Joint friction torque (N m) opposing the joint velocity w (rad/s)."""
+    f = -b * w
+    if nonlinear:
+        level = mu
+        if dmu != 0.0 and vs > 0.0:
+            r = w / vs
+            level += dmu * math.exp(-r * r)
+        r = w * (1.0 / wc)  # the reciprocal does not depend on the state
+        # tanh(r) rounds to +-1 in double precision beyond |r| = 19.1: skip the call
+        if r > 20.0:
+            th = 1.0
+        elif r < -20.0:
+            th = -1.0
+        else:
+            th = math.tanh(r)
+        f -= level * th + cq * w * abs(w)
+    return f
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _swing(nl, x1, w1, tau_sw, p):
+    g = p[G]
+    if nl:
+        s1, c1 = sincos(x1)
+        grav = -p[M1] * g * (p[LY] * s1 - p[LX] * c1)
+    else:
+        grav = -p[M1] * g * (p[LY] * x1 - p[LX])
+    f = friction(w1, p[B1], p[MU1], p[WC], p[DMU_SW], p[VS_SW], p[CQ_SW], nl)
+    a1 = (tau_sw + grav + f) * (1.0 / p[J1])
+    return w1, w1, a1, a1
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _pendulum(nl, x2, w2, tau_gen, p, kind, knots, coefs):
+    if nl:
+        grav = p[M2] * p[G] * p[R2] * fsin(x2)
+        cog = 0.0
+        if p[COG_A] != 0.0:
+            cog = -p[COG_A] * math.sin(p[COG_N] * x2)
+    else:
+        grav = p[M2] * p[G] * p[R2] * x2
+        cog = 0.0
+    ts = spring_tau(x2, p, kind, knots, coefs, nl)
+    f = friction(w2, p[BREL], p[MU2], p[WC], p[DMU_PD], p[VS_PD], p[CQ_PD], nl)
+    a2 = (p[N1] * tau_gen + grav + ts + f + cog) * (1.0 / p[J2])
+    return 0.0, w2, 0.0, a2
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _system(nl, x1, x2, w1, w2, tau_sw, tau_gen, p, kind, knots, coefs):
+    g = p[G]
+    phi = x2 - x1
+    wr = w2 - w1
+    a = p[LY] - p[RY]
+    m2 = p[M2]
+    r2 = p[R2]
+    rx = p[RX]
+    m11 = p[J1] + m2 * (a * a + rx * rx)
+    m22 = p[J2]
+    cog = 0.0
+    if nl:
+        s1, c1 = sincos(x1)
+        sp, cp = sincos(phi)
+        s2 = s1 * cp + c1 * sp
+        m12 = -m2 * r2 * (a * cp + rx * sp)
+        h = m2 * r2 * (a * sp - rx * cp)
+        g1 = -p[M1] * g * (p[LY] * s1 - p[LX] * c1) - m2 * g * (a * s1 + rx * c1)
+        g2 = m2 * g * r2 * s2
+        if p[COG_A] != 0.0:
+            cog = -p[COG_A] * math.sin(p[COG_N] * phi)
+    else:
+        m12 = -m2 * r2 * (a + rx * phi)
+        h = m2 * r2 * (a * phi - rx)
+        g1 = -p[M1] * g * (p[LY] * x1 - p[LX]) - m2 * g * (a * x1 + rx)
+        g2 = m2 * g * r2 * x2
+    f1 = friction(w1, p[B1], p[MU1], p[WC], p[DMU_SW], p[VS_SW], p[CQ_SW], nl)
+    fr = friction(wr, p[BREL], p[MU2], p[WC], p[DMU_PD], p[VS_PD], p[CQ_PD], nl)
+    ts = spring_tau(phi, p, kind, knots, coefs, nl)
+    gen = p[N1] * tau_gen
+    # the spring torque arrives last on the dependency chain: add it last
+    q1 = (tau_sw - gen + g1 + f1 - fr - cog - h * w2 * w2) - ts
+    q2 = (gen + g2 + fr + cog + h * w1 * w1) + ts
+    inv_det = 1.0 / (m11 * m22 - m12 * m12)
+    a1 = (m22 * q1 - m12 * q2) * inv_det
+    a2 = (m11 * q2 - m12 * q1) * inv_det
+    return w1, w2, a1, a2
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def rhs(model, variant, x1, x2, w1, w2, tau_sw, tau_gen, p, kind, knots, coefs):
+    """Time derivative of the state for configuration code ``model`` and ``variant``.
+
+    Everything here is inlined into the integrator's single call site: a call with array
+    arguments costs reference counting on every evaluation.
+    """
+    nl = variant == NONLINEAR
+    if model == SWING:
+        return _swing(nl, x1, w1, tau_sw, p)
+    if model == PENDULUM:
+        return _pendulum(nl, x2, w2, tau_gen, p, kind, knots, coefs)
+    return _system(nl, x1, x2, w1, w2, tau_sw, tau_gen, p, kind, knots, coefs)

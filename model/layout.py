@@ -1,0 +1,34 @@
+"""Slots of the flat parameter vector the compiled core reads.
+
+One layout serves all configurations: the 1-DOF swing puts ``m_tot``/``J_tot`` in the
+``m_1``/``J_1`` slots; slots a configuration does not use stay zero. Effect slots (SPEC
+section 10) are zero when the effect is absent, which makes the effect vanish exactly.
+"""
+
+from __future__ import annotations
+
+# rigid-body and joint parameters
+J1, M1, LY, LX, RY, RX, B1, MU1, M2, J2, R2, BREL, MU2, KB, THS = range(15)
+# rig constants and derived quantities
+N1, N2, TPEAK, G, WC, KAVG = range(15, 21)
+# unmodelled effects (SPEC section 10), zero = absent
+CQ_SW, CQ_PD, DMU_SW, VS_SW, DMU_PD, VS_PD, DELTA, K3, D_SW, D_GEN, COG_A, COG_N = range(21, 33)
+
+NP = 33
+
+#: parameter name -> slot, per configuration
+SLOTS = {
+    "swing": {
+        "m_tot": M1, "J_tot": J1, "L_y": LY, "L_x": LX, "b_1": B1, "mu_1": MU1,
+    },
+    "pendulum": {
+        "m_2": M2, "J_2": J2, "r_2": R2, "b_rel": BREL, "mu_2": MU2,
+        "k_backlash": KB, "theta_s": THS,
+    },
+    "system": {
+        "m_1": M1, "J_1": J1, "L_y": LY, "L_x": LX, "r_y": RY, "r_x": RX, "b_1": B1,
+        "mu_1": MU1, "m_2": M2, "J_2": J2, "r_2": R2, "b_rel": BREL, "mu_2": MU2,
+        "k_backlash": KB, "theta_s": THS,
+    },
+}
+CONSTANT_SLOTS = {"N_1": N1, "N_2": N2, "T_peak": TPEAK, "g": G, "omega_c": WC}
