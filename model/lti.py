@@ -17,7 +17,7 @@ import numpy as np
 
 from . import layout as L
 from .configs import INPUTS, MEASURED, check_config
-from .equilibrium import equilibrium
+from .state import equilibrium
 from .params import ParamSet
 from .spring import spring_stiffness_slope
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import layout as L
 from .configs import MEASURED, OUTPUTS, check_config, check_variant, config_code, variant_code
-from .equilibrium import equilibrium, to_global
+from .state import equilibrium, to_global
 from .errors import ConfigError, SimulationDiverged, TrialError
 from .integrate import integrate, integrate_batch
 from .params import ParamSet
