@@ -2,8 +2,8 @@
 
 Sample k's input is held over [t_k, t_k+1); each interval is split into ``substeps`` RK4
 steps; states are written at the sample times. Outputs are the measured channels
-(theta_swing, theta_rel, omega_swing, omega_rel). An input delay ``d`` (effect catalogue)
-reads the held input at time t - d, clamped to the record.
+(theta_swing, theta_rel, omega_swing, omega_rel). Input delays (effect catalogue) are
+applied to the input arrays before integration (:func:`model.simulate.delayed_input`).
 
 Performance note: the right-hand side is inlined at one call site (the stage loop). A
 non-inlined call that passes arrays pays reference counting on every evaluation, which made
@@ -18,22 +18,9 @@ import numpy as np
 from numba import njit, prange
 
 from .dynamics import rhs
-from .layout import D_GEN, D_SW, NP
+from .layout import NP
 
 __all__ = ["integrate", "integrate_batch"]
-
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def _held(u, k, t_rel, d, dt):
-    """Zero-order-hold input at time t_k + t_rel, delayed by d."""
-    if d == 0.0:
-        return u[k]
-    j = int(math.floor(k + (t_rel - d) / dt + 1e-9))
-    if j < 0:
-        j = 0
-    elif j >= u.shape[0]:
-        j = u.shape[0] - 1
-    return u[j]
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
@@ -65,14 +52,10 @@ def integrate(model, variant, p, kind, knots, coefs, u_sw, u_gen, dt, substeps, 
     out[0, 1] = x2 - x1
     out[0, 2] = w1
     out[0, 3] = w2 - w1
-    dsw = p[D_SW]
-    dgen = p[D_GEN]
-    delayed = dsw != 0.0 or dgen != 0.0
     for k in range(n - 1):
         us = u_sw[k]
         ug = u_gen[k]
         for s in range(substeps):
-            t_step = s * h
             da = db = dc = dd = 0.0
             sa = sb = sc = sd = 0.0
             for stage in range(4):
@@ -86,10 +69,6 @@ def integrate(model, variant, p, kind, knots, coefs, u_sw, u_gen, dt, substeps, 
                     c = 0.5
                     wgt = 2.0
                 ch = c * h
-                if delayed:
-                    tr = t_step + ch * (1.0 - 1e-12)
-                    us = _held(u_sw, k, tr, dsw, dt)
-                    ug = _held(u_gen, k, tr, dgen, dt)
                 da, db, dc, dd = rhs(model, variant, x1 + ch * da, x2 + ch * db, w1 + ch * dc,
                                      w2 + ch * dd, us, ug, q, kind, knots, coefs)
                 sa += wgt * da
@@ -101,8 +80,7 @@ def integrate(model, variant, p, kind, knots, coefs, u_sw, u_gen, dt, substeps, 
             x2 += h6 * sb
             w1 += h6 * sc
             w2 += h6 * sd
-        if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(w1)
-                and math.isfinite(w2)):
+        if not math.isfinite(x1 + x2 + w1 + w2):  # NaN and inf propagate through the sum
             for j in range(k + 1, n):
                 for c in range(4):
                     out[j, c] = np.nan

@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal as sps
 
 from .errors import ConfigError
 
@@ -52,6 +51,8 @@ def pink_multisine(*, rms: float, seed: int, period: float = 300.0, periods: flo
 
 def noise_filter(rate: float = RATE_HZ):
     """Analog Butterworth band-pass (zpk) meeting the SPEC's pass/stop bands."""
+    from scipy import signal as sps  # imported here: it costs half a second at start-up
+
     order, wn = sps.buttord([2 * np.pi * 0.1, 2 * np.pi * 1.5], [2 * np.pi * 0.05, 2 * np.pi * 2.0],
                             gpass=1.0, gstop=80.0, analog=True)
     return sps.butter(order, wn, btype="bandpass", analog=True, output="zpk")
@@ -64,6 +65,8 @@ def filtered_noise(*, rms: float, seed: int, duration: float = 600.0, rate: floa
     n = int(round(duration * rate))
     rng = np.random.default_rng(seed)
     white = rng.standard_normal(n)
+    from scipy import signal as sps
+
     z, p, k = noise_filter(rate)
     f = np.fft.rfftfreq(n, 1.0 / rate)
     _, h = sps.freqs_zpk(z, p, k, worN=2 * np.pi * f)

@@ -19,7 +19,7 @@ from .errors import ConfigError, SimulationDiverged, TrialError
 from .integrate import integrate, integrate_batch
 from .params import ParamSet
 
-__all__ = ["SimulationResult", "simulate", "simulate_batch", "stability_step"]
+__all__ = ["SimulationResult", "simulate", "simulate_batch", "stability_step", "delayed_input"]
 
 
 @dataclass(frozen=True)
@@ -85,6 +85,24 @@ def _resolve_x0(config: str, params: ParamSet, variant: str, x0) -> np.ndarray:
     raise ConfigError(f"x0 needs 4 values {OUTPUTS} or {len(chans)} values {chans}")
 
 
+def delayed_input(u: np.ndarray, d: float, dt: float) -> np.ndarray:
+    """Held input applied ``d`` seconds late, as the mean over each sample interval (N m).
+
+    With d = (m + f) dt, interval k sees (1 - f) u[k - m] + f u[k - m - 1]; the input
+    impulse over every interval is exact. Before the record starts the first sample holds.
+    """
+    if d == 0:
+        return u
+    if d < 0:
+        raise ConfigError(f"an input delay must be >= 0 s, got {d!r}")
+    m = int(np.floor(d / dt + 1e-12))
+    f = d / dt - m
+    idx = np.arange(u.size)
+    a = u[np.clip(idx - m, 0, None)]
+    b = u[np.clip(idx - m - 1, 0, None)]
+    return np.ascontiguousarray((1.0 - f) * a + f * b)
+
+
 def stability_step(config: str, params: ParamSet) -> float:
     """Largest RK4 step (s) that keeps the regularised Coulomb term stable.
 
@@ -146,8 +164,12 @@ def simulate(config: str, params: ParamSet, *, tau_swing=None, tau_gen=None, dt:
     x0m = _resolve_x0(config, params, variant, x0)
     xg = np.ascontiguousarray(to_global(config, x0m))
     kind, knots, coefs = params.spring.compiled()
+    vec = params.vector()
+    if variant == "nonlinear":
+        u_sw = delayed_input(u_sw, vec[L.D_SW], dt)
+        u_gen = delayed_input(u_gen, vec[L.D_GEN], dt)
     out = np.empty((n, 4))
-    status = integrate(config_code(config), variant_code(variant), params.vector(), kind,
+    status = integrate(config_code(config), variant_code(variant), vec, kind,
                        knots, coefs, u_sw, u_gen, float(dt), int(substeps), xg, out)
     t = t0 + dt * np.arange(n)
     if status >= 0:
@@ -217,6 +239,11 @@ def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: flo
         if idx.shape != (m,) or idx.min() < 0 or idx.max() >= r:
             raise ConfigError(f"input_index must be {m} indices in [0, {r})")
     P = np.ascontiguousarray(np.stack([ps.vector() for ps in plist]))
+    delays = P[:, [L.D_SW, L.D_GEN]]
+    if variant == "nonlinear" and np.any(delays != 0):  # each run gets its own shifted inputs
+        U_sw = np.stack([delayed_input(U_sw[j], d, dt) for j, d in zip(idx, delays[:, 0])])
+        U_gen = np.stack([delayed_input(U_gen[j], d, dt) for j, d in zip(idx, delays[:, 1])])
+        idx = np.arange(m)
     if x0 is None:
         X0m = np.stack([equilibrium(config, ps, variant) for ps in plist])
     else:

@@ -24,6 +24,7 @@ from .errors import ParameterError
 __all__ = ["SpringCurve", "k_eq", "k_avg", "spring_force", "spring_stiffness_slope"]
 
 _KAVG_RANGE = np.deg2rad(45.0)
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(64)
 
 
 @dataclass(frozen=True)
@@ -148,7 +149,7 @@ def k_avg(curve: SpringCurve, t_peak: float) -> float:
     k = int_0^a theta T_s(theta) dtheta / int_0^a theta^2 dtheta, a = 45 deg, by
     64-point Gauss-Legendre quadrature.
     """
-    x, w = np.polynomial.legendre.leggauss(64)
+    x, w = _GL_X, _GL_W
     a = _KAVG_RANGE
     th = 0.5 * a * (x + 1.0)
     num = 0.5 * a * np.sum(w * th * curve.torque_at(th, t_peak))

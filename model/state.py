@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import root
 
 from . import layout as L
 from .configs import check_variant, config_code, variant_code
@@ -56,6 +55,8 @@ def equilibrium(config: str, params: ParamSet, variant: str = "nonlinear") -> np
     if config == "swing":
         th = math.atan2(p[L.LX], p[L.LY]) if variant == "nonlinear" else p[L.LX] / p[L.LY]
         return np.array([th, 0.0, 0.0, 0.0])
+    from scipy.optimize import root  # imported here: slow to import, rarely needed
+
     model, var = config_code(config), variant_code(variant)
     kind, knots, coefs = params.spring.compiled()
 

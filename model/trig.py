@@ -17,6 +17,7 @@ from numba import njit
 __all__ = ["sincos", "fsin"]
 
 _TWO_OVER_PI = 0.63661977236758134308
+_PIO4 = 0.78539816339744830962
 # pi/2 = _PIO2_HI + _PIO2_LO; _PIO2_HI has 33 significant bits so n * _PIO2_HI is exact
 _PIO2_HI = 1.57079632673412561417e00
 _PIO2_LO = 6.07710050650619224932e-11
@@ -56,6 +57,8 @@ def _kernel(r):
 @njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
 def sincos(x):
     """(sin x, cos x) for x in rad."""
+    if abs(x) <= _PIO4:  # the common case here: no reduction
+        return _kernel(x)
     if not abs(x) < 1e5:
         return math.sin(x), math.cos(x)
     n = math.floor(x * _TWO_OVER_PI + 0.5)
@@ -74,6 +77,8 @@ def sincos(x):
 @njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
 def fsin(x):
     """sin x for x in rad."""
+    if abs(x) <= _PIO4:
+        return _kernel(x)[0]
     if not abs(x) < 1e5:
         return math.sin(x)
     n = math.floor(x * _TWO_OVER_PI + 0.5)

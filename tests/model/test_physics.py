@@ -222,3 +222,15 @@ def test_simulate_argument_errors():
         simulate("swing", p, tau_swing=[0, 0, 0, np.nan], dt=1e-3)
     with pytest.raises(model.ConfigError, match="dt must be"):
         simulate("swing", p, dt=0.0, n=10)
+
+
+def test_delayed_input_shifts_and_preserves_the_impulse():
+    from model.simulate import delayed_input
+
+    u = np.array([0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0])
+    np.testing.assert_array_equal(delayed_input(u, 2e-3, 1e-3), [0, 0, 0, 1, 0, 0, 2])
+    half = delayed_input(u, 0.5e-3, 1e-3)
+    np.testing.assert_allclose(half, [0, 0.5, 0.5, 0, 1, 1, 0])
+    assert half.sum() == pytest.approx(u.sum())
+    with pytest.raises(model.ConfigError, match=">= 0"):
+        delayed_input(u, -1e-3, 1e-3)

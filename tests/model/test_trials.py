@@ -1,0 +1,122 @@
+import numpy as np
+import pytest
+
+from model import TrialError, read_trial, trial_from_arrays, write_trial
+
+
+def _csv(header, rows, meta=()):
+    lines = [f"# {m}" for m in meta] + [",".join(header)]
+    lines += [",".join(str(v) for v in r) for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _rows(n=50, dt=0.001):
+    t = np.arange(n) * dt
+    return [(ti, 0.1 * np.sin(ti), 0.01 * ti, 0.02) for ti in t]
+
+
+HEAD = ["t", "tau_gen", "theta_rel", "omega_rel"]
+
+
+def test_round_trip(tmp_path):
+    t = np.arange(100) * 1e-3
+    cols = {"tau_gen": np.sin(t), "theta_rel": 0.1 * t, "omega_rel": np.full(100, 0.1)}
+    path = write_trial(tmp_path / "a.csv", trial_from_arrays(t, cols, config="pendulum"),
+                       metadata={"description": "unit test"})
+    tr = read_trial(path, config="pendulum")
+    assert tr.metadata["config"] == "pendulum" and tr.metadata["description"] == "unit test"
+    assert tr.n == 100 and tr.dt == pytest.approx(1e-3)
+    for k, v in cols.items():
+        np.testing.assert_allclose(tr.get(k), v, rtol=1e-9, atol=1e-12)
+    assert tr.warnings == ()
+
+
+def test_unit_suffixes_convert_to_si():
+    text = _csv(["t[ms]", "tau_gen[mNm]", "theta_rel[deg]", "omega_rel[deg/s]"],
+                [(0, 1000, 90, 180), (1, 2000, 45, 0), (2, 0, 0, 0)])
+    tr = read_trial(text, config="pendulum")
+    assert tr.dt == pytest.approx(1e-3)
+    assert tr.get("tau_gen")[1] == pytest.approx(2.0)
+    assert tr.get("theta_rel")[0] == pytest.approx(np.pi / 2)
+    assert tr.get("omega_rel")[0] == pytest.approx(np.pi)
+
+
+def test_column_mapping_and_ignored_columns():
+    text = _csv(["time_ms", "enc2", "torque", "extra"], [(0, 1.0, 0.5, 9), (1, 2.0, 0.5, 9), (2, 3.0, 0.5, 9)])
+    tr = read_trial(text, config="pendulum", mapping={
+        "t": "time_ms[ms]", "theta_rel": {"column": "enc2", "unit": "deg"}, "tau_gen": "torque"})
+    assert tr.get("theta_rel")[2] == pytest.approx(np.deg2rad(3.0))
+    assert tr.get("tau_gen")[0] == 0.5
+    assert any("extra" in w for w in tr.warnings)
+    with pytest.raises(TrialError, match="column 'enc9' is not in the file"):
+        read_trial(text, mapping={"t": "time_ms[ms]", "theta_rel": "enc9"})
+    with pytest.raises(TrialError, match="unknown role 'angle'"):
+        read_trial(text, mapping={"angle": "enc2"})
+
+
+def test_absent_input_is_zero_with_a_warning():
+    text = _csv(["t", "theta_rel"], [(0, 0.0), (0.001, 0.1), (0.002, 0.2)])
+    tr = read_trial(text, config="pendulum")
+    assert not tr.get("tau_gen").any()
+    assert any("no tau_gen column" in w for w in tr.warnings)
+
+
+def test_irregular_time_is_resampled_with_a_warning_that_says_where():
+    t = np.arange(200) * 1e-3
+    t[100:] += 0.0004  # one late sample shifts the rest
+    rows = [(ti, 0.0, ti, 1.0) for ti in t]
+    tr = read_trial(_csv(HEAD, rows), config="pendulum")
+    assert np.allclose(np.diff(tr.t), 1e-3)
+    (w,) = [w for w in tr.warnings if "irregular" in w]
+    assert "row 101" in w and "resampled" in w
+    assert tr.get("theta_rel")[150] == pytest.approx(tr.t[150], abs=1e-12)  # interpolated
+
+
+@pytest.mark.parametrize("mutate, pattern", [
+    (lambda r: r.__setitem__(7, (r[7][0], r[7][1], "nan", r[7][3])), r"column 'theta_rel' has NaN/inf or empty cells at row 8"),
+    (lambda r: r.__setitem__(9, (r[9][0], r[9][1], "abc", r[9][3])), r"non-numeric value 'abc' at row 10"),
+    (lambda r: r.__setitem__(5, (r[3][0],) + tuple(r[5][1:])), r"time goes backwards at row 6"),
+    (lambda r: r.__setitem__(5, (r[4][0],) + tuple(r[5][1:])), r"time repeats at row 6"),
+    (lambda r: r.__setitem__(3, (r[3][0], r[3][1], 57.3, r[3][3])), r"theta_rel.*implausible.*theta_rel\[deg\]"),
+])
+def test_bad_rows_are_refused_with_row_and_column(mutate, pattern):
+    rows = _rows()
+    mutate(rows)
+    with pytest.raises(TrialError, match=pattern):
+        read_trial(_csv(HEAD, rows), config="pendulum")
+
+
+def test_nan_ranges_are_reported():
+    rows = _rows()
+    for i in range(20, 31):
+        rows[i] = (rows[i][0], rows[i][1], "nan", rows[i][3])
+    with pytest.raises(TrialError, match="rows 21-31") as info:
+        read_trial(_csv(HEAD, rows), config="pendulum")
+    assert info.value.column == "theta_rel" and info.value.row == 21
+
+
+def test_missing_column_wrong_config_and_unknown_unit():
+    swing = _csv(["t", "tau_swing", "theta_swing"], [(0, 0, 0), (0.001, 0, 0.1), (0.002, 0, 0.1)])
+    with pytest.raises(TrialError, match="theta_rel is required for config 'pendulum'.*'swing' trial"):
+        read_trial(swing, config="pendulum")
+    meta = _csv(HEAD, _rows(), meta=["config: swing"])
+    with pytest.raises(TrialError, match="this is a 'swing' trial.*'pendulum' was asked"):
+        read_trial(meta, config="pendulum")
+    with pytest.raises(TrialError, match=r"unknown unit \[furlong\].*deg"):
+        read_trial(_csv(["t", "tau_gen", "theta_rel[furlong]"], [(0, 0, 0), (0.001, 0, 0)]))
+    with pytest.raises(TrialError, match="no time column 't'"):
+        read_trial(_csv(["time", "theta_rel"], [(0, 0), (1, 0)]))
+    with pytest.raises(TrialError, match="if t is in ms name the column t\\[ms\\]"):
+        read_trial(_csv(["t", "theta_rel"], [(0, 0), (1, 0), (2, 0)]))
+    with pytest.raises(TrialError, match="at least 2 data rows"):
+        read_trial(_csv(HEAD, _rows(1)))
+    with pytest.raises(TrialError, match="does not exist"):
+        read_trial("/nonexistent/trial.csv")
+
+
+def test_input_only_trial_is_accepted_when_outputs_are_not_required():
+    text = _csv(["t", "tau_swing", "tau_gen"], [(0, 1, 0), (0.001, 1, 0), (0.002, 1, 0)])
+    tr = read_trial(text, config="system", require_outputs=False)
+    assert tr.measured_state0() is None
+    with pytest.raises(TrialError, match="theta_swing is required"):
+        read_trial(text, config="system")
