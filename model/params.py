@@ -20,6 +20,7 @@ import numpy as np
 
 from . import layout
 from .configs import check_config
+from .effects import Effect
 from .errors import ParameterError
 from .spring import SpringCurve, k_avg
 
@@ -153,6 +154,8 @@ class ParamSet:
     values: Mapping[str, float]
     bounds: Mapping[str, tuple[float, float]]
     spring: SpringCurve = field(default_factory=SpringCurve.sine)
+    #: unmodelled effects (SPEC section 10); they act in the nonlinear variant only
+    effects: tuple[Effect, ...] = ()
 
     def __post_init__(self):
         check_config(self.config)
@@ -190,6 +193,17 @@ class ParamSet:
             clean_b[name] = (lo, hi)
         if not isinstance(self.spring, SpringCurve):
             raise ParameterError("spring must be a SpringCurve", "spring")
+        effects = tuple(self.effects)
+        seen = set()
+        for e in effects:
+            if not isinstance(e, Effect):
+                raise ParameterError("effects must be Effect objects", "effects")
+            e.check_config(self.config)
+            if (e.name, e.location) in seen:
+                raise ParameterError(f"effect {e.name} at {e.location} is given twice",
+                                     "effects")
+            seen.add((e.name, e.location))
+        object.__setattr__(self, "effects", effects)
         object.__setattr__(self, "values", MappingProxyType(clean_v))
         object.__setattr__(self, "bounds", MappingProxyType(clean_b))
 
@@ -207,8 +221,9 @@ class ParamSet:
         return tuple(s.name for s in _SPECS[self.config])
 
     def replace(self, spring: SpringCurve | None = None, bounds: Mapping | None = None,
-                **values: float) -> "ParamSet":
-        """A new set with some values (and optionally bounds or spring curve) changed."""
+                effects=None, **values: float) -> "ParamSet":
+        """A new set with some values (and optionally bounds, spring curve or effects)
+        changed."""
         b = dict(self.bounds)
         b.update(bounds or {})
         v = dict(self.values)
@@ -217,7 +232,8 @@ class ParamSet:
                 raise ParameterError(
                     f"unknown parameter {name!r} for config {self.config!r}", name)
         v.update(values)
-        return ParamSet(self.config, v, b, spring or self.spring)
+        return ParamSet(self.config, v, b, spring or self.spring,
+                        self.effects if effects is None else tuple(effects))
 
     @property
     def k_avg(self) -> float:
@@ -232,6 +248,8 @@ class ParamSet:
         for name, slot in layout.CONSTANT_SLOTS.items():
             p[slot] = self.values[name]
         p[layout.KAVG] = self.k_avg
+        for e in self.effects:
+            e.apply(p)
         return p
 
     # ---- JSON ------------------------------------------------------------------------
@@ -243,6 +261,7 @@ class ParamSet:
             "units": {n: specs[n].unit for n in self.values},
             "bounds": {n: [_json_num(lo), _json_num(hi)] for n, (lo, hi) in self.bounds.items()},
             "spring": self.spring.to_dict(),
+            "effects": [e.to_dict() for e in self.effects],
         }
 
     def to_json(self, path: str | Path | None = None) -> str:
@@ -275,7 +294,8 @@ class ParamSet:
                 if not isinstance(b, (list, tuple)) or len(b) != 2:
                     raise ParameterError(f"bounds of {name} must be [lower, upper]", name)
                 bounds[name] = (_from_json_num(b[0]), _from_json_num(b[1]))
-            return cls(cfg, values, bounds, SpringCurve.from_dict(data.get("spring")))
+            effects = tuple(Effect.from_dict(e) for e in data.get("effects", []) or [])
+            return cls(cfg, values, bounds, SpringCurve.from_dict(data.get("spring")), effects)
         if config is None:
             raise ParameterError("a flat parameter mapping needs a config")
         return cls(check_config(config), dict(data), {})

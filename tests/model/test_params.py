@@ -82,3 +82,25 @@ def test_param_json_is_valid_json_with_units():
     assert d["units"]["theta_s"] == "rad"
     assert d["units"]["k_backlash"] == "N m/rad"
     assert d["bounds"]["N_1"][1] is None  # unbounded constants serialise as null
+
+
+def test_effects_validate_round_trip_and_reach_the_vector(tmp_path):
+    from model import layout
+    from model.effects import Effect, parse_effect
+
+    e = parse_effect("quadratic_drag:pendulum:c_q=0.05")
+    p = default_params("system").replace(effects=[e, Effect("input_delay", "tau_gen", {"d": 0.01})])
+    v = p.vector()
+    assert v[layout.CQ_PD] == 0.05 and v[layout.D_GEN] == 0.01 and v[layout.CQ_SW] == 0.0
+    p.to_json(tmp_path / "e.json")
+    assert ParamSet.from_json(tmp_path / "e.json") == p
+    with pytest.raises(ParameterError, match="does not exist in config 'swing'"):
+        default_params("swing").replace(effects=[e])
+    with pytest.raises(ParameterError, match="applies at pendulum, not 'swing'"):
+        Effect("backlash", "swing", {"delta": 0.01})
+    with pytest.raises(ParameterError, match="unknown effect 'magic'"):
+        parse_effect("magic:swing:x=1")
+    with pytest.raises(ParameterError, match="v_s must be > 0"):
+        Effect("stribeck_friction", "swing", {"d_mu": 0.1, "v_s": 0.0})
+    with pytest.raises(ParameterError, match="needs v_s"):
+        Effect("stribeck_friction", "swing", {"d_mu": 0.1})

@@ -1,0 +1,559 @@
+"""Grey-box, output-error identification over several trials at once (issue 3).
+
+The cost is the weighted squared error between measured and simulated outputs over all
+training trials, each trial with its own initial state. The swing is so lightly damped
+(damping ratio < 0.001) that a full-length simulation from a poor start drifts out of phase
+and the cost has many local minima, so the default is two stages:
+
+1. segmented simulation (multiple shooting): each trial is cut into segments of
+   ``segment_s`` seconds, each started from the measured state at its start (angles from the
+   encoders, velocities from the drives); all segments run in one parallel batch;
+2. a full-length refinement from the segmented estimate, each trial from its first sample.
+
+Both stages are bounded trust-region least squares (:func:`scipy.optimize.least_squares`)
+on parameters scaled by their initial values, with a finite-difference Jacobian computed by
+the parallel batch simulator. Uncertainty comes from the final Jacobian: covariance
+s^2 (J^T J)^-1, standard errors, 95 % intervals and the correlation matrix. Parameters the
+data cannot tell apart are named in warnings: structural combinations of the equations
+(e.g. only m_tot*L_y is seen in ``swing``), near-singular directions of the Jacobian, and
+near-perfect correlations.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .configs import MEASURED, check_config
+from .errors import ConfigError, IpwecError, ParameterError, SimulationDiverged
+from .params import ParamSet, initial_params, param_specs
+from .simulate import simulate_batch
+from .trials import Trial
+
+__all__ = ["identify", "IdentifyResult", "IdentificationCancelled", "COMBINATIONS",
+           "combination_values"]
+
+
+_DEBUG = False
+
+
+class IdentificationCancelled(IpwecError):
+    """The cancel flag was raised; the identification stopped between simulations."""
+
+
+#: Structural parameter combinations: what the equations of each configuration depend on
+#: when the listed parameters are all free. name -> (function of values, members).
+COMBINATIONS = {
+    "swing": {
+        "m_tot*L_y": (lambda v: v["m_tot"] * v["L_y"], ("m_tot", "L_y")),
+        "m_tot*L_x": (lambda v: v["m_tot"] * v["L_x"], ("m_tot", "L_x")),
+    },
+    "pendulum": {
+        "m_2*r_2": (lambda v: v["m_2"] * v["r_2"], ("m_2", "r_2")),
+    },
+    "system": {
+        "m_2*r_2": (lambda v: v["m_2"] * v["r_2"], ("m_2", "r_2")),
+        "m_2*r_2*(L_y-r_y)": (lambda v: v["m_2"] * v["r_2"] * (v["L_y"] - v["r_y"]),
+                              ("m_2", "r_2", "L_y", "r_y")),
+        "m_2*r_2*r_x": (lambda v: v["m_2"] * v["r_2"] * v["r_x"], ("m_2", "r_2", "r_x")),
+        "J_1+m_2*((L_y-r_y)^2+r_x^2)": (
+            lambda v: v["J_1"] + v["m_2"] * ((v["L_y"] - v["r_y"]) ** 2 + v["r_x"] ** 2),
+            ("J_1", "m_2", "L_y", "r_y", "r_x")),
+        "m_1*L_y+m_2*(L_y-r_y)": (lambda v: v["m_1"] * v["L_y"] + v["m_2"] * (v["L_y"] - v["r_y"]),
+                                  ("m_1", "m_2", "L_y", "r_y")),
+        "m_1*L_x-m_2*r_x": (lambda v: v["m_1"] * v["L_x"] - v["m_2"] * v["r_x"],
+                            ("m_1", "m_2", "L_x", "r_x")),
+    },
+}
+#: parameters that only enter through the combinations above when all members are free
+#: held at their initial values by default so that the equations' combinations are
+#: estimated through the other members (the lengths), which makes the problem well posed
+HELD = {"swing": ("m_tot",), "pendulum": ("m_2",), "system": ("m_1", "m_2")}
+_HIDDEN = {
+    "swing": ("m_tot", "L_y", "L_x"),
+    "pendulum": ("m_2", "r_2"),
+    "system": ("m_1", "J_1", "L_y", "L_x", "r_y", "r_x", "m_2", "r_2"),
+}
+
+
+def combination_values(config: str, values) -> dict[str, float]:
+    """Values of the structural combinations of a configuration."""
+    return {k: float(f(values)) for k, (f, _) in COMBINATIONS[config].items()}
+
+
+@dataclass
+class IdentifyResult:
+    """What an identification found, with its uncertainty and its caveats (SI units)."""
+
+    config: str
+    params: ParamSet
+    initial: ParamSet
+    free: tuple[str, ...]
+    stderr: dict[str, float]
+    ci95: dict[str, tuple[float, float]]
+    correlation: np.ndarray
+    identifiable: dict[str, bool]
+    combinations: dict[str, dict]
+    warnings: list[str]
+    method: str
+    iterations: int
+    simulations: int
+    elapsed_s: float
+    cost: float
+    stages: list[dict] = field(default_factory=list)
+
+    @property
+    def estimates(self) -> dict[str, float]:
+        return {n: self.params[n] for n in self.params.names}
+
+    def table(self) -> list[dict]:
+        """Rows as the paper's Table A.1 (SI units; theta_s in rad)."""
+        specs = {s.name: s for s in param_specs(self.config)}
+        rows = []
+        for n in self.params.names:
+            init, est = self.initial[n], self.params[n]
+            lo, hi = self.params.bounds[n]
+            free = n in self.free
+            rows.append({
+                "name": n, "unit": specs[n].unit, "description": specs[n].description,
+                "initial": init, "min": lo, "max": hi, "estimate": est,
+                "deviation_percent": (100.0 * (est - init) / init) if init != 0 else None,
+                "stderr": self.stderr.get(n) if free else None,
+                "ci95": list(self.ci95[n]) if free and n in self.ci95 else None,
+                "free": free,
+                "identifiable": self.identifiable.get(n, True) if free else None,
+            })
+        return rows
+
+
+def _segments(trial: Trial, config: str, seg_n: int, decim: int, channels):
+    """(x0 rows, start indices) of the segments of one trial, measured states at starts."""
+    n = trial.n
+    starts = list(range(0, n - seg_n + 1, seg_n)) if seg_n < n else [0]
+    x0 = []
+    for s in starts:
+        row = np.zeros(4)
+        for j, ch in enumerate(("theta_swing", "theta_rel", "omega_swing", "omega_rel")):
+            if trial.has(ch):
+                row[j] = trial.columns[ch][s]
+            elif ch.startswith("omega"):  # no velocity measured: difference the angle
+                ang = "theta" + ch[5:]
+                if trial.has(ang):
+                    a = trial.columns[ang]
+                    k = min(s + 1, n - 1)
+                    row[j] = (a[k] - a[max(k - 1, 0)]) / trial.dt
+        x0.append(row)
+    return np.array(x0), starts
+
+
+class _Problem:
+    """Scaled residuals of one stage (segmented or full length)."""
+
+    def __init__(self, config, base: ParamSet, free, trials, weights, seg_s, decim,
+                 reg, progress, cancel, stage_label):
+        self.config = config
+        self.base = base
+        self.free = list(free)
+        self.trials = trials
+        self.reg = reg
+        self.progress = progress
+        self.cancel = cancel
+        self.label = stage_label
+        self.simulations = 0
+        self.evaluations = 0
+        self.channels = [c for c in MEASURED[config]]
+        dt = trials[0].dt
+        if any(abs(t.dt - dt) > 1e-9 * dt for t in trials):
+            raise ConfigError("all trials of one identification need the same sample rate")
+        self.dt = dt
+        # one batch group per distinct segment length
+        self.groups = []
+        self.blocks = []  # residual block sizes, per trial and channel, in order
+        for ti, tr in enumerate(trials):
+            seg_n = tr.n if seg_s is None else max(int(round(seg_s / dt)), 10)
+            seg_n = min(seg_n, tr.n)
+            X0, starts = _segments(tr, config, seg_n, decim, self.channels)
+            ys, ws = [], []
+            for ch in self.channels:
+                if not tr.has(ch):
+                    continue
+                y = tr.columns[ch]
+                ys.append((ch, np.stack([y[s:s + seg_n][::decim] for s in starts])))
+                self.blocks.append(ys[-1][1].size)
+                ws.append(weights[ch])
+            U_sw = np.stack([tr.get("tau_swing")[s:s + seg_n] for s in starts])
+            U_gen = np.stack([tr.get("tau_gen")[s:s + seg_n] for s in starts])
+            self.groups.append({"trial": ti, "X0": X0, "U_sw": U_sw, "U_gen": U_gen,
+                                "ys": ys, "ws": ws, "seg_n": seg_n})
+        self.decim = decim
+        self.n_runs = sum(g["X0"].shape[0] for g in self.groups)
+        # scaling: parameters in units of their initial magnitude (or bound width)
+        self.scale = np.array([abs(base[n]) if base[n] != 0 else
+                               0.5 * (base.bounds[n][1] - base.bounds[n][0]) for n in free])
+        self.scale[~np.isfinite(self.scale) | (self.scale == 0)] = 1.0
+        self.z_init = np.array([base[n] for n in free]) / self.scale
+        lo = np.array([base.bounds[n][0] for n in free]) / self.scale
+        hi = np.array([base.bounds[n][1] for n in free]) / self.scale
+        self.bounds = (lo, hi)
+        self.n_res = None
+
+    def params_at(self, z) -> ParamSet:
+        vals = {n: float(v) for n, v in zip(self.free, z * self.scale)}
+        return self.base.replace(**vals)
+
+    def _check_cancel(self):
+        if self.cancel is not None and self.cancel():
+            raise IdentificationCancelled("identification cancelled")
+
+    def simulate_sets(self, zs) -> list[np.ndarray]:
+        """Residual vectors for several parameter points, in parallel batches."""
+        psets = [self.params_at(z) for z in zs]
+        res = [[] for _ in zs]
+        for g in self.groups:
+            m = g["X0"].shape[0]
+            # chunks of about a second of work, so a cancel is seen quickly
+            per_run = g["seg_n"] * 2.5e-7 * (2.0 if self.config == "system" else 1.0)
+            chunk = max(1, int(1.0 / max(per_run, 1e-9)))
+            jobs = [(k, r) for k in range(len(zs)) for r in range(m)]
+            outs = {}
+            for c0 in range(0, len(jobs), chunk):
+                self._check_cancel()
+                part = jobs[c0:c0 + chunk]
+                out, status = simulate_batch(
+                    self.config, [psets[k] for k, _ in part], tau_swing=g["U_sw"],
+                    tau_gen=g["U_gen"], dt=self.dt, x0=g["X0"][[r for _, r in part]],
+                    input_index=[r for _, r in part])
+                self.simulations += len(part)
+                for (k, r), o, st in zip(part, out, status):
+                    outs[(k, r)] = (o, st)
+            for k in range(len(zs)):
+                for (ch, y), w in zip(g["ys"], g["ws"]):
+                    j = ("theta_swing", "theta_rel", "omega_swing", "omega_rel").index(ch)
+                    sim = np.stack([outs[(k, r)][0][::self.decim, j] for r in range(m)])
+                    bad = np.array([outs[(k, r)][1] >= 0 for r in range(m)])
+                    r_ = (sim - y) * w
+                    if bad.any():  # a diverged run: a large finite penalty, never NaN
+                        r_[bad] = 1e3
+                    res[k].append(r_.ravel())
+        out = []
+        for k, z in enumerate(zs):
+            r = np.concatenate(res[k])
+            if self.reg > 0:
+                r = np.concatenate([r, math.sqrt(self.reg * r.size) * (z - self.z_init)])
+            out.append(r)
+        self.evaluations += len(zs)
+        return out
+
+    def fun(self, z):
+        return self.simulate_sets([z])[0]
+
+    def jac(self, z):
+        h = 1e-6 * np.maximum(np.abs(z), 1e-2)
+        lo, hi = self.bounds
+        pts = []
+        steps = []
+        for j in range(z.size):
+            hj = h[j] if z[j] + h[j] <= hi[j] else -h[j]
+            zj = z.copy()
+            zj[j] += hj
+            pts.append(zj)
+            steps.append(hj)
+        r0 = self.fun(z)
+        rs = self.simulate_sets(pts)
+        J = np.empty((r0.size, z.size))
+        for j, (rj, hj) in enumerate(zip(rs, steps)):
+            J[:, j] = (rj - r0) / hj
+        return J
+
+
+def _correlation_matrix(J: np.ndarray) -> np.ndarray:
+    col = np.linalg.norm(J, axis=0)
+    col[col == 0] = 1.0
+    _, sv, Vt = np.linalg.svd(J / col, full_matrices=False)
+    inv = (Vt.T / np.where(sv > 1e-10 * sv[0], sv**2, np.inf)) @ Vt
+    d = np.sqrt(np.maximum(np.diag(inv), 1e-300))
+    return inv / np.outer(d, d)
+
+
+def _degenerate(J: np.ndarray, names: list[str], limit: float = 0.999):
+    """[(held, partner, r)]: greedily drop the weaker of each almost collinear pair."""
+    names = list(names)
+    keep = list(range(len(names)))
+    out = []
+    while len(keep) > 1:
+        C = _correlation_matrix(J[:, keep])
+        np.fill_diagonal(C, 0.0)
+        i, j = np.unravel_index(np.argmax(np.abs(C)), C.shape)
+        if abs(C[i, j]) < limit:
+            break
+        ni, nj = keep[i], keep[j]
+        # hold the one the outputs are less sensitive to (scaled parameters)
+        weak, strong = (ni, nj) if np.linalg.norm(J[:, ni]) < np.linalg.norm(J[:, nj]) else (nj, ni)
+        out.append((names[weak], names[strong], float(C[i, j])))
+        keep.remove(weak)
+    return out
+
+
+def _default_weights(trials, channels):
+    """1 / RMS of each measured channel over the training trials."""
+    w = {}
+    for ch in channels:
+        vals = [t.columns[ch] for t in trials if t.has(ch)]
+        if not vals:
+            continue
+        y = np.concatenate(vals)
+        s = float(np.sqrt(np.mean((y - y.mean()) ** 2)))
+        w[ch] = 1.0 / s if s > 0 else 1.0
+    return w
+
+
+def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = None,
+             free: Sequence[str] | None = None, fixed: Sequence[str] | None = None,
+             weights: dict | None = None, method: str = "segmented+full",
+             segment_s: float = 10.0, decimate: int = 20, regularisation: float = 0.0,
+             max_iterations: int = 30, refine_iterations: int = 8,
+             progress: Callable[[float, str], None] | None = None,
+             cancel: Callable[[], bool] | None = None) -> IdentifyResult:
+    """Estimate the free parameters of ``config`` from the training trials.
+
+    ``init``: starting values and bounds (default: the paper's initial values and bounds).
+    ``free`` or ``fixed``: which parameters to estimate (default: all but rig constants).
+    ``weights``: per channel, multiplying the default 1/RMS normalisation.
+    ``method``: ``segmented+full`` (default), ``segmented`` or ``full``.
+    ``regularisation``: weight of a penalty pulling scaled parameters toward ``init``.
+    ``progress(fraction, message)`` is called after each cost evaluation; ``cancel()``
+    returning True stops the work within about a second (IdentificationCancelled).
+    Raises SimulationDiverged if the model diverges at the starting values.
+    """
+    from scipy.optimize import least_squares
+
+    t_start = time.perf_counter()
+    check_config(config)
+    if not train:
+        raise ConfigError("identification needs at least one training trial")
+    if method not in ("segmented+full", "segmented", "full"):
+        raise ConfigError(f"unknown method {method!r}: segmented+full, segmented or full")
+    init = init if init is not None else initial_params(config)
+    if init.config != config:
+        raise ConfigError(f"initial parameters are for {init.config!r}, not {config!r}")
+    names = list(init.names)
+    held = []
+    if free is not None and fixed is not None:
+        raise ConfigError("give free or fixed, not both")
+    if free is not None:
+        bad = [n for n in free if n not in names]
+        if bad:
+            raise ParameterError(f"unknown free parameter {bad[0]!r}; estimable: "
+                                 f"{', '.join(names)}", bad[0])
+        free_names = [n for n in names if n in set(free)]
+    else:
+        fixed = list(fixed or [])
+        bad = [n for n in fixed if n not in names and n not in {s.name for s in param_specs(config)}]
+        if bad:
+            raise ParameterError(f"unknown fixed parameter {bad[0]!r}", bad[0])
+        free_names = [n for n in names if n not in set(fixed)]
+        held = [n for n in HELD[config] if n in free_names]
+        free_names = [n for n in free_names if n not in held]
+    if not free_names:
+        raise ConfigError("no parameter is free")
+    for i, tr in enumerate(train):
+        missing = [c for c in MEASURED[config] if c.startswith("theta") and not tr.has(c)]
+        if missing:
+            raise ConfigError(f"training trial {i + 1} has no {missing[0]} column")
+    channels = [c for c in MEASURED[config] if any(t.has(c) for t in train)]
+    w = _default_weights(train, channels)
+    for ch, f in (weights or {}).items():
+        if ch not in w:
+            raise ConfigError(f"weight for {ch!r}: not a measured channel of {config}")
+        if not (f >= 0 and math.isfinite(f)):
+            raise ConfigError(f"weight for {ch!r} must be >= 0")
+        w[ch] *= f
+
+    stages_plan = []
+    if method in ("segmented+full", "segmented"):
+        stages_plan.append(("segmented", segment_s, max_iterations))
+    if method in ("segmented+full", "full"):
+        stages_plan.append(("full", None, refine_iterations if method != "full" else max_iterations))
+
+    # parameters the data cannot separate from others are held (and reported), so the
+    # optimiser does not creep along a ridge it cannot resolve
+    auto_held = []
+    if free is None and len(free_names) > 1:
+        probe = _Problem(config, init, free_names, list(train), w, segment_s, decimate * 5,
+                         0.0, None, cancel, "probe")
+        Jp = probe.jac(probe.z_init)
+        auto_held = _degenerate(Jp, free_names)
+        free_names = [n for n in free_names if n not in {a for a, _, _ in auto_held}]
+        probe_sims = probe.simulations
+    else:
+        probe_sims = 0
+
+    current = init
+    stages, total_sims, total_iter = [], probe_sims, 0
+    problem = None
+    n_stage = len(stages_plan)
+    for si, (label, seg, iters) in enumerate(stages_plan):
+        problem = _Problem(config, current, free_names, list(train), w, seg, decimate,
+                           regularisation, progress, cancel, label)
+        r0 = problem.fun(problem.z_init)
+        if si == 0 and np.any(np.abs(r0) >= 1e3 - 1e-9):
+            raise SimulationDiverged(
+                f"the {config} model diverges at the starting parameters on a training trial "
+                f"({label} simulation); check the initial values and the trials' units",
+                t=float("nan"), index=-1)
+        calls = {"n": 0}
+
+        def fun(z, _p=problem, _si=si, _label=label, _iters=iters):
+            calls["n"] += 1
+            if _DEBUG:
+                print(_label, calls["n"], np.round(z * _p.scale, 6).tolist())
+            if progress is not None:
+                frac = (_si + min(calls["n"] / (_iters + 1), 1.0)) / n_stage
+                progress(min(frac, 0.99), f"{_label}: evaluation {calls['n']}")
+            return _p.fun(z)
+
+        sol = least_squares(fun, problem.z_init, jac=lambda z, _p=problem: _p.jac(z),
+                            bounds=problem.bounds, method="trf", x_scale="jac",
+                            max_nfev=iters, ftol=1e-8, xtol=1e-8, gtol=1e-8, verbose=0)
+        current = problem.params_at(sol.x)
+        stages.append({"stage": label, "segment_s": seg, "iterations": int(sol.nfev),
+                       "cost": float(sol.cost), "status": sol.message,
+                       "simulations": problem.simulations})
+        total_sims += problem.simulations
+        total_iter += int(sol.nfev)
+        z_final, J_final, r_final = sol.x, sol.jac, sol.fun
+
+    # uncertainty from the last stage's Jacobian (regularisation rows excluded)
+    n_data = r_final.size - (len(free_names) if regularisation > 0 else 0)
+    J = J_final[:n_data]
+    r = r_final[:n_data]
+    dof = max(n_data - len(free_names), 1)
+    s2 = float(r @ r) / dof
+    scale = problem.scale
+    col = np.linalg.norm(J, axis=0)
+    col[col == 0] = 1.0
+    Jn = J / col
+    U, sv, Vt = np.linalg.svd(Jn, full_matrices=False)
+    rank_tol = 1e-7 * sv[0] if sv.size else 0.0
+    inv = (Vt.T / np.where(sv > rank_tol, sv**2, np.inf)) @ Vt
+    A_inv = inv / np.outer(col, col)  # (J^T J)^-1 in scaled parameters
+    # The residuals are coloured (input noise filtered by the dynamics), so the covariance
+    # is the batch-means sandwich A^-1 (sum_c g_c g_c^T) A^-1 over ~10 s chunks, g_c = J_c^T
+    # r_c, never below the white-noise value s^2 A^-1.
+    chunk = max(50, int(round(10.0 / (problem.dt * decimate))))
+    B = np.zeros((J.shape[1], J.shape[1]))
+    i0 = 0
+    for size in problem.blocks:
+        for c0 in range(i0, i0 + size, chunk):
+            c1 = min(c0 + chunk, i0 + size)
+            g = J[c0:c1].T @ r[c0:c1]
+            B += np.outer(g, g)
+        i0 += size
+    cov_sandwich = A_inv @ B @ A_inv
+    white = s2 * A_inv
+    inflate = np.sqrt(np.maximum(np.diag(cov_sandwich), 0) / np.maximum(np.diag(white), 1e-300))
+    f = np.maximum(inflate, 1.0)
+    cov_z = white * np.outer(f, f)  # white-noise correlations, sandwich variances
+    cov = cov_z * np.outer(scale, scale)
+    # held parameters are "consider" parameters with 25 % standard uncertainty: their
+    # effect on the free estimates, S = (J^T J)^-1 J^T J_h, widens the intervals
+    considered = [a for a, _, _ in auto_held] + list(held)
+    if considered:
+        hp = _Problem(config, current, considered, list(train), w,
+                      None if stages[-1]["stage"] == "full" else segment_s, decimate, 0.0,
+                      None, cancel, "consider")
+        Jh = hp.jac(hp.z_init)[:n_data]  # columns per unit of scaled held parameter
+        total_sims += hp.simulations
+        S = A_inv @ (J.T @ Jh)
+        P_h = np.diag((0.25 * np.ones(len(considered))) ** 2)  # scaled: 25 % of the value
+        cov = cov + (S @ P_h @ S.T) * np.outer(scale, scale)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se, se)
+    corr = np.where(np.isfinite(corr), corr, 0.0)
+    est = np.array([current[n] for n in free_names])
+
+    warnings_, identifiable = [], {n: True for n in free_names}
+    hidden_all = set(_HIDDEN[config])
+    hidden = hidden_all & set(free_names)
+    seen = [c for c, (_, mem) in COMBINATIONS[config].items() if set(mem) & hidden]
+    for a, b, rho in auto_held:
+        identifiable[a] = False
+        warnings_.append(
+            f"{a} held at its initial value {init[a]:g}: the data cannot separate it from {b} "
+            f"(correlation {rho:+.4f} at the start); an error in {a} is absorbed by {b}")
+    if held:
+        warnings_.append(
+            f"{' and '.join(held)} held at the initial value{'s' if len(held) > 1 else ''} "
+            f"({', '.join(f'{n} = {init[n]:g}' for n in held)}): {config} data only see "
+            f"{', '.join(seen)}, so {', '.join(sorted(hidden))} are estimated given "
+            f"{' and '.join(held)}; judge them through 'combinations'")
+        for n in hidden:
+            identifiable[n] = False
+    elif len(hidden) > 1 and any(set(mem) <= set(free_names) and len(mem) > 1
+                                 for _, mem in COMBINATIONS[config].values()):
+        for n in hidden:
+            identifiable[n] = False
+        warnings_.append(
+            f"{', '.join(sorted(hidden))} cannot be separated by {config} data: the equations "
+            f"only see {', '.join(seen)}; their individual estimates are arbitrary along "
+            f"that ridge (see 'combinations')")
+    for i in np.flatnonzero(sv <= 1e-4 * sv[0]):
+        v = Vt[i]
+        members = [free_names[j] for j in np.argsort(-np.abs(v)) if abs(v[j]) > 0.2]
+        if not set(members) <= hidden:
+            for n in members:
+                identifiable[n] = False
+            warnings_.append(f"near-singular direction (singular value ratio "
+                             f"{sv[i] / sv[0]:.1e}) involving {', '.join(members)}")
+    for i in range(len(free_names)):
+        for j in range(i + 1, len(free_names)):
+            a, b = free_names[i], free_names[j]
+            if abs(corr[i, j]) > 0.995 and not ({a, b} <= hidden):
+                warnings_.append(f"{a} and {b} are almost perfectly correlated "
+                                 f"(r = {corr[i, j]:+.4f}): the data barely separate them")
+    for n, e, s in zip(free_names, est, se):
+        if identifiable[n] and e != 0 and s > 0.5 * abs(e):
+            identifiable[n] = False
+            warnings_.append(f"{n} is poorly determined: standard error {s:.3g} is over half "
+                             f"its estimate {e:.3g} (barely changes the outputs)")
+
+    # combinations: value and standard error by the delta method
+    combos = {}
+    for comb, (f, members) in COMBINATIONS[config].items():
+        if not set(members) & set(free_names):
+            continue
+        vals = dict(current.values)
+        g = np.zeros(len(free_names))
+        base_v = f(vals)
+        for j, n in enumerate(free_names):
+            if n in members:
+                h = 1e-7 * max(abs(vals[n]), 1e-9)
+                v2 = dict(vals)
+                v2[n] += h
+                g[j] = (f(v2) - base_v) / h
+        entangled = [a for a, b, _ in auto_held if b in members]
+        combos[comb] = {"estimate": float(base_v), "initial": float(f(init.values)),
+                        "stderr": float(np.sqrt(max(g @ cov @ g, 0.0))),
+                        "identifiable": not entangled,
+                        "note": (f"absorbs the error of held {', '.join(entangled)}"
+                                 if entangled else "")}
+
+    ci = {n: (float(e - 1.96 * s), float(e + 1.96 * s)) for n, e, s in zip(free_names, est, se)}
+    method_text = " + ".join(
+        f"segmented ({st['segment_s']:g} s segments from measured states)"
+        if st["stage"] == "segmented" else "full-length refinement" for st in stages)
+    if progress is not None:
+        progress(1.0, "done")
+    for a, _, _ in auto_held:
+        identifiable[a] = False
+    return IdentifyResult(
+        config=config, params=current, initial=init, free=tuple(free_names),
+        stderr={n: float(s) for n, s in zip(free_names, se)}, ci95=ci, correlation=corr,
+        identifiable=identifiable, combinations=combos, warnings=warnings_,
+        method=method_text, iterations=total_iter, simulations=total_sims,
+        elapsed_s=time.perf_counter() - t_start, cost=float(0.5 * r @ r), stages=stages)
