@@ -167,6 +167,90 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    from .bench import write_bench
+    from .effects import parse_effect
+
+    params = _load_params(args.config, args.params)
+    effects = [parse_effect(e) for e in args.effect or []]
+    if effects:
+        params = params.replace(effects=list(params.effects) + effects)
+    t0 = time.perf_counter()
+    paths = write_bench(args.out_dir, args.config, params, seed=args.seed,
+                        duration=args.duration)
+    print(f"emulated 4 {args.config} trials in {time.perf_counter() - t0:.1f} s"
+          + (f" with {', '.join(e.label for e in effects)}" if effects else "")
+          + f" -> {args.out_dir}/ ({', '.join(p.name for p in paths.values())})")
+    return 0
+
+
+def _progress_printer(stream=sys.stderr):
+    state = {"last": -1.0}
+
+    def show(frac, msg):
+        if frac - state["last"] >= 0.02 or frac >= 1.0:
+            state["last"] = frac
+            print(f"\r  [{'#' * int(30 * frac):30s}] {100 * frac:5.1f} % {msg:40s}",
+                  end="" if frac < 1.0 else "\n", file=stream, flush=True)
+    return show
+
+
+def _read_trials(paths, config):
+    from .trials import read_trial
+
+    out = {}
+    for p in paths or []:
+        tr = read_trial(p, config=config)
+        for w in tr.warnings:
+            print(f"warning: {p}: {w}", file=sys.stderr)
+        name = Path(p).stem
+        while name in out:
+            name += "'"
+        out[name] = tr
+    return out
+
+
+def _cmd_identify(args) -> int:
+    from .identify import identify
+    from .params import initial_params
+    from .report import dump_json, result_document
+
+    init = (initial_params(args.config) if args.params is None
+            else _load_params(args.config, args.params))
+    train = _read_trials(args.train, args.config)
+    validate = _read_trials(args.validate, args.config)
+    free = args.free.split(",") if args.free else None
+    fixed = args.fixed.split(",") if args.fixed else None
+    print(f"identifying {args.config} from {len(train)} training trial(s)", file=sys.stderr)
+    res = identify(args.config, list(train.values()), init=init, free=free, fixed=fixed,
+                   method=args.method, segment_s=args.segment,
+                   regularisation=args.regularisation, progress=_progress_printer())
+    doc = result_document(res, train, validate)
+    dump_json(args.out, doc)
+    print(f"{res.method}: {res.iterations} iterations, {res.simulations} simulations, "
+          f"{res.elapsed_s:.1f} s -> {args.out}")
+    for row in doc["table"]:
+        if row["free"]:
+            flag = "" if row["identifiable"] else "   (not identifiable: see warnings)"
+            print(f"  {row['name']:11s} {row['estimate']:12.6g} {row['unit']:10s} +- "
+                  f"{row['stderr']:.3g}{flag}")
+    for w in res.warnings:
+        print(f"warning: {w}")
+    for part in ("train", "validation"):
+        for r in doc["fit"][part]:
+            fits = ", ".join(f"{ch} {v:.2f} %" for ch, v in r.get("nonlinear", {}).items())
+            print(f"  {part:10s} {r['trial']:12s} nonlinear fit: {fits}")
+    return 0
+
+
+def _cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+
+    reproduce(args.out_dir, seed=args.seed, duration=args.duration,
+              progress=_progress_printer())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ipwec", description=(
         "Models of the inverted-pendulum wave energy converter bench (see SPEC.md). "
@@ -215,6 +299,40 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--rate", type=float, default=1000.0, help="sample rate, Hz")
     g.add_argument("--out", required=True)
     g.set_defaults(func=_cmd_signal, config="system")
+
+    b = sub.add_parser("bench", help="emulate the paper's four bench trials")
+    config_arg(b)
+    b.add_argument("--effect", action="append", metavar="NAME:LOCATION:param=value,...",
+                   help="an unmodelled effect of the catalogue, e.g. "
+                   "quadratic_drag:pendulum:c_q=0.05 (repeatable)")
+    b.add_argument("--params", help="true parameters (default: the paper's estimates)")
+    b.add_argument("--seed", type=int, default=1)
+    b.add_argument("--duration", type=float,
+                   help="trial length, s (default 750 multisine, 600 noise)")
+    b.add_argument("--out-dir", required=True)
+    b.set_defaults(func=_cmd_bench)
+
+    i = sub.add_parser("identify", help="grey-box identification from trials")
+    config_arg(i)
+    i.add_argument("--train", nargs="+", required=True, help="training trial CSVs")
+    i.add_argument("--validate", nargs="*", default=[], help="validation trial CSVs")
+    grp = i.add_mutually_exclusive_group()
+    grp.add_argument("--free", help="comma-separated parameters to estimate")
+    grp.add_argument("--fixed", help="comma-separated parameters to hold")
+    i.add_argument("--params", help="initial values and bounds (default: the paper's)")
+    i.add_argument("--method", default="segmented+full",
+                   choices=("segmented+full", "segmented", "full"))
+    i.add_argument("--segment", type=float, default=10.0, help="segment length, s")
+    i.add_argument("--regularisation", type=float, default=0.0,
+                   help="weight of a pull toward the initial values")
+    i.add_argument("--out", required=True, help="RESULT.json")
+    i.set_defaults(func=_cmd_identify)
+
+    r = sub.add_parser("reproduce", help="the paper's workflow on emulated trials")
+    r.add_argument("--out-dir", required=True)
+    r.add_argument("--seed", type=int, default=1)
+    r.add_argument("--duration", type=float, help="shorter trials for a quick look, s")
+    r.set_defaults(func=_cmd_reproduce)
 
     d = sub.add_parser("demo", help="modes and a linear-vs-nonlinear run of all three models")
     d.add_argument("--out-dir", default="out/demo")

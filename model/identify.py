@@ -38,9 +38,6 @@ __all__ = ["identify", "IdentifyResult", "IdentificationCancelled", "COMBINATION
            "combination_values"]
 
 
-_DEBUG = False
-
-
 class IdentificationCancelled(IpwecError):
     """The cancel flag was raised; the identification stopped between simulations."""
 
@@ -70,9 +67,8 @@ COMBINATIONS = {
     },
 }
 #: parameters that only enter through the combinations above when all members are free
-#: held at their initial values by default so that the equations' combinations are
-#: estimated through the other members (the lengths), which makes the problem well posed
-HELD = {"swing": ("m_tot",), "pendulum": ("m_2",), "system": ("m_1", "m_2")}
+#: one member of each structural ridge, taken out when looking for other degeneracies
+REFERENCE = {"swing": ("m_tot",), "pendulum": ("m_2",), "system": ("m_1", "m_2")}
 _HIDDEN = {
     "swing": ("m_tot", "L_y", "L_x"),
     "pendulum": ("m_2", "r_2"),
@@ -279,7 +275,7 @@ def _correlation_matrix(J: np.ndarray) -> np.ndarray:
     return inv / np.outer(d, d)
 
 
-def _degenerate(J: np.ndarray, names: list[str], limit: float = 0.999):
+def _degenerate(J: np.ndarray, names: list[str], limit: float = 0.99995):
     """[(held, partner, r)]: greedily drop the weaker of each almost collinear pair."""
     names = list(names)
     keep = list(range(len(names)))
@@ -314,7 +310,7 @@ def _default_weights(trials, channels):
 def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = None,
              free: Sequence[str] | None = None, fixed: Sequence[str] | None = None,
              weights: dict | None = None, method: str = "segmented+full",
-             segment_s: float = 10.0, decimate: int = 20, regularisation: float = 0.0,
+             segment_s: float = 10.0, decimate: int = 20, regularisation: float = 1e-8,
              max_iterations: int = 30, refine_iterations: int = 8,
              progress: Callable[[float, str], None] | None = None,
              cancel: Callable[[], bool] | None = None) -> IdentifyResult:
@@ -324,7 +320,10 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     ``free`` or ``fixed``: which parameters to estimate (default: all but rig constants).
     ``weights``: per channel, multiplying the default 1/RMS normalisation.
     ``method``: ``segmented+full`` (default), ``segmented`` or ``full``.
-    ``regularisation``: weight of a penalty pulling scaled parameters toward ``init``.
+    ``regularisation``: weight of a penalty pulling scaled parameters toward ``init``; the
+    default 1e-8 is far too weak to move an estimate the data determine (a relative bias
+    of about 1e-5), but it pins the directions the data cannot see (the structural
+    ridges), so the optimiser stops instead of wandering along them.
     ``progress(fraction, message)`` is called after each cost evaluation; ``cancel()``
     returning True stops the work within about a second (IdentificationCancelled).
     Raises SimulationDiverged if the model diverges at the starting values.
@@ -341,7 +340,6 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     if init.config != config:
         raise ConfigError(f"initial parameters are for {init.config!r}, not {config!r}")
     names = list(init.names)
-    held = []
     if free is not None and fixed is not None:
         raise ConfigError("give free or fixed, not both")
     if free is not None:
@@ -356,8 +354,6 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         if bad:
             raise ParameterError(f"unknown fixed parameter {bad[0]!r}", bad[0])
         free_names = [n for n in names if n not in set(fixed)]
-        held = [n for n in HELD[config] if n in free_names]
-        free_names = [n for n in free_names if n not in held]
     if not free_names:
         raise ConfigError("no parameter is free")
     for i, tr in enumerate(train):
@@ -386,7 +382,10 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         probe = _Problem(config, init, free_names, list(train), w, segment_s, decimate * 5,
                          0.0, None, cancel, "probe")
         Jp = probe.jac(probe.z_init)
-        auto_held = _degenerate(Jp, free_names)
+        # the structural ridges (masses against lengths) are exact and are reported as
+        # combinations; look for other degeneracies with the masses taken out
+        keep = [i for i, n in enumerate(free_names) if n not in REFERENCE[config]]
+        auto_held = _degenerate(Jp[:, keep], [free_names[i] for i in keep])
         free_names = [n for n in free_names if n not in {a for a, _, _ in auto_held}]
         probe_sims = probe.simulations
     else:
@@ -409,8 +408,6 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
 
         def fun(z, _p=problem, _si=si, _label=label, _iters=iters):
             calls["n"] += 1
-            if _DEBUG:
-                print(_label, calls["n"], np.round(z * _p.scale, 6).tolist())
             if progress is not None:
                 frac = (_si + min(calls["n"] / (_iters + 1), 1.0)) / n_stage
                 progress(min(frac, 0.99), f"{_label}: evaluation {calls['n']}")
@@ -418,7 +415,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
 
         sol = least_squares(fun, problem.z_init, jac=lambda z, _p=problem: _p.jac(z),
                             bounds=problem.bounds, method="trf", x_scale="jac",
-                            max_nfev=iters, ftol=1e-8, xtol=1e-8, gtol=1e-8, verbose=0)
+                            max_nfev=iters, ftol=1e-7, xtol=1e-8, gtol=1e-8)
         current = problem.params_at(sol.x)
         stages.append({"stage": label, "segment_s": seg, "iterations": int(sol.nfev),
                        "cost": float(sol.cost), "status": sol.message,
@@ -461,7 +458,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     cov = cov_z * np.outer(scale, scale)
     # held parameters are "consider" parameters with 25 % standard uncertainty: their
     # effect on the free estimates, S = (J^T J)^-1 J^T J_h, widens the intervals
-    considered = [a for a, _, _ in auto_held] + list(held)
+    considered = [a for a, _, _ in auto_held]
     if considered:
         hp = _Problem(config, current, considered, list(train), w,
                       None if stages[-1]["stage"] == "full" else segment_s, decimate, 0.0,
@@ -486,15 +483,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         warnings_.append(
             f"{a} held at its initial value {init[a]:g}: the data cannot separate it from {b} "
             f"(correlation {rho:+.4f} at the start); an error in {a} is absorbed by {b}")
-    if held:
-        warnings_.append(
-            f"{' and '.join(held)} held at the initial value{'s' if len(held) > 1 else ''} "
-            f"({', '.join(f'{n} = {init[n]:g}' for n in held)}): {config} data only see "
-            f"{', '.join(seen)}, so {', '.join(sorted(hidden))} are estimated given "
-            f"{' and '.join(held)}; judge them through 'combinations'")
-        for n in hidden:
-            identifiable[n] = False
-    elif len(hidden) > 1 and any(set(mem) <= set(free_names) and len(mem) > 1
+    if len(hidden) > 1 and any(set(mem) <= set(free_names) and len(mem) > 1
                                  for _, mem in COMBINATIONS[config].values()):
         for n in hidden:
             identifiable[n] = False

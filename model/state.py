@@ -76,12 +76,32 @@ def equilibrium(config: str, params: ParamSet, variant: str = "nonlinear") -> np
     sol = root(accel, guess, method="hybr", tol=1e-14)
     res = np.max(np.abs(accel(sol.x)))
     if not sol.success and res > 1e-9:
+        # a flat or kinked potential (a backlash dead zone): let a heavily damped copy of
+        # the rig settle, then polish the rest state from there
+        guess = _settle(config, params, variant, guess)
+        sol = root(accel, guess, method="hybr", tol=1e-14)
+        res = np.max(np.abs(accel(sol.x)))
+    if not sol.success and res > 1e-9:
         raise SimulationDiverged(
             f"no zero-input rest state found for config {config!r} ({variant}): {sol.message}",
             t=0.0, index=0)
     if config == "pendulum":
         return np.array([0.0, float(sol.x[0]), 0.0, 0.0])
     return np.array([float(sol.x[0]), float(sol.x[1] - sol.x[0]), 0.0, 0.0])
+
+
+def _settle(config, params, variant, guess):
+    from .simulate import simulate  # here: simulate imports this module
+
+    damped = params.replace(
+        bounds={n: (0.0, 1e3) for n in params.names if n.startswith("b_")},
+        **{n: max(params[n], 1.0) * 20.0 for n in params.names if n.startswith("b_")})
+    x0 = [0.0, guess[0], 0.0, 0.0] if config == "pendulum" else [guess[0], guess[1] - guess[0],
+                                                                  0.0, 0.0]
+    r = simulate(config, damped, dt=1e-3, n=30_000, x0=x0, variant=variant)
+    if config == "pendulum":
+        return [r.theta_rel[-1]]
+    return [r.theta_swing[-1], r.theta_swing[-1] + r.theta_rel[-1]]
 
 
 def _spring_potential(theta_mag, params: ParamSet) -> np.ndarray:

@@ -1,0 +1,103 @@
+"""Identification on emulated trials (the full-length protocol runs are marked slow)."""
+
+import json
+
+import numpy as np
+import pytest
+
+import model
+from model.bench import bench_trials
+from model.identify import IdentificationCancelled, combination_values, identify
+from model.report import result_document
+
+EXPECTED_HIDDEN = {"swing": {"m_tot", "L_y", "L_x"}, "pendulum": {"m_2", "r_2"},
+                   "system": {"m_1", "J_1", "L_y", "L_x", "r_y", "r_x", "m_2", "r_2"}}
+
+
+def _check_recovery(config, res, truth):
+    for n in res.free:
+        if res.identifiable[n]:
+            assert res.params[n] == pytest.approx(truth[n], rel=0.02), n
+            lo, hi = res.ci95[n]
+            assert lo <= truth[n] <= hi, (n, truth[n], res.ci95[n])
+        else:
+            assert any(n in w for w in res.warnings), f"{n} flagged without a warning"
+    true_c = combination_values(config, truth.values)
+    for c, v in res.combinations.items():
+        if v["identifiable"]:
+            assert v["estimate"] == pytest.approx(true_c[c], rel=0.02), c
+            assert abs(v["estimate"] - true_c[c]) <= 1.96 * v["stderr"] + 1e-12, c
+    assert EXPECTED_HIDDEN[config] <= {n for n in res.free if not res.identifiable[n]}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("config", model.CONFIGS)
+def test_recovers_the_truth_from_the_papers_initial_values(config):
+    truth = model.default_params(config)
+    trials = bench_trials(config, truth, seed=23)
+    train = [trials[k] for k in ("train_1", "train_2", "train_3")]
+    res = identify(config, train)
+    _check_recovery(config, res, truth)
+    # the validation fit is limited only by sensor noise: the truth does no better
+    doc = result_document(res, {"t1": train[0]}, {"validation": trials["validation"]})
+    ceiling = model.score(trials["validation"], model.simulate_trial(
+        trials["validation"], config, truth))
+    for ch, fit in doc["fit"]["validation"][0]["nonlinear"].items():
+        assert fit >= ceiling[ch]["fit_percent"] - 0.5, ch
+    json.dumps(doc)  # serialisable as RESULT.json
+
+
+def test_short_pendulum_identification_and_flags():
+    truth = model.default_params("pendulum")
+    trials = bench_trials("pendulum", truth, seed=5, duration=120.0)
+    train = [trials[k] for k in ("train_1", "train_2", "train_3")]
+    res = identify("pendulum", train, free=["J_2", "b_rel", "mu_2", "m_2", "r_2"])
+    assert res.params["J_2"] == pytest.approx(truth["J_2"], rel=0.02)
+    assert res.params["b_rel"] == pytest.approx(truth["b_rel"], rel=0.02)
+    assert not res.identifiable["m_2"] and not res.identifiable["r_2"]
+    assert any("m_2*r_2" in w for w in res.warnings)
+    assert res.combinations["m_2*r_2"]["estimate"] == pytest.approx(
+        truth["m_2"] * truth["r_2"], rel=0.02)
+    assert "segmented" in res.method and "full-length" in res.method
+    rows = {r["name"]: r for r in res.table()}
+    assert rows["k_backlash"]["free"] is False and rows["J_2"]["stderr"] > 0
+
+
+def test_cancel_stops_between_simulation_chunks(monkeypatch):
+    trials = bench_trials("pendulum", seed=2, duration=60.0)
+    calls = {"n": 0, "after": 0, "flag": False}
+    import model.identify as mi
+
+    real = mi.simulate_batch
+
+    def counting(*a, **k):
+        if calls["flag"]:
+            calls["after"] += 1
+        return real(*a, **k)
+
+    monkeypatch.setattr(mi, "simulate_batch", counting)
+
+    def cancel():
+        calls["n"] += 1
+        if calls["n"] >= 3:
+            calls["flag"] = True
+        return calls["flag"]
+
+    with pytest.raises(IdentificationCancelled):
+        identify("pendulum", [trials["train_1"]], cancel=cancel)
+    assert calls["after"] == 0  # nothing more was simulated once the flag was up
+
+
+def test_diverging_model_gives_a_clear_error():
+    trials = bench_trials("pendulum", seed=2, duration=20.0)
+    init = model.initial_params("pendulum").replace(J_2=1e-5, bounds={"J_2": (1e-6, 1.0)})
+    with pytest.raises(model.SimulationDiverged, match="diverges at the starting parameters"):
+        identify("pendulum", [trials["train_1"]], init=init, free=["J_2", "b_rel"])
+
+
+def test_bad_requests():
+    trials = bench_trials("swing", seed=2, duration=10.0)
+    with pytest.raises(model.ParameterError, match="unknown free parameter 'm_9'"):
+        identify("swing", [trials["train_1"]], free=["m_9"])
+    with pytest.raises(model.ConfigError, match="no theta_rel"):
+        identify("pendulum", [trials["train_1"]])
