@@ -184,14 +184,14 @@ def _cmd_bench(args) -> int:
     return 0
 
 
-def _progress_printer(stream=sys.stderr):
+def _progress_printer(stream=None):
     state = {"last": -1.0}
 
     def show(frac, msg):
         if frac - state["last"] >= 0.02 or frac >= 1.0:
             state["last"] = frac
             print(f"\r  [{'#' * int(30 * frac):30s}] {100 * frac:5.1f} % {msg:40s}",
-                  end="" if frac < 1.0 else "\n", file=stream, flush=True)
+                  end="" if frac < 1.0 else "\n", file=stream or sys.stderr, flush=True)
     return show
 
 

@@ -150,7 +150,7 @@ class _Problem:
     """Scaled residuals of one stage (segmented or full length)."""
 
     def __init__(self, config, base: ParamSet, free, trials, weights, seg_s, decim,
-                 reg, progress, cancel, stage_label):
+                 reg, progress, cancel, stage_label, stride=1):
         self.config = config
         self.base = base
         self.free = list(free)
@@ -173,6 +173,7 @@ class _Problem:
             seg_n = tr.n if seg_s is None else max(int(round(seg_s / dt)), 10)
             seg_n = min(seg_n, tr.n)
             X0, starts = _segments(tr, config, seg_n, decim, self.channels)
+            X0, starts = X0[::stride], starts[::stride]
             ys, ws = [], []
             for ch in self.channels:
                 if not tr.has(ch):
@@ -294,6 +295,21 @@ def _degenerate(J: np.ndarray, names: list[str], limit: float = 0.99995):
     return out
 
 
+def _filtered_inputs(trial: Trial, f_hz: float) -> Trial:
+    """The trial with its torque columns zero-phase low-passed at ``f_hz``."""
+    from scipy.signal import butter, sosfiltfilt
+
+    nyq = 0.5 / trial.dt
+    if not 0 < f_hz < nyq:
+        raise ConfigError(f"input_filter_hz must be in (0, {nyq:g}) Hz, got {f_hz!r}")
+    sos = butter(4, f_hz / nyq, output="sos")
+    cols = dict(trial.columns)
+    for role in ("tau_swing", "tau_gen"):
+        if role in cols and cols[role].size > 30:
+            cols[role] = sosfiltfilt(sos, cols[role])
+    return Trial(trial.t, cols, trial.metadata, trial.warnings, trial.config, trial.source)
+
+
 def _default_weights(trials, channels):
     """1 / RMS of each measured channel over the training trials."""
     w = {}
@@ -311,7 +327,8 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
              free: Sequence[str] | None = None, fixed: Sequence[str] | None = None,
              weights: dict | None = None, method: str = "segmented+full",
              segment_s: float = 10.0, decimate: int = 20, regularisation: float = 1e-8,
-             max_iterations: int = 30, refine_iterations: int = 8,
+             max_iterations: int = 30, refine_iterations: int = 10,
+             input_filter_hz: float | None = 20.0,
              progress: Callable[[float, str], None] | None = None,
              cancel: Callable[[], bool] | None = None) -> IdentifyResult:
     """Estimate the free parameters of ``config`` from the training trials.
@@ -320,6 +337,10 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     ``free`` or ``fixed``: which parameters to estimate (default: all but rig constants).
     ``weights``: per channel, multiplying the default 1/RMS normalisation.
     ``method``: ``segmented+full`` (default), ``segmented`` or ``full``.
+    ``input_filter_hz``: the measured torques are low-passed (zero phase, 4th-order
+    Butterworth) at this frequency before simulation, far above the excitation band:
+    transducer noise fed through the model would otherwise bias the inertias upward
+    (errors in variables). None feeds the torques as measured.
     ``regularisation``: weight of a penalty pulling scaled parameters toward ``init``; the
     default 1e-8 is far too weak to move an estimate the data determine (a relative bias
     of about 1e-5), but it pins the directions the data cannot see (the structural
@@ -360,6 +381,8 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         missing = [c for c in MEASURED[config] if c.startswith("theta") and not tr.has(c)]
         if missing:
             raise ConfigError(f"training trial {i + 1} has no {missing[0]} column")
+    if input_filter_hz is not None:
+        train = [_filtered_inputs(t, input_filter_hz) for t in train]
     channels = [c for c in MEASURED[config] if any(t.has(c) for t in train)]
     w = _default_weights(train, channels)
     for ch, f in (weights or {}).items():
@@ -380,7 +403,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     auto_held = []
     if free is None and len(free_names) > 1:
         probe = _Problem(config, init, free_names, list(train), w, segment_s, decimate * 5,
-                         0.0, None, cancel, "probe")
+                         0.0, None, cancel, "probe", stride=4)
         Jp = probe.jac(probe.z_init)
         # the structural ridges (masses against lengths) are exact and are reported as
         # combinations; look for other degeneracies with the masses taken out
@@ -391,12 +414,25 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     else:
         probe_sims = 0
 
+    # each structural ridge (a mass against the lengths that only appear multiplied by
+    # it) is held at the initial mass while optimising, which removes the exactly flat
+    # directions; if that pushes a length onto a bound, the masses are released again
+    ridge_held = []
+    if free is None:
+        for m in REFERENCE[config]:
+            partners = {n for _, mem in COMBINATIONS[config].values() if m in mem for n in mem}
+            if m in free_names and (partners - {m}) & set(free_names):
+                ridge_held.append(m)
+    opt_free = [n for n in free_names if n not in ridge_held]
+
     current = init
     stages, total_sims, total_iter = [], probe_sims, 0
-    problem = None
-    n_stage = len(stages_plan)
-    for si, (label, seg, iters) in enumerate(stages_plan):
-        problem = _Problem(config, current, free_names, list(train), w, seg, decimate,
+    state = {"problem": None}
+    plan_total = len(stages_plan) + (1 if ridge_held else 0)
+
+    def run_stage(si, label, seg, iters, names, start):
+        nonlocal total_sims, total_iter
+        problem = _Problem(config, start, names, list(train), w, seg, decimate,
                            regularisation, progress, cancel, label)
         r0 = problem.fun(problem.z_init)
         if si == 0 and np.any(np.abs(r0) >= 1e3 - 1e-9):
@@ -406,23 +442,40 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                 t=float("nan"), index=-1)
         calls = {"n": 0}
 
-        def fun(z, _p=problem, _si=si, _label=label, _iters=iters):
+        def fun(z):
             calls["n"] += 1
             if progress is not None:
-                frac = (_si + min(calls["n"] / (_iters + 1), 1.0)) / n_stage
-                progress(min(frac, 0.99), f"{_label}: evaluation {calls['n']}")
-            return _p.fun(z)
+                frac = (si + min(calls["n"] / (iters + 1), 1.0)) / plan_total
+                progress(min(frac, 0.99), f"{label}: evaluation {calls['n']}")
+            return problem.fun(z)
 
-        sol = least_squares(fun, problem.z_init, jac=lambda z, _p=problem: _p.jac(z),
-                            bounds=problem.bounds, method="trf", x_scale="jac",
-                            max_nfev=iters, ftol=1e-7, xtol=1e-8, gtol=1e-8)
-        current = problem.params_at(sol.x)
+        sol = least_squares(fun, problem.z_init, jac=problem.jac, bounds=problem.bounds,
+                            method="trf", x_scale="jac", max_nfev=iters, ftol=1e-7,
+                            xtol=1e-8, gtol=1e-8)
         stages.append({"stage": label, "segment_s": seg, "iterations": int(sol.nfev),
                        "cost": float(sol.cost), "status": sol.message,
-                       "simulations": problem.simulations})
+                       "simulations": problem.simulations, "free": list(names)})
         total_sims += problem.simulations
         total_iter += int(sol.nfev)
-        z_final, J_final, r_final = sol.x, sol.jac, sol.fun
+        state["problem"] = problem
+        return problem.params_at(sol.x), sol
+
+    for si, (label, seg, iters) in enumerate(stages_plan):
+        current, sol = run_stage(si, label, seg, iters, opt_free, current)
+    released = False
+    if ridge_held:
+        lo, hi = state["problem"].bounds
+        at_bound = [n for n, z, l, h in zip(opt_free, sol.x, lo, hi)
+                    if n in _HIDDEN[config] and min(z - l, h - z) < 1e-6 * max(1.0, abs(z))]
+        if at_bound:
+            released = True
+            current, sol = run_stage(len(stages_plan), "full, masses released",
+                                     None if method != "segmented" else segment_s,
+                                     refine_iterations, free_names, current)
+    if not released:
+        free_names = opt_free
+    problem = state["problem"]
+    z_final, J_final, r_final = sol.x, sol.jac, sol.fun
 
     # uncertainty from the last stage's Jacobian (regularisation rows excluded)
     n_data = r_final.size - (len(free_names) if regularisation > 0 else 0)
@@ -458,16 +511,20 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     cov = cov_z * np.outer(scale, scale)
     # held parameters are "consider" parameters with 25 % standard uncertainty: their
     # effect on the free estimates, S = (J^T J)^-1 J^T J_h, widens the intervals
-    considered = [a for a, _, _ in auto_held]
+    considered = [a for a, _, _ in auto_held] + ([] if released else ridge_held)
+    cov_combo = cov  # the combinations do not move along the ridges of the held masses
     if considered:
-        hp = _Problem(config, current, considered, list(train), w,
-                      None if stages[-1]["stage"] == "full" else segment_s, decimate, 0.0,
-                      None, cancel, "consider")
+        hp = _Problem(config, current, considered, list(train), w, stages[-1]["segment_s"],
+                      decimate, 0.0, None, cancel, "consider")
         Jh = hp.jac(hp.z_init)[:n_data]  # columns per unit of scaled held parameter
         total_sims += hp.simulations
         S = A_inv @ (J.T @ Jh)
-        P_h = np.diag((0.25 * np.ones(len(considered))) ** 2)  # scaled: 25 % of the value
-        cov = cov + (S @ P_h @ S.T) * np.outer(scale, scale)
+        var_h = 0.25**2  # scaled: 25 % of the value
+        for k, name in enumerate(considered):
+            term = var_h * np.outer(S[:, k], S[:, k]) * np.outer(scale, scale)
+            cov = cov + term
+            if name not in ridge_held:
+                cov_combo = cov_combo + term
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
@@ -483,7 +540,16 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         warnings_.append(
             f"{a} held at its initial value {init[a]:g}: the data cannot separate it from {b} "
             f"(correlation {rho:+.4f} at the start); an error in {a} is absorbed by {b}")
-    if len(hidden) > 1 and any(set(mem) <= set(free_names) and len(mem) > 1
+    if ridge_held and not released:
+        for n in hidden:
+            identifiable[n] = False
+        warnings_.append(
+            f"{' and '.join(ridge_held)} held at the initial value"
+            f"{'s' if len(ridge_held) > 1 else ''} "
+            f"({', '.join(f'{n} = {init[n]:g}' for n in ridge_held)}): {config} data only see "
+            f"{', '.join(seen)}, so {', '.join(sorted(hidden))} are estimated given "
+            f"{' and '.join(ridge_held)}; judge them through 'combinations'")
+    elif len(hidden) > 1 and any(set(mem) <= set(free_names) and len(mem) > 1
                                  for _, mem in COMBINATIONS[config].values()):
         for n in hidden:
             identifiable[n] = False
@@ -527,7 +593,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                 g[j] = (f(v2) - base_v) / h
         entangled = [a for a, b, _ in auto_held if b in members]
         combos[comb] = {"estimate": float(base_v), "initial": float(f(init.values)),
-                        "stderr": float(np.sqrt(max(g @ cov @ g, 0.0))),
+                        "stderr": float(np.sqrt(max(g @ cov_combo @ g, 0.0))),
                         "identifiable": not entangled,
                         "note": (f"absorbs the error of held {', '.join(entangled)}"
                                  if entangled else "")}
@@ -535,7 +601,9 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     ci = {n: (float(e - 1.96 * s), float(e + 1.96 * s)) for n, e, s in zip(free_names, est, se)}
     method_text = " + ".join(
         f"segmented ({st['segment_s']:g} s segments from measured states)"
-        if st["stage"] == "segmented" else "full-length refinement" for st in stages)
+        if st["stage"] == "segmented" else (
+            "full-length refinement" if st["stage"] == "full"
+            else "full-length refinement with the masses released") for st in stages)
     if progress is not None:
         progress(1.0, "done")
     for a, _, _ in auto_held:

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from model import read_trial
 from model.cli import main
@@ -63,3 +64,40 @@ def test_ci_runs_the_readme_test_command():
     test_cmd = cmds[1].strip()
     assert "pytest" in test_cmd
     assert test_cmd in ci
+
+
+def test_bench_then_identify(tmp_path, capsys):
+    d = tmp_path / "bench"
+    assert main(["bench", "--config", "pendulum", "--duration", "40", "--seed", "3",
+                 "--effect", "quadratic_drag:pendulum:c_q=0.01", "--out-dir", str(d)]) == 0
+    truth = json.loads((d / "truth.json").read_text())
+    assert truth["effects"][0]["effect"] == "quadratic_drag"
+    out = tmp_path / "result.json"
+    assert main(["identify", "--config", "pendulum", "--train", str(d / "train_1.csv"),
+                 str(d / "train_2.csv"), "--validate", str(d / "validation.csv"),
+                 "--free", "J_2,b_rel,mu_2", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    for key in ("estimates", "table", "fit", "rmse", "warnings", "method", "elapsed_s"):
+        assert key in doc
+    assert len(doc["fit"]["train"]) == 2 and len(doc["fit"]["validation"]) == 1
+    v = doc["fit"]["validation"][0]
+    assert set(v["nonlinear"]) == {"theta_rel", "omega_rel"} and "linear" in v
+    row = {r["name"]: r for r in doc["table"]}["J_2"]
+    assert row["free"] and row["ci95"][0] < row["estimate"] < row["ci95"][1]
+    assert "%" in capsys.readouterr().err  # progress was shown
+
+
+def test_bench_refuses_a_bad_effect(tmp_path, capsys):
+    assert main(["bench", "--config", "swing", "--effect", "backlash:pendulum:delta=0.01",
+                 "--out-dir", str(tmp_path)]) == 2
+    assert "does not exist in config 'swing'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_reproduce_writes_tables_and_report(tmp_path):
+    assert main(["reproduce", "--out-dir", str(tmp_path), "--duration", "60"]) == 0
+    tables = json.loads((tmp_path / "tables.json").read_text())
+    assert set(tables) == {"swing", "pendulum", "system"}
+    html = (tmp_path / "report.html").read_text()
+    assert html.count("<table") >= 6 and "Plotly.newPlot" in html
+    assert "cdn.plot.ly" not in html.split("<script")[1][:200]
