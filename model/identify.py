@@ -460,14 +460,43 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         state["problem"] = problem
         return problem.params_at(sol.x), sol
 
+    def lengths_at_bound(sol_):
+        lo_, hi_ = state["problem"].bounds
+        return [n for n, z, l, h in zip(opt_free, sol_.x, lo_, hi_)
+                if n in _HIDDEN[config] and min(z - l, h - z) < 1e-6 * max(1.0, abs(z))]
+
     for si, (label, seg, iters) in enumerate(stages_plan):
         current, sol = run_stage(si, label, seg, iters, opt_free, current)
+        for _ in range(3 if si == 0 and ridge_held else 0):
+            # a held mass pushed a length onto its bound: move the mass so that the length
+            # returns to mid-range with the product kept, and fit again from there
+            hit = lengths_at_bound(sol)
+            if not hit:
+                break
+            moved = {}
+            for m in ridge_held:
+                partners = [n for n in hit if any(m in mem and n in mem for _, mem in
+                                                  COMBINATIONS[config].values())]
+                if not partners:
+                    continue
+                n0 = partners[0]
+                mid = 0.5 * sum(current.bounds[n0])
+                lo_m, hi_m = current.bounds[m]
+                m_new = min(max(current[m] * current[n0] / mid, lo_m), hi_m)
+                ratio = current[m] / m_new
+                moved[m] = m_new
+                for n in {n for _, mem in COMBINATIONS[config].values() if m in mem
+                          for n in mem} - {m} - set(ridge_held):
+                    if n in opt_free and n.startswith(("L_", "r_")):
+                        lo_n, hi_n = current.bounds[n]
+                        moved[n] = min(max(current[n] * ratio, lo_n), hi_n)
+            if not moved:
+                break
+            current, sol = run_stage(si, f"{label}, masses moved", seg, iters, opt_free,
+                                     current.replace(**moved))
     released = False
     if ridge_held:
-        lo, hi = state["problem"].bounds
-        at_bound = [n for n, z, l, h in zip(opt_free, sol.x, lo, hi)
-                    if n in _HIDDEN[config] and min(z - l, h - z) < 1e-6 * max(1.0, abs(z))]
-        if at_bound:
+        if lengths_at_bound(sol):
             released = True
             current, sol = run_stage(len(stages_plan), "full, masses released",
                                      None if method != "segmented" else segment_s,
@@ -544,9 +573,8 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         for n in hidden:
             identifiable[n] = False
         warnings_.append(
-            f"{' and '.join(ridge_held)} held at the initial value"
-            f"{'s' if len(ridge_held) > 1 else ''} "
-            f"({', '.join(f'{n} = {init[n]:g}' for n in ridge_held)}): {config} data only see "
+            f"{' and '.join(ridge_held)} held "
+            f"({', '.join(f'{n} = {current[n]:g}' for n in ridge_held)}): {config} data only see "
             f"{', '.join(seen)}, so {', '.join(sorted(hidden))} are estimated given "
             f"{' and '.join(ridge_held)}; judge them through 'combinations'")
     elif len(hidden) > 1 and any(set(mem) <= set(free_names) and len(mem) > 1
@@ -599,11 +627,13 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                                  if entangled else "")}
 
     ci = {n: (float(e - 1.96 * s), float(e + 1.96 * s)) for n, e, s in zip(free_names, est, se)}
-    method_text = " + ".join(
+    method_text = " + ".join(dict.fromkeys(
         f"segmented ({st['segment_s']:g} s segments from measured states)"
-        if st["stage"] == "segmented" else (
+        if st["stage"].startswith("segmented") else (
             "full-length refinement" if st["stage"] == "full"
-            else "full-length refinement with the masses released") for st in stages)
+            else "full-length refinement with the masses released") for st in stages))
+    if any("masses moved" in st["stage"] for st in stages):
+        method_text += " (held masses moved once a length reached its bound)"
     if progress is not None:
         progress(1.0, "done")
     for a, _, _ in auto_held:
