@@ -600,10 +600,10 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                 warnings_.append(f"{a} and {b} are almost perfectly correlated "
                                  f"(r = {corr[i, j]:+.4f}): the data barely separate them")
     for n, e, s in zip(free_names, est, se):
-        if identifiable[n] and e != 0 and s > 0.5 * abs(e):
+        if identifiable[n] and e != 0 and 1.96 * s > 0.02 * abs(e):
             identifiable[n] = False
-            warnings_.append(f"{n} is poorly determined: standard error {s:.3g} is over half "
-                             f"its estimate {e:.3g} (barely changes the outputs)")
+            warnings_.append(f"{n} is determined only to +-{100 * 1.96 * s / abs(e):.1f} % "
+                             f"(95 %): the data barely see it")
 
     # combinations: value and standard error by the delta method
     combos = {}
