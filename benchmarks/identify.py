@@ -45,7 +45,9 @@ def run(config: str, duration: float | None) -> dict:
           f"(improvement {worst0 / max(errs[worst], 1e-12):.0f}x); truth inside every 95 % "
           f"interval: {inside}")
     not_id = [n for n in res.free if not res.identifiable.get(n)]
-    print(f"  flagged as not identifiable: {', '.join(not_id) or 'none'}")
+    held = [n for n in res.params.names if n not in res.free]
+    print(f"  flagged as not identifiable: {', '.join(not_id) or 'none'}; held (not "
+          f"estimated): {', '.join(held) or 'none'}")
     return {"config": config, "wall_s": res.elapsed_s, "worst": errs[worst]}
 
 
