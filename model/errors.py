@@ -8,6 +8,7 @@ __all__ = [
     "ConfigError",
     "TrialError",
     "SimulationDiverged",
+    "IdentificationCancelled",
 ]
 
 
@@ -49,3 +50,7 @@ class SimulationDiverged(IpwecError):
         super().__init__(message)
         self.t = t
         self.index = index
+
+
+class IdentificationCancelled(IpwecError):
+    """The cancel flag was raised; the identification stopped between simulations."""

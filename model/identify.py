@@ -12,11 +12,13 @@ and the cost has many local minima, so the default is two stages:
 
 Both stages are bounded trust-region least squares (:func:`scipy.optimize.least_squares`)
 on parameters scaled by their initial values, with a finite-difference Jacobian computed by
-the parallel batch simulator. Uncertainty comes from the final Jacobian: covariance
-s^2 (J^T J)^-1, standard errors, 95 % intervals and the correlation matrix. Parameters the
-data cannot tell apart are named in warnings: structural combinations of the equations
-(e.g. only m_tot*L_y is seen in ``swing``), near-singular directions of the Jacobian, and
-near-perfect correlations.
+the parallel batch simulator (:mod:`model.residuals`). Uncertainty comes from the final
+Jacobian: a batch-means sandwich covariance (the residuals are coloured), standard errors,
+95 % intervals and the correlation matrix; held parameters enter as consider parameters.
+What the data cannot tell apart (:mod:`model.identifiability`) is named in warnings:
+structural combinations of the equations (only m_tot*L_y is seen in ``swing``), parameters
+collinear at the start, near-singular directions, near-perfect correlations, and
+estimates not determined to +-2 %.
 """
 
 from __future__ import annotations
@@ -29,56 +31,15 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .configs import MEASURED, check_config
-from .errors import ConfigError, IpwecError, ParameterError, SimulationDiverged
+from .errors import ConfigError, IdentificationCancelled, ParameterError, SimulationDiverged
+from .identifiability import (COMBINATIONS, HIDDEN, REFERENCE, combination_values,
+                              degenerate_pairs)
 from .params import ParamSet, initial_params, param_specs
-from .simulate import simulate_batch
+from .residuals import ResidualProblem, default_weights, filtered_inputs
 from .trials import Trial
 
 __all__ = ["identify", "IdentifyResult", "IdentificationCancelled", "COMBINATIONS",
            "combination_values"]
-
-
-class IdentificationCancelled(IpwecError):
-    """The cancel flag was raised; the identification stopped between simulations."""
-
-
-#: Structural parameter combinations: what the equations of each configuration depend on
-#: when the listed parameters are all free. name -> (function of values, members).
-COMBINATIONS = {
-    "swing": {
-        "m_tot*L_y": (lambda v: v["m_tot"] * v["L_y"], ("m_tot", "L_y")),
-        "m_tot*L_x": (lambda v: v["m_tot"] * v["L_x"], ("m_tot", "L_x")),
-    },
-    "pendulum": {
-        "m_2*r_2": (lambda v: v["m_2"] * v["r_2"], ("m_2", "r_2")),
-    },
-    "system": {
-        "m_2*r_2": (lambda v: v["m_2"] * v["r_2"], ("m_2", "r_2")),
-        "m_2*r_2*(L_y-r_y)": (lambda v: v["m_2"] * v["r_2"] * (v["L_y"] - v["r_y"]),
-                              ("m_2", "r_2", "L_y", "r_y")),
-        "m_2*r_2*r_x": (lambda v: v["m_2"] * v["r_2"] * v["r_x"], ("m_2", "r_2", "r_x")),
-        "J_1+m_2*((L_y-r_y)^2+r_x^2)": (
-            lambda v: v["J_1"] + v["m_2"] * ((v["L_y"] - v["r_y"]) ** 2 + v["r_x"] ** 2),
-            ("J_1", "m_2", "L_y", "r_y", "r_x")),
-        "m_1*L_y+m_2*(L_y-r_y)": (lambda v: v["m_1"] * v["L_y"] + v["m_2"] * (v["L_y"] - v["r_y"]),
-                                  ("m_1", "m_2", "L_y", "r_y")),
-        "m_1*L_x-m_2*r_x": (lambda v: v["m_1"] * v["L_x"] - v["m_2"] * v["r_x"],
-                            ("m_1", "m_2", "L_x", "r_x")),
-    },
-}
-#: parameters that only enter through the combinations above when all members are free
-#: one member of each structural ridge, taken out when looking for other degeneracies
-REFERENCE = {"swing": ("m_tot",), "pendulum": ("m_2",), "system": ("m_1", "m_2")}
-_HIDDEN = {
-    "swing": ("m_tot", "L_y", "L_x"),
-    "pendulum": ("m_2", "r_2"),
-    "system": ("m_1", "J_1", "L_y", "L_x", "r_y", "r_x", "m_2", "r_2"),
-}
-
-
-def combination_values(config: str, values) -> dict[str, float]:
-    """Values of the structural combinations of a configuration."""
-    return {k: float(f(values)) for k, (f, _) in COMBINATIONS[config].items()}
 
 
 @dataclass
@@ -124,203 +85,6 @@ class IdentifyResult:
                 "identifiable": self.identifiable.get(n, True) if free else None,
             })
         return rows
-
-
-def _segments(trial: Trial, config: str, seg_n: int, decim: int, channels):
-    """(x0 rows, start indices) of the segments of one trial, measured states at starts."""
-    n = trial.n
-    starts = list(range(0, n - seg_n + 1, seg_n)) if seg_n < n else [0]
-    x0 = []
-    for s in starts:
-        row = np.zeros(4)
-        for j, ch in enumerate(("theta_swing", "theta_rel", "omega_swing", "omega_rel")):
-            if trial.has(ch):
-                row[j] = trial.columns[ch][s]
-            elif ch.startswith("omega"):  # no velocity measured: difference the angle
-                ang = "theta" + ch[5:]
-                if trial.has(ang):
-                    a = trial.columns[ang]
-                    k = min(s + 1, n - 1)
-                    row[j] = (a[k] - a[max(k - 1, 0)]) / trial.dt
-        x0.append(row)
-    return np.array(x0), starts
-
-
-class _Problem:
-    """Scaled residuals of one stage (segmented or full length)."""
-
-    def __init__(self, config, base: ParamSet, free, trials, weights, seg_s, decim,
-                 reg, progress, cancel, stage_label, stride=1):
-        self.config = config
-        self.base = base
-        self.free = list(free)
-        self.trials = trials
-        self.reg = reg
-        self.progress = progress
-        self.cancel = cancel
-        self.label = stage_label
-        self.simulations = 0
-        self.evaluations = 0
-        self.channels = [c for c in MEASURED[config]]
-        dt = trials[0].dt
-        if any(abs(t.dt - dt) > 1e-9 * dt for t in trials):
-            raise ConfigError("all trials of one identification need the same sample rate")
-        self.dt = dt
-        # one batch group per distinct segment length
-        self.groups = []
-        self.blocks = []  # residual block sizes, per trial and channel, in order
-        for ti, tr in enumerate(trials):
-            seg_n = tr.n if seg_s is None else max(int(round(seg_s / dt)), 10)
-            seg_n = min(seg_n, tr.n)
-            X0, starts = _segments(tr, config, seg_n, decim, self.channels)
-            X0, starts = X0[::stride], starts[::stride]
-            ys, ws = [], []
-            for ch in self.channels:
-                if not tr.has(ch):
-                    continue
-                y = tr.columns[ch]
-                ys.append((ch, np.stack([y[s:s + seg_n][::decim] for s in starts])))
-                self.blocks.append(ys[-1][1].size)
-                ws.append(weights[ch])
-            U_sw = np.stack([tr.get("tau_swing")[s:s + seg_n] for s in starts])
-            U_gen = np.stack([tr.get("tau_gen")[s:s + seg_n] for s in starts])
-            self.groups.append({"trial": ti, "X0": X0, "U_sw": U_sw, "U_gen": U_gen,
-                                "ys": ys, "ws": ws, "seg_n": seg_n})
-        self.decim = decim
-        self.n_runs = sum(g["X0"].shape[0] for g in self.groups)
-        # scaling: parameters in units of their initial magnitude (or bound width)
-        self.scale = np.array([abs(base[n]) if base[n] != 0 else
-                               0.5 * (base.bounds[n][1] - base.bounds[n][0]) for n in free])
-        self.scale[~np.isfinite(self.scale) | (self.scale == 0)] = 1.0
-        self.z_init = np.array([base[n] for n in free]) / self.scale
-        lo = np.array([base.bounds[n][0] for n in free]) / self.scale
-        hi = np.array([base.bounds[n][1] for n in free]) / self.scale
-        self.bounds = (lo, hi)
-        self.n_res = None
-
-    def params_at(self, z) -> ParamSet:
-        vals = {n: float(v) for n, v in zip(self.free, z * self.scale)}
-        return self.base.replace(**vals)
-
-    def _check_cancel(self):
-        if self.cancel is not None and self.cancel():
-            raise IdentificationCancelled("identification cancelled")
-
-    def simulate_sets(self, zs) -> list[np.ndarray]:
-        """Residual vectors for several parameter points, in parallel batches."""
-        psets = [self.params_at(z) for z in zs]
-        res = [[] for _ in zs]
-        for g in self.groups:
-            m = g["X0"].shape[0]
-            # chunks of about a second of work, so a cancel is seen quickly
-            per_run = g["seg_n"] * 2.5e-7 * (2.0 if self.config == "system" else 1.0)
-            chunk = max(1, int(1.0 / max(per_run, 1e-9)))
-            jobs = [(k, r) for k in range(len(zs)) for r in range(m)]
-            outs = {}
-            for c0 in range(0, len(jobs), chunk):
-                self._check_cancel()
-                part = jobs[c0:c0 + chunk]
-                out, status = simulate_batch(
-                    self.config, [psets[k] for k, _ in part], tau_swing=g["U_sw"],
-                    tau_gen=g["U_gen"], dt=self.dt, x0=g["X0"][[r for _, r in part]],
-                    input_index=[r for _, r in part])
-                self.simulations += len(part)
-                for (k, r), o, st in zip(part, out, status):
-                    outs[(k, r)] = (o, st)
-            for k in range(len(zs)):
-                for (ch, y), w in zip(g["ys"], g["ws"]):
-                    j = ("theta_swing", "theta_rel", "omega_swing", "omega_rel").index(ch)
-                    sim = np.stack([outs[(k, r)][0][::self.decim, j] for r in range(m)])
-                    bad = np.array([outs[(k, r)][1] >= 0 for r in range(m)])
-                    r_ = (sim - y) * w
-                    if bad.any():  # a diverged run: a large finite penalty, never NaN
-                        r_[bad] = 1e3
-                    res[k].append(r_.ravel())
-        out = []
-        for k, z in enumerate(zs):
-            r = np.concatenate(res[k])
-            if self.reg > 0:
-                r = np.concatenate([r, math.sqrt(self.reg * r.size) * (z - self.z_init)])
-            out.append(r)
-        self.evaluations += len(zs)
-        return out
-
-    def fun(self, z):
-        return self.simulate_sets([z])[0]
-
-    def jac(self, z):
-        h = 1e-6 * np.maximum(np.abs(z), 1e-2)
-        lo, hi = self.bounds
-        pts = []
-        steps = []
-        for j in range(z.size):
-            hj = h[j] if z[j] + h[j] <= hi[j] else -h[j]
-            zj = z.copy()
-            zj[j] += hj
-            pts.append(zj)
-            steps.append(hj)
-        r0 = self.fun(z)
-        rs = self.simulate_sets(pts)
-        J = np.empty((r0.size, z.size))
-        for j, (rj, hj) in enumerate(zip(rs, steps)):
-            J[:, j] = (rj - r0) / hj
-        return J
-
-
-def _correlation_matrix(J: np.ndarray) -> np.ndarray:
-    col = np.linalg.norm(J, axis=0)
-    col[col == 0] = 1.0
-    _, sv, Vt = np.linalg.svd(J / col, full_matrices=False)
-    inv = (Vt.T / np.where(sv > 1e-10 * sv[0], sv**2, np.inf)) @ Vt
-    d = np.sqrt(np.maximum(np.diag(inv), 1e-300))
-    return inv / np.outer(d, d)
-
-
-def _degenerate(J: np.ndarray, names: list[str], limit: float = 0.99995):
-    """[(held, partner, r)]: greedily drop the weaker of each almost collinear pair."""
-    names = list(names)
-    keep = list(range(len(names)))
-    out = []
-    while len(keep) > 1:
-        C = _correlation_matrix(J[:, keep])
-        np.fill_diagonal(C, 0.0)
-        i, j = np.unravel_index(np.argmax(np.abs(C)), C.shape)
-        if abs(C[i, j]) < limit:
-            break
-        ni, nj = keep[i], keep[j]
-        # hold the one the outputs are less sensitive to (scaled parameters)
-        weak, strong = (ni, nj) if np.linalg.norm(J[:, ni]) < np.linalg.norm(J[:, nj]) else (nj, ni)
-        out.append((names[weak], names[strong], float(C[i, j])))
-        keep.remove(weak)
-    return out
-
-
-def _filtered_inputs(trial: Trial, f_hz: float) -> Trial:
-    """The trial with its torque columns zero-phase low-passed at ``f_hz``."""
-    from scipy.signal import butter, sosfiltfilt
-
-    nyq = 0.5 / trial.dt
-    if not 0 < f_hz < nyq:
-        raise ConfigError(f"input_filter_hz must be in (0, {nyq:g}) Hz, got {f_hz!r}")
-    sos = butter(4, f_hz / nyq, output="sos")
-    cols = dict(trial.columns)
-    for role in ("tau_swing", "tau_gen"):
-        if role in cols and cols[role].size > 30:
-            cols[role] = sosfiltfilt(sos, cols[role])
-    return Trial(trial.t, cols, trial.metadata, trial.warnings, trial.config, trial.source)
-
-
-def _default_weights(trials, channels):
-    """1 / RMS of each measured channel over the training trials."""
-    w = {}
-    for ch in channels:
-        vals = [t.columns[ch] for t in trials if t.has(ch)]
-        if not vals:
-            continue
-        y = np.concatenate(vals)
-        s = float(np.sqrt(np.mean((y - y.mean()) ** 2)))
-        w[ch] = 1.0 / s if s > 0 else 1.0
-    return w
 
 
 def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = None,
@@ -382,9 +146,9 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         if missing:
             raise ConfigError(f"training trial {i + 1} has no {missing[0]} column")
     if input_filter_hz is not None:
-        train = [_filtered_inputs(t, input_filter_hz) for t in train]
+        train = [filtered_inputs(t, input_filter_hz) for t in train]
     channels = [c for c in MEASURED[config] if any(t.has(c) for t in train)]
-    w = _default_weights(train, channels)
+    w = default_weights(train, channels)
     for ch, f in (weights or {}).items():
         if ch not in w:
             raise ConfigError(f"weight for {ch!r}: not a measured channel of {config}")
@@ -402,13 +166,13 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     # optimiser does not creep along a ridge it cannot resolve
     auto_held = []
     if free is None and len(free_names) > 1:
-        probe = _Problem(config, init, free_names, list(train), w, segment_s, decimate * 5,
+        probe = ResidualProblem(config, init, free_names, list(train), w, segment_s, decimate * 5,
                          0.0, None, cancel, "probe", stride=4)
         Jp = probe.jac(probe.z_init)
         # the structural ridges (masses against lengths) are exact and are reported as
         # combinations; look for other degeneracies with the masses taken out
         keep = [i for i, n in enumerate(free_names) if n not in REFERENCE[config]]
-        auto_held = _degenerate(Jp[:, keep], [free_names[i] for i in keep])
+        auto_held = degenerate_pairs(Jp[:, keep], [free_names[i] for i in keep])
         free_names = [n for n in free_names if n not in {a for a, _, _ in auto_held}]
         probe_sims = probe.simulations
     else:
@@ -432,7 +196,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
 
     def run_stage(si, label, seg, iters, names, start):
         nonlocal total_sims, total_iter
-        problem = _Problem(config, start, names, list(train), w, seg, decimate,
+        problem = ResidualProblem(config, start, names, list(train), w, seg, decimate,
                            regularisation, progress, cancel, label)
         r0 = problem.fun(problem.z_init)
         if si == 0 and np.any(np.abs(r0) >= 1e3 - 1e-9):
@@ -463,7 +227,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     def lengths_at_bound(sol_):
         lo_, hi_ = state["problem"].bounds
         return [n for n, z, l, h in zip(opt_free, sol_.x, lo_, hi_)
-                if n in _HIDDEN[config] and min(z - l, h - z) < 1e-6 * max(1.0, abs(z))]
+                if n in HIDDEN[config] and min(z - l, h - z) < 1e-6 * max(1.0, abs(z))]
 
     for si, (label, seg, iters) in enumerate(stages_plan):
         current, sol = run_stage(si, label, seg, iters, opt_free, current)
@@ -543,7 +307,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     considered = [a for a, _, _ in auto_held] + ([] if released else ridge_held)
     cov_combo = cov  # the combinations do not move along the ridges of the held masses
     if considered:
-        hp = _Problem(config, current, considered, list(train), w, stages[-1]["segment_s"],
+        hp = ResidualProblem(config, current, considered, list(train), w, stages[-1]["segment_s"],
                       decimate, 0.0, None, cancel, "consider")
         Jh = hp.jac(hp.z_init)[:n_data]  # columns per unit of scaled held parameter
         total_sims += hp.simulations
@@ -561,7 +325,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     est = np.array([current[n] for n in free_names])
 
     warnings_, identifiable = [], {n: True for n in free_names}
-    hidden_all = set(_HIDDEN[config])
+    hidden_all = set(HIDDEN[config])
     hidden = hidden_all & set(free_names)
     seen = [c for c, (_, mem) in COMBINATIONS[config].items() if set(mem) & hidden]
     for a, b, rho in auto_held:

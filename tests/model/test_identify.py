@@ -78,7 +78,7 @@ def test_short_pendulum_identification_and_flags():
 def test_cancel_stops_between_simulation_chunks(monkeypatch):
     trials = bench_trials("pendulum", seed=2, duration=60.0)
     calls = {"n": 0, "after": 0, "flag": False}
-    import model.identify as mi
+    import model.residuals as mi
 
     real = mi.simulate_batch
 

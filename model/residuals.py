@@ -1,0 +1,196 @@
+"""The residuals an identification minimises: segmented or full-length simulation.
+
+A :class:`ResidualProblem` holds the training trials cut into segments (each started from
+the measured state at its start; one segment per trial for a full-length stage), the
+channel weights and the parameter scaling, and evaluates scaled residuals and their
+finite-difference Jacobian with the parallel batch simulator, in chunks of about a second
+of work so that a cancel request is seen quickly.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .configs import MEASURED
+from .errors import ConfigError, IdentificationCancelled
+from .params import ParamSet
+from .simulate import simulate_batch
+from .trials import Trial
+
+__all__ = ["ResidualProblem", "filtered_inputs", "default_weights", "check_cancel"]
+
+
+def check_cancel(cancel) -> None:
+    """Raise IdentificationCancelled if the cancel callable says so."""
+    if cancel is not None and cancel():
+        raise IdentificationCancelled("identification cancelled")
+
+
+def _segments(trial: Trial, config: str, seg_n: int, decim: int, channels):
+    """(x0 rows, start indices) of the segments of one trial, measured states at starts."""
+    n = trial.n
+    starts = list(range(0, n - seg_n + 1, seg_n)) if seg_n < n else [0]
+    x0 = []
+    for s in starts:
+        row = np.zeros(4)
+        for j, ch in enumerate(("theta_swing", "theta_rel", "omega_swing", "omega_rel")):
+            if trial.has(ch):
+                row[j] = trial.columns[ch][s]
+            elif ch.startswith("omega"):  # no velocity measured: difference the angle
+                ang = "theta" + ch[5:]
+                if trial.has(ang):
+                    a = trial.columns[ang]
+                    k = min(s + 1, n - 1)
+                    row[j] = (a[k] - a[max(k - 1, 0)]) / trial.dt
+        x0.append(row)
+    return np.array(x0), starts
+
+
+class ResidualProblem:
+    """Scaled residuals of one stage (segmented or full length)."""
+
+    def __init__(self, config, base: ParamSet, free, trials, weights, seg_s, decim,
+                 reg, progress, cancel, stage_label, stride=1):
+        self.config = config
+        self.base = base
+        self.free = list(free)
+        self.trials = trials
+        self.reg = reg
+        self.progress = progress
+        self.cancel = cancel
+        self.label = stage_label
+        self.simulations = 0
+        self.evaluations = 0
+        self.channels = [c for c in MEASURED[config]]
+        dt = trials[0].dt
+        if any(abs(t.dt - dt) > 1e-9 * dt for t in trials):
+            raise ConfigError("all trials of one identification need the same sample rate")
+        self.dt = dt
+        # one batch group per distinct segment length
+        self.groups = []
+        self.blocks = []  # residual block sizes, per trial and channel, in order
+        for ti, tr in enumerate(trials):
+            seg_n = tr.n if seg_s is None else max(int(round(seg_s / dt)), 10)
+            seg_n = min(seg_n, tr.n)
+            X0, starts = _segments(tr, config, seg_n, decim, self.channels)
+            X0, starts = X0[::stride], starts[::stride]
+            ys, ws = [], []
+            for ch in self.channels:
+                if not tr.has(ch):
+                    continue
+                y = tr.columns[ch]
+                ys.append((ch, np.stack([y[s:s + seg_n][::decim] for s in starts])))
+                self.blocks.append(ys[-1][1].size)
+                ws.append(weights[ch])
+            U_sw = np.stack([tr.get("tau_swing")[s:s + seg_n] for s in starts])
+            U_gen = np.stack([tr.get("tau_gen")[s:s + seg_n] for s in starts])
+            self.groups.append({"trial": ti, "X0": X0, "U_sw": U_sw, "U_gen": U_gen,
+                                "ys": ys, "ws": ws, "seg_n": seg_n})
+        self.decim = decim
+        self.n_runs = sum(g["X0"].shape[0] for g in self.groups)
+        # scaling: parameters in units of their initial magnitude (or bound width)
+        self.scale = np.array([abs(base[n]) if base[n] != 0 else
+                               0.5 * (base.bounds[n][1] - base.bounds[n][0]) for n in free])
+        self.scale[~np.isfinite(self.scale) | (self.scale == 0)] = 1.0
+        self.z_init = np.array([base[n] for n in free]) / self.scale
+        lo = np.array([base.bounds[n][0] for n in free]) / self.scale
+        hi = np.array([base.bounds[n][1] for n in free]) / self.scale
+        self.bounds = (lo, hi)
+        self.n_res = None
+
+    def params_at(self, z) -> ParamSet:
+        vals = {n: float(v) for n, v in zip(self.free, z * self.scale)}
+        return self.base.replace(**vals)
+
+    def _check_cancel(self):
+        check_cancel(self.cancel)
+
+    def simulate_sets(self, zs) -> list[np.ndarray]:
+        """Residual vectors for several parameter points, in parallel batches."""
+        psets = [self.params_at(z) for z in zs]
+        res = [[] for _ in zs]
+        for g in self.groups:
+            m = g["X0"].shape[0]
+            # chunks of about a second of work, so a cancel is seen quickly
+            per_run = g["seg_n"] * 2.5e-7 * (2.0 if self.config == "system" else 1.0)
+            chunk = max(1, int(1.0 / max(per_run, 1e-9)))
+            jobs = [(k, r) for k in range(len(zs)) for r in range(m)]
+            outs = {}
+            for c0 in range(0, len(jobs), chunk):
+                self._check_cancel()
+                part = jobs[c0:c0 + chunk]
+                out, status = simulate_batch(
+                    self.config, [psets[k] for k, _ in part], tau_swing=g["U_sw"],
+                    tau_gen=g["U_gen"], dt=self.dt, x0=g["X0"][[r for _, r in part]],
+                    input_index=[r for _, r in part])
+                self.simulations += len(part)
+                for (k, r), o, st in zip(part, out, status):
+                    outs[(k, r)] = (o, st)
+            for k in range(len(zs)):
+                for (ch, y), w in zip(g["ys"], g["ws"]):
+                    j = ("theta_swing", "theta_rel", "omega_swing", "omega_rel").index(ch)
+                    sim = np.stack([outs[(k, r)][0][::self.decim, j] for r in range(m)])
+                    bad = np.array([outs[(k, r)][1] >= 0 for r in range(m)])
+                    r_ = (sim - y) * w
+                    if bad.any():  # a diverged run: a large finite penalty, never NaN
+                        r_[bad] = 1e3
+                    res[k].append(r_.ravel())
+        out = []
+        for k, z in enumerate(zs):
+            r = np.concatenate(res[k])
+            if self.reg > 0:
+                r = np.concatenate([r, math.sqrt(self.reg * r.size) * (z - self.z_init)])
+            out.append(r)
+        self.evaluations += len(zs)
+        return out
+
+    def fun(self, z):
+        return self.simulate_sets([z])[0]
+
+    def jac(self, z):
+        h = 1e-6 * np.maximum(np.abs(z), 1e-2)
+        lo, hi = self.bounds
+        pts = []
+        steps = []
+        for j in range(z.size):
+            hj = h[j] if z[j] + h[j] <= hi[j] else -h[j]
+            zj = z.copy()
+            zj[j] += hj
+            pts.append(zj)
+            steps.append(hj)
+        r0 = self.fun(z)
+        rs = self.simulate_sets(pts)
+        J = np.empty((r0.size, z.size))
+        for j, (rj, hj) in enumerate(zip(rs, steps)):
+            J[:, j] = (rj - r0) / hj
+        return J
+
+
+def filtered_inputs(trial: Trial, f_hz: float) -> Trial:
+    """The trial with its torque columns zero-phase low-passed at ``f_hz``."""
+    from scipy.signal import butter, sosfiltfilt
+
+    nyq = 0.5 / trial.dt
+    if not 0 < f_hz < nyq:
+        raise ConfigError(f"input_filter_hz must be in (0, {nyq:g}) Hz, got {f_hz!r}")
+    sos = butter(4, f_hz / nyq, output="sos")
+    cols = dict(trial.columns)
+    for role in ("tau_swing", "tau_gen"):
+        if role in cols and cols[role].size > 30:
+            cols[role] = sosfiltfilt(sos, cols[role])
+    return Trial(trial.t, cols, trial.metadata, trial.warnings, trial.config, trial.source)
+
+
+def default_weights(trials, channels):
+    """1 / RMS of each measured channel over the training trials."""
+    w = {}
+    for ch in channels:
+        vals = [t.columns[ch] for t in trials if t.has(ch)]
+        if not vals:
+            continue
+        y = np.concatenate(vals)
+        s = float(np.sqrt(np.mean((y - y.mean()) ** 2)))
+        w[ch] = 1.0 / s if s > 0 else 1.0
+    return w
