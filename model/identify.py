@@ -268,7 +268,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     if not released:
         free_names = opt_free
     problem = state["problem"]
-    z_final, J_final, r_final = sol.x, sol.jac, sol.fun
+    J_final, r_final = sol.jac, sol.fun
 
     # uncertainty from the last stage's Jacobian (regularisation rows excluded)
     n_data = r_final.size - (len(free_names) if regularisation > 0 else 0)

@@ -6,7 +6,7 @@ import pytest
 import model
 from model import SpringCurve, default_params, equilibrium, simulate, total_energy
 from model.state import to_global
-from model.configs import config_code, variant_code
+from model.configs import config_code
 from model.dynamics import rhs
 from model.lti import frequency_response, lti
 
