@@ -141,6 +141,7 @@ def _cmd_demo(args) -> int:
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     print("ipwec demo: the three default models, linear against nonlinear")
+    print("  (a first run compiles the simulator, some 15-30 s; the code is cached afterwards)")
     for config in configs.CONFIGS:
         params = default_params(config)
         freqs = ", ".join(f"{m['natural_frequency_hz']:.3f} Hz (zeta {m['damping_ratio']:.4f})"
