@@ -103,12 +103,13 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     ``method``: ``segmented+full`` (default), ``segmented`` or ``full``.
     ``input_filter_hz``: the measured torques are low-passed (zero phase, 4th-order
     Butterworth) at this frequency before simulation, far above the excitation band:
-    transducer noise fed through the model would otherwise bias the inertias upward
-    (errors in variables). None feeds the torques as measured.
+    transducer noise fed through the model biases the estimates (errors in variables);
+    filtering shrinks that bias but does not remove it (about 1e-4 relative remains on
+    emulated trials). None feeds the torques as measured.
     ``regularisation``: weight of a penalty pulling scaled parameters toward ``init``; the
-    default 1e-8 is far too weak to move an estimate the data determine (a relative bias
-    of about 1e-5), but it pins the directions the data cannot see (the structural
-    ridges), so the optimiser stops instead of wandering along them.
+    default 1e-8 is far too weak to move an estimate the data determine, but it pins the
+    directions the data cannot see, so the optimiser stops instead of wandering along
+    them.
     ``progress(fraction, message)`` is called after each cost evaluation; ``cancel()``
     returning True stops the work within about a second (IdentificationCancelled).
     Raises SimulationDiverged if the model diverges at the starting values.
@@ -166,8 +167,8 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     # optimiser does not creep along a ridge it cannot resolve
     auto_held = []
     if free is None and len(free_names) > 1:
-        probe = ResidualProblem(config, init, free_names, list(train), w, segment_s, decimate * 5,
-                         0.0, None, cancel, "probe", stride=4)
+        probe = ResidualProblem(config, init, free_names, list(train), w, segment_s,
+                                decimate * 5, 0.0, None, cancel, "probe", stride=4)
         Jp = probe.jac(probe.z_init)
         # the structural ridges (masses against lengths) are exact and are reported as
         # combinations; look for other degeneracies with the masses taken out
@@ -180,7 +181,8 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
 
     # each structural ridge (a mass against the lengths that only appear multiplied by
     # it) is held at the initial mass while optimising, which removes the exactly flat
-    # directions; if that pushes a length onto a bound, the masses are released again
+    # directions; if that pushes a length onto a bound, the mass is moved (up to three
+    # times) and, as a last resort, released for a final full-length stage
     ridge_held = []
     if free is None:
         for m in REFERENCE[config]:
@@ -197,7 +199,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     def run_stage(si, label, seg, iters, names, start):
         nonlocal total_sims, total_iter
         problem = ResidualProblem(config, start, names, list(train), w, seg, decimate,
-                           regularisation, progress, cancel, label)
+                                  regularisation, progress, cancel, label)
         r0 = problem.fun(problem.z_init)
         if si == 0 and np.any(np.abs(r0) >= 1e3 - 1e-9):
             raise SimulationDiverged(
@@ -307,8 +309,8 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     considered = [a for a, _, _ in auto_held] + ([] if released else ridge_held)
     cov_combo = cov  # the combinations do not move along the ridges of the held masses
     if considered:
-        hp = ResidualProblem(config, current, considered, list(train), w, stages[-1]["segment_s"],
-                      decimate, 0.0, None, cancel, "consider")
+        hp = ResidualProblem(config, current, considered, list(train), w,
+                             stages[-1]["segment_s"], decimate, 0.0, None, cancel, "consider")
         Jh = hp.jac(hp.z_init)[:n_data]  # columns per unit of scaled held parameter
         total_sims += hp.simulations
         S = A_inv @ (J.T @ Jh)
