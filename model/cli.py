@@ -1,4 +1,4 @@
-"""The ``ipwec`` command line: simulate, modes, signal, demo.
+"""The ``ipwec`` command line: simulate, modes, signal, bench, identify, reproduce, demo, gap.
 
 Every command reads and writes SPEC files (trial CSV, parameter JSON); a bad input ends
 with ``error: ...`` naming the problem and exit status 2, never a traceback.
@@ -339,6 +339,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out-dir", default="out/demo")
     d.add_argument("--seed", type=int, default=1)
     d.set_defaults(func=_cmd_demo)
+
+    from .cli_gap import add_gap_commands
+    add_gap_commands(sub)
     return ap
 
 

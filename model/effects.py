@@ -24,7 +24,8 @@ from typing import Mapping
 from . import layout as L
 from .errors import ParameterError
 
-__all__ = ["Effect", "CATALOGUE", "parse_effect", "effect_slots"]
+__all__ = ["Effect", "CATALOGUE", "parse_effect", "effect_slots", "locations_in",
+           "qualified", "split_qualified"]
 
 
 @dataclass(frozen=True)
@@ -38,30 +39,36 @@ class EffectSpec:
     slots: Mapping[str, tuple[int, ...]]
     #: physical limits: lower bound of each parameter (inclusive unless "positive")
     positive: tuple[bool, ...]
+    #: the range a diagnosis searches for each parameter (SI)
+    search: tuple[tuple[float, float], ...] = ()
 
 
 CATALOGUE: dict[str, EffectSpec] = {
     "quadratic_drag": EffectSpec(
         "quadratic_drag", ("swing", "pendulum"), ("c_q",), ("N m s^2/rad^2",),
-        "joint torque -c_q w|w|", {"swing": (L.CQ_SW,), "pendulum": (L.CQ_PD,)}, (False,)),
+        "joint torque -c_q w|w|", {"swing": (L.CQ_SW,), "pendulum": (L.CQ_PD,)}, (False,),
+        ((0.0, 20.0),)),
     "stribeck_friction": EffectSpec(
         "stribeck_friction", ("swing", "pendulum"), ("d_mu", "v_s"), ("N m", "rad/s"),
         "Coulomb level mu -> mu + d_mu exp(-(w/v_s)^2)",
-        {"swing": (L.DMU_SW, L.VS_SW), "pendulum": (L.DMU_PD, L.VS_PD)}, (False, True)),
+        {"swing": (L.DMU_SW, L.VS_SW), "pendulum": (L.DMU_PD, L.VS_PD)}, (False, True),
+        ((0.0, 5.0), (1e-3, 2.0))),
     "backlash": EffectSpec(
         "backlash", ("pendulum",), ("delta",), ("rad",),
         "dead zone on the spring shaft of half-width delta", {"pendulum": (L.DELTA,)},
-        (False,)),
+        (False,), ((0.0, 0.2),)),
     "spring_stiffness": EffectSpec(
         "spring_stiffness", ("pendulum",), ("k_3",), ("N m/rad^3",),
-        "spring curve T_s -> T_s + k_3 theta^3", {"pendulum": (L.K3,)}, (None,)),
+        "spring curve T_s -> T_s + k_3 theta^3", {"pendulum": (L.K3,)}, (None,),
+        ((-100.0, 100.0),)),
     "input_delay": EffectSpec(
         "input_delay", ("tau_swing", "tau_gen"), ("d",), ("s",),
         "that input is applied d seconds late", {"tau_swing": (L.D_SW,), "tau_gen": (L.D_GEN,)},
-        (False,)),
+        (False,), ((0.0, 0.2),)),
     "cogging_torque": EffectSpec(
         "cogging_torque", ("pendulum",), ("A", "n"), ("N m", "per rev"),
-        "joint torque -A sin(n theta_rel)", {"pendulum": (L.COG_A, L.COG_N)}, (False, True)),
+        "joint torque -A sin(n theta_rel)", {"pendulum": (L.COG_A, L.COG_N)}, (False, True),
+        ((0.0, 5.0), (1.0, 100.0))),
 }
 
 #: which locations exist in which configuration
@@ -155,6 +162,28 @@ def parse_effect(text: str) -> Effect:
         except ValueError:
             raise ParameterError(f"--effect {text!r}: {v!r} is not a number", k.strip()) from None
     return Effect(name.strip(), loc.strip(), params)
+
+
+def locations_in(config: str) -> tuple[str, ...]:
+    """The effect locations that exist in ``config``."""
+    return _CONFIG_LOCATIONS[config]
+
+
+def qualified(name: str, location: str, param: str) -> str:
+    """The name an estimable effect parameter goes by: ``NAME:LOCATION:param``."""
+    return f"{name}:{location}:{param}"
+
+
+def split_qualified(text: str) -> tuple[str, str, str]:
+    """(effect, location, param) of a qualified effect parameter name."""
+    parts = text.split(":")
+    if len(parts) != 3 or parts[0] not in CATALOGUE or parts[2] not in CATALOGUE[parts[0]].params:
+        raise ParameterError(f"{text!r} is not an effect parameter (NAME:LOCATION:param, e.g. "
+                             f"quadratic_drag:pendulum:c_q)", text)
+    if parts[1] not in CATALOGUE[parts[0]].locations:
+        raise ParameterError(f"effect {parts[0]} applies at "
+                             f"{', '.join(CATALOGUE[parts[0]].locations)}, not {parts[1]!r}", text)
+    return parts[0], parts[1], parts[2]
 
 
 def effect_slots(effect: Effect) -> dict[str, int]:

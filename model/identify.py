@@ -38,6 +38,8 @@ from .params import ParamSet, initial_params, param_specs
 from .residuals import ResidualProblem, default_weights, filtered_inputs
 from .trials import Trial
 
+BATCH_S = 30.0  # batch length of the batch-means covariance, s (>> the ~5 s memory of pendulum)
+
 __all__ = ["identify", "IdentifyResult", "IdentificationCancelled", "COMBINATIONS",
            "combination_values"]
 
@@ -287,9 +289,9 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     inv = (Vt.T / np.where(sv > rank_tol, sv**2, np.inf)) @ Vt
     A_inv = inv / np.outer(col, col)  # (J^T J)^-1 in scaled parameters
     # The residuals are coloured (input noise filtered by the dynamics), so the covariance
-    # is the batch-means sandwich A^-1 (sum_c g_c g_c^T) A^-1 over ~10 s chunks, g_c = J_c^T
+    # is the batch-means sandwich A^-1 (sum_c g_c g_c^T) A^-1 over BATCH_S chunks, g_c = J_c^T
     # r_c, never below the white-noise value s^2 A^-1.
-    chunk = max(50, int(round(10.0 / (problem.dt * decimate))))
+    chunk = max(50, int(round(BATCH_S / (problem.dt * decimate))))
     B = np.zeros((J.shape[1], J.shape[1]))
     i0 = 0
     for size in problem.blocks:

@@ -20,7 +20,7 @@ import numpy as np
 
 from . import layout
 from .configs import check_config
-from .effects import Effect
+from .effects import CATALOGUE, Effect, split_qualified
 from .errors import ParameterError
 from .spring import SpringCurve, k_avg
 
@@ -209,11 +209,25 @@ class ParamSet:
 
     # ---- access ----------------------------------------------------------------------
     def __getitem__(self, name: str) -> float:
+        if ":" in name:  # an effect parameter, NAME:LOCATION:param
+            eff, loc, par = split_qualified(name)
+            for e in self.effects:
+                if e.name == eff and e.location == loc:
+                    return e.params[par]
+            raise ParameterError(f"effect {eff} at {loc} is not in this parameter set", name)
         try:
             return self.values[name]
         except KeyError:
             raise ParameterError(
                 f"unknown parameter {name!r} for config {self.config!r}", name) from None
+
+    def bound(self, name: str) -> tuple[float, float]:
+        """Bounds of a parameter; an effect parameter's are the catalogue's search range."""
+        if ":" in name:
+            eff, _, par = split_qualified(name)
+            spec = CATALOGUE[eff]
+            return spec.search[spec.params.index(par)]
+        return self.bounds[name]
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -227,13 +241,23 @@ class ParamSet:
         b = dict(self.bounds)
         b.update(bounds or {})
         v = dict(self.values)
-        for name in values:
-            if name not in v:
+        effects = list(self.effects if effects is None else effects)
+        for name, val in values.items():
+            if ":" in name:  # NAME:LOCATION:param of an effect already in the set
+                eff, loc, par = split_qualified(name)
+                for i, e in enumerate(effects):
+                    if e.name == eff and e.location == loc:
+                        effects[i] = Effect(eff, loc, {**e.params, par: val})
+                        break
+                else:
+                    raise ParameterError(f"effect {eff} at {loc} is not in this parameter "
+                                         f"set; add it with effects=[...]", name)
+            elif name not in v:
                 raise ParameterError(
                     f"unknown parameter {name!r} for config {self.config!r}", name)
-        v.update(values)
-        return ParamSet(self.config, v, b, spring or self.spring,
-                        self.effects if effects is None else tuple(effects))
+            else:
+                v[name] = val
+        return ParamSet(self.config, v, b, spring or self.spring, tuple(effects))
 
     @property
     def k_avg(self) -> float:

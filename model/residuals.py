@@ -92,11 +92,11 @@ class ResidualProblem:
         self.n_runs = sum(g["X0"].shape[0] for g in self.groups)
         # scaling: parameters in units of their initial magnitude (or bound width)
         self.scale = np.array([abs(base[n]) if base[n] != 0 else
-                               0.5 * (base.bounds[n][1] - base.bounds[n][0]) for n in free])
+                               0.5 * (base.bound(n)[1] - base.bound(n)[0]) for n in free])
         self.scale[~np.isfinite(self.scale) | (self.scale == 0)] = 1.0
         self.z_init = np.array([base[n] for n in free]) / self.scale
-        lo = np.array([base.bounds[n][0] for n in free]) / self.scale
-        hi = np.array([base.bounds[n][1] for n in free]) / self.scale
+        lo = np.array([base.bound(n)[0] for n in free]) / self.scale
+        hi = np.array([base.bound(n)[1] for n in free]) / self.scale
         self.bounds = (lo, hi)
         self.n_res = None
 
@@ -109,14 +109,34 @@ class ResidualProblem:
 
     def simulate_sets(self, zs) -> list[np.ndarray]:
         """Residual vectors for several parameter points, in parallel batches."""
-        psets = [self.params_at(z) for z in zs]
-        res = [[] for _ in zs]
+        res = self.residuals_for([self.params_at(z) for z in zs])
+        out = []
+        for r, z in zip(res, zs):
+            if self.reg > 0:
+                r = np.concatenate([r, math.sqrt(self.reg * r.size) * (z - self.z_init)])
+            out.append(r)
+        self.evaluations += len(zs)
+        return out
+
+    def segment_index(self) -> np.ndarray:
+        """For each residual entry, the number of the segment (over all trials) it is in."""
+        idx, base = [], 0
+        for g in self.groups:
+            m = g["X0"].shape[0]
+            for _, y in g["ys"]:
+                idx.append(np.repeat(np.arange(base, base + m), y.shape[1]))
+            base += m
+        return np.concatenate(idx)
+
+    def residuals_for(self, psets) -> list[np.ndarray]:
+        """Weighted residual vectors (no regularisation rows) for several parameter sets."""
+        res = [[] for _ in psets]
         for g in self.groups:
             m = g["X0"].shape[0]
             # chunks of about a second of work, so a cancel is seen quickly
             per_run = g["seg_n"] * 2.5e-7 * (2.0 if self.config == "system" else 1.0)
             chunk = max(1, int(1.0 / max(per_run, 1e-9)))
-            jobs = [(k, r) for k in range(len(zs)) for r in range(m)]
+            jobs = [(k, r) for k in range(len(psets)) for r in range(m)]
             outs = {}
             for c0 in range(0, len(jobs), chunk):
                 self._check_cancel()
@@ -128,7 +148,7 @@ class ResidualProblem:
                 self.simulations += len(part)
                 for (k, r), o, st in zip(part, out, status):
                     outs[(k, r)] = (o, st)
-            for k in range(len(zs)):
+            for k in range(len(psets)):
                 for (ch, y), w in zip(g["ys"], g["ws"]):
                     j = ("theta_swing", "theta_rel", "omega_swing", "omega_rel").index(ch)
                     sim = np.stack([outs[(k, r)][0][::self.decim, j] for r in range(m)])
@@ -137,14 +157,7 @@ class ResidualProblem:
                     if bad.any():  # a diverged run: a large finite penalty, never NaN
                         r_[bad] = 1e3
                     res[k].append(r_.ravel())
-        out = []
-        for k, z in enumerate(zs):
-            r = np.concatenate(res[k])
-            if self.reg > 0:
-                r = np.concatenate([r, math.sqrt(self.reg * r.size) * (z - self.z_init)])
-            out.append(r)
-        self.evaluations += len(zs)
-        return out
+        return [np.concatenate(rk) for rk in res]
 
     def fun(self, z):
         return self.simulate_sets([z])[0]

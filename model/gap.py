@@ -1,0 +1,294 @@
+"""Sim-to-real gap diagnosis: where the model misses, which effect causes it, how far it shrinks.
+
+:func:`diagnose` takes training trials (to fit anything), validation trials (never fitted,
+only scored) and optionally a baseline parameter set (otherwise it identifies one on the
+training trials with :func:`model.identify.identify`), and returns a JSON-ready report:
+
+- ``where``: the baseline residual split by channel, frequency band, motion regime and time
+  window, against the noise floor (:mod:`model.gap_where`);
+- ``candidates``: every catalogue effect at every location of the configuration, screened
+  against the training residual (:mod:`model.gap_screen`), the leaders re-identified on the
+  training trials and scored on the validation trials;
+- ``verdict``: the effect (or effects) the data demand, ``none`` when the baseline is within
+  the noise, or ``unexplained`` when a significant gap remains that no effect closes;
+- ``shrink``: validation fit per channel before, after and at the noise-limited ceiling,
+  and the share of the gap closed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+
+from .configs import MEASURED, check_config
+from .errors import ConfigError
+from .evaluate import simulate_trial
+from .gap_screen import JOINT_PARAMS, candidate_list, refit, screen
+from .gap_where import describe, noise_floor, where_splits
+from .identify import identify
+from .params import ParamSet
+from .residuals import ResidualProblem, check_cancel, default_weights, filtered_inputs
+from .trials import Trial
+
+__all__ = ["diagnose", "GapResult", "DECISION"]
+
+#: decision thresholds (documented in the report under "decision")
+DECISION = {
+    # a screened candidate goes on to re-identification when its dBIC is above this
+    "screen_dbic": 10.0,
+    # how many screened candidates are re-identified, and only those whose screen explains
+    # at least this share of what the leader explains
+    "refit_top": 3,
+    "refit_share": 0.25,
+    # iteration caps of the baseline identification (segmented, full) and of a refit
+    "baseline_iterations": 12,
+    "baseline_refine": 4,
+    "refit_iterations": 8,
+    "full_iterations": 5,
+    # a second effect is looked for when the first closes less than this share
+    "second_below": 0.9,
+    # the validation gap counts as significant when the residual energy exceeds the floor
+    # by this factor
+    "gap_ratio": 1.10,
+    # an effect is accepted when it closes at least this share of the validation gap
+    "accept_closure": 0.5,
+    # a second effect is accepted when it adds at least this much closure
+    "second_closure": 0.15,
+}
+
+
+def _energies(trials, sims, floors, channels):
+    """Per channel: residual energy, floor energy and signal energy over the trials."""
+    out = {}
+    for ch in channels:
+        e = f = s = 0.0
+        for name, tr in trials.items():
+            if not tr.has(ch):
+                continue
+            y = tr.get(ch)
+            r = y - sims[name].channel(ch)
+            e += float(r @ r)
+            f += floors[name][ch]["variance"] * y.size
+            s += float(((y - y.mean()) ** 2).sum())
+        out[ch] = (e, f, s)
+    return out
+
+
+def _fits(energies):
+    """Fit % per channel from residual energy, and the noise-limited ceiling."""
+    fit, ceil = {}, {}
+    for ch, (e, f, s) in energies.items():
+        fit[ch] = 100.0 * (1.0 - math.sqrt(e / s)) if s > 0 else 0.0
+        ceil[ch] = 100.0 * (1.0 - math.sqrt(f / s)) if s > 0 else 0.0
+    return fit, ceil
+
+
+def _normalised(energies) -> tuple[float, float]:
+    """Residual and floor energy summed over channels, each relative to its signal."""
+    e = sum(v[0] / v[2] for v in energies.values() if v[2] > 0)
+    f = sum(v[1] / v[2] for v in energies.values() if v[2] > 0)
+    return e, f
+
+
+def _closure(e0, e1, f) -> float:
+    gap = e0 - f
+    return float((e0 - e1) / gap) if gap > 0 else 0.0
+
+
+def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *,
+             baseline: ParamSet | None = None, effects: list[str] | None = None,
+             seed: int = 0, progress: Callable[[float, str], None] | None = None,
+             cancel: Callable[[], bool] | None = None) -> dict:
+    """Diagnose the gap of ``config``'s model on these trials (see the module docstring)."""
+    t_start = time.perf_counter()
+    check_config(config)
+    if not train:
+        raise ConfigError("gap diagnosis needs at least one training trial")
+    if not validation:
+        raise ConfigError("gap diagnosis needs at least one validation trial; the "
+                          "validation trials are never fitted, only scored")
+    pairs = candidate_list(config, effects)
+    timings = {}
+
+    def report(frac, msg):
+        if progress is not None:
+            progress(min(max(frac, 0.0), 0.99), msg)
+
+    # 1. the baseline
+    t0 = time.perf_counter()
+    if baseline is None:
+        # a baseline that lacks an effect converges slowly and no better for it: cap its
+        # iterations (a baseline without a gap converges well within them)
+        res = identify(config, list(train), max_iterations=DECISION["baseline_iterations"],
+                       refine_iterations=DECISION["baseline_refine"],
+                       progress=lambda f, m: report(0.4 * f, "baseline: " + m), cancel=cancel)
+        baseline = res.params
+        base_free = list(res.free)
+        base_info = {"source": "identified on the training trials", "method": res.method,
+                     "warnings": res.warnings}
+    else:
+        if baseline.config != config:
+            raise ConfigError(f"baseline parameters are for {baseline.config!r}, not {config!r}")
+        base_free = [n for loc in JOINT_PARAMS.values() for n in loc if n in baseline.names]
+        base_free = list(dict.fromkeys(base_free))
+        base_info = {"source": "given", "method": None, "warnings": []}
+    timings["baseline_s"] = time.perf_counter() - t0
+    check_cancel(cancel)
+
+    # 2. where: residuals of the baseline against the noise floor
+    t0 = time.perf_counter()
+    report(0.42, "residuals and noise floor")
+    named = {f"train_{i + 1}": t for i, t in enumerate(train)}
+    named.update({f"validation_{i + 1}": t for i, t in enumerate(validation)})
+    role_of = {k: ("train" if k.startswith("train") else "validation") for k in named}
+    sims = {k: simulate_trial(t, config, baseline) for k, t in named.items()}
+    floors = {k: noise_floor(t, sims[k], config, baseline, seed=seed + i)
+              for i, (k, t) in enumerate(named.items())}
+    where = where_splits(config, named, sims, floors, role_of=role_of, params=baseline)
+    where["summary"] = describe(where)
+    vnames = [k for k in named if role_of[k] == "validation"]
+    vtrials = {k: named[k] for k in vnames}
+    channels = [c for c in MEASURED[config] if any(t.has(c) for t in validation)]
+    e_base = _energies(vtrials, {k: sims[k] for k in vnames}, {k: floors[k] for k in vnames},
+                       channels)
+    fit_before, fit_ceiling = _fits(e_base)
+    E0, F = _normalised(e_base)
+    gap_significant = E0 > DECISION["gap_ratio"] * F
+    timings["where_s"] = time.perf_counter() - t0
+
+    # 3. which: screen every candidate, re-identify the leaders, score on validation
+    t0 = time.perf_counter()
+    report(0.5, "screening the effect catalogue")
+    ftrain = [filtered_inputs(t, 20.0) for t in train]
+    w = default_weights(ftrain, [c for c in MEASURED[config] if any(t.has(c) for t in ftrain)])
+    problem = ResidualProblem(config, baseline, base_free, ftrain, w, 10.0, 20, 0.0, None,
+                              cancel, "screen")
+    screened = screen(problem, baseline, pairs)
+    timings["screen_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    leaders = [c for c in screened if c.sign_ok and c.dbic > DECISION["screen_dbic"]]
+    leaders = sorted(leaders, key=lambda c: -c.explained)[:DECISION["refit_top"]]
+    leaders = [c for c in leaders if c.explained >= DECISION["refit_share"] * leaders[0].explained]
+    evaluated = {}
+
+    def evaluate(effect_list, label, start=None, segmented=True, full=False):
+        p, info = refit(config, start or baseline, effect_list, base_free, ftrain, w,
+                        cancel=cancel, label=label, stride=2,
+                        iterations=DECISION["refit_iterations"] if segmented else 0,
+                        full_iterations=DECISION["full_iterations"] if full else 0)
+        vs = {k: simulate_trial(vtrials[k], config, p) for k in vnames}
+        e = _energies(vtrials, vs, {k: floors[k] for k in vnames}, channels)
+        fit, _ = _fits(e)
+        return {"params": p, "info": info, "fit": fit, "closure": _closure(E0, _normalised(e)[0], F),
+                "sims": vs}
+
+    # the leaders are ranked on a segmented re-identification; the chosen one is then
+    # refined on full-length simulations, as identification does
+    for i, c in enumerate(leaders):
+        report(0.55 + 0.3 * i / max(len(leaders), 1), f"re-identifying {c.effect} at {c.location}")
+        evaluated[c.key] = evaluate([c.as_effect()], f"refit {c.effect}")
+    timings["refit_s"] = time.perf_counter() - t0
+
+    # 4. verdict
+    ranked = sorted(evaluated.items(), key=lambda kv: -kv[1]["closure"])
+    chosen, best = [], None
+    if ranked and ranked[0][1]["closure"] >= DECISION["accept_closure"]:
+        key, best = ranked[0]
+        report(0.85, f"refining {key[0]} at {key[1]} on full-length simulations")
+        first = [e for e in best["params"].effects if (e.name, e.location) == key]
+        polished = evaluate(first, "refine", start=best["params"], segmented=False, full=True)
+        if polished["closure"] >= best["closure"]:
+            best = polished
+        chosen = [key]
+        # a second effect: screen again with the first in the model
+        E1 = best["closure"]
+        if E1 < DECISION["second_below"] and gap_significant:
+            report(0.9, "looking for a second effect")
+            p1 = best["params"]
+            prob2 = ResidualProblem(config, p1, base_free, ftrain, w, 10.0, 20, 0.0, None,
+                                    cancel, "screen 2")
+            second = [c for c in screen(prob2, p1, pairs) if c.sign_ok and
+                      c.dbic > DECISION["screen_dbic"] and c.key != key]
+            if second:
+                c2 = max(second, key=lambda c: c.explained)
+                first = [e for e in p1.effects if (e.name, e.location) == key]
+                both = evaluate(first + [c2.as_effect()], "refit two effects", start=p1,
+                                full=True)
+                if both["closure"] - E1 >= DECISION["second_closure"]:
+                    chosen.append(c2.key)
+                    best = both
+    if chosen:
+        second_best = next((v["closure"] for k, v in ranked if k not in chosen), 0.0)
+        confidence = max(0.0, min(1.0, best["closure"])) * (
+            1.0 - max(0.0, second_best) / max(best["closure"], 1e-9)) ** 0.5
+        verdict = {"effect": chosen[0][0], "location": chosen[0][1],
+                   "effects": [{"effect": k[0], "location": k[1]} for k in chosen],
+                   "confidence": round(float(confidence), 3)}
+    elif not gap_significant:
+        verdict = {"effect": "none", "location": None, "effects": [],
+                   "confidence": round(float(min(1.0, max(0.0, 1.0 - (E0 / F - 1.0) / (
+                       DECISION["gap_ratio"] - 1.0)))), 3) if F > 0 else 0.0}
+    else:
+        top = ranked[0][1]["closure"] if ranked else 0.0
+        verdict = {"effect": "unexplained", "location": None, "effects": [],
+                   "confidence": round(float(1.0 - max(0.0, min(1.0, top))), 3)}
+
+    fit_after = best["fit"] if best else dict(fit_before)
+    num = sum(fit_after[c] - fit_before[c] for c in channels)
+    den = sum(fit_ceiling[c] - fit_before[c] for c in channels)
+    shrink = {
+        "fit_before": fit_before, "fit_after": fit_after, "fit_ceiling": fit_ceiling,
+        "closure_pct": float(100.0 * num / den) if den > 0 else 0.0,
+        "closure_per_channel_pct": {c: float(100.0 * (fit_after[c] - fit_before[c]) /
+                                             (fit_ceiling[c] - fit_before[c]))
+                                    if fit_ceiling[c] > fit_before[c] else 0.0 for c in channels},
+        "gap_significant": bool(gap_significant),
+        "residual_to_floor": float(E0 / F) if F > 0 else None,
+    }
+
+    candidates = []
+    for c in sorted(screened, key=lambda c: (c.key not in evaluated,
+                                             -evaluated.get(c.key, {}).get("closure", 0.0),
+                                             -c.dbic)):
+        d = c.to_dict()
+        ev = evaluated.get(c.key)
+        if ev is not None:
+            eff = next(e for e in ev["params"].effects if (e.name, e.location) == c.key)
+            d["params"] = dict(eff.params)
+            d["validation_fit"] = ev["fit"]
+            d["score"] = ev["closure"]
+            d["refit"] = {k: v for k, v in ev["info"].items()}
+        else:
+            d["validation_fit"] = None
+            d["score"] = None
+        candidates.append(d)
+
+    timings["total_s"] = time.perf_counter() - t_start
+    report(1.0, "done")
+    doc = {
+        "config": config,
+        "baseline": {**base_info, "params": baseline.to_dict()},
+        "augmented": best["params"].to_dict() if best else None,
+        "where": where,
+        "candidates": candidates,
+        "verdict": verdict,
+        "shrink": shrink,
+        "decision": dict(DECISION),
+        "timings": {k: round(v, 2) for k, v in timings.items()},
+    }
+    return GapResult(doc, named, sims, best["sims"] if best else {}, floors)
+
+
+@dataclass
+class GapResult:
+    """The report (``document``, JSON-ready) and the trajectories behind its plots."""
+
+    document: dict
+    trials: dict  # name -> Trial (train_1.., validation_1..)
+    baseline_sims: dict  # name -> SimulationResult of the baseline
+    augmented_sims: dict  # validation name -> SimulationResult of the chosen model
+    floors: dict  # name -> channel -> noise floor

@@ -1,0 +1,308 @@
+"""Sim-to-real gap diagnosis, part "Where": where the residual of a baseline lies.
+
+The residual r = y - y_sim of each measured channel is compared with a noise floor
+(:func:`noise_floor`) and split (:func:`where_splits`) by channel, frequency band,
+operating regime (joint speed, velocity reversals, spring angle, input level) and time
+window. :func:`describe` says in one line where the gap lies.
+
+Floors: ``periodic`` (multisine trials: the period-to-period variation of the residual,
+in which any periodic model error cancels) or ``stated`` (a white sensor floor read off
+the residual above 50 Hz, plus the baseline's response to the transducer noise of the
+measured inputs, simulated). Each floor dict also carries ``dof``, the degrees of freedom
+of its PSD estimate per bin, used by the band tests.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from scipy import signal, stats
+
+from .configs import INPUTS, MEASURED
+from .evaluate import initial_state
+from .params import default_params
+from .simulate import simulate
+
+__all__ = ["BAND_EDGES", "CHANNEL_NAMES", "describe", "noise_floor", "where_splits"]
+
+BAND_EDGES = (0.0, 0.1, 0.3, 0.6, 1.0, 1.6, 2.5, 5.0, 20.0, 100.0)  # Hz, then Nyquist
+SPEED_EDGES = (0.0, 0.05, 0.3, 1.0, np.inf)  # rad/s
+THETA_MAG_EDGES = (0.0, 10.0, 25.0, 45.0, np.inf)  # deg
+CHANNEL_NAMES = {"theta_swing": "swing angle", "theta_rel": "pendulum angle",
+                 "omega_swing": "swing velocity", "omega_rel": "pendulum velocity"}
+SEGMENT_S = 20.0  # Welch segment length, s
+WHITE_BAND = (50.0, 400.0)  # Hz, where the floor is read as white
+REVERSAL_S = 0.1
+P_BAND = 1e-3  # band test level
+DOF_CAP = 1000.0  # bins and segments are not independent, nor is the floor exactly known
+_HANN_BINS = 2.0  # contiguous Hann bins carry about half the naive 2 K n_bins dof
+
+
+def _welch(x, dt, seg_s=SEGMENT_S):
+    """(f, one-sided PSD, number of averaged segments); mean kept (no detrending)."""
+    nper = int(min(x.size, max(8, round(seg_s / dt))))
+    f, p = signal.welch(x, fs=1.0 / dt, window="hann", nperseg=nper, noverlap=nper // 2,
+                        detrend=False)
+    return f, p, 1 + (x.size - nper) // (nper - nper // 2)
+
+
+def _white_level(x, dt):
+    """Median PSD over 50-400 Hz (clipped below Nyquist), corrected for the median's bias."""
+    f, p, k = _welch(x, dt, seg_s=1.0)  # short segments: many averages, a tight median
+    nyq = 0.5 / dt
+    sel = (f >= min(WHITE_BAND[0], 0.5 * nyq)) & (f <= min(WHITE_BAND[1], 0.95 * nyq))
+    if not sel.any():
+        sel = f >= 0.5 * nyq
+    nu = 1.5 * k  # dof of a 50 %-overlap Hann Welch estimate
+    return float(np.median(p[sel]) / (stats.chi2.median(nu) / nu))
+
+
+def noise_floor(trial, sim, config, params, *, seed=0) -> dict:
+    """Noise floor of the residual of each measured channel: see the module docstring."""
+    chans = [c for c in MEASURED[config] if trial.has(c)]
+    dt, n = trial.dt, trial.n
+    res = {c: trial.get(c) - sim.channel(c) for c in chans}
+    period = trial.metadata.get("period_s")
+    m = round(float(period) / dt) if period else 0
+    out = {}
+    if m >= 2 and n - (m + 1) // 2 >= 2 * m:
+        for c in chans:
+            r = res[c][n - 2 * m:]
+            d = (r[m:] - r[:m]) / np.sqrt(2.0)
+            f, p, k = _welch(d, dt)
+            out[c] = {"method": "periodic", "psd_f": f, "psd": p,
+                      "variance": float(np.mean(d**2)), "dof": np.full(f.size, 2.0 * k)}
+        return out
+    x0 = initial_state(trial, config, params)[0]
+    rng = np.random.default_rng(seed)
+    clean = {u: np.asarray(trial.get(u), float) for u in ("tau_swing", "tau_gen")}
+    noisy = dict(clean)
+    for u in INPUTS[config]:
+        if trial.has(u):
+            level = _white_level(clean[u], dt)
+            noisy[u] = clean[u] + rng.normal(0.0, np.sqrt(level / (2.0 * dt)), n)
+    kw = {"dt": dt, "x0": x0, "variant": sim.variant, "substeps": sim.substeps}
+    base = simulate(config, params, **clean, **kw)
+    pert = simulate(config, params, **noisy, **kw)
+    for c in chans:
+        f, p_tr, k = _welch(pert.channel(c) - base.channel(c), dt)
+        psd = _white_level(res[c], dt) + p_tr
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dof = np.where(p_tr > 0, 2.0 * k * (psd / p_tr) ** 2, np.inf)
+        out[c] = {"method": "stated", "psd_f": f, "psd": psd,
+                  "variance": float(np.trapezoid(psd, f)), "dof": np.minimum(dof, 1e9)}
+    return out
+
+
+def _num(x):
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def _ratio(a, b):
+    return _num(a / b) if b > 0 else None
+
+
+def _fmt(v):
+    return f"{v:.1f}" if v < 10 else f"{v:.0f}"
+
+
+def _range_label(var, lo, hi, unit):
+    if not np.isfinite(hi):
+        return f"{var} > {lo:g} {unit}"
+    return f"{var} {lo:g}-{hi:g} {unit}"
+
+
+def _reversal_mask(w, dt):
+    k = max(1, round(0.01 / dt))  # 10 ms moving average against noise chatter
+    ws = np.convolve(w, np.ones(k) / k, mode="same")
+    s = np.sign(ws)
+    flip = np.zeros(w.size)
+    flip[1:] = (s[1:] * s[:-1] < 0) | (s[1:] == 0)
+    h = round(REVERSAL_S / dt)
+    return np.convolve(flip, np.ones(2 * h + 1), mode="same") > 0.5
+
+
+def _pool(res, floors, keys, c, dt):
+    """Residual and floor PSDs of channel c averaged over trials (weights: segments).
+
+    Returns f, residual PSD, floor PSD, variance of the floor PSD estimate, segments.
+    """
+    f = None
+    acc_r = acc_f = acc_v = 0.0
+    k_tot = 0
+    for k in keys:
+        f_k, p_k, n_seg = _welch(res[k][c], dt)
+        f = f_k if f is None else f
+        fl = floors[k][c]
+        flo = np.interp(f, fl["psd_f"], fl["psd"])
+        dof = np.interp(f, fl["psd_f"], np.asarray(fl.get("dof", np.full(f.size, 1e9))))
+        acc_r = acc_r + n_seg * np.interp(f, f_k, p_k)
+        acc_f = acc_f + n_seg * flo
+        acc_v = acc_v + n_seg**2 * flo**2 * 2.0 / dof
+        k_tot += n_seg
+    return f, acc_r / k_tot, acc_f / k_tot, acc_v / k_tot**2, k_tot
+
+
+def _floor_dof(p_f, v_f, sel=slice(None)):
+    """Satterthwaite dof of the floor energy over the bins ``sel`` (Hann bins correlate)."""
+    e, v = float(p_f[sel].sum()), float(v_f[sel].sum())
+    if v <= 0:
+        return np.inf
+    nu_bin = 2.0 * p_f[sel] ** 2 / np.maximum(v_f[sel], 1e-300)
+    return max(float(nu_bin.min()), 2.0 * e**2 / v / _HANN_BINS)
+
+
+def _bandwidth(p_f, v_f, df):
+    """Effective bandwidth (sum S)^2 / sum S^2 of the floor (Hz), S^2 debiased."""
+    s2 = float(np.sum(p_f**4 / np.maximum(p_f**2 + v_f, 1e-300)))
+    return float(np.sum(p_f)) ** 2 * df / s2 if s2 > 0 else np.inf
+
+
+def _threshold(duration, bandwidth, floor_dof):
+    """1 + 5 sigma of the variance ratio under the floor: the residual's n_eff =
+    duration * min(10, 2 * bandwidth), plus the floor estimate's own scatter."""
+    n_r = max(1.0, duration * min(10.0, 2.0 * bandwidth))
+    n_f = min(floor_dof, 10.0 * duration)
+    return 1.0 + 5.0 * np.sqrt(2.0 / n_r + 2.0 / max(n_f, 1.0))
+
+
+def _bin_stats(ch, var, lo, hi, label, mask, r2, fv, total_r2, dt, bw, nu_f):
+    cnt, n = int(mask.sum()), mask.size
+    e = float(r2[mask].sum())
+    sample_share, energy_share = cnt / n, (e / total_r2 if total_r2 > 0 else 0.0)
+    excess = _ratio(e, float(fv[mask].sum())) if cnt else None
+    thr = _threshold(cnt * dt, bw, nu_f)
+    return {"channel": ch, "variable": var, "lo": _num(lo), "hi": _num(hi), "label": label,
+            "sample_share": sample_share, "energy_share": energy_share,
+            "concentration": _ratio(energy_share, sample_share),
+            "excess": excess, "significant": bool(excess is not None and excess > thr)}
+
+
+def where_splits(config, trials, sims, floors, *, role_of, params=None) -> dict:
+    """Split the residual by channel, band, regime and window against the floors.
+
+    ``params`` (optional, the baseline ParamSet) gives N_2 and theta_s of the spring angle
+    theta_mag = N_2 theta_rel - theta_s; without it the configuration's defaults are used.
+    """
+    names = list(trials)
+    dt = trials[names[0]].dt
+    chans = [c for c in MEASURED[config] if any(c in floors[k] for k in names)]
+    res = {k: {c: trials[k].get(c) - sims[k].channel(c) for c in chans if c in floors[k]}
+           for k in names}
+    roles = [r for r in ("train", "validation") if any(role_of[k] == r for k in names)]
+    channels = []
+    for role in ["all"] + roles:
+        ks = [k for k in names if role == "all" or role_of[k] == role]
+        rows, norm = [], {}
+        for c in chans:
+            kc = [k for k in ks if c in res[k]]
+            if not kc:
+                continue
+            nn = sum(res[k][c].size for k in kc)
+            mse = sum(float(np.sum(res[k][c] ** 2)) for k in kc) / nn
+            msy = sum(float(np.sum(trials[k].get(c) ** 2)) for k in kc) / nn
+            fv = sum(floors[k][c]["variance"] * res[k][c].size for k in kc) / nn
+            f, _, p_f, v_f, _ = _pool(res, floors, kc, c, dt)
+            ratio = _ratio(mse, fv)
+            thr = _threshold(nn * dt, _bandwidth(p_f, v_f, f[1]), _floor_dof(p_f, v_f))
+            norm[c] = mse / msy if msy > 0 else 0.0
+            rows.append({"channel": c, "role": role, "rms": _num(np.sqrt(mse)),
+                         "floor_rms": _num(np.sqrt(fv)), "ratio_to_floor": ratio,
+                         "significant": bool(ratio is not None and ratio > thr)})
+        tot = sum(norm.values())
+        for row in rows:
+            row["energy_share"] = norm[row["channel"]] / tot if tot > 0 else 0.0
+        channels += rows
+
+    bands, regimes, windows = [], [], []
+    nyq = 0.5 / dt
+    edges = [e for e in BAND_EDGES if e < nyq] + [nyq]
+    for c in chans:
+        kc = [k for k in names if c in res[k]]
+        f, p_r, p_f, v_f, k_tot = _pool(res, floors, kc, c, dt)
+        bw, nu_f = _bandwidth(p_f, v_f, f[1]), _floor_dof(p_f, v_f)
+        total = float(np.sum(p_r))
+        for j, (lo, hi) in enumerate(itertools.pairwise(edges)):
+            sel = (f >= lo) & ((f < hi) if j < len(edges) - 2 else (f <= hi))
+            excess = _ratio(float(p_r[sel].sum()), float(p_f[sel].sum()))
+            dof_r = min(DOF_CAP, max(2.0 * k_tot, 2.0 * k_tot * sel.sum() / _HANN_BINS))
+            dof_f = min(DOF_CAP, _floor_dof(p_f, v_f, sel)) if sel.any() else DOF_CAP
+            sig = bool(excess is not None and sel.any()
+                       and stats.f.sf(excess, dof_r, dof_f) < P_BAND)
+            bands.append({"channel": c, "lo": float(lo), "hi": float(hi),
+                          "energy_share": float(p_r[sel].sum()) / total if total > 0 else 0.0,
+                          "excess": excess, "significant": sig})
+
+        # regimes, pooled over trials
+        joint = "swing" if c.endswith("_swing") else "rel"
+        wname = f"omega_{joint}"
+        cat = np.concatenate
+        r2 = cat([res[k][c] ** 2 for k in kc])
+        fv = cat([np.full(res[k][c].size, floors[k][c]["variance"]) for k in kc])
+        w = [trials[k].get(wname) if trials[k].has(wname) else sims[k].channel(wname)
+             for k in kc]
+        tot = float(r2.sum())
+        speed = np.abs(cat(w))
+        for lo, hi in itertools.pairwise(SPEED_EDGES):
+            mask = (speed >= lo) & (speed < hi)
+            regimes.append(_bin_stats(c, f"|{wname}|", lo, hi,
+                                      _range_label(f"|{wname}|", lo, hi, "rad/s"),
+                                      mask, r2, fv, tot, dt, bw, nu_f))
+        rev = cat([_reversal_mask(wk, dt) for wk in w])
+        regimes.append(_bin_stats(c, "reversal", 0.0, REVERSAL_S,
+                                  f"within {REVERSAL_S:g} s of a {wname} reversal",
+                                  rev, r2, fv, tot, dt, bw, nu_f))
+        if config in ("pendulum", "system"):
+            params = params or default_params(config)
+            n_2, theta_s = params["N_2"], params["theta_s"]
+            thm = np.rad2deg(np.abs(cat([n_2 * trials[k].get("theta_rel") - theta_s
+                                         for k in kc])))
+            for lo, hi in itertools.pairwise(THETA_MAG_EDGES):
+                mask = (thm >= lo) & (thm < hi)
+                regimes.append(_bin_stats(c, "|theta_mag|", lo, hi,
+                                          _range_label("|theta_mag|", lo, hi, "deg"),
+                                          mask, r2, fv, tot, dt, bw, nu_f))
+        for u in INPUTS[config]:
+            tau = np.abs(cat([trials[k].get(u) for k in kc]))
+            qs = np.percentile(tau, [0, 50, 90, 100])
+            pcts = ("0-50", "50-90", "90-100")
+            for j, ((lo, hi), pct) in enumerate(zip(itertools.pairwise(qs), pcts)):
+                mask = (tau >= lo) & ((tau < hi) if j < 2 else (tau <= hi))
+                label = f"|{u}| {lo:.3g}-{hi:.3g} N m ({pct} percentile)"
+                regimes.append(_bin_stats(c, f"|{u}|", lo, hi, label, mask, r2, fv, tot,
+                                          dt, bw, nu_f))
+        for k in kc:
+            r = res[k][c]
+            tk, fvk, tot_k = trials[k].t, floors[k][c]["variance"], float(np.sum(r**2))
+            for idx in np.array_split(np.arange(r.size), 10):
+                e = float(np.sum(r[idx] ** 2))
+                windows.append({"trial": k, "channel": c, "t0": float(tk[idx[0]]),
+                                "t1": float(tk[idx[-1]] + dt),
+                                "energy_share": e / tot_k if tot_k > 0 else 0.0,
+                                "excess": _ratio(e / idx.size, fvk)})
+
+    primary = "validation" if "validation" in roles else "train"
+    sig_rows = [row for row in channels if row["role"] == primary and row["significant"]]
+    dominant = []
+    if sig_rows:
+        c = max(sig_rows, key=lambda row: row["energy_share"])["channel"]
+        dominant.append(f"{CHANNEL_NAMES[c]} ({c})")
+        sb = [b for b in bands if b["channel"] == c and b["significant"]]
+        if sb:
+            b = max(sb, key=lambda b: b["energy_share"])
+            dominant.append(f"{_fmt(b['lo'])}-{_fmt(b['hi'])} Hz")
+        sr = [g for g in regimes if g["channel"] == c and g["significant"]
+              and (g["concentration"] or 0.0) > 1.0]
+        if sr:
+            g = max(sr, key=lambda g: g["concentration"])
+            dominant.append(g["label"] if g["variable"] == "reversal" else f"at {g['label']}")
+    return {"config": config, "channels": channels, "bands": bands, "regimes": regimes,
+            "windows": windows, "dominant": dominant, "significant": bool(sig_rows)}
+
+
+def describe(where: dict) -> str:
+    """One line: where the gap lies, or that the residual is within the noise floor."""
+    dom = where.get("dominant") or []
+    return "; ".join(dom) if dom else "the residual is within the noise floor"

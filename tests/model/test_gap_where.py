@@ -1,0 +1,177 @@
+"""Gap diagnosis, "Where": the residual against its noise floor (model.gap_where)."""
+
+import json
+
+import numpy as np
+import pytest
+
+import model
+from model.bench import SensorModel, bench_trials, protocol_inputs
+from model.effects import Effect
+from model.gap_where import describe, noise_floor, where_splits
+from model.trials import Trial
+
+SEED, DURATION = 3, 60.0  # multisine: period 24 s, 2.5 periods
+SENSOR = SensorModel()
+
+
+def _analyse(config, trials, baseline):
+    sims = {k: model.simulate_trial(tr, config, baseline) for k, tr in trials.items()}
+    floors = {k: noise_floor(tr, sims[k], config, baseline) for k, tr in trials.items()}
+    role_of = {k: "validation" if k == "validation" else "train" for k in trials}
+    where = where_splits(config, trials, sims, floors, role_of=role_of, params=baseline)
+    return sims, floors, where
+
+
+@pytest.fixture(scope="module")
+def truth_runs():
+    """Emulated trials of the plain model, analysed with the truth as baseline."""
+    out = {}
+    for config in ("pendulum", "system"):
+        p = model.default_params(config)
+        trials = bench_trials(config, p, seed=SEED, duration=DURATION)
+        out[config] = (p, trials, *_analyse(config, trials, p))
+    return out
+
+
+@pytest.fixture(scope="module")
+def damping_run(truth_runs):
+    """system trials of the plain model, baseline with 20 % less pendulum damping."""
+    p, trials = truth_runs["system"][:2]
+    return _analyse("system", trials, p.replace(b_rel=0.8 * p["b_rel"]))[2]
+
+
+@pytest.fixture(scope="module")
+def drag_run():
+    """pendulum trials with quadratic drag on the pendulum joint, plain baseline."""
+    p = model.default_params("pendulum")
+    truth = p.replace(effects=[Effect("quadratic_drag", "pendulum", {"c_q": 0.05})])
+    trials = bench_trials("pendulum", truth, seed=SEED, duration=DURATION)
+    return _analyse("pendulum", trials, p)[2]
+
+
+def _row(where, channel, role):
+    (row,) = [r for r in where["channels"] if r["channel"] == channel and r["role"] == role]
+    return row
+
+
+def _sensor_sigma(channel):
+    if channel.startswith("omega"):
+        return SENSOR.velocity_sigma(channel)
+    return SENSOR.quantum(channel) / np.sqrt(12.0)
+
+
+@pytest.mark.parametrize("config, method", [("pendulum", "stated"), ("system", "periodic")])
+def test_truth_baseline_is_at_the_floor(truth_runs, config, method):
+    floors, where = truth_runs[config][3:]
+    assert {f["method"] for fl in floors.values() for f in fl.values()} == {method}
+    assert not any(r["significant"] for r in where["channels"])
+    assert where["significant"] is False
+    assert where["dominant"] == []
+    assert describe(where) == "the residual is within the noise floor"
+    for ch in model.MEASURED[config]:
+        ratio = _row(where, ch, "all")["ratio_to_floor"]
+        lo, hi = (0.75, 1.33) if ch.startswith("omega") else (0.5, 2.0)
+        assert lo < ratio < hi, (ch, ratio)
+
+
+@pytest.mark.parametrize("config", ["pendulum", "system"])
+def test_floor_is_sensor_noise_plus_transducer_noise_response(truth_runs, config):
+    """Above 50 Hz the floor is the velocity sensor's white noise; in total it is that
+    plus the response to the torque transducers' noise (which the sensor noise alone
+    misses: on these trials it adds some 10-80 % to the velocity variance)."""
+    p, trials, _, floors, _ = truth_runs[config]
+    inputs = {name: u for name, u, _ in protocol_inputs(config, seed=SEED, duration=DURATION,
+                                                        truth=p)}
+    sigma_in = {"tau_swing": SENSOR.torque_noise_swing, "tau_gen": SENSOR.torque_noise_gen}
+    rng = np.random.default_rng(7)
+    x0 = model.equilibrium(config, p)
+    pooled = {}
+    for name, trial in trials.items():
+        u = inputs[name]
+        noisy = {r: v + rng.normal(0.0, sigma_in[r], v.size) for r, v in u.items()}
+        clean = model.simulate(config, p, dt=trial.dt, x0=x0, **u)
+        pert = model.simulate(config, p, dt=trial.dt, x0=x0, **noisy)
+        for ch in ("omega_swing", "omega_rel"):
+            if ch not in floors[name]:
+                continue
+            fl, sigma = floors[name][ch], _sensor_sigma(ch)
+            hf = (fl["psd_f"] >= 50) & (fl["psd_f"] <= 400)
+            white = 2.0 * sigma**2 * trial.dt  # one-sided PSD of white noise of RMS sigma
+            assert np.mean(fl["psd"][hf]) == pytest.approx(white, rel=0.1)
+            assert fl["variance"] > 1.05 * sigma**2
+            transmitted = np.var((pert.channel(ch) - clean.channel(ch))[trial.n // 5:])
+            a, b = pooled.get(ch, (0.0, 0.0))
+            pooled[ch] = (a + fl["variance"], b + sigma**2 + transmitted)
+    assert pooled
+    for ch, (floor_var, expected) in pooled.items():
+        assert floor_var / expected == pytest.approx(1.0, abs=0.3), ch
+
+
+def test_wrong_damping_is_found_on_the_pendulum_velocity(damping_run):
+    where = damping_run
+    row = _row(where, "omega_rel", "validation")
+    assert row["significant"] and row["ratio_to_floor"] > 10
+    assert where["significant"] is True
+    assert where["dominant"][0] == "pendulum velocity (omega_rel)"
+    assert describe(where) == "; ".join(where["dominant"])
+    assert where["dominant"][1].endswith(" Hz")
+    for ch in model.MEASURED["system"]:
+        shares = [b["energy_share"] for b in where["bands"] if b["channel"] == ch]
+        assert len(shares) == 10 and sum(shares) == pytest.approx(1.0, abs=1e-9)
+        speed = [g for g in where["regimes"]
+                 if g["channel"] == ch and g["variable"].startswith("|omega")]
+        assert len(speed) == 4
+        assert sum(g["sample_share"] for g in speed) == pytest.approx(1.0)
+        assert sum(g["energy_share"] for g in speed) == pytest.approx(1.0)
+        assert any(g["variable"] == "|theta_mag|" for g in where["regimes"])
+        for trial in ("train_1", "validation"):
+            win = [w for w in where["windows"] if w["channel"] == ch and w["trial"] == trial]
+            assert len(win) == 10 and sum(w["energy_share"] for w in win) == pytest.approx(1)
+            assert win[0]["t0"] == 0.0 and win[-1]["t1"] == pytest.approx(DURATION)
+    # the residual of a damping error lies where the pendulum moves: 0.3-1 Hz
+    bands = [b for b in where["bands"] if b["channel"] == "omega_rel"]
+    assert sum(b["energy_share"] for b in bands if 0.3 <= b["lo"] < 1.0) > 0.8
+
+
+def test_quadratic_drag_is_found_at_high_pendulum_speed(drag_run):
+    where = drag_run
+    assert _row(where, "omega_rel", "validation")["significant"]
+    dom = where["dominant"]
+    assert len(dom) == 3 and dom[0].startswith("pendulum ")
+    speed = [g for g in where["regimes"]
+             if g["channel"] == "omega_rel" and g["variable"] == "|omega_rel|"]
+    top = max(speed, key=lambda g: g["concentration"])
+    assert (top["lo"], top["hi"]) == (1.0, None)  # |omega_rel| > 1 rad/s
+    assert top["concentration"] > 1.3 and top["significant"]
+    if dom[0] == "pendulum velocity (omega_rel)":
+        assert dom[2] == "at |omega_rel| > 1 rad/s"
+
+
+def _plain(x):
+    if isinstance(x, dict):
+        return all(isinstance(k, str) and _plain(v) for k, v in x.items())
+    if isinstance(x, list):
+        return all(_plain(v) for v in x)
+    return x is None or type(x) in (str, bool, int, float)
+
+
+def test_everything_is_json(truth_runs, damping_run, drag_run):
+    wheres = [damping_run, drag_run] + [r[4] for r in truth_runs.values()]
+    for where in wheres:
+        json.dumps(where, allow_nan=False)
+        assert _plain(where)
+        assert set(where) >= {"channels", "bands", "regimes", "windows", "dominant",
+                              "significant"}
+
+
+def test_method_falls_back_to_stated(truth_runs):
+    p, trials, sims, _, _ = truth_runs["system"]
+    tr = trials["validation"]
+    for meta in ({}, {"period_s": "30"}):  # no period; too few whole periods
+        other = Trial(tr.t, tr.columns, metadata=meta, config="system")
+        fl = noise_floor(other, sims["validation"], "system", p)
+        assert {f["method"] for f in fl.values()} == {"stated"}
+        assert set(fl) == set(model.MEASURED["system"])
+        for f in fl.values():
+            assert f["variance"] == pytest.approx(np.trapezoid(f["psd"], f["psd_f"]))
