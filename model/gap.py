@@ -50,11 +50,14 @@ DECISION = {
     "full_iterations": 5,
     # a second effect is looked for when the first closes less than this share
     "second_below": 0.9,
-    # the validation gap counts as significant when the residual energy exceeds the floor
-    # by this factor
-    "gap_ratio": 1.10,
-    # an effect is accepted when it closes at least this share of the validation gap
+    # the validation gap counts as significant when the Where analysis finds a channel
+    # significant and the residual energy exceeds the floor by this factor (the floor
+    # itself is an estimate, good to 10-20 %)
+    "gap_ratio": 1.25,
+    # an effect is accepted when it closes at least this share of the validation gap and
+    # lowers the validation residual energy by at least this share of the floor's energy
     "accept_closure": 0.5,
+    "accept_gain": 0.1,
     # a second effect is accepted when it adds at least this much closure
     "second_closure": 0.15,
 }
@@ -156,7 +159,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
                        channels)
     fit_before, fit_ceiling = _fits(e_base)
     E0, F = _normalised(e_base)
-    gap_significant = E0 > DECISION["gap_ratio"] * F
+    gap_significant = bool(where["significant"]) and E0 > DECISION["gap_ratio"] * F
     timings["where_s"] = time.perf_counter() - t0
 
     # 3. which: screen every candidate, re-identify the leaders, score on validation
@@ -177,14 +180,15 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
 
     def evaluate(effect_list, label, start=None, segmented=True, full=False):
         p, info = refit(config, start or baseline, effect_list, base_free, ftrain, w,
-                        cancel=cancel, label=label, stride=2,
+                        cancel=cancel, label=label, stride=2, all_free=full,
                         iterations=DECISION["refit_iterations"] if segmented else 0,
                         full_iterations=DECISION["full_iterations"] if full else 0)
         vs = {k: simulate_trial(vtrials[k], config, p) for k in vnames}
         e = _energies(vtrials, vs, {k: floors[k] for k in vnames}, channels)
         fit, _ = _fits(e)
-        return {"params": p, "info": info, "fit": fit, "closure": _closure(E0, _normalised(e)[0], F),
-                "sims": vs}
+        e1 = _normalised(e)[0]
+        return {"params": p, "info": info, "fit": fit, "closure": _closure(E0, e1, F),
+                "gain": (E0 - e1) / F if F > 0 else 0.0, "sims": vs}
 
     # the leaders are ranked on a segmented re-identification; the chosen one is then
     # refined on full-length simulations, as identification does
@@ -195,14 +199,20 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
 
     # 4. verdict
     ranked = sorted(evaluated.items(), key=lambda kv: -kv[1]["closure"])
-    chosen, best = [], None
-    if ranked and ranked[0][1]["closure"] >= DECISION["accept_closure"]:
-        key, best = ranked[0]
+    if ranked and ranked[0][1]["gain"] >= DECISION["accept_gain"]:
+        # the leader is refined on full-length simulations before it is judged
+        key, lead = ranked[0]
         report(0.85, f"refining {key[0]} at {key[1]} on full-length simulations")
-        first = [e for e in best["params"].effects if (e.name, e.location) == key]
-        polished = evaluate(first, "refine", start=best["params"], segmented=False, full=True)
-        if polished["closure"] >= best["closure"]:
-            best = polished
+        first = [e for e in lead["params"].effects if (e.name, e.location) == key]
+        polished = evaluate(first, "refine", start=lead["params"], segmented=False, full=True)
+        if polished["closure"] >= lead["closure"]:
+            evaluated[key] = polished
+            ranked = sorted(evaluated.items(), key=lambda kv: -kv[1]["closure"])
+    # greedy forward selection: the best single effect, then a second one screened with the
+    # first in the model; the set is accepted if together they close enough of the gap
+    chosen, best = [], None
+    if ranked and ranked[0][1]["gain"] >= DECISION["accept_gain"]:
+        key, best = ranked[0]
         chosen = [key]
         # a second effect: screen again with the first in the model
         E1 = best["closure"]
@@ -218,15 +228,20 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
                 first = [e for e in p1.effects if (e.name, e.location) == key]
                 both = evaluate(first + [c2.as_effect()], "refit two effects", start=p1,
                                 full=True)
-                if both["closure"] - E1 >= DECISION["second_closure"]:
+                if (both["closure"] - E1 >= DECISION["second_closure"]
+                        and both["gain"] - best["gain"] >= DECISION["accept_gain"]):
                     chosen.append(c2.key)
                     best = both
+        if best["closure"] < DECISION["accept_closure"]:
+            chosen, best = [], None
     if chosen:
         second_best = next((v["closure"] for k, v in ranked if k not in chosen), 0.0)
-        confidence = max(0.0, min(1.0, best["closure"])) * (
-            1.0 - max(0.0, second_best) / max(best["closure"], 1e-9)) ** 0.5
+        confidence = max(0.0, min(1.0, best["closure"])) * max(
+            0.0, 1.0 - max(0.0, second_best) / max(best["closure"], 1e-9)) ** 0.5
         verdict = {"effect": chosen[0][0], "location": chosen[0][1],
-                   "effects": [{"effect": k[0], "location": k[1]} for k in chosen],
+                   "effects": [{"effect": k[0], "location": k[1], "params": dict(next(
+                       e for e in best["params"].effects if (e.name, e.location) == k).params)}
+                       for k in chosen],
                    "confidence": round(float(confidence), 3)}
     elif not gap_significant:
         verdict = {"effect": "none", "location": None, "effects": [],

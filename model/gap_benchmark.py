@@ -109,6 +109,15 @@ def run_benchmark(config: str, cases: int, seed: int, *, duration: float | None 
                "top1_location": bool(truth_keys and found and found[0] in truth_keys),
                "all_found": bool(truth_keys) and set(truth_keys) <= set(found),
                "none_ok": (not truth_keys) and v["effect"] == "none"}
+        # the baseline method in the same run: the fast screen alone, its best candidate
+        scr = [c for c in rep["candidates"] if c["sign_ok"] and
+               c["screen_dbic"] > rep["decision"]["screen_dbic"]]
+        scr_top = max(scr, key=lambda c: c["screen_explained"]) if scr else None
+        row["screen_top1"] = ("none" if scr_top is None
+                              else f"{scr_top['effect']}@{scr_top['location']}")
+        row["screen_right"] = (scr_top is not None and (scr_top["effect"], scr_top["location"])
+                               in truth_keys) if truth_keys else scr_top is None
+        row["baseline_s"] = rep["timings"]["baseline_s"]
         rows.append(row)
         if progress is not None:
             progress(_row_line(row))
@@ -141,7 +150,10 @@ def _summary(rows) -> dict:
         "two_effects_both_found": frac([r for r in two if r["all_found"]], two),
         "median_closure_pct": float(np.median([r["closure_pct"] for r in with_effect]))
         if with_effect else None,
+        "screen_only_top1_accuracy": frac([r for r in single if r["screen_right"]], single),
+        "screen_only_none_accuracy": frac([r for r in none if r["screen_right"]], none),
         "median_time_s": float(np.median(times)) if times else None,
+        "median_baseline_s": float(np.median([r["baseline_s"] for r in rows])) if rows else None,
         "max_time_s": float(np.max(times)) if times else None,
         "confusion": _confusion(rows),
     }
@@ -179,7 +191,10 @@ def format_benchmark(result: dict) -> str:
         f"({s['two_cases']} cases)",
         "median gap closure on effect cases: " + (
             "n/a" if s["median_closure_pct"] is None else f"{s['median_closure_pct']:.1f} %"),
-        f"time per case: median {s['median_time_s']:.1f} s, max {s['max_time_s']:.1f} s"
+        f"baseline method (the screen alone, no re-identification): top-1 "
+        f"{pct(s['screen_only_top1_accuracy'])}, 'none' {pct(s['screen_only_none_accuracy'])}",
+        f"time per case: median {s['median_time_s']:.1f} s, max {s['max_time_s']:.1f} s "
+        f"(of which the baseline identification: median {s['median_baseline_s']:.1f} s)"
         if s["median_time_s"] is not None else "time per case: n/a",
     ]
     return "\n".join(lines)

@@ -7,9 +7,10 @@ parameters that set a shape rather than a size, such as the Stribeck velocity or
 order, one signature per value of a grid). The signature is made orthogonal to the
 baseline's own parameter sensitivities, because a re-fitted baseline absorbs whatever part
 of an effect its parameters can (linear damping takes up part of a quadratic drag). The
-score is a robust Lagrange-multiplier statistic: LM = g^2 / V with g the projection of the
-residual on that signature and V its variance from the spread over the simulation segments
-(batch means), so coloured residuals do not inflate it. The information criterion is
+score is a robust Wald statistic LM = c^2 / V(c): c is the least-squares size of the effect
+along its signature and V(c) its variance from the spread of the per-segment scores of the
+residual that remains (batch means over the simulation segments), so coloured residuals
+do not inflate it. The information criterion is
 dBIC = LM - k ln(number of segments).
 
 The leading candidates are then re-identified: the effect's parameters together with the
@@ -130,11 +131,13 @@ def screen(problem: ResidualProblem, baseline: ParamSet, pairs) -> list[Candidat
         ss = float(s @ s)
         if not ss > 0 or not np.all(np.isfinite(s)):
             continue
-        g_seg = np.bincount(seg, weights=s * r_perp, minlength=n_seg)
-        g = float(g_seg.sum())
-        var = float(g_seg @ g_seg)
-        lm = g * g / var if var > 0 else 0.0
+        g = float(s @ r_perp)
         coef = -g / ss  # r(c) ~ r0 + c s is smallest at c = -g/ss
+        # robust Wald statistic: the variance of coef from the per-segment scores of the
+        # residual left once the signature is fitted (batch means over the segments)
+        e_seg = np.bincount(seg, weights=s * (r_perp + coef * s), minlength=n_seg)
+        var = float(e_seg @ e_seg) / ss**2
+        lm = coef * coef / var if var > 0 else 0.0
         lower = CATALOGUE[name].search[CATALOGUE[name].params.index(amp)][0]
         sign_ok = coef > lower
         k = 1 + len(combo)
@@ -153,9 +156,11 @@ def screen(problem: ResidualProblem, baseline: ParamSet, pairs) -> list[Candidat
 
 def refit(config, baseline: ParamSet, effects: list[Effect], base_free, trials, weights, *,
           segment_s=10.0, decimate=20, stride=1, iterations=12, full_iterations=5,
-          cancel=None, progress=None, label="refit") -> tuple[ParamSet, dict]:
-    """Re-identify ``effects`` (all their parameters except grid-chosen shapes) with the
-    baseline parameters of the joints they act on; returns (params, stage info).
+          all_free=False, cancel=None, progress=None,
+          label="refit") -> tuple[ParamSet, dict]:
+    """Re-identify ``effects`` (all their parameters) with the baseline parameters of the
+    joints they act on (``all_free``: all of ``base_free`` in the full-length stage);
+    returns (params, info).
 
     As identification does: a segmented stage (from measured states, robust), then a
     full-length stage, which is what pins damping and friction levels down.
@@ -166,15 +171,17 @@ def refit(config, baseline: ParamSet, effects: list[Effect], base_free, trials, 
     current = baseline.replace(effects=[*baseline.effects,
                                         *[e for e in effects if (e.name, e.location) not in have]])
     free = []
-    for e in effects:
-        grids = SCREEN[e.name][2]
-        free += [qualified(e.name, e.location, p) for p in e.params if p not in grids]
+    for e in effects:  # shape parameters too: the screen's grid value is only a start
+        free += [qualified(e.name, e.location, p) for p in e.params]
         free += [n for n in JOINT_PARAMS[e.location] if n in base_free and n not in free]
-    info = {"free": free, "iterations": 0, "simulations": 0, "stages": []}
-    for seg, iters, strd in ((segment_s, iterations, stride), (None, full_iterations, 1)):
+    # the full-length stage may free every baseline parameter (a final refinement)
+    free_full = free + [n for n in base_free if n not in free] if all_free else free
+    info = {"free": free_full, "iterations": 0, "simulations": 0, "stages": []}
+    for seg, iters, strd, names in ((segment_s, iterations, stride, free),
+                                    (None, full_iterations, 1, free_full)):
         if iters <= 0:
             continue
-        problem = ResidualProblem(config, current, free, list(trials), weights, seg,
+        problem = ResidualProblem(config, current, names, list(trials), weights, seg,
                                   decimate, 1e-8, progress, cancel, label, stride=strd)
         sol = least_squares(problem.fun, problem.z_init, jac=problem.jac,
                             bounds=problem.bounds, method="trf", x_scale="jac",

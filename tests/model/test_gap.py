@@ -1,0 +1,180 @@
+"""Gap diagnosis (model.gap): which effect, how far the gap shrinks, the verdicts.
+
+The fast tests use short emulated trials and a given baseline; the slow ones run the whole
+diagnosis, baseline identification included, on hidden cases drawn with seeds that were
+fixed before the diagnosis was ever run on them (777001...; the benchmark uses seed*1000+i
+for small seeds, which never reach these).
+"""
+
+import json
+
+import pytest
+
+import model
+from model.bench import bench_trials
+from model.cli import main
+from model.effects import Effect
+from model.errors import ConfigError, ParameterError
+from model.gap import diagnose
+from model.gap_benchmark import draw_case
+from model.gap_report import write_gap_html
+from model.gap_screen import candidate_list, screen
+from model.residuals import ResidualProblem, default_weights, filtered_inputs
+from model.trials import write_trial
+
+DURATION = 150.0
+
+
+def _split(trials):
+    return [trials[k] for k in ("train_1", "train_2", "train_3")], [trials["validation"]]
+
+
+@pytest.fixture(scope="module")
+def drag_case():
+    base = model.default_params("pendulum")
+    truth = base.replace(effects=[Effect("quadratic_drag", "pendulum", {"c_q": 0.12})])
+    return base, truth, bench_trials("pendulum", truth, seed=41, duration=DURATION)
+
+
+@pytest.fixture(scope="module")
+def drag_result(drag_case):
+    base, _, trials = drag_case
+    train, val = _split(trials)
+    return diagnose("pendulum", train, val, baseline=base)
+
+
+def test_effect_parameters_by_qualified_name():
+    p = model.default_params("pendulum").replace(
+        effects=[Effect("backlash", "pendulum", {"delta": 0.01})])
+    assert p["backlash:pendulum:delta"] == 0.01
+    q = p.replace(**{"backlash:pendulum:delta": 0.02})
+    assert q["backlash:pendulum:delta"] == 0.02 and p["backlash:pendulum:delta"] == 0.01
+    assert q.vector()[model.layout.DELTA] == 0.02
+    assert p.bound("backlash:pendulum:delta")[0] == 0.0
+    with pytest.raises(ParameterError, match="not in this parameter set"):
+        p["quadratic_drag:pendulum:c_q"]
+    with pytest.raises(ParameterError, match="applies at"):
+        p["backlash:swing:delta"]
+    with pytest.raises(ParameterError, match="not an effect parameter"):
+        p.replace(**{"backlash:pendulum:c_q": 1.0})
+
+
+def test_candidates_cover_the_catalogue_per_config():
+    assert ("input_delay", "tau_swing") in candidate_list("swing")
+    assert all(loc in ("swing", "tau_swing") for _, loc in candidate_list("swing"))
+    assert len(candidate_list("system")) == 9
+    assert candidate_list("pendulum", ["backlash"]) == [("backlash", "pendulum")]
+    with pytest.raises(ParameterError, match="unknown effect"):
+        candidate_list("pendulum", ["friction"])
+
+
+def test_screen_ranks_the_hidden_effect_first(drag_case):
+    base, _, trials = drag_case
+    train = [filtered_inputs(t, 20.0) for t in _split(trials)[0]]
+    w = default_weights(train, ["theta_rel", "omega_rel"])
+    prob = ResidualProblem("pendulum", base, ["J_2", "b_rel", "mu_2"], train, w, 10.0, 20,
+                           0.0, None, None, "screen")
+    ranked = screen(prob, base, candidate_list("pendulum"))
+    top = max(ranked, key=lambda c: c.explained)
+    assert top.key == ("quadratic_drag", "pendulum")
+    assert top.sign_ok and top.dbic > 10
+    # the one-step estimate has the right sign and order of magnitude
+    assert 0.03 < top.params["c_q"] < 0.5
+
+
+def test_diagnosis_names_the_effect_and_closes_the_gap(drag_result, tmp_path):
+    doc = drag_result.document
+    assert doc["verdict"]["effect"] == "quadratic_drag"
+    assert doc["verdict"]["location"] == "pendulum"
+    assert 0 < doc["verdict"]["confidence"] <= 1
+    s = doc["shrink"]
+    assert s["gap_significant"]
+    for ch in ("theta_rel", "omega_rel"):
+        assert s["fit_before"][ch] < s["fit_after"][ch] <= s["fit_ceiling"][ch] + 0.05
+    assert s["closure_pct"] > 80
+    # the re-identified drag is close to the truth
+    top = doc["candidates"][0]
+    assert (top["effect"], top["location"]) == ("quadratic_drag", "pendulum")
+    assert top["params"]["c_q"] == pytest.approx(0.12, rel=0.15)
+    assert top["validation_fit"]["omega_rel"] > s["fit_before"]["omega_rel"]
+    for key in ("where", "candidates", "verdict", "shrink"):
+        assert key in doc
+    assert doc["where"]["significant"] and "pendulum" in doc["where"]["summary"]
+    json.dumps(doc, allow_nan=False)
+    out = write_gap_html(tmp_path / "gap.html", drag_result)
+    text = out.read_text()
+    assert "quadratic_drag" in text and "plotly" in text and "noise floor" in text
+
+
+def test_no_gap_gives_none():
+    base = model.default_params("pendulum")
+    trials = bench_trials("pendulum", base, seed=43, duration=DURATION)
+    train, val = _split(trials)
+    doc = diagnose("pendulum", train, val, baseline=base).document
+    assert doc["verdict"]["effect"] == "none"
+    assert not doc["shrink"]["gap_significant"]
+    assert doc["shrink"]["residual_to_floor"] == pytest.approx(1.0, abs=0.1)
+
+
+def test_a_gap_no_allowed_effect_closes_is_unexplained(drag_case):
+    base, _, trials = drag_case
+    train, val = _split(trials)
+    doc = diagnose("pendulum", train, val, baseline=base,
+                   effects=["cogging_torque", "input_delay"]).document
+    assert doc["verdict"]["effect"] == "unexplained"
+    assert doc["shrink"]["gap_significant"]
+
+
+def test_bad_requests(drag_case):
+    base, _, trials = drag_case
+    train, val = _split(trials)
+    with pytest.raises(ConfigError, match="validation"):
+        diagnose("pendulum", train, [], baseline=base)
+    with pytest.raises(ConfigError, match="baseline parameters are for"):
+        diagnose("pendulum", train, val, baseline=model.default_params("swing"))
+    with pytest.raises(ParameterError, match="unknown effect"):
+        diagnose("pendulum", train, val, baseline=base, effects=["wobble"])
+
+
+def test_gap_cli_writes_report(drag_case, tmp_path, capsys):
+    base, _, trials = drag_case
+    paths = []
+    for k in ("train_1", "train_2", "validation"):
+        paths.append(str(write_trial(tmp_path / f"{k}.csv", trials[k])))
+    base.to_json(tmp_path / "base.json")
+    rc = main(["gap", "--config", "pendulum", "--train", *paths[:2], "--validate", paths[2],
+               "--params", str(tmp_path / "base.json"), "--out", str(tmp_path / "r.json"),
+               "--html", str(tmp_path / "r.html")])
+    assert rc == 0
+    doc = json.loads((tmp_path / "r.json").read_text())
+    assert doc["verdict"]["effect"] == "quadratic_drag"
+    out = capsys.readouterr().out
+    assert "verdict: quadratic_drag at pendulum" in out and "gap closed" in out
+    assert (tmp_path / "r.html").stat().st_size > 100_000
+    rc = main(["gap", "--config", "pendulum", "--train", paths[0], "--validate", paths[2],
+               "--effects", "wobble", "--out", str(tmp_path / "x.json")])
+    assert rc == 2 and "unknown effect" in capsys.readouterr().err
+
+
+def _hidden(config, seed, kind):
+    case = draw_case(config, seed, kind)
+    trials = bench_trials(config, case["truth"], seed=seed)
+    train, val = _split(trials)
+    return case, diagnose(config, train, val).document
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("config,seed,kind", [
+    ("pendulum", 777001, "none"), ("pendulum", 777002, "single"),
+    ("pendulum", 777003, "single"), ("pendulum", 777004, "single"),
+    ("system", 777005, "none"), ("system", 777006, "single"),
+])
+def test_hidden_cases_full_protocol(config, seed, kind):
+    case, doc = _hidden(config, seed, kind)
+    v = doc["verdict"]
+    if kind == "none":
+        assert v["effect"] == "none", doc["shrink"]
+    else:
+        (eff,) = case["effects"]
+        assert (v["effect"], v["location"]) == (eff.name, eff.location), (eff.label, v)
+        assert doc["shrink"]["closure_pct"] > 60
