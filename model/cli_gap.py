@@ -33,12 +33,14 @@ def _cmd_gap(args) -> int:
     print(f"verdict: {label} (confidence {v['confidence']:.2f})")
     print(f"where: {doc['where'].get('summary', '')}")
     for c in doc["candidates"][:5]:
-        sc = "screened only" if c["score"] is None else f"closes {100 * c['score']:.1f} % of the gap"
+        sc = ("screened only" if c["score"] is None
+              else f"closes {100 * c['score']:.1f} % of the gap")
         pars = ", ".join(f"{k}={val:.4g}" for k, val in c["params"].items())
-        print(f"  {c['effect']:18s} {c['location']:9s} dBIC {c['screen_dbic']:9.1f}  {sc}  ({pars})")
+        print(f"  {c['effect']:18s} {c['location']:9s} dBIC {c['screen_dbic']:9.1f}  {sc}"
+              f"  ({pars})")
     for ch in s["fit_before"]:
-        print(f"  validation {ch:12s} fit {s['fit_before'][ch]:7.3f} % -> {s['fit_after'][ch]:7.3f} %"
-              f" (ceiling {s['fit_ceiling'][ch]:7.3f} %)")
+        print(f"  validation {ch:12s} fit {s['fit_before'][ch]:7.3f} % -> "
+              f"{s['fit_after'][ch]:7.3f} % (ceiling {s['fit_ceiling'][ch]:7.3f} %)")
     print(f"gap closed: {s['closure_pct']:.1f} %; {doc['timings']['total_s']:.1f} s -> {args.out}")
     if args.html:
         write_gap_html(args.html, res)

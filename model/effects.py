@@ -68,7 +68,7 @@ CATALOGUE: dict[str, EffectSpec] = {
     "cogging_torque": EffectSpec(
         "cogging_torque", ("pendulum",), ("A", "n"), ("N m", "per rev"),
         "joint torque -A sin(n theta_rel)", {"pendulum": (L.COG_A, L.COG_N)}, (False, True),
-        ((0.0, 5.0), (1.0, 100.0))),
+        ((0.0, 5.0), (5.0, 60.0))),
 }
 
 #: which locations exist in which configuration

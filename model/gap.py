@@ -126,7 +126,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         # a baseline that lacks an effect converges slowly and no better for it: cap its
         # iterations (a baseline without a gap converges well within them)
         res = identify(config, list(train), max_iterations=DECISION["baseline_iterations"],
-                       refine_iterations=DECISION["baseline_refine"],
+                       refine_iterations=DECISION["baseline_refine"], segment_stride=2,
                        progress=lambda f, m: report(0.4 * f, "baseline: " + m), cancel=cancel)
         baseline = res.params
         base_free = list(res.free)

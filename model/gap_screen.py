@@ -37,7 +37,7 @@ SCREEN = {
     "backlash": ("delta", 0.004, {}),
     "spring_stiffness": ("k_3", 0.5, {}),
     "input_delay": ("d", 0.004, {}),
-    "cogging_torque": ("A", 0.01, {"n": tuple(float(n) for n in range(4, 37, 2))}),
+    "cogging_torque": ("A", 0.01, {"n": tuple(float(n) for n in range(6, 37, 2))}),
 }
 
 #: the baseline parameters re-fitted with an effect, by the joint the effect acts on

@@ -94,7 +94,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
              weights: dict | None = None, method: str = "segmented+full",
              segment_s: float = 10.0, decimate: int = 20, regularisation: float = 1e-8,
              max_iterations: int = 30, refine_iterations: int = 10,
-             input_filter_hz: float | None = 20.0,
+             input_filter_hz: float | None = 20.0, segment_stride: int = 1,
              progress: Callable[[float, str], None] | None = None,
              cancel: Callable[[], bool] | None = None) -> IdentifyResult:
     """Estimate the free parameters of ``config`` from the training trials.
@@ -108,6 +108,8 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     transducer noise fed through the model biases the estimates (errors in variables);
     filtering shrinks that bias but does not remove it (about 1e-4 relative remains on
     emulated trials). None feeds the torques as measured.
+    ``segment_stride``: use every k-th segment in segmented stages (faster; the full-length
+    stage, which gives the uncertainty, always uses all the data).
     ``regularisation``: weight of a penalty pulling scaled parameters toward ``init``; the
     default 1e-8 is far too weak to move an estimate the data determine, but it pins the
     directions the data cannot see, so the optimiser stops instead of wandering along
@@ -124,6 +126,8 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         raise ConfigError("identification needs at least one training trial")
     if method not in ("segmented+full", "segmented", "full"):
         raise ConfigError(f"unknown method {method!r}: segmented+full, segmented or full")
+    if not (isinstance(segment_stride, int) and segment_stride >= 1):
+        raise ConfigError(f"segment_stride must be a whole number >= 1, got {segment_stride!r}")
     init = init if init is not None else initial_params(config)
     if init.config != config:
         raise ConfigError(f"initial parameters are for {init.config!r}, not {config!r}")
@@ -201,7 +205,8 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     def run_stage(si, label, seg, iters, names, start):
         nonlocal total_sims, total_iter
         problem = ResidualProblem(config, start, names, list(train), w, seg, decimate,
-                                  regularisation, progress, cancel, label)
+                                  regularisation, progress, cancel, label,
+                                  stride=segment_stride if seg is not None else 1)
         r0 = problem.fun(problem.z_init)
         if si == 0 and np.any(np.abs(r0) >= 1e3 - 1e-9):
             raise SimulationDiverged(
