@@ -58,22 +58,42 @@ def _white_level(x, dt):
     return float(np.median(p[sel]) / (stats.chi2.median(nu) / nu))
 
 
-def noise_floor(trial, sim, config, params, *, seed=0) -> dict:
-    """Noise floor of the residual of each measured channel: see the module docstring."""
+def noise_floor(trial, sim, config, params, *, seed=0, method="auto") -> dict:
+    """Noise floor of the residual of each measured channel: see the module docstring.
+
+    ``method``: ``periodic``, ``stated``, or ``auto`` (default): for a periodic trial the
+    lower of the two per channel (the period-to-period variation also carries what is left
+    of slowly decaying transients, such as the swing's 400 s mode), otherwise stated.
+    """
+    if method not in ("auto", "periodic", "stated"):
+        raise ValueError(f"unknown noise floor method {method!r}")
     chans = [c for c in MEASURED[config] if trial.has(c)]
     dt, n = trial.dt, trial.n
     res = {c: trial.get(c) - sim.channel(c) for c in chans}
     period = trial.metadata.get("period_s")
     m = round(float(period) / dt) if period else 0
-    out = {}
-    if m >= 2 and n - (m + 1) // 2 >= 2 * m:
+    periodic = {}
+    if m >= 2 and n - (m + 1) // 2 >= 2 * m and method != "stated":
         for c in chans:
             r = res[c][n - 2 * m:]
             d = (r[m:] - r[:m]) / np.sqrt(2.0)
             f, p, k = _welch(d, dt)
-            out[c] = {"method": "periodic", "psd_f": f, "psd": p,
-                      "variance": float(np.mean(d**2)), "dof": np.full(f.size, 2.0 * k)}
-        return out
+            periodic[c] = {"method": "periodic", "psd_f": f, "psd": p,
+                           "variance": float(np.mean(d**2)), "dof": np.full(f.size, 2.0 * k)}
+    if method == "periodic":
+        if not periodic:
+            raise ValueError("the trial is not periodic (no period_s, or under 2.5 periods)")
+        return periodic
+    stated = _stated_floor(trial, sim, config, params, res, chans, seed)
+    if not periodic:
+        return stated
+    return {c: min(periodic[c], stated[c], key=lambda fl: fl["variance"]) for c in chans}
+
+
+def _stated_floor(trial, sim, config, params, res, chans, seed) -> dict:
+    """White sensor floor plus the simulated response to the transducer noise."""
+    dt, n = trial.dt, trial.n
+    out = {}
     x0 = initial_state(trial, config, params)[0]
     rng = np.random.default_rng(seed)
     clean = {u: np.asarray(trial.get(u), float) for u in ("tau_swing", "tau_gen")}

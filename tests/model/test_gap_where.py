@@ -15,9 +15,10 @@ SEED, DURATION = 3, 60.0  # multisine: period 24 s, 2.5 periods
 SENSOR = SensorModel()
 
 
-def _analyse(config, trials, baseline):
+def _analyse(config, trials, baseline, method="auto"):
     sims = {k: model.simulate_trial(tr, config, baseline) for k, tr in trials.items()}
-    floors = {k: noise_floor(tr, sims[k], config, baseline) for k, tr in trials.items()}
+    floors = {k: noise_floor(tr, sims[k], config, baseline, method=method)
+              for k, tr in trials.items()}
     role_of = {k: "validation" if k == "validation" else "train" for k in trials}
     where = where_splits(config, trials, sims, floors, role_of=role_of, params=baseline)
     return sims, floors, where
@@ -30,7 +31,8 @@ def truth_runs():
     for config in ("pendulum", "system"):
         p = model.default_params(config)
         trials = bench_trials(config, p, seed=SEED, duration=DURATION)
-        out[config] = (p, trials, *_analyse(config, trials, p))
+        method = "periodic" if config == "system" else "auto"
+        out[config] = (p, trials, *_analyse(config, trials, p, method))
     return out
 
 
@@ -175,3 +177,16 @@ def test_method_falls_back_to_stated(truth_runs):
         assert set(fl) == set(model.MEASURED["system"])
         for f in fl.values():
             assert f["variance"] == pytest.approx(np.trapezoid(f["psd"], f["psd_f"]))
+
+
+def test_auto_floor_takes_the_lower_estimate(truth_runs):
+    p, trials, sims = truth_runs["system"][:3]
+    tr = trials["validation"]
+    per = noise_floor(tr, sims["validation"], "system", p, method="periodic")
+    st = noise_floor(tr, sims["validation"], "system", p, method="stated")
+    auto = noise_floor(tr, sims["validation"], "system", p)
+    for ch in auto:
+        assert auto[ch]["variance"] == min(per[ch]["variance"], st[ch]["variance"])
+    with pytest.raises(ValueError, match="not periodic"):
+        noise_floor(Trial(tr.t, tr.columns, {}, (), "system"),
+                    sims["validation"], "system", p, method="periodic")
