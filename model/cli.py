@@ -1,4 +1,5 @@
-"""The ``ipwec`` command line: simulate, modes, signal, bench, identify, reproduce, demo, gap.
+"""The ``ipwec`` command line: simulate, modes, signal, bench, identify, reproduce, demo, gap,
+sweep.
 
 Every command reads and writes SPEC files (trial CSV, parameter JSON); a bad input ends
 with ``error: ...`` naming the problem and exit status 2, never a traceback.
@@ -341,7 +342,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=_cmd_demo)
 
     from .cli_gap import add_gap_commands
+    from .cli_sweep import add_sweep_command
     add_gap_commands(sub)
+    add_sweep_command(sub)
     return ap
 
 

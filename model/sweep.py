@@ -12,7 +12,7 @@ fixed duration is either wasteful or wrong):
 - every run starts on the steady-state orbit of the linearisation (the equilibrium plus the
   frequency response to the sine at t = 0), refined by Newton shooting on the period map
   (``shoot``: find x0 with x(T) = x0), which removes the transient instead of waiting for
-  it to decay;
+  it to decay; by default only when a mode decays slower than 20 s (swing, system);
 - the runs advance in blocks of whole periods, all amplitudes of one frequency and both
   models in two parallel batches; after each block the last period is compared with the one
   before it, and a run is steady when the largest difference, relative to its peak-to-peak
@@ -25,7 +25,9 @@ samples and the DFT bins of the THD fall exactly on the harmonics.
 
 Flags per point: ``spring`` when |theta_mag| passes 90 deg (beyond the peak of the default
 spring curve, where the spring stops restoring), ``fell`` when |theta_rel| passes 90 deg
-(the inverted pendulum fell over), ``diverged`` when a simulation was not finite.
+(the inverted pendulum fell over), ``diverged`` when a simulation was not finite. A point
+that fell or diverged has no steady orbit: it is reported not steady, its metrics NaN
+(``null`` in JSON).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ import numpy as np
 
 from .configs import INPUTS, MEASURED, OUTPUTS, check_config
 from .errors import ConfigError
-from .lti import lti
+from .lti import lti, modes
 from .metrics import DISPLAY_UNITS, thd_percent
 from .params import ParamSet
 from .residuals import check_cancel
@@ -164,7 +166,8 @@ def _step(freq, dt_max, limit):
 
 def sweep(config: str, params: ParamSet, amplitudes, frequencies, *, input: str | None = None,
           tol: float = 1e-3, max_time: float = 1500.0, dt_max: float = 0.005,
-          measure_s: float = 10.0, shoot: bool = True, progress: Callable[[float, str], None] | None = None,
+          measure_s: float = 10.0, shoot: bool | str = "auto",
+          progress: Callable[[float, str], None] | None = None,
           cancel: Callable[[], bool] | None = None) -> SweepResult:
     """Sweep sine amplitude x frequency on ``input``; see the module docstring."""
     t_start = time.perf_counter()
@@ -196,6 +199,10 @@ def sweep(config: str, params: ParamSet, amplitudes, frequencies, *, input: str 
     settle = np.full((na, nf), np.nan)
     flags = []
     limit = stability_step(config, params)
+    if shoot == "auto":  # worth it when a mode takes long to decay (the swing's: ~400 s)
+        decay = [1.0 / max(md["damping_ratio"] * 2 * math.pi * md["natural_frequency_hz"], 1e-12)
+                 for md in modes(config, params)]
+        shoot = max(decay) > 20.0
     n_sims = 0
     for jf, f in enumerate(freqs):
         check_cancel(cancel)
@@ -272,7 +279,8 @@ def sweep(config: str, params: ParamSet, amplitudes, frequencies, *, input: str 
                 fl.append("spring")
             if fl:
                 flags.append({"amplitude": float(amps[a]), "frequency": float(f), "flags": fl})
-            if bad[a]:
+            if bad[a] or "fell" in fl:  # no steady orbit to measure: metrics stay NaN
+                steady[a, jf] = False
                 continue
             ynl = last["nonlinear"][a, -n_meas:, :]
             ylin = last["linear"][a, -n_meas:, :]

@@ -104,3 +104,20 @@ def test_bad_requests():
         sweep("pendulum", p, [1.0], [0.0])
     with pytest.raises(ConfigError, match="parameters are for"):
         sweep("pendulum", model.default_params("swing"), [1.0], [0.5])
+
+
+def test_sweep_cli(tmp_path, capsys):
+    from model.cli import main
+
+    rc = main(["sweep", "--config", "swing", "--amplitudes", "0.5,2", "--frequencies",
+               "0.3:0.9:3", "--out", str(tmp_path / "s.json"), "--html", str(tmp_path / "s.html")])
+    assert rc == 0
+    doc = json.loads((tmp_path / "s.json").read_text())
+    assert doc["amplitudes"] == [0.5, 2.0] and len(doc["frequencies"]) == 3
+    assert "RMSE max" in capsys.readouterr().out
+    rc = main(["sweep", "--config", "swing", "--amplitudes", "0.5:x:3", "--out",
+               str(tmp_path / "b.json")])
+    assert rc == 2 and "--amplitudes" in capsys.readouterr().err
+    rc = main(["sweep", "--config", "pendulum", "--input", "tau_swing", "--out",
+               str(tmp_path / "c.json")])
+    assert rc == 2 and "tau_swing" in capsys.readouterr().err
