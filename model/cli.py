@@ -342,14 +342,17 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=_cmd_demo)
 
     from .cli_gap import add_gap_commands
+    from .cli_power import add_power_commands
     from .cli_sweep import add_sweep_command
     add_gap_commands(sub)
     add_sweep_command(sub)
+    add_power_commands(sub)
     return ap
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = build_parser()
+def main(argv: list[str] | None = None, parser: argparse.ArgumentParser | None = None) -> int:
+    """Run the command line; ``parser`` lets another package add commands (``serve``)."""
+    ap = parser or build_parser()
     args = ap.parse_args(argv)
     try:
         return args.func(args)

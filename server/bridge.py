@@ -1,0 +1,205 @@
+"""The one thin layer between the server and the model package.
+
+Everything the API or a worker asks of ``model`` goes through these functions: they turn
+plain request dicts (already shape-checked by the API's schemas) into model calls and the
+answers into JSON-ready dicts. Model errors (``model.errors.IpwecError``) pass through
+unchanged; the API turns them into 4xx answers naming the field.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import model
+from model.errors import ConfigError, ParameterError
+from model.params import ParamSet, default_params, param_specs
+
+__all__ = ["params_info", "make_params", "simulate", "modes", "frequency_response",
+           "run_job", "JOB_KINDS", "grid"]
+
+JOB_KINDS = ("identify", "sweep", "gap", "power")
+
+
+def params_info(config: str) -> dict:
+    p = default_params(config)
+    return {"config": config, "parameters": [
+        {"name": s.name, "default": s.default, "initial": s.initial,
+         "lower": None if not math.isfinite(s.lower) else s.lower,
+         "upper": None if not math.isfinite(s.upper) else s.upper, "unit": s.unit,
+         "description": s.description, "constant": s.constant, "estimable": s.name in p.names}
+        for s in param_specs(config)]}
+
+
+def make_params(config: str, values: dict | None, *, initial: bool = False) -> ParamSet:
+    """Defaults (or the paper's initial values) with ``values`` overriding; bounds checked."""
+    model.configs.check_config(config)
+    base = model.initial_params(config) if initial else default_params(config)
+    if not values:
+        return base
+    for k, v in values.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ParameterError(f"parameter {k!r} must be a finite number", k)
+    return base.replace(**values)
+
+
+def grid(spec, name: str) -> np.ndarray:
+    """A list of numbers or {"lo", "hi", "n"} -> array."""
+    if isinstance(spec, dict):
+        try:
+            lo, hi, n = float(spec["lo"]), float(spec["hi"]), int(spec["n"])
+        except (KeyError, TypeError, ValueError):
+            raise ConfigError(f"{name}: give a list of numbers or {{lo, hi, n}}") from None
+        if n < 1:
+            raise ConfigError(f"{name}: n must be >= 1")
+        return np.linspace(lo, hi, n)
+    a = np.asarray(spec, dtype=float)
+    if a.ndim != 1 or a.size == 0 or not np.all(np.isfinite(a)):
+        raise ConfigError(f"{name}: give a non-empty list of finite numbers")
+    return a
+
+
+def _decimated(res, every: int, channels) -> dict:
+    return {"t": res.t[::every].tolist(),
+            **{ch: res.channel(ch)[::every].tolist() for ch in channels}}
+
+
+def _signal_inputs(config: str, spec: dict) -> tuple[float, dict]:
+    kind = spec.get("kind")
+    dur = float(spec.get("duration", 60.0))
+    if not 0 < dur <= 3600:
+        raise ConfigError("signal.duration must be in (0, 3600] s")
+    rate = float(spec.get("rate", 1000.0))
+    if not 1 <= rate <= 10_000:
+        raise ConfigError("signal.rate must be in [1, 10000] Hz")
+    role = spec.get("input") or model.configs.INPUTS[config][0]
+    if role not in model.configs.INPUTS[config]:
+        raise ConfigError(f"signal.input {role!r} does not drive {config!r}")
+    if kind == "sine":
+        amp, f = float(spec.get("amplitude", 1.0)), float(spec.get("frequency", 0.5))
+        t, u = model.sine(amplitude=amp, frequency=f, duration=dur, rate=rate)
+    elif kind == "multisine":
+        t, u = model.pink_multisine(rms=float(spec.get("rms", 2.0)), seed=int(spec.get(
+            "seed", 1)), period=min(300.0, dur), periods=dur / min(300.0, dur), rate=rate)
+    elif kind == "noise":
+        t, u = model.filtered_noise(rms=float(spec.get("rms", 0.4)),
+                                    seed=int(spec.get("seed", 1)), duration=dur, rate=rate)
+    else:
+        raise ConfigError("signal.kind must be sine, multisine or noise")
+    return float(t[1] - t[0]), {role: u}
+
+
+def simulate(request: dict, trial=None) -> dict:
+    """Simulate a stored trial (``trial``) or a signal; trajectories and, for a trial, scores."""
+    config = request["config"]
+    variant = request.get("variant", "nonlinear")
+    params = make_params(config, request.get("params"))
+    chans = model.MEASURED[config]
+    if trial is not None:
+        res = model.simulate_trial(trial, config, params, variant=variant)
+        scores = model.score(trial, res)
+        n = trial.n
+    else:
+        dt, inputs = _signal_inputs(config, request.get("signal") or {})
+        res = model.simulate(config, params, dt=dt, variant=variant, **inputs)
+        scores = None
+        n = res.t.size
+    every = max(1, int(request.get("decimate") or math.ceil(n / 5000)))
+    out = {"config": config, "variant": variant, "samples": n, "decimate": every,
+           "trajectory": _decimated(res, every, chans), "x0_policy": res.info.get("x0_policy"),
+           "diverged": bool(res.info.get("diverged", False))}
+    if trial is not None:
+        out["scores"] = scores
+        out["measured"] = {"t": trial.t[::every].tolist(),
+                           **{ch: trial.get(ch)[::every].tolist() for ch in chans
+                              if trial.has(ch)}}
+    return out
+
+
+def modes(config: str, values: dict | None) -> dict:
+    p = make_params(config, values)
+    eq = model.equilibrium(config, p)
+    return {"config": config, "modes": model.modes(config, p),
+            "equilibrium": dict(zip(model.configs.OUTPUTS, [float(v) for v in eq]))}
+
+
+def frequency_response(config: str, values: dict | None, fmin: float, fmax: float,
+                       n: int) -> dict:
+    if not (0 < fmin < fmax) or not 2 <= n <= 5000:
+        raise ConfigError("need 0 < fmin < fmax and 2 <= n <= 5000")
+    p = make_params(config, values)
+    fr = model.frequency_response(config, p, np.geomspace(fmin, fmax, n))
+    H = fr["H"]
+    return {"config": config, "frequency_hz": fr["frequency_hz"].tolist(),
+            "inputs": list(fr["inputs"]), "outputs": list(fr["outputs"]),
+            "magnitude": np.abs(H).tolist(),
+            "phase_deg": np.degrees(np.unwrap(np.angle(H), axis=0)).tolist(),
+            "modes": model.modes(config, p)}
+
+
+# ---- jobs (run in a worker process) ---------------------------------------------------
+def _trials(store, ids, what):
+    if not ids:
+        raise ConfigError(f"{what}: give at least one trial id")
+    return {store.trial(i)["name"] + f" [{i}]": store.load_trial(i) for i in ids}
+
+
+def _identify(req, store, progress, cancel):
+    from model.identify import identify
+    from model.report import result_document
+
+    config = req["config"]
+    train = _trials(store, req.get("train"), "train")
+    val = _trials(store, req.get("validate") or [], "validate") if req.get("validate") else {}
+    init = make_params(config, req.get("params"), initial=True)
+    res = identify(config, list(train.values()), init=init, free=req.get("free"),
+                   fixed=req.get("fixed"), progress=progress, cancel=cancel)
+    return result_document(res, train, val)
+
+
+def _sweep(req, store, progress, cancel):
+    from model.sweep import sweep
+
+    config = req["config"]
+    p = make_params(config, req.get("params"))
+    res = sweep(config, p, grid(req["amplitudes"], "amplitudes"),
+                grid(req["frequencies"], "frequencies"), input=req.get("input"),
+                progress=progress, cancel=cancel)
+    return res.to_dict()
+
+
+def _gap(req, store, progress, cancel):
+    from model.gap import diagnose
+
+    config = req["config"]
+    train = _trials(store, req.get("train"), "train")
+    val = _trials(store, req.get("validate"), "validate")
+    base = make_params(config, req["params"]) if req.get("params") else None
+    res = diagnose(config, list(train.values()), list(val.values()), baseline=base,
+                   effects=req.get("effects"), progress=progress, cancel=cancel)
+    return res.document
+
+
+def _power(req, store, progress, cancel):
+    from model.power import power_map
+
+    config = req["config"]
+    p = make_params(config, req.get("params"))
+    return power_map(config, p, grid(req["dampings"], "dampings"),
+                     grid(req["frequencies"], "frequencies"),
+                     amplitude=float(req.get("amplitude", 2.0)), progress=progress)
+
+
+def _simulate(req, store, progress, cancel):
+    trial = store.load_trial(req["trial_id"]) if req.get("trial_id") else None
+    progress(0.1, "simulating")
+    return simulate(req, trial)
+
+
+_RUNNERS = {"identify": _identify, "sweep": _sweep, "gap": _gap, "power": _power,
+            "simulate": _simulate}
+
+
+def run_job(kind: str, request: dict, store, progress, cancel) -> dict:
+    return _RUNNERS[kind](request, store, progress, cancel)

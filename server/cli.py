@@ -1,0 +1,50 @@
+"""The ``ipwec`` entry point: the model's commands plus ``serve``.
+
+``model`` never imports ``server``; this module extends the model's parser instead.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from model.cli import build_parser as model_parser
+from model.cli import main as model_main
+
+__all__ = ["main", "build_parser"]
+
+
+def _cmd_serve(args) -> int:
+    import uvicorn
+
+    from .app import create_app
+    from .settings import Settings
+
+    settings = Settings.from_env(host=args.host, port=args.port, data_dir=args.data_dir,
+                                 workers=args.workers)
+    app = create_app(settings)
+    print(f"ipwec: serving http://{settings.host}:{settings.port}/ (API docs at /docs), "
+          f"data in {settings.data_dir}", file=sys.stderr, flush=True)
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level)
+    return 0
+
+
+def build_parser():
+    ap = model_parser()
+    sub = next(a for a in ap._actions if a.dest == "command")
+    s = sub.add_parser("serve", help="run the REST API (and later the dashboard)")
+    s.add_argument("--host", help="bind address (default 127.0.0.1, or IPWEC_HOST)")
+    s.add_argument("--port", type=int, help="port (default 8000, or IPWEC_PORT)")
+    s.add_argument("--data-dir", help="where trials, jobs and results live (default: "
+                   "IPWEC_DATA_DIR, else ~/.local/share/ipwec)")
+    s.add_argument("--workers", type=int, help="job worker processes at once (default 2)")
+    s.add_argument("--log-level", default="warning")
+    s.set_defaults(func=_cmd_serve)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    return model_main(argv, parser=build_parser())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

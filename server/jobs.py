@@ -1,0 +1,118 @@
+"""Jobs: queued in SQLite, each run in its own worker process (spawn), never in a request.
+
+The :class:`JobRunner` thread of the API process starts the oldest queued job whenever
+fewer than ``workers`` are running. A worker process opens the data dir itself, writes
+its progress there and checks the cancel flag between model iterations (the model's
+``cancel`` callbacks), so cancelling stops it within about a second; a worker that does not
+stop within ``grace_s`` is terminated. A worker that dies without finishing its job (killed,
+crashed) leaves the job failed with the exit code. On start-up, jobs that were running when
+the server stopped are marked failed with that reason; queued jobs run.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import threading
+import time
+import traceback
+
+from .store import Store
+
+__all__ = ["JobRunner", "worker_main"]
+
+
+def worker_main(data_dir: str, job_id: str) -> None:
+    """Entry point of a worker process: run one job to its end."""
+    from model.errors import IdentificationCancelled, IpwecError
+
+    from . import bridge
+
+    store = Store(data_dir)
+    job = store.job(job_id)
+    state = {"t": 0.0, "cancel": False}
+
+    def progress(fraction, message):
+        now = time.monotonic()
+        if now - state["t"] >= 0.2 or fraction >= 1.0:
+            state["t"] = now
+            store.progress(job_id, min(max(float(fraction), 0.0), 0.999), message)
+
+    def cancel():
+        if not state["cancel"]:
+            state["cancel"] = store.cancel_requested(job_id)
+        return state["cancel"]
+
+    try:
+        result = bridge.run_job(job["kind"], job["request"], store, progress, cancel)
+    except IdentificationCancelled:
+        store.finish(job_id, "cancelled", message="cancelled")
+    except IpwecError as exc:
+        store.finish(job_id, "failed", error=str(exc), message="failed: " + str(exc)[:150])
+    except Exception as exc:  # a bug: record it, never hang the job
+        store.finish(job_id, "failed", error=f"internal error: {exc!r}\n"
+                     + traceback.format_exc(limit=5), message="failed: internal error")
+    else:
+        if store.cancel_requested(job_id):
+            store.finish(job_id, "cancelled", message="cancelled")
+        else:
+            store.finish(job_id, "succeeded", result=result, message="done")
+
+
+class JobRunner(threading.Thread):
+    """Starts queued jobs in worker processes and watches them."""
+
+    def __init__(self, store: Store, workers: int = 2, grace_s: float = 5.0,
+                 poll_s: float = 0.1):
+        super().__init__(name="ipwec-jobs", daemon=True)
+        self.store = store
+        self.workers = max(1, int(workers))
+        self.grace_s = grace_s
+        self.poll_s = poll_s
+        self.ctx = mp.get_context("spawn")
+        self.running: dict[str, tuple] = {}  # job id -> (process, cancel seen at)
+        self._stop_event = threading.Event()
+
+    def stop(self, terminate: bool = True) -> None:
+        self._stop_event.set()
+        if terminate:
+            for proc, _ in list(self.running.values()):
+                if proc.is_alive():
+                    proc.terminate()
+        self.join(timeout=10)
+
+    def run(self) -> None:
+        while not self._stop_event.is_set():
+            try:
+                self._tick()
+            except Exception:  # keep the runner alive whatever happens to one job
+                traceback.print_exc()
+            self._stop_event.wait(self.poll_s)
+
+    def _tick(self) -> None:
+        for jid, (proc, seen) in list(self.running.items()):
+            if not proc.is_alive():
+                proc.join()
+                self.running.pop(jid)
+                job = self.store.job(jid)
+                if job["status"] == "running":
+                    if job["cancel"]:
+                        self.store.finish(jid, "cancelled", message="cancelled")
+                    else:
+                        self.store.finish(jid, "failed", error=(
+                            f"the worker process exited with code {proc.exitcode} before "
+                            f"finishing; resubmit with POST /api/jobs/{jid}/resubmit"),
+                            message="failed: worker exited")
+                continue
+            if self.store.cancel_requested(jid):
+                if seen is None:
+                    self.running[jid] = (proc, time.monotonic())
+                elif time.monotonic() - seen > self.grace_s:
+                    proc.terminate()
+        while len(self.running) < self.workers and not self._stop_event.is_set():
+            job = self.store.claim_next()
+            if job is None:
+                break
+            proc = self.ctx.Process(target=worker_main, args=(str(self.store.root), job["id"]),
+                                    name=f"ipwec-job-{job['id']}", daemon=True)
+            proc.start()
+            self.running[job["id"]] = (proc, None)

@@ -1,0 +1,240 @@
+"""The data dir: SQLite for records, Parquet for trial data, JSON files for job results.
+
+Layout under the data dir::
+
+    ipwec.sqlite           trials and jobs (WAL mode, safe for the API and the workers)
+    trials/<id>.parquet    trial columns in SI, with a SHA-256 checksum in the database
+    results/<id>.json      a finished job's result
+
+Every file is written to a temporary name and renamed into place, so a crash never leaves
+a half-written trial or result behind. Ids are generated here (hex), never taken from a
+request, so no request can name a path outside the data dir.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sqlite3
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Store", "NotFound"]
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS trials (
+    id TEXT PRIMARY KEY, name TEXT NOT NULL, config TEXT NOT NULL, n INTEGER NOT NULL,
+    rate_hz REAL NOT NULL, duration_s REAL NOT NULL, columns TEXT NOT NULL,
+    metadata TEXT NOT NULL, warnings TEXT NOT NULL, sha256 TEXT NOT NULL,
+    created REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS jobs (
+    id TEXT PRIMARY KEY, kind TEXT NOT NULL, status TEXT NOT NULL, progress REAL NOT NULL,
+    message TEXT NOT NULL, request TEXT NOT NULL, error TEXT, created REAL NOT NULL,
+    started REAL, finished REAL, cancel INTEGER NOT NULL DEFAULT 0, resubmitted_from TEXT);
+CREATE INDEX IF NOT EXISTS jobs_status ON jobs(status);
+"""
+
+TERMINAL = ("succeeded", "failed", "cancelled")
+
+
+class NotFound(KeyError):
+    """No record with that id."""
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+class Store:
+    """Thread-safe access to one data dir (one connection per thread)."""
+
+    def __init__(self, data_dir):
+        self.root = Path(data_dir).expanduser().resolve()
+        (self.root / "trials").mkdir(parents=True, exist_ok=True)
+        (self.root / "results").mkdir(parents=True, exist_ok=True)
+        self.db_path = self.root / "ipwec.sqlite"
+        self._local = threading.local()
+        with self._conn() as c:
+            c.executescript(_SCHEMA)
+
+    def _conn(self) -> sqlite3.Connection:
+        c = getattr(self._local, "conn", None)
+        if c is None:
+            c = sqlite3.connect(self.db_path, timeout=30.0, isolation_level=None)
+            c.execute("PRAGMA journal_mode=WAL")
+            c.execute("PRAGMA synchronous=NORMAL")
+            c.row_factory = sqlite3.Row
+            self._local.conn = c
+        return c
+
+    # ---- trials ----------------------------------------------------------------------
+    def add_trial(self, trial, name: str) -> dict:
+        """Store a validated model.trials.Trial; returns its record."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        tid = uuid.uuid4().hex[:12]
+        cols = {"t": np.asarray(trial.t, float)}
+        cols.update({k: np.asarray(v, float) for k, v in trial.columns.items()})
+        table = pa.table(cols)
+        sink = pa.BufferOutputStream()
+        pq.write_table(table, sink, compression="zstd")
+        data = sink.getvalue().to_pybytes()
+        digest = hashlib.sha256(data).hexdigest()
+        _atomic_write(self.root / "trials" / f"{tid}.parquet", data)
+        rec = {"id": tid, "name": name, "config": trial.config, "n": int(trial.n),
+               "rate_hz": float(trial.rate_hz), "duration_s": float(trial.duration),
+               "columns": list(trial.columns), "metadata": dict(trial.metadata),
+               "warnings": list(trial.warnings), "sha256": digest, "created": time.time()}
+        self._conn().execute(
+            "INSERT INTO trials VALUES (?,?,?,?,?,?,?,?,?,?,?)",
+            (tid, name, rec["config"], rec["n"], rec["rate_hz"], rec["duration_s"],
+             json.dumps(rec["columns"]), json.dumps(rec["metadata"]),
+             json.dumps(rec["warnings"]), digest, rec["created"]))
+        return rec
+
+    @staticmethod
+    def _trial_rec(row) -> dict:
+        d = dict(row)
+        for k in ("columns", "metadata", "warnings"):
+            d[k] = json.loads(d[k])
+        return d
+
+    def trials(self) -> list[dict]:
+        rows = self._conn().execute("SELECT * FROM trials ORDER BY created").fetchall()
+        return [self._trial_rec(r) for r in rows]
+
+    def trial(self, tid: str) -> dict:
+        row = self._conn().execute("SELECT * FROM trials WHERE id=?", (tid,)).fetchone()
+        if row is None:
+            raise NotFound(tid)
+        return self._trial_rec(row)
+
+    def load_trial(self, tid: str):
+        """The stored trial as a model.trials.Trial, checksum verified."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        from model.trials import Trial
+
+        rec = self.trial(tid)
+        data = (self.root / "trials" / f"{tid}.parquet").read_bytes()
+        if hashlib.sha256(data).hexdigest() != rec["sha256"]:
+            raise IOError(f"trial {tid}: stored data fail their checksum")
+        table = pq.read_table(pa.BufferReader(data))
+        cols = {k: table.column(k).to_numpy() for k in table.column_names}
+        t = cols.pop("t")
+        return Trial(t, cols, rec["metadata"], tuple(rec["warnings"]), rec["config"],
+                     rec["name"])
+
+    def delete_trial(self, tid: str) -> None:
+        self.trial(tid)
+        self._conn().execute("DELETE FROM trials WHERE id=?", (tid,))
+        try:
+            (self.root / "trials" / f"{tid}.parquet").unlink()
+        except FileNotFoundError:
+            pass
+
+    # ---- jobs ------------------------------------------------------------------------
+    def add_job(self, kind: str, request: dict, resubmitted_from: str | None = None) -> dict:
+        jid = uuid.uuid4().hex[:12]
+        self._conn().execute(
+            "INSERT INTO jobs (id, kind, status, progress, message, request, created, "
+            "resubmitted_from) VALUES (?,?,?,?,?,?,?,?)",
+            (jid, kind, "queued", 0.0, "queued", json.dumps(request), time.time(),
+             resubmitted_from))
+        return self.job(jid)
+
+    def job(self, jid: str, with_result: bool = False) -> dict:
+        row = self._conn().execute("SELECT * FROM jobs WHERE id=?", (jid,)).fetchone()
+        if row is None:
+            raise NotFound(jid)
+        d = dict(row)
+        d["request"] = json.loads(d["request"])
+        d["cancel"] = bool(d["cancel"])
+        d["elapsed_s"] = ((d["finished"] or time.time()) - d["started"]) if d["started"] else None
+        if with_result:
+            d["result"] = self.result(jid) if d["status"] == "succeeded" else None
+        return d
+
+    def jobs(self, status: str | None = None) -> list[dict]:
+        q = "SELECT id FROM jobs" + (" WHERE status=?" if status else "") + " ORDER BY created"
+        rows = self._conn().execute(q, (status,) if status else ()).fetchall()
+        return [self.job(r["id"]) for r in rows]
+
+    def count_jobs(self, statuses) -> int:
+        q = f"SELECT COUNT(*) FROM jobs WHERE status IN ({','.join('?' * len(statuses))})"
+        return int(self._conn().execute(q, tuple(statuses)).fetchone()[0])
+
+    def claim_next(self) -> dict | None:
+        """Atomically move the oldest queued job to running; None if there is none."""
+        c = self._conn()
+        c.execute("BEGIN IMMEDIATE")
+        try:
+            row = c.execute("SELECT id FROM jobs WHERE status='queued' ORDER BY created "
+                            "LIMIT 1").fetchone()
+            if row is None:
+                c.execute("COMMIT")
+                return None
+            c.execute("UPDATE jobs SET status='running', started=?, message='starting' "
+                      "WHERE id=?", (time.time(), row["id"]))
+            c.execute("COMMIT")
+        except Exception:
+            c.execute("ROLLBACK")
+            raise
+        return self.job(row["id"])
+
+    def progress(self, jid: str, fraction: float, message: str) -> None:
+        self._conn().execute("UPDATE jobs SET progress=?, message=? WHERE id=? AND "
+                             "status='running'", (float(fraction), str(message)[:200], jid))
+
+    def request_cancel(self, jid: str) -> dict:
+        job = self.job(jid)
+        if job["status"] == "queued":
+            self._conn().execute("UPDATE jobs SET status='cancelled', finished=?, message="
+                                 "'cancelled before it started' WHERE id=? AND status='queued'",
+                                 (time.time(), jid))
+        elif job["status"] == "running":
+            self._conn().execute("UPDATE jobs SET cancel=1, message='cancelling' WHERE id=?",
+                                 (jid,))
+        return self.job(jid)
+
+    def cancel_requested(self, jid: str) -> bool:
+        row = self._conn().execute("SELECT cancel FROM jobs WHERE id=?", (jid,)).fetchone()
+        return bool(row and row["cancel"])
+
+    def finish(self, jid: str, status: str, *, result: dict | None = None,
+               error: str | None = None, message: str | None = None) -> None:
+        if result is not None:
+            _atomic_write(self.root / "results" / f"{jid}.json",
+                          json.dumps(result, allow_nan=False).encode())
+        self._conn().execute(
+            "UPDATE jobs SET status=?, finished=?, error=?, message=? WHERE id=?",
+            (status, time.time(), error, message or status, jid))
+        if status == "succeeded":  # a failed or cancelled job keeps its last progress
+            self._conn().execute("UPDATE jobs SET progress=1.0 WHERE id=?", (jid,))
+
+    def result(self, jid: str):
+        path = self.root / "results" / f"{jid}.json"
+        return json.loads(path.read_text()) if path.exists() else None
+
+    def recover(self) -> list[str]:
+        """After a restart: jobs that were running are failed, with the reason."""
+        c = self._conn()
+        rows = c.execute("SELECT id FROM jobs WHERE status='running'").fetchall()
+        for r in rows:
+            c.execute("UPDATE jobs SET status='failed', finished=?, error=?, message=? "
+                      "WHERE id=?", (time.time(), "the server stopped while this job was "
+                                     "running; resubmit it with POST /api/jobs/{id}/resubmit",
+                                     "interrupted by a server restart", r["id"]))
+        return [r["id"] for r in rows]

@@ -1,0 +1,189 @@
+"""The REST API through FastAPI's test client: trials, simulate, jobs, restart, refusals."""
+
+import io
+import json
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+
+import model
+from model.bench import bench_trials
+from model.trials import write_trial
+from server.app import create_app
+from server.settings import Settings
+
+
+@pytest.fixture(scope="module")
+def csvs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("trials")
+    trials = bench_trials("pendulum", model.default_params("pendulum"), seed=5, duration=40.0)
+    return {k: write_trial(d / f"{k}.csv", tr).read_bytes() for k, tr in trials.items()}
+
+
+def _settings(path, **kw):
+    return Settings(**{"data_dir": str(path), "load_samples": False, "workers": 2, **kw})
+
+
+def _upload(client, data, config="pendulum", name=None, mapping=None, filename="t.csv"):
+    form = {"config": config}
+    if name:
+        form["name"] = name
+    if mapping is not None:
+        form["mapping"] = mapping
+    return client.post("/api/trials", data=form,
+                       files={"file": (filename, io.BytesIO(data), "text/csv")})
+
+
+def _wait(client, jid, timeout=300):
+    t0 = time.monotonic()
+    seen = []
+    while time.monotonic() - t0 < timeout:
+        j = client.get(f"/api/jobs/{jid}").json()
+        seen.append(j["progress"])
+        if j["status"] in ("succeeded", "failed", "cancelled"):
+            return j, seen
+        time.sleep(0.2)
+    raise AssertionError(f"job {jid} did not finish: {j}")
+
+
+def test_trials_simulate_and_identify_job(tmp_path, csvs):
+    with TestClient(create_app(_settings(tmp_path))) as c:
+        assert c.get("/api/health").json()["status"] == "ok"
+        info = c.get("/api/params/pendulum").json()
+        assert {"J_2", "b_rel"} <= {p["name"] for p in info["parameters"]}
+        ids = []
+        for k in ("train_1", "train_2", "validation"):
+            r = _upload(c, csvs[k], name=k)
+            assert r.status_code == 201, r.text
+            rec = r.json()
+            assert rec["config"] == "pendulum" and rec["n"] == 40_000
+            assert rec["rate_hz"] == pytest.approx(1000.0)
+            ids.append(rec["id"])
+        assert [t["id"] for t in c.get("/api/trials").json()] == ids
+        d = c.get(f"/api/trials/{ids[0]}/data", params={"decimate": 100}).json()
+        assert len(d["t"]) == 400 and set(d["columns"]) >= {"theta_rel", "tau_gen"}
+        d = c.get(f"/api/trials/{ids[0]}/data", params={"t0": 10, "t1": 11}).json()
+        assert d["t"][0] >= 10 and d["t"][-1] <= 11
+        # simulate a stored trial: fit % per channel
+        s = c.post("/api/simulate", json={"config": "pendulum", "trial_id": ids[2]}).json()
+        assert s["scores"]["theta_rel"]["fit_percent"] > 99
+        assert len(s["trajectory"]["t"]) <= 5001
+        s = c.post("/api/simulate", json={"config": "swing", "variant": "linear", "signal": {
+            "kind": "sine", "amplitude": 1, "frequency": 0.5, "duration": 10}}).json()
+        assert len(s["trajectory"]["theta_swing"]) > 100
+        # an identification job with progress, to completion
+        truth = dict(model.default_params("pendulum").values)
+        start = {k: truth[k] for k in ("m_2", "r_2", "mu_2", "k_backlash", "theta_s")}
+        r = c.post("/api/jobs/identify", json={"config": "pendulum", "train": ids[:2],
+                                               "validate": ids[2:], "free": ["J_2", "b_rel"],
+                                               "params": start})
+        assert r.status_code == 202, r.text
+        job, seen = _wait(c, r.json()["id"])
+        assert job["status"] == "succeeded", job
+        assert job["result"]["estimates"]["J_2"] == pytest.approx(0.494, rel=0.02)
+        assert job["progress"] == 1.0 and job["elapsed_s"] > 0
+        assert any(0 < p < 1 for p in seen)
+        events = c.get(f"/api/jobs/{job['id']}/events").text
+        assert '"status": "succeeded"' in events
+        assert c.delete(f"/api/trials/{ids[0]}").status_code == 204
+        assert c.get(f"/api/trials/{ids[0]}").status_code == 404
+
+
+def test_cancel_restart_and_resubmit(tmp_path, csvs):
+    with TestClient(create_app(_settings(tmp_path, workers=1))) as c:
+        tid = _upload(c, csvs["train_1"]).json()["id"]
+        body = {"config": "pendulum", "train": [tid]}
+        a = c.post("/api/jobs/identify", json=body).json()
+        b = c.post("/api/jobs/identify", json=body).json()  # queued behind a (one worker)
+        q = c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": [0.2],
+                                            "frequencies": [0.5]}).json()
+        while c.get(f"/api/jobs/{a['id']}").json()["status"] != "running":
+            time.sleep(0.1)
+        assert c.delete(f"/api/jobs/{b['id']}").json()["status"] == "cancelled"
+        t0 = time.monotonic()
+        c.delete(f"/api/jobs/{a['id']}")
+        job, _ = _wait(c, a["id"], timeout=60)
+        assert job["status"] == "cancelled" and time.monotonic() - t0 < 30
+    # a job that was "running" when the server went away, and a queued one
+    app2 = create_app(_settings(tmp_path, workers=1), start_jobs=False)
+    store = app2.state.store
+    stuck = store.add_job("sweep", {"config": "pendulum", "amplitudes": [0.2],
+                                    "frequencies": [0.5]})
+    store.claim_next()  # the queued sweep q or stuck moves to running
+    with TestClient(create_app(_settings(tmp_path, workers=1))) as c:
+        assert c.get(f"/api/trials/{tid}").json()["id"] == tid
+        jobs = {j["id"]: j for j in c.get("/api/jobs").json()}
+        assert jobs[a["id"]]["status"] == "cancelled"
+        failed = [j for j in jobs.values() if j["status"] == "failed"]
+        assert failed and "restart" in failed[0]["message"]
+        r = c.post(f"/api/jobs/{failed[0]['id']}/resubmit")
+        assert r.status_code == 202
+        job, _ = _wait(c, r.json()["id"], timeout=120)
+        assert job["status"] == "succeeded" and job["resubmitted_from"] == failed[0]["id"]
+        for jid in (q["id"], stuck["id"]):
+            assert c.get(f"/api/jobs/{jid}").json()["status"] in ("succeeded", "failed")
+
+
+def test_refusals(tmp_path, csvs):
+    small = _settings(tmp_path, max_upload_bytes=3_000_000, max_rows=30_000, max_queue=1,
+                      max_grid_points=100)
+    with TestClient(create_app(small, start_jobs=False)) as c:
+        big = csvs["train_1"]
+        r = _upload(c, big + b"\n" * 3_000_000)
+        assert r.status_code == 413 and "bytes" in r.json()["detail"]
+        r = _upload(c, big)  # 40 000 rows > 30 000
+        assert r.status_code == 413 and "rows" in r.json()["detail"]
+        head = b"t,tau_gen,theta_rel,omega_rel\n0,0,0,0\n0.001,0,zz,0\n0.002,0,0,0\n"
+        r = _upload(c, head)
+        assert r.status_code == 422 and "theta_rel" in r.json()["detail"]
+        r = _upload(c, b"t,tau_gen,theta_rel[furlong],omega_rel\n0,0,0,0\n0.001,0,0,0\n")
+        assert r.status_code == 422 and "furlong" in r.json()["detail"]
+        r = _upload(c, b"\x00\xff\xfe garbage")
+        assert r.status_code == 422
+        r = _upload(c, head, config="boat")
+        assert r.status_code == 422 and "boat" in r.json()["detail"]
+        r = _upload(c, head, mapping="{not json")
+        assert r.status_code == 422 and "mapping" in r.json()["detail"]
+        ok = _upload(c, csvs["validation"][:200_000].rsplit(b"\n", 1)[0] + b"\n")
+        assert ok.status_code == 201, ok.text
+        tid = ok.json()["id"]
+        r = c.post("/api/simulate", json={"config": "pendulum", "trial_id": tid,
+                                          "params": {"J_2": -1}})
+        assert r.status_code == 422 and "J_2" in r.json()["detail"]
+        r = c.post("/api/simulate", json={"config": "pendulum", "trial_id": tid,
+                                          "params": {"wobble": 1}})
+        assert r.status_code == 422 and "wobble" in r.json()["detail"]
+        r = c.post("/api/simulate", json={"config": "pendulum", "trial_id": tid,
+                                          "params": {"b_rel": 1e9}})
+        assert r.status_code == 422 and "b_rel" in r.json()["detail"]
+        r = c.post("/api/simulate", json={"config": "swing", "trial_id": tid})
+        assert r.status_code == 422 and "pendulum trial" in r.json()["detail"]
+        r = c.post("/api/simulate", json={"config": "pendulum", "trial_id": "nope"})
+        assert r.status_code == 404
+        r = c.post("/api/jobs/identify", json={"config": "pendulum", "train": ["nope"]})
+        assert r.status_code == 404 and "train" in r.json()["detail"]
+        r = c.post("/api/jobs/identify", json={"config": "pendulum", "train": []})
+        assert r.status_code == 422 and "train" in r.json()["detail"]
+        r = c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": {
+            "lo": 0.1, "hi": 1, "n": 20}, "frequencies": {"lo": 0.1, "hi": 1, "n": 20}})
+        assert r.status_code == 422 and "20 x 20" in r.json()["detail"]
+        r = c.post("/api/jobs/gap", json={"config": "pendulum", "train": [tid],
+                                          "validate": [tid], "effects": ["wobble"]})
+        assert r.status_code == 422 and "wobble" in r.json()["detail"]
+        assert c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": [0.1],
+                                               "frequencies": [0.5]}).status_code == 202
+        r = c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": [0.1],
+                                            "frequencies": [0.5]})
+        assert r.status_code == 429 and "queue" in r.json()["detail"]
+        assert c.get("/api/jobs/nope").status_code == 404
+        assert c.get("/api/trials/../../etc/passwd").status_code == 404
+        assert c.get("/api/params/boat").status_code == 422
+        r = c.post("/api/simulate", content=b"{not json", headers={
+            "content-type": "application/json"})
+        assert r.status_code == 422
+        # nothing stored was lost or corrupted by the refusals
+        assert [t["id"] for t in c.get("/api/trials").json()] == [tid]
+        assert c.post("/api/simulate", json={"config": "pendulum", "trial_id": tid}
+                      ).status_code == 200
+        json.dumps(c.get("/api/modes/system").json())
