@@ -103,9 +103,14 @@ def bode_figure(config: str, params: ParamSet, frequencies=None):
         for col in range(1, len(inputs) + 1):
             for row in (1, 2):
                 lo, hi = spans[row]
+                # the short label sits at a different height for each mode, so close modes
+                # do not print over each other; the full one is in the legend and on hover
+                y_text = hi - (i - 1) * 0.08 * (hi - lo)
                 fig.add_trace(go.Scatter(
-                    x=[fn, fn], y=[lo, hi], mode="lines+text" if row == 1 else "lines",
-                    text=["", label] if row == 1 else None, textposition="bottom right",
+                    x=[fn, fn, fn], y=[lo, y_text, hi],
+                    mode="lines+text" if row == 1 else "lines",
+                    text=["", f"{fn:.3f} Hz", ""] if row == 1 else None,
+                    textposition="middle right",
                     line=dict(color="#555", dash="dot", width=1), name=label,
                     legendgroup=f"mode{i}", showlegend=row == 1 and col == 1,
                     hovertemplate=label + "<extra></extra>"), row=row, col=col)
