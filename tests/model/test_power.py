@@ -1,6 +1,5 @@
 """Power take-off, irregular waves, Bode/power figures and the bode/power commands."""
 
-import argparse
 import json
 
 import numpy as np
@@ -9,7 +8,7 @@ import pytest
 import model
 from model import power, waves
 from model.bode import bode_data, bode_figure, power_figure
-from model.cli_power import add_power_commands, parse_grid
+from model.cli_power import parse_grid
 from model.errors import ConfigError, IpwecError
 
 
@@ -21,17 +20,10 @@ def _frictionless(config="system"):
 
 
 def _run(argv):
-    """The ipwec entry point's dispatch and error handling, for the power commands only."""
-    ap = argparse.ArgumentParser(prog="ipwec")
-    add_power_commands(ap.add_subparsers(dest="command", required=True))
-    args = ap.parse_args(argv)
-    try:
-        return args.func(args)
-    except IpwecError as exc:
-        import sys
+    """The ipwec entry point (exit 2 and ``error: ...`` on bad input)."""
+    from model.cli import main
 
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return main(argv)
 
 
 # ---- spectra and waves -----------------------------------------------------------------
