@@ -101,9 +101,18 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
         if runner is not None:
             runner.start()
         app.state.runner = runner
+        app.state.view3d = None
+        if settings.view3d:
+            try:
+                from .view3d import View3D
+                app.state.view3d = View3D(settings.host, settings.view3d_port)
+            except Exception as exc:  # the API works without the 3D view
+                app.state.view3d_error = f"3D view not started: {exc!r}"
         yield
         if runner is not None:
             runner.stop()
+        if app.state.view3d is not None:
+            app.state.view3d.stop()
 
     app = FastAPI(title="ipwec", version="0.1.0", lifespan=lifespan,
                   description="Models, identification and gap diagnosis of the "
@@ -345,4 +354,78 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
         return StreamingResponse(stream(), media_type="text/event-stream",
                                  headers={"Cache-Control": "no-cache"})
 
+    # ---- 3D view -----------------------------------------------------------------------
+    @app.get("/api/view3d")
+    def view3d_info():
+        v = getattr(app.state, "view3d", None)
+        if v is None:
+            return {"enabled": False, "url": None, "port": None,
+                    "detail": getattr(app.state, "view3d_error", "the 3D view is off")}
+        return {"enabled": True, "url": v.url, "port": v.port, "frames_drawn": v.frames_drawn}
+
+    def _view():
+        v = getattr(app.state, "view3d", None)
+        if v is None:
+            raise HTTPException(409, "the 3D view is not running on this server")
+        return v
+
+    @app.post("/api/view3d/scene")
+    def view3d_scene(req: SceneRequest):
+        v = _view()
+        if len(req.t) > 200_000:
+            raise HTTPException(413, "t: more than 200000 samples; decimate the trajectory")
+        try:
+            n = v.show(req.config, req.t, req.simulated or {}, req.measured, req.params,
+                       req.title or "")
+        except ValueError as exc:
+            raise HTTPException(422, str(exc)) from None
+        return {"ok": True, "frames": n}
+
+    @app.post("/api/view3d/control")
+    def view3d_control(req: ControlRequest):
+        return _view().control(req.action, req.time, req.speed)
+
+    # ---- the dashboard (static files; the API routes above take precedence) -----------
+    _mount_frontend(app)
     return app
+
+
+class SceneRequest(BaseModel):
+    config: Config
+    t: list[float] = Field(min_length=1)
+    simulated: dict[str, list[float]] | None = None
+    measured: dict[str, list[float]] | None = None
+    params: dict[str, float] | None = None
+    title: str | None = Field(None, max_length=200)
+
+
+class ControlRequest(BaseModel):
+    action: Literal["play", "pause"] | None = None
+    time: float | None = None
+    speed: float | None = Field(None, gt=0, le=100)
+
+
+def _mount_frontend(app: FastAPI) -> None:
+    from pathlib import Path
+
+    from fastapi.responses import FileResponse
+    from fastapi.staticfiles import StaticFiles
+
+    plotly_js = None
+    try:
+        import plotly
+
+        cand = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
+        plotly_js = cand if cand.exists() else None
+    except ImportError:
+        pass
+
+    @app.get("/vendor/plotly.min.js", include_in_schema=False)
+    def _plotly():
+        if plotly_js is None:
+            raise HTTPException(404, "plotly.js is not installed with the plotly package")
+        return FileResponse(plotly_js, media_type="application/javascript")
+
+    root = Path(__file__).resolve().parent.parent / "frontend"
+    if (root / "index.html").exists():
+        app.mount("/", StaticFiles(directory=root, html=True), name="frontend")

@@ -27,6 +27,8 @@ class Settings:
     max_queue: int = 16  # queued jobs before 429
     sync_samples: int = 200_000  # simulate synchronously up to this many samples
     load_samples: bool = True  # load the bundled sample trials on first start
+    view3d: bool = True  # run the viser 3D view
+    view3d_port: int = 8080  # viser takes the next free port if this one is busy
 
     def __post_init__(self):
         if not self.data_dir:
@@ -36,7 +38,7 @@ class Settings:
     def from_env(cls, **overrides) -> "Settings":
         """IPWEC_DATA_DIR, IPWEC_HOST, IPWEC_PORT, IPWEC_WORKERS, IPWEC_MAX_UPLOAD_BYTES,
         IPWEC_MAX_ROWS, IPWEC_MAX_GRID_POINTS, IPWEC_MAX_QUEUE, IPWEC_SYNC_SAMPLES,
-        IPWEC_LOAD_SAMPLES; explicit ``overrides`` (not None) win."""
+        IPWEC_LOAD_SAMPLES, IPWEC_VIEW3D, IPWEC_VIEW3D_PORT; explicit ``overrides`` (not None) win."""
         vals = {}
         for f in fields(cls):
             env = os.environ.get(f"IPWEC_{f.name.upper()}")

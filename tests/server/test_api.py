@@ -22,7 +22,8 @@ def csvs(tmp_path_factory):
 
 
 def _settings(path, **kw):
-    return Settings(**{"data_dir": str(path), "load_samples": False, "workers": 2, **kw})
+    return Settings(**{"data_dir": str(path), "load_samples": False, "workers": 2,
+                       "view3d": False, **kw})
 
 
 def _upload(client, data, config="pendulum", name=None, mapping=None, filename="t.csv"):
@@ -187,3 +188,33 @@ def test_refusals(tmp_path, csvs):
         assert c.post("/api/simulate", json={"config": "pendulum", "trial_id": tid}
                       ).status_code == 200
         json.dumps(c.get("/api/modes/system").json())
+
+
+def test_view3d_scene_and_frontend(tmp_path):
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    with TestClient(create_app(_settings(tmp_path, view3d=True, view3d_port=port))) as c:
+        info = c.get("/api/view3d").json()
+        assert info["enabled"] and info["port"] >= port
+        t = [i * 0.01 for i in range(200)]
+        r = c.post("/api/view3d/scene", json={
+            "config": "system", "t": t, "simulated": {
+                "theta_swing": [0.1] * 200, "theta_rel": [0.2] * 200},
+            "measured": {"theta_swing": [0.0] * 200, "theta_rel": [0.1] * 200},
+            "params": {"L_y": 0.4, "r_2": 0.1}, "title": "test"})
+        assert r.json() == {"ok": True, "frames": 200}
+        r = c.post("/api/view3d/scene", json={"config": "system", "t": t, "simulated": {
+            "theta_rel": [0.2] * 5}})
+        assert r.status_code == 422 and "samples" in r.json()["detail"]
+        assert c.post("/api/view3d/control", json={"action": "pause", "time": 1.0}).json()[
+            "playing"] is False
+        before = c.get("/api/view3d").json()["frames_drawn"]
+        time.sleep(0.3)
+        assert c.get("/api/view3d").json()["frames_drawn"] > before
+        js = c.get("/vendor/plotly.min.js")
+        assert js.status_code == 200 and len(js.content) > 1_000_000
+        page = c.get("/")
+        assert page.status_code in (200, 404)  # 200 once frontend/index.html exists
