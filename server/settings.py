@@ -38,7 +38,8 @@ class Settings:
     def from_env(cls, **overrides) -> "Settings":
         """IPWEC_DATA_DIR, IPWEC_HOST, IPWEC_PORT, IPWEC_WORKERS, IPWEC_MAX_UPLOAD_BYTES,
         IPWEC_MAX_ROWS, IPWEC_MAX_GRID_POINTS, IPWEC_MAX_QUEUE, IPWEC_SYNC_SAMPLES,
-        IPWEC_LOAD_SAMPLES, IPWEC_VIEW3D, IPWEC_VIEW3D_PORT; explicit ``overrides`` (not None) win."""
+        IPWEC_LOAD_SAMPLES, IPWEC_VIEW3D, IPWEC_VIEW3D_PORT; explicit ``overrides`` (not
+        None) win."""
         vals = {}
         for f in fields(cls):
             env = os.environ.get(f"IPWEC_{f.name.upper()}")
