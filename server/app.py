@@ -14,6 +14,7 @@ from typing import Any, Literal
 
 from fastapi import FastAPI, File, Form, HTTPException, Query, Request, UploadFile
 from fastapi.exceptions import RequestValidationError
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, StreamingResponse
 from pydantic import BaseModel, Field
 
@@ -185,10 +186,10 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
         if mp is not None and not (isinstance(mp, dict) and all(
                 isinstance(k, str) and isinstance(v, str) for k, v in mp.items())):
             raise HTTPException(422, "mapping: expected an object of role -> column")
-        trial = read_trial(data, config=config, mapping=mp)
+        # parsing and storing are CPU work: off the event loop, so other requests go on
+        trial = await run_in_threadpool(read_trial, data, config=config, mapping=mp)
         label = (name or file.filename or "trial").strip()[:120] or "trial"
-        rec = store.add_trial(trial, label)
-        return rec
+        return await run_in_threadpool(store.add_trial, trial, label)
 
     @app.get("/api/trials")
     def trials():
@@ -245,7 +246,8 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
                 f"{int(n)} samples is more than the {settings.sync_samples} simulated "
                 "synchronously: follow the job")})
         trial_obj = store.load_trial(req.trial_id) if req.trial_id else None
-        return bridge.simulate(body, trial_obj)
+        # plain json.dumps: FastAPI's encoder walks every float of the trajectories
+        return JSONResponse(bridge.simulate(body, trial_obj))
 
     # ---- jobs --------------------------------------------------------------------------
     def _check_queue():

@@ -105,7 +105,7 @@ def simulate(request: dict, trial=None) -> dict:
         res = model.simulate(config, params, dt=dt, variant=variant, **inputs)
         scores = None
         n = res.t.size
-    every = max(1, int(request.get("decimate") or math.ceil(n / 5000)))
+    every = max(1, int(request.get("decimate") or math.ceil(n / 2500)))
     out = {"config": config, "variant": variant, "samples": n, "decimate": every,
            "trajectory": _decimated(res, every, chans), "x0_policy": res.info.get("x0_policy"),
            "diverged": bool(res.info.get("diverged", False))}
@@ -182,13 +182,13 @@ def _gap(req, store, progress, cancel):
 
 
 def _power(req, store, progress, cancel):
-    from model.power import power_map
+    from model.power import map_document, power_map
 
     config = req["config"]
     p = make_params(config, req.get("params"))
-    return power_map(config, p, grid(req["dampings"], "dampings"),
+    return map_document(power_map(config, p, grid(req["dampings"], "dampings"),
                      grid(req["frequencies"], "frequencies"),
-                     amplitude=float(req.get("amplitude", 2.0)), progress=progress)
+                     amplitude=float(req.get("amplitude", 2.0)), progress=progress))
 
 
 def _simulate(req, store, progress, cancel):

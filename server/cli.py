@@ -24,7 +24,10 @@ def _cmd_serve(args) -> int:
     app = create_app(settings)
     print(f"ipwec: serving http://{settings.host}:{settings.port}/ (API docs at /docs), "
           f"data in {settings.data_dir}", file=sys.stderr, flush=True)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level)
+    # an open /api/jobs/{id}/events stream ends only with its job: without a graceful
+    # timeout a stop (SIGTERM, Ctrl-C) would wait for the job to finish
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level,
+                timeout_graceful_shutdown=5)
     return 0
 
 

@@ -54,8 +54,12 @@ def worker_main(data_dir: str, job_id: str) -> None:
     else:
         if store.cancel_requested(job_id):
             store.finish(job_id, "cancelled", message="cancelled")
-        else:
+            return
+        try:
             store.finish(job_id, "succeeded", result=result, message="done")
+        except (TypeError, ValueError) as exc:  # a result that is not JSON: a bug, said so
+            store.finish(job_id, "failed", error=f"internal error: the result could not be "
+                         f"stored as JSON ({exc})", message="failed: internal error")
 
 
 class JobRunner(threading.Thread):

@@ -218,11 +218,12 @@ class Store:
         if result is not None:
             _atomic_write(self.root / "results" / f"{jid}.json",
                           json.dumps(result, allow_nan=False).encode())
+        # one statement, so no reader sees a succeeded job short of progress 1; a failed or
+        # cancelled job keeps its last progress
         self._conn().execute(
-            "UPDATE jobs SET status=?, finished=?, error=?, message=? WHERE id=?",
-            (status, time.time(), error, message or status, jid))
-        if status == "succeeded":  # a failed or cancelled job keeps its last progress
-            self._conn().execute("UPDATE jobs SET progress=1.0 WHERE id=?", (jid,))
+            "UPDATE jobs SET status=?, finished=?, error=?, message=?, progress=CASE WHEN "
+            "?='succeeded' THEN 1.0 ELSE progress END WHERE id=?",
+            (status, time.time(), error, message or status, status, jid))
 
     def result(self, jid: str):
         path = self.root / "results" / f"{jid}.json"

@@ -69,7 +69,7 @@ def test_trials_simulate_and_identify_job(tmp_path, csvs):
         # simulate a stored trial: fit % per channel
         s = c.post("/api/simulate", json={"config": "pendulum", "trial_id": ids[2]}).json()
         assert s["scores"]["theta_rel"]["fit_percent"] > 99
-        assert len(s["trajectory"]["t"]) <= 5001
+        assert len(s["trajectory"]["t"]) <= 2501
         s = c.post("/api/simulate", json={"config": "swing", "variant": "linear", "signal": {
             "kind": "sine", "amplitude": 1, "frequency": 0.5, "duration": 10}}).json()
         assert len(s["trajectory"]["theta_swing"]) > 100
@@ -218,3 +218,14 @@ def test_view3d_scene_and_frontend(tmp_path):
         assert js.status_code == 200 and len(js.content) > 1_000_000
         page = c.get("/")
         assert page.status_code in (200, 404)  # 200 once frontend/index.html exists
+
+
+def test_power_job_result(tmp_path):
+    with TestClient(create_app(_settings(tmp_path))) as c:
+        r = c.post("/api/jobs/power", json={"config": "system", "dampings": [0.05, 0.2],
+                                            "frequencies": [0.5, 0.75], "amplitude": 2.0})
+        assert r.status_code == 202, r.text
+        job, _ = _wait(c, r.json()["id"])
+        assert job["status"] == "succeeded", job
+        pw = job["result"]["power_w"]
+        assert len(pw) == 2 and len(pw[0]) == 2 and min(min(row) for row in pw) >= 0

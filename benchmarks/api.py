@@ -1,0 +1,245 @@
+"""REST API latency under job load. Run: python benchmarks/api.py [--gets N] [--sims N]
+
+Starts a real ``ipwec serve`` (``python -m server.cli serve``, two job workers) on a free
+port and a temporary data dir, uploads emulated ``pendulum`` trials, and measures the p50
+and p99 latency of
+
+1. ``GET /api/jobs/{id}`` of a running job (target p99 <= 100 ms), and
+2. ``POST /api/simulate`` of a stored 60 s trial (60 000 samples at 1 kHz, simulated in
+   the request; target p99 <= 500 ms),
+
+while two identification jobs run (pendulum, 3 x 120 s training trials, all parameters
+free; more are queued behind them so that two keep running for the whole measurement).
+The baseline in the same run is the same two latencies with no job running. The server is
+shut down at the end, also on error or Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+import model
+from model.bench import bench_trials
+from model.trials import write_trial
+
+ROOT = Path(__file__).resolve().parents[1]
+TERMINAL = ("succeeded", "failed", "cancelled")
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    """``python -m server.cli serve`` on a free port; use as a context manager."""
+
+    def __init__(self, data_dir: Path, log: Path, workers: int = 2):
+        self.data_dir, self.log_path, self.workers = data_dir, log, workers
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.proc = None
+
+    def __enter__(self) -> "Server":
+        env = {**os.environ, "IPWEC_LOAD_SAMPLES": "0", "IPWEC_VIEW3D": "0",
+               "PYTHONUNBUFFERED": "1"}
+        self._log = open(self.log_path, "ab")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "server.cli", "serve", "--port", str(self.port),
+             "--data-dir", str(self.data_dir), "--workers", str(self.workers)],
+            cwd=ROOT, env=env, stdout=self._log, stderr=subprocess.STDOUT)
+        try:
+            self._wait_ready()
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def _wait_ready(self, timeout: float = 60.0) -> None:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"the server exited with {self.proc.returncode}:\n"
+                                   + self.tail())
+            try:
+                if httpx.get(self.url + "/api/health", timeout=2.0).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.25)
+        raise RuntimeError(f"the server was not healthy after {timeout} s:\n" + self.tail())
+
+    def tail(self, n: int = 3000) -> str:
+        return self.log_path.read_text(errors="replace")[-n:]
+
+    def __exit__(self, *exc) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=10)
+        self._log.close()
+
+
+def check(r: httpx.Response, *ok: int) -> httpx.Response:
+    if r.status_code not in (ok or (200,)):
+        raise RuntimeError(f"{r.request.method} {r.request.url.path}: {r.status_code} "
+                           f"{r.text[:500]}")
+    return r
+
+
+def upload(c: httpx.Client, path: Path, name: str) -> str:
+    with path.open("rb") as fh:
+        r = c.post("/api/trials", data={"config": "pendulum", "name": name},
+                   files={"file": (path.name, fh, "text/csv")})
+    return check(r, 201).json()["id"]
+
+
+def timed(fn, n: int) -> np.ndarray:
+    out = np.empty(n)
+    for i in range(n):
+        t0 = time.perf_counter()
+        fn()
+        out[i] = time.perf_counter() - t0
+    return out * 1e3
+
+
+def pct(ms: np.ndarray) -> tuple[float, float]:
+    p50, p99 = np.percentile(ms, [50, 99])
+    return float(p50), float(p99)
+
+
+def wait_idle(c: httpx.Client, timeout: float = 120.0) -> None:
+    t0 = time.monotonic()
+    while c.get("/api/health").json()["jobs_running"]:
+        if time.monotonic() - t0 > timeout:
+            raise RuntimeError("jobs still running")
+        time.sleep(0.2)
+
+
+def measure(c: httpx.Client, sim_body: dict, job_ids: list[str], gets: int, sims: int):
+    """Latencies (ms) of GET /api/jobs/{id} (a running one when there is one) and simulate."""
+    state = {"i": 0}
+
+    def get_job():
+        jid = job_ids[state["i"] % len(job_ids)]
+        j = check(c.get(f"/api/jobs/{jid}")).json()
+        if j["status"] != "running":  # follow a running job
+            state["i"] += 1
+
+    def sim():
+        check(c.post("/api/simulate", json=sim_body))
+
+    return timed(get_job, gets), timed(sim, sims)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--gets", type=int, default=500, help="GET /api/jobs/{id} requests")
+    ap.add_argument("--sims", type=int, default=30, help="POST /api/simulate requests")
+    ap.add_argument("--train-s", type=float, default=120.0, help="training trial length")
+    ap.add_argument("--jobs", type=int, default=6,
+                    help="identification jobs submitted (2 run at once, the rest queue)")
+    args = ap.parse_args()
+
+    truth = model.default_params("pendulum")
+    with tempfile.TemporaryDirectory(prefix="ipwec-api-bench-") as tmp:
+        tmp = Path(tmp)
+        t0 = time.perf_counter()
+        train = bench_trials("pendulum", truth, seed=7, duration=args.train_s)
+        sixty = bench_trials("pendulum", truth, seed=8, duration=60.0)["validation"]
+        paths = {k: write_trial(tmp / f"{k}.csv", train[k])
+                 for k in ("train_1", "train_2", "train_3")}
+        paths["sim60"] = write_trial(tmp / "sim60.csv", sixty)
+        print(f"emulated trials in {time.perf_counter() - t0:.1f} s", flush=True)
+        (tmp / "data").mkdir()
+        server = Server(tmp / "data", tmp / "server.log", workers=2)
+        try:
+            with server, httpx.Client(base_url=server.url, timeout=300.0) as c:
+                return run(c, paths, args)
+        except BaseException:
+            if server.log_path.exists():
+                print("server log (tail):\n" + server.tail(), file=sys.stderr)
+            raise
+
+
+def run(c: httpx.Client, paths: dict, args) -> int:
+    ids = {k: upload(c, p, k) for k, p in paths.items()}
+    n60 = check(c.get(f"/api/trials/{ids['sim60']}")).json()["n"]
+    sim_body = {"config": "pendulum", "trial_id": ids["sim60"]}
+    train = [ids["train_1"], ids["train_2"], ids["train_3"]]
+    ident = {"config": "pendulum", "train": train}  # free omitted: all parameters free
+
+    # a job record for the idle baseline: cancelled at once, so no job runs and no result
+    ref = check(c.post("/api/jobs/identify", json=ident), 202).json()["id"]
+    check(c.delete(f"/api/jobs/{ref}"))
+    t0 = time.monotonic()
+    while check(c.get(f"/api/jobs/{ref}")).json()["status"] not in TERMINAL:
+        if time.monotonic() - t0 > 120:
+            raise RuntimeError("the cancelled job did not stop")
+        time.sleep(0.2)
+    wait_idle(c)
+    for _ in range(3):  # warm up: the server loads the compiled model on first use
+        check(c.post("/api/simulate", json=sim_body))
+        check(c.get(f"/api/jobs/{ref}"))
+
+    print(f"idle: {args.gets} x GET /api/jobs/{{id}}, {args.sims} x POST /api/simulate "
+          f"({n60} samples)", flush=True)
+    idle_get, idle_sim = measure(c, sim_body, [ref], args.gets, args.sims)
+
+    jobs = [check(c.post("/api/jobs/identify", json=ident), 202).json()["id"]
+            for _ in range(max(2, args.jobs))]
+    t0 = time.monotonic()
+    while check(c.get("/api/health")).json()["jobs_running"] < 2:
+        if time.monotonic() - t0 > 120:
+            raise RuntimeError("the identification jobs did not start")
+        time.sleep(0.2)
+    while max(check(c.get(f"/api/jobs/{j}")).json()["progress"] for j in jobs[:2]) <= 0:
+        time.sleep(0.2)  # the workers have imported the model and are identifying
+    print("busy: the same requests while 2 identification jobs run", flush=True)
+    t_busy = time.monotonic()
+    busy_get, busy_sim = measure(c, sim_body, jobs, args.gets, args.sims)
+    t_busy = time.monotonic() - t_busy
+    states = [check(c.get(f"/api/jobs/{j}")).json() for j in jobs]
+    done = [j for j in states if j["status"] in TERMINAL]
+    left = len(states) - len(done)
+    bad = [j for j in done if j["status"] != "succeeded"]
+    for j in states:
+        if j["status"] not in TERMINAL:
+            c.delete(f"/api/jobs/{j['id']}")
+    wait_idle(c)
+
+    print(f"\nbusy phase {t_busy:.1f} s; identification jobs finished during it: {len(done)}"
+          f" ({len(bad)} not succeeded), still queued or running at its end: {left}"
+          + ("" if left >= 2 else "  [WARNING: fewer than 2 ran for the whole phase]"))
+    if bad:
+        print("  failed:", [(j["id"], j["status"], (j["error"] or "")[:200]) for j in bad])
+    for label, what, busy, idle, target in (
+            ("GET /api/jobs/{id}", "", busy_get, idle_get, 100.0),
+            ("POST /api/simulate", f" ({n60 // 1000} s trial, {n60} samples)", busy_sim,
+             idle_sim, 500.0)):
+        b50, b99 = pct(busy)
+        i50, i99 = pct(idle)
+        print(f"{label}{what} while 2 identification jobs run: p50 {b50:.1f} ms, "
+              f"p99 {b99:.1f} ms (idle: p50 {i50:.1f} ms, p99 {i99:.1f} ms; ratio p50 "
+              f"{b50 / i50:.2f}x, p99 {b99 / i99:.2f}x); target p99 <= {target:.0f} ms: "
+              f"{'met' if b99 <= target else 'MISSED'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

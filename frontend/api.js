@@ -1,0 +1,164 @@
+// The REST API of `ipwec serve`, for the panels: JSON and multipart requests whose 4xx
+// answers ({"detail": "..."}) become readable ApiErrors, and jobs followed to their end.
+
+export class ApiError extends Error {
+  /** An answer the server refused (status >= 400) or a request that never got one. */
+  constructor(message, { status = 0, detail = null, path = "" } = {}) {
+    super(message);
+    this.name = "ApiError";
+    this.status = status;
+    this.detail = detail;
+    this.path = path;
+  }
+}
+
+const REASONS = {
+  404: "not found",
+  409: "conflict",
+  413: "too large",
+  422: "refused",
+  429: "too many requests",
+};
+
+function detailText(detail) {
+  if (detail == null) return "";
+  if (typeof detail === "string") return detail;
+  if (Array.isArray(detail)) {  // FastAPI's default validation answer, just in case
+    return detail.map((d) => {
+      const loc = (d.loc || []).filter((x) => x !== "body").join(".");
+      return loc ? `${loc}: ${d.msg}` : d.msg;
+    }).join("; ");
+  }
+  return JSON.stringify(detail);
+}
+
+async function errorFrom(response, path) {
+  let detail = null;
+  let text = "";
+  try {
+    text = await response.text();
+    detail = JSON.parse(text).detail;
+  } catch {
+    detail = text && text.length < 300 ? text : null;
+  }
+  const words = detailText(detail) || REASONS[response.status] || response.statusText;
+  const prefix = response.status >= 500 ? `server error ${response.status}` : "";
+  return new ApiError(prefix ? `${prefix}: ${words}` : words,
+    { status: response.status, detail, path });
+}
+
+/**
+ * One request; resolves to the parsed JSON answer (null for 204), rejects with ApiError.
+ * `json` is sent as a JSON body, `form` (a FormData) as multipart.
+ */
+export async function request(method, path, { json, form, signal } = {}) {
+  const init = { method, signal, headers: { Accept: "application/json" } };
+  if (json !== undefined) {
+    init.headers["Content-Type"] = "application/json";
+    init.body = JSON.stringify(json);
+  } else if (form !== undefined) {
+    init.body = form;  // the browser sets the multipart boundary
+  }
+  let response;
+  try {
+    response = await fetch(path, init);
+  } catch (err) {
+    if (err.name === "AbortError") throw err;
+    throw new ApiError(`the server did not answer (${err.message}); is ipwec serve running?`,
+      { path });
+  }
+  if (!response.ok) throw await errorFrom(response, path);
+  if (response.status === 204) return null;
+  const type = response.headers.get("Content-Type") || "";
+  return type.includes("json") ? response.json() : response.text();
+}
+
+export const api = {
+  get: (path, opts) => request("GET", path, opts),
+  post: (path, json, opts = {}) => request("POST", path, { ...opts, json }),
+  del: (path, opts) => request("DELETE", path, opts),
+  upload: (path, form, opts = {}) => request("POST", path, { ...opts, form }),
+};
+
+/** A sentence for any error a panel catches. */
+export function describeError(err) {
+  if (err == null) return "unknown error";
+  if (err instanceof ApiError) return err.message;
+  if (err.name === "AbortError") return "cancelled";
+  return err.message || String(err);
+}
+
+export const TERMINAL = ["succeeded", "failed", "cancelled"];
+
+/** Ask the server to stop a job (a running one stops within about a second). */
+export function cancelJob(id) {
+  return api.del(`/api/jobs/${encodeURIComponent(id)}`);
+}
+
+// Browsers keep about six connections per host: a few event streams at once, then polling.
+const MAX_STREAMS = 3;
+let openStreams = 0;
+
+function sleep(ms, signal) {
+  return new Promise((resolve, reject) => {
+    const timer = setTimeout(resolve, ms);
+    signal?.addEventListener("abort", () => {
+      clearTimeout(timer);
+      reject(new DOMException("stopped watching", "AbortError"));
+    }, { once: true });
+  });
+}
+
+function streamUntilDone(id, onProgress, signal) {
+  // resolves true when the job reached a terminal state, false if the stream broke
+  return new Promise((resolve) => {
+    openStreams += 1;
+    const source = new EventSource(`/api/jobs/${encodeURIComponent(id)}/events`);
+    let finished = false;
+    const close = (result) => {
+      if (finished) return;
+      finished = true;
+      source.close();
+      openStreams -= 1;
+      resolve(result);
+    };
+    signal?.addEventListener("abort", () => close(false), { once: true });
+    source.onmessage = (ev) => {
+      let job;
+      try { job = JSON.parse(ev.data); } catch { return; }
+      onProgress?.(job);
+      if (TERMINAL.includes(job.status)) close(true);
+    };
+    source.onerror = () => close(false);
+  });
+}
+
+/**
+ * Follow job `id` to its end, calling onProgress({id, status, progress, message, error})
+ * on every change; resolves to the full job record (with `result` when it succeeded).
+ * Uses the job's event stream, or polls GET /api/jobs/{id} when streams are busy or broken.
+ */
+export async function watchJob(id, { onProgress, signal, pollMs = 700 } = {}) {
+  const path = `/api/jobs/${encodeURIComponent(id)}`;
+  if (typeof EventSource !== "undefined" && openStreams < MAX_STREAMS) {
+    const done = await streamUntilDone(id, onProgress, signal);
+    if (signal?.aborted) throw new DOMException("stopped watching", "AbortError");
+    if (done) return api.get(path, { signal });
+  }
+  let last = "";
+  for (;;) {
+    const job = await api.get(path, { signal });
+    const key = `${job.status}|${job.progress}|${job.message}`;
+    if (key !== last) {
+      last = key;
+      onProgress?.(job);
+    }
+    if (TERMINAL.includes(job.status)) return job;
+    await sleep(pollMs, signal);
+  }
+}
+
+/** POST a job; resolves to the queued job record. */
+export function submitJob(kind, body) {
+  return api.post(`/api/jobs/${kind}`, body);
+}

@@ -1,0 +1,166 @@
+// Gap: the sim-to-real gap diagnosis (POST /api/jobs/gap). The verdict, where the model
+// misses (frequency bands and motion regimes as bar charts), the ranked candidate effects,
+// and how far the gap shrinks on validation data.
+
+import { clearError, showError } from "../app.js";
+import { JobView } from "../jobview.js";
+import { channelInfo, plot, purge } from "../plots.js";
+import { TrialPicker } from "../trialpick.js";
+import { download, el, field, fmt, replace, select, table } from "../ui.js";
+
+const PALETTE = ["#1f5fbf", "#e07020", "#2e7d32", "#8e44ad"];
+
+let els = {};
+let train;
+let validate;
+let view;
+
+function changeConfig() {
+  train.setConfig(els.config.value);
+  validate.setConfig(els.config.value);
+}
+
+function start() {
+  clearError(els.errors);
+  const body = { config: els.config.value, train: train.values(), validate: validate.values() };
+  if (!body.train.length || !body.validate.length) {
+    showError(els.errors, "tick at least one training and one validation trial", "gap");
+    return;
+  }
+  const effects = els.effects.value.split(",").map((s) => s.trim()).filter(Boolean);
+  if (effects.length) body.effects = effects;
+  view.start(body);
+}
+
+function restoreForm(job) {
+  const req = job.request || {};
+  if (!req.config) return;
+  els.config.value = req.config;
+  changeConfig();
+  train.set(req.train || []);
+  validate.set(req.validate || []);
+  els.effects.value = (req.effects || []).join(", ");
+}
+
+const bandLabel = (b) => `${fmt(b.lo, 3)}–${fmt(b.hi, 3)} Hz`;
+
+/** Grouped bars of energy_share and excess, one colour per channel. */
+function barChart(div, items, labelOf, title) {
+  const channels = [...new Set(items.map((b) => b.channel))];
+  const traces = [];
+  channels.forEach((ch, k) => {
+    const mine = items.filter((b) => b.channel === ch);
+    const x = mine.map(labelOf);
+    const text = mine.map((b) => (b.significant ? "significant" : "within the floor"));
+    const color = PALETTE[k % PALETTE.length];
+    traces.push({ type: "bar", name: channelInfo(ch).label, legendgroup: ch, x,
+      y: mine.map((b) => b.energy_share), text, textposition: "none",
+      marker: { color, line: { color: "#000", width: mine.map((b) => (b.significant ? 2 : 0)) } },
+      hovertemplate: "%{x}<br>energy share %{y:.3f}<br>%{text}<extra>%{fullData.name}</extra>" });
+    traces.push({ type: "bar", name: channelInfo(ch).label, legendgroup: ch, showlegend: false,
+      x, y: mine.map((b) => b.excess), text, textposition: "none", xaxis: "x2", yaxis: "y2",
+      marker: { color, line: { color: "#000", width: mine.map((b) => (b.significant ? 2 : 0)) } },
+      hovertemplate: "%{x}<br>excess over the floor %{y:.3g}<br>%{text}<extra>%{fullData.name}</extra>" });
+  });
+  return plot(div, traces, {
+    title: { text: title, font: { size: 13 } }, barmode: "group", height: 460,
+    grid: { rows: 2, columns: 1, pattern: "independent" },
+    yaxis: { title: { text: "energy share" } },
+    yaxis2: { title: { text: "excess (residual / floor)" } },
+    xaxis: { matches: "x2", showticklabels: false }, xaxis2: { automargin: true },
+    shapes: [{ type: "line", xref: "x2 domain", x0: 0, x1: 1, yref: "y2", y0: 1, y1: 1,
+      line: { color: "#888", dash: "dot", width: 1 } }],
+    margin: { b: 90 },
+  });
+}
+
+function paramsText(p) {
+  if (!p) return "—";
+  return Object.entries(p).map(([k, v]) => `${k} = ${fmt(v)}`).join(", ");
+}
+
+function fitText(f) {
+  if (!f) return "—";
+  return Object.entries(f).map(([ch, v]) => `${channelInfo(ch).label} ${fmt(v)} %`).join("; ");
+}
+
+function clearResult() {
+  for (const div of els.results.querySelectorAll(".plot")) purge(div);
+  replace(els.results, el("p", { class: "muted" }, "No diagnosis yet."));
+}
+
+async function showResult(result, job) {
+  const v = result.verdict || {};
+  const where = result.where || {};
+  const shrink = result.shrink || {};
+  const bands = el("div", { class: "plot", id: "gap-bands", "data-testid": "gap-bands" });
+  const regimes = el("div", { class: "plot", id: "gap-regimes", "data-testid": "gap-regimes" });
+  const verdictWords = v.effect === "none" ? "no significant gap"
+    : v.effect === "unexplained" ? "a significant gap that no allowed effect closes"
+      : `${v.effect} at ${v.location}`;
+  const channels = Object.keys(shrink.fit_before || {});
+  replace(els.results,
+    el("div", { class: "verdict", id: "gap-verdict", "data-testid": "gap-verdict" },
+      "Verdict: ", el("strong", {}, verdictWords), ` (confidence ${fmt(100 * (v.confidence ?? 0), 3)} %)`),
+    (v.effects || []).length ? el("ul", {}, v.effects.map((e) => el("li", {},
+      `${e.effect} at ${e.location}: ${paramsText(e.params)}`))) : null,
+    el("p", { id: "gap-summary" }, "Where: ", where.summary || "—"),
+    (result.baseline?.warnings || []).length ? el("details", {}, el("summary", {},
+      "baseline identification warnings"), el("ul", { class: "small" },
+      result.baseline.warnings.map((w) => el("li", {}, w)))) : null,
+    el("h3", {}, "How far the gap shrinks (validation fit %)"),
+    el("div", { class: "table-wrap" }, table([
+      { key: "channel", label: "output" },
+      { key: "before", label: "before" },
+      { key: "after", label: "after" },
+      { key: "ceiling", label: "noise ceiling" },
+      { key: "closure", label: "closed, %", format: (x) => fmt(x, 3) },
+    ], channels.map((ch) => ({ channel: channelInfo(ch).label, before: shrink.fit_before[ch],
+      after: shrink.fit_after?.[ch], ceiling: shrink.fit_ceiling?.[ch],
+      closure: shrink.closure_per_channel_pct?.[ch] })), { id: "gap-shrink" })),
+    el("p", {}, `Share of the gap closed: ${fmt(shrink.closure_pct, 3)} %; gap `,
+      shrink.gap_significant ? "significant" : "not significant",
+      shrink.residual_to_floor != null ? ` (residual / noise floor ${fmt(shrink.residual_to_floor, 3)})` : ""),
+    el("h3", {}, "Candidate effects, ranked"),
+    el("div", { class: "table-wrap" }, table([
+      { key: "rank", label: "#" },
+      { key: "effect", label: "effect" },
+      { key: "location", label: "location" },
+      { key: "params", label: "parameters", format: paramsText },
+      { key: "screen_dbic", label: "screen ΔBIC", format: (x) => fmt(x, 3) },
+      { key: "score", label: "score (closure)", format: (x) => fmt(x, 3) },
+      { key: "validation_fit", label: "validation fit", format: fitText },
+    ], (result.candidates || []).map((c, i) => ({ ...c, rank: i + 1 })),
+    { id: "gap-candidates", "data-testid": "gap-candidates" })),
+    el("h3", {}, "Where the residual is"), bands, regimes,
+    el("button", { type: "button", class: "secondary", onclick: () => download(
+      `gap-${job.id}.json`, JSON.stringify(result, null, 1)) }, "Download JSON"));
+  await Promise.all([
+    barChart(bands, where.bands || [], bandLabel, "Residual by frequency band"),
+    barChart(regimes, where.regimes || [], (r) => r.label, "Residual by motion regime"),
+  ]);
+}
+
+export function init(root) {
+  els.config = select(["pendulum", "swing", "system"], "pendulum", { id: "gap-config",
+    "data-testid": "gap-config", onchange: changeConfig });
+  train = new TrialPicker("gap-train", "training trials (baseline identified on these)");
+  validate = new TrialPicker("gap-validate", "validation trials (only scored)");
+  els.effects = el("input", { type: "text", id: "gap-effects", placeholder: "all catalogue effects",
+    title: "comma-separated effect names, e.g. backlash, input_delay" });
+  els.start = el("button", { type: "button", id: "gap-start", "data-testid": "gap-start",
+    onclick: start }, "Diagnose");
+  els.errors = el("div", { class: "error-slot" });
+  els.results = el("div", { id: "gap-results", "data-testid": "gap-results" });
+  view = new JobView({ kind: "gap", prefix: "gap", tab: "gap", errorAnchor: els.errors,
+    onResult: showResult, onClear: clearResult, onShow: restoreForm });
+  replace(root,
+    el("div", { class: "card", "data-error-scope": "" }, el("h2", {}, "Sim-to-real gap"),
+      el("div", { class: "row" }, field("configuration", els.config),
+        field("effects to screen", els.effects)),
+      el("div", { class: "cols" }, train.node, validate.node),
+      el("div", { class: "row" }, els.start), view.node, els.errors),
+    el("div", { class: "card" }, el("h2", {}, "Diagnosis"), els.results));
+  changeConfig();
+  clearResult();
+}

@@ -1,0 +1,125 @@
+// plotly.js (the global `Plotly` from /vendor/plotly.min.js) behind a few helpers, with the
+// channels' display names and units. The API speaks SI (rad, rad/s); plots show deg, deg/s
+// like the paper.
+
+const DEG = 180 / Math.PI;
+
+export const CHANNELS = {
+  theta_swing: { label: "swing angle", unit: "deg", scale: DEG },
+  theta_rel: { label: "pendulum angle", unit: "deg", scale: DEG },
+  omega_swing: { label: "swing velocity", unit: "deg/s", scale: DEG },
+  omega_rel: { label: "pendulum velocity", unit: "deg/s", scale: DEG },
+  tau_swing: { label: "swing torque", unit: "N m", scale: 1 },
+  tau_gen: { label: "generator torque", unit: "N m", scale: 1 },
+};
+
+export const MEASURED = {
+  swing: ["theta_swing", "omega_swing"],
+  pendulum: ["theta_rel", "omega_rel"],
+  system: ["theta_swing", "theta_rel", "omega_swing", "omega_rel"],
+};
+
+export const INPUTS = {
+  swing: ["tau_swing"],
+  pendulum: ["tau_gen"],
+  system: ["tau_swing", "tau_gen"],
+};
+
+export const COLORS = {
+  measured: "#222222",
+  nonlinear: "#1f5fbf",
+  linear: "#e07020",
+  ghost: "#999999",
+};
+
+export function channelInfo(ch) {
+  return CHANNELS[ch] || { label: ch, unit: "", scale: 1 };
+}
+
+/** "pendulum angle, deg" */
+export function channelTitle(ch) {
+  const c = channelInfo(ch);
+  return c.unit ? `${c.label}, ${c.unit}` : c.label;
+}
+
+/** A series in display units. */
+export function toDisplay(ch, values) {
+  const s = channelInfo(ch).scale;
+  return s === 1 ? values : values.map((v) => (v == null ? null : v * s));
+}
+
+export function hasPlotly() {
+  return typeof window.Plotly !== "undefined";
+}
+
+const CONFIG = { responsive: true, displaylogo: false, showLink: false,
+  modeBarButtonsToRemove: ["sendDataToCloud", "lasso2d", "select2d"] };
+
+export const BASE_LAYOUT = {
+  font: { family: "system-ui, -apple-system, Segoe UI, Roboto, sans-serif", size: 12 },
+  margin: { l: 64, r: 24, t: 36, b: 48 },
+  paper_bgcolor: "#ffffff",
+  plot_bgcolor: "#ffffff",
+  legend: { orientation: "h", y: 1.02, yanchor: "bottom", x: 1, xanchor: "right" },
+};
+
+/** Draw (or redraw) into `div`; a note instead when plotly.js did not load. */
+export function plot(div, traces, layout = {}, config = {}) {
+  if (!hasPlotly()) {
+    div.classList.add("no-plot");
+    div.textContent = "Plots need plotly.js, which did not load from /vendor/plotly.min.js.";
+    return Promise.resolve(div);
+  }
+  const lay = { ...BASE_LAYOUT, ...layout,
+    margin: { ...BASE_LAYOUT.margin, ...(layout.margin || {}) },
+    font: { ...BASE_LAYOUT.font, ...(layout.font || {}) } };
+  return window.Plotly.react(div, traces, lay, { ...CONFIG, ...config });
+}
+
+export function purge(div) {
+  if (hasPlotly() && div) window.Plotly.purge(div);
+  div?.replaceChildren();
+}
+
+/** Resize every plot inside `root` (a tab just became visible). */
+export function resizeIn(root) {
+  if (!hasPlotly()) return;
+  for (const div of root.querySelectorAll(".js-plotly-plot")) {
+    if (div.offsetParent !== null) window.Plotly.Plots.resize(div);
+  }
+}
+
+/**
+ * Overlays per channel, one subplot each (the paper's Figures 6, 9, 12).
+ * series: [{name, color, dash, t: [...], data: {channel: [...]}, opacity}]
+ */
+export function overlayFigure(channels, series, { title = "", height } = {}) {
+  const n = channels.length;
+  const traces = [];
+  const layout = {
+    title: title ? { text: title, font: { size: 14 }, x: 0.01, xanchor: "left" } : undefined,
+    height: height || Math.max(260, 190 * n + 60),
+    grid: { rows: n, columns: 1, pattern: "independent", roworder: "top to bottom" },
+    hovermode: "x unified",
+  };
+  channels.forEach((ch, i) => {
+    const ax = i === 0 ? "" : String(i + 1);
+    for (const s of series) {
+      const y = s.data?.[ch];
+      if (!y || !y.length) continue;
+      traces.push({
+        type: "scatter", mode: "lines", name: s.name, legendgroup: s.name,
+        showlegend: i === 0 || !traces.some((t) => t.legendgroup === s.name),
+        x: s.t, y: toDisplay(ch, y), xaxis: `x${ax}`, yaxis: `y${ax}`,
+        line: { color: s.color, width: s.width || 1.3, dash: s.dash || "solid" },
+        opacity: s.opacity ?? 1,
+        hovertemplate: `%{y:.4g} ${channelInfo(ch).unit}<extra>${s.name}</extra>`,
+      });
+    }
+    layout[`yaxis${ax}`] = { title: { text: channelTitle(ch), font: { size: 11 } },
+      zeroline: false };
+    layout[`xaxis${ax}`] = { title: i === n - 1 ? { text: "time, s" } : undefined,
+      matches: i === 0 ? undefined : "x" };
+  });
+  return { traces, layout };
+}

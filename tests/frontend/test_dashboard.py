@@ -1,0 +1,356 @@
+"""The dashboard in a real browser (Debian's chromium through playwright) on a real server.
+
+A module-wide `ipwec serve` runs on a temporary data dir; every test opens the page afresh,
+works through it like a user and checks what is drawn (plotly divs carry `.data`). Every
+page is watched: no console error and no request to anything but 127.0.0.1. Screenshots
+of a few panels go to docs/dashboard-*.png.
+"""
+
+import io
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+CHROMIUM = shutil.which("chromium")
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium): the "
+    "dashboard tests drive a real browser")
+
+httpx = pytest.importorskip("httpx")
+sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright package is needed")
+
+ROOT = Path(__file__).resolve().parents[2]
+DOCS = ROOT / "docs"
+LOCAL = ("http://127.0.0.1:", "ws://127.0.0.1:", "data:", "blob:http://127.0.0.1:")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    data = tmp_path_factory.mktemp("data")
+    log = open(data / "server.log", "w+")
+    port, view_port = _free_port(), _free_port()
+    env = {**os.environ, "IPWEC_LOAD_SAMPLES": "0", "IPWEC_VIEW3D_PORT": str(view_port)}
+    proc = subprocess.Popen([sys.executable, "-m", "server.cli", "serve", "--port", str(port),
+                             "--data-dir", str(data), "--workers", "2"],
+                            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        t0 = time.monotonic()
+        while True:
+            if proc.poll() is not None:
+                log.seek(0)
+                pytest.fail(f"ipwec serve exited with {proc.returncode}:\n{log.read()}")
+            try:
+                if httpx.get(f"{base}/api/health", timeout=2).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() - t0 > 90:
+                pytest.fail("ipwec serve did not answer /api/health within 90 s")
+            time.sleep(0.3)
+        page = httpx.get(base + "/", timeout=10)
+        if page.status_code != 200 or "ipwec" not in page.text:
+            pytest.fail(f"the server does not serve the dashboard at / ({page.status_code})")
+        yield base
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        log.close()
+
+
+@pytest.fixture(scope="module")
+def csvs(tmp_path_factory):
+    import model
+    from model.bench import bench_trials
+    from model.trials import write_trial
+
+    d = tmp_path_factory.mktemp("trials")
+    trials = bench_trials("pendulum", model.default_params("pendulum"), seed=3, duration=40.0)
+    return {k: write_trial(d / f"{k}.csv", tr) for k, tr in trials.items()}
+
+
+@pytest.fixture(scope="module")
+def stored(server, csvs):
+    """train_1, train_2 and validation stored through the API: name -> id."""
+    ids = {}
+    for name in ("train_1", "train_2", "validation"):
+        r = httpx.post(f"{server}/api/trials", data={"config": "pendulum", "name": name},
+                       files={"file": (f"{name}.csv", io.BytesIO(csvs[name].read_bytes()),
+                                       "text/csv")}, timeout=60)
+        assert r.status_code == 201, r.text
+        ids[name] = r.json()["id"]
+    return ids
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+        yield b
+        b.close()
+
+
+class Watched:
+    """A page with its console errors and every URL it asked for."""
+
+    def __init__(self, page):
+        self.page = page
+        self.errors, self.urls, self.allowed = [], [], []
+        page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: self.errors.append(f"uncaught: {e}"))
+        page.on("request", lambda r: self.urls.append(r.url))
+        page.on("websocket", lambda w: self.urls.append(w.url))
+
+    def open(self, base, tab="trials"):
+        self.page.goto(f"{base}/#{tab}")
+        self.page.wait_for_selector("body[data-ready=true]", timeout=30_000)
+        return self.page
+
+    def refusals_expected(self, status: int):
+        """The test provokes a refusal: the browser's own log line about it is no error."""
+        self.allowed.append(f"the server responded with a status of {status} ")
+
+    def check(self):
+        errors = [e for e in self.errors if not any(a in e for a in self.allowed)]
+        assert not errors, f"console errors: {errors}"
+        away = [u for u in self.urls if not u.startswith(LOCAL)]
+        assert not away, f"requests off the machine: {away}"
+
+
+@pytest.fixture
+def watched(browser):
+    ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
+    w = Watched(ctx.new_page())
+    yield w
+    ctx.close()
+    w.check()
+
+
+def _plot_data(page, div_id):
+    return page.evaluate("""id => (document.getElementById(id).data || []).map(t => ({
+        name: t.name, type: t.type, n: (t.x || []).length,
+        rows: Array.isArray(t.z) ? t.z.length : 0}))""", div_id)
+
+
+def _wait_job(page, prefix, timeout_s=240):
+    sel = f"#{prefix}-progress[data-status=succeeded], #{prefix}-progress[data-status=failed]"
+    page.wait_for_selector(sel, timeout=timeout_s * 1000)
+    status = page.get_attribute(f"#{prefix}-progress", "data-status")
+    assert status == "succeeded", page.inner_text(f"#panel-{_TAB[prefix]}")
+
+
+_TAB = {"id": "identify", "sw": "sweeps", "gap": "gap", "pw": "modes"}
+
+
+def _shot(page, name, selector="main"):
+    DOCS.mkdir(exist_ok=True)
+    page.locator(selector).screenshot(path=str(DOCS / f"dashboard-{name}.png"))
+
+
+def test_page_loads_clean_and_local(server, watched):
+    page = watched.open(server)
+    assert page.evaluate("typeof Plotly") == "object"
+    assert page.get_attribute("#tab-trials", "aria-selected") == "true"
+    for tab in ("simulate", "identify", "sweeps", "gap", "modes", "view3d", "trials"):
+        page.click(f"#tab-{tab}")
+        assert page.is_visible(f"#panel-{tab}")
+    page.click("#tab-modes")  # modes and Bode plots come without any job
+    page.wait_for_selector("#bode-plot[data-drawn=true]", timeout=30_000)
+    assert page.locator("#modes-table tbody tr").count() == 2
+    assert any(t["n"] == 300 for t in _plot_data(page, "bode-plot"))
+    page.wait_for_timeout(500)
+
+
+def test_upload_trial_by_file_input_and_drop(server, csvs, watched, tmp_path):
+    page = watched.open(server, "trials")
+    # drag and drop puts the file in the form (a synthetic drop of a small file)
+    page.evaluate("""() => {
+        const dt = new DataTransfer();
+        dt.items.add(new File(["t,theta_rel\\n0,0\\n"], "dropped.csv", {type: "text/csv"}));
+        document.getElementById("trial-drop").dispatchEvent(
+            new DragEvent("drop", {dataTransfer: dt, bubbles: true, cancelable: true}));
+    }""")
+    page.wait_for_function(
+        "document.getElementById('trial-file-name').textContent.includes('dropped.csv')")
+    # the file picker: a wrong configuration is refused in words next to the button
+    watched.refusals_expected(422)
+    page.set_input_files("#trial-file", str(csvs["train_3"]))
+    page.wait_for_function("document.getElementById('trial-config').value === 'pendulum'")
+    page.select_option("#trial-config", "swing")
+    page.click("#trial-upload")
+    banner = page.wait_for_selector("#panel-trials [data-testid=error-banner]")
+    assert "pendulum" in banner.inner_text()
+    # a file with a header that needs the mapping editor and a gap in its time column:
+    # stored, resampled, with the server's warning shown after upload and in the list
+    lines = csvs["train_3"].read_text().splitlines()
+    h = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+    lines[h] = lines[h].replace("theta_rel", "enc2")
+    del lines[h + 1000:h + 1005]
+    odd = tmp_path / "odd_header.csv"
+    odd.write_text("\n".join(lines) + "\n")
+    page.set_input_files("#trial-file", str(odd))
+    page.select_option("#trial-config", "pendulum")
+    page.fill("#trial-name", "uploaded by the page")
+    page.click("#trial-mapping summary")
+    page.click("#trial-mapping-add")
+    row = page.locator("#trial-mapping-rows tr").last
+    row.locator(".map-role").select_option("theta_rel")
+    row.locator(".map-column").fill("enc2")
+    row.locator(".map-unit").select_option("rad")
+    page.click("#trial-upload")
+    page.wait_for_selector("[data-testid=upload-result]", timeout=60_000)
+    assert "irregular sampling" in page.inner_text("[data-testid=upload-warnings]")
+    assert page.locator("#panel-trials [data-testid=error-banner]").count() == 0
+    row = page.locator("#trials-table tr", has_text="uploaded by the page")
+    row.wait_for()
+    assert "irregular sampling" in row.locator("[data-testid=trial-warnings]").inner_text()
+    assert "40000" in row.inner_text() and "pendulum" in row.inner_text()
+    page.wait_for_function("document.getElementById('trial-preview-plot').data?.length === 3")
+    assert all(t["n"] > 1000 for t in _plot_data(page, "trial-preview-plot"))
+    _shot(page, "trials")
+
+
+def test_simulate_overlays_and_scores(server, stored, watched):
+    page = watched.open(server, "simulate")
+    page.select_option("#sim-config", "pendulum")
+    page.wait_for_selector(f"#sim-trial option[value='{stored['validation']}']", state="attached")
+    page.check("#sim-source-trial")
+    page.select_option("#sim-trial", stored["validation"])
+    page.select_option("#sim-variant", "both")
+    page.click("#sim-run")
+    page.wait_for_selector("#sim-plot[data-drawn=true]", timeout=60_000)
+    traces = _plot_data(page, "sim-plot")
+    assert {t["name"] for t in traces} == {"measured", "nonlinear", "linear"}
+    assert len(traces) == 6 and all(t["n"] > 1000 for t in traces)  # 2 channels x 3
+    rows = page.locator("#sim-scores-table tbody tr")
+    assert rows.count() == 2 and "pendulum angle" in rows.first.inner_text()
+    assert page.is_enabled("#sim-show3d")
+    # an edited parameter goes along; a value out of bounds is refused in words
+    watched.refusals_expected(422)
+    page.click("#sim-params-box summary")
+    page.fill("#sim-params input[data-name=J_2]", "50")
+    page.click("#sim-run")
+    banner = page.wait_for_selector("#panel-simulate [data-testid=error-banner]",
+                                    timeout=30_000)
+    assert "J_2" in banner.inner_text()
+    _shot(page, "simulate")
+
+
+def test_identify_to_completion_and_restore(server, stored, watched):
+    page = watched.open(server, "identify")
+    page.select_option("#id-config", "pendulum")
+    page.wait_for_selector("#id-free-list input[value=J_2]")
+    for name in ("train_1", "train_2"):
+        page.check(f"#id-train input[value='{stored[name]}']")
+    page.check(f"#id-validate input[value='{stored['validation']}']")
+    page.locator("#id-free").get_by_text("none", exact=True).click()
+    page.check("#id-free-list input[value=J_2]")
+    page.check("#id-free-list input[value=b_rel]")
+    page.click("#id-start")
+    page.wait_for_selector("#id-progress[data-status]")
+    _wait_job(page, "id")
+    table = page.wait_for_selector("[data-testid=identify-param-table]")
+    text = table.inner_text()
+    assert "J_2" in text and "b_rel" in text and "deviation" in text
+    assert page.locator("#id-param-table tr[data-param=J_2] td").nth(9).inner_text() != "held"
+    assert page.locator("#id-fit-train tbody tr").count() == 4  # 2 trials x 2 channels
+    assert page.locator("#id-fit-validation tbody tr").count() == 2
+    page.wait_for_selector("#id-overlay[data-drawn=true]", timeout=60_000)
+    assert {t["name"] for t in _plot_data(page, "id-overlay")} >= {"measured", "nonlinear"}
+    _shot(page, "identify")
+    # a reload restores the result from the server, and the job is in the Jobs list
+    page.reload()
+    page.wait_for_selector("body[data-ready=true]")
+    page.wait_for_selector("[data-testid=identify-param-table]", timeout=30_000)
+    item = page.locator("#jobs-list li[data-kind=identify][data-status=succeeded]")
+    assert item.count() >= 1
+
+
+def test_sweep_heatmaps(server, watched):
+    page = watched.open(server, "sweeps")
+    page.select_option("#sw-config", "pendulum")
+    for g, (lo, hi, n) in {"amp": (0.1, 1.0, 3), "freq": (0.3, 1.0, 3)}.items():
+        page.fill(f"#sw-{g}-lo", str(lo))
+        page.fill(f"#sw-{g}-hi", str(hi))
+        page.fill(f"#sw-{g}-n", str(n))
+    page.click("#sw-start")
+    _wait_job(page, "sw")
+    page.wait_for_function("document.querySelectorAll('[data-testid=sweep-heatmap]').length"
+                           " === 6 && document.getElementById('sw-heat-fit-omega_rel').data")
+    heat = _plot_data(page, "sw-heat-rmse-theta_rel")[0]
+    assert heat["type"] == "heatmap" and heat["n"] == 3 and heat["rows"] == 3
+    titles = page.evaluate("""() => { const l = document.getElementById('sw-heat-thd-theta_rel')
+        .layout; return [l.xaxis.title.text, l.yaxis.title.text]; }""")
+    assert titles == ["frequency, Hz", "amplitude, N m"]
+    _shot(page, "sweeps")
+    # the Jobs list opens a finished job in its panel
+    job_id = page.get_attribute("#sw-progress", "data-job-id")
+    page.click("#tab-trials")
+    page.click(f"#jobs-list li[data-job-id='{job_id}']")
+    page.wait_for_selector("#panel-sweeps #sw-heat-fit-theta_rel")
+
+
+def test_cancel_a_running_job(server, watched):
+    page = watched.open(server, "sweeps")
+    page.select_option("#sw-config", "swing")  # the slow one: shooting on a long mode
+    page.fill("#sw-amp-n", "12")
+    page.fill("#sw-freq-n", "12")
+    page.click("#sw-start")
+    page.wait_for_selector("#sw-cancel:visible")
+    page.click("#sw-cancel")
+    page.wait_for_selector("#sw-progress[data-status=cancelled]", timeout=60_000)
+
+
+def test_gap_diagnosis(server, stored, watched):
+    page = watched.open(server, "gap")
+    page.select_option("#gap-config", "pendulum")
+    page.wait_for_selector(f"#gap-train input[value='{stored['train_1']}']")
+    page.check(f"#gap-train input[value='{stored['train_1']}']")
+    page.check(f"#gap-train input[value='{stored['train_2']}']")
+    page.check(f"#gap-validate input[value='{stored['validation']}']")
+    page.click("#gap-start")
+    _wait_job(page, "gap")
+    assert "Verdict" in page.inner_text("#gap-verdict")
+    assert page.locator("#gap-candidates tbody tr").count() >= 1
+    page.wait_for_function("document.getElementById('gap-regimes').data?.length > 0")
+    assert any(t["type"] == "bar" and t["n"] > 3 for t in _plot_data(page, "gap-bands"))
+
+
+def test_view3d_connects_and_draws(server, stored, watched):
+    info = httpx.get(f"{server}/api/view3d", timeout=10)
+    if info.status_code != 200 or not info.json().get("enabled"):
+        pytest.skip(f"the server has no 3D view: {info.status_code} {info.text[:200]}")
+    page = watched.open(server, "simulate")
+    page.wait_for_selector(f"#sim-trial option[value='{stored['validation']}']", state="attached")
+    page.check("#sim-source-trial")
+    page.select_option("#sim-trial", stored["validation"])
+    page.select_option("#sim-variant", "nonlinear")
+    page.click("#sim-run")
+    page.wait_for_selector("#sim-plot[data-drawn=true]", timeout=60_000)
+    page.click("#sim-show3d")
+    page.wait_for_function(
+        "document.getElementById('sim-status3d').textContent.includes('frames')")
+    page.click("#tab-view3d")
+    frame = page.wait_for_selector("#view3d-frame").content_frame()
+    frame.wait_for_selector("canvas", timeout=60_000)
+    frame.wait_for_function("""() => [...document.querySelectorAll('canvas')].some(c => {
+        const r = c.getBoundingClientRect(); return r.width > 0 && r.height > 0; })""",
+                            timeout=60_000)
+    assert "following" in page.inner_text("#view3d-following")
+    page.wait_for_timeout(2500)  # let the scene render a few frames for the picture
+    _shot(page, "3d")
