@@ -6,12 +6,14 @@ its progress there and checks the cancel flag between model iterations (the mode
 ``cancel`` callbacks), so cancelling stops it within about a second; a worker that does not
 stop within ``grace_s`` is terminated. A worker that dies without finishing its job (killed,
 crashed) leaves the job failed with the exit code. On start-up, jobs that were running when
-the server stopped are marked failed with that reason; queued jobs run.
+the server stopped are marked failed with that reason; queued jobs run. Workers run at a
+lower CPU priority (nice 10) than the API process.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import threading
 import time
 import traceback
@@ -27,6 +29,10 @@ def worker_main(data_dir: str, job_id: str) -> None:
 
     from . import bridge
 
+    try:  # jobs yield the CPU to the API process, so requests stay fast while they run
+        os.nice(10)
+    except (AttributeError, OSError):
+        pass
     store = Store(data_dir)
     job = store.job(job_id)
     state = {"t": 0.0, "cancel": False}
