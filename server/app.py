@@ -277,15 +277,20 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
         bridge.make_params(req.config, req.params, initial=True)  # refuse bad values now
         return _submit("identify", req.model_dump(by_alias=True))
 
+    def _check_grid(req, rows: str, cols: str):
+        """Refuse a grid job's request now: its size, its grids and its parameters."""
+        a, b = getattr(req, rows), getattr(req, cols)
+        n_rows, n_cols = _grid_size(a), _grid_size(b)
+        if n_rows * n_cols > settings.max_grid_points:
+            raise HTTPException(422, f"{rows} x {cols}: {n_rows} x {n_cols} points, more "
+                                     f"than the {settings.max_grid_points} allowed")
+        bridge.grid(a, rows)
+        bridge.grid(b, cols)
+        bridge.make_params(req.config, req.params)
+
     @app.post("/api/jobs/sweep", status_code=202)
     def job_sweep(req: SweepRequest):
-        na, nf = _grid_size(req.amplitudes), _grid_size(req.frequencies)
-        if na * nf > settings.max_grid_points:
-            raise HTTPException(422, f"amplitudes x frequencies: {na} x {nf} points, more "
-                                     f"than the {settings.max_grid_points} allowed")
-        bridge.grid(req.amplitudes, "amplitudes")
-        bridge.grid(req.frequencies, "frequencies")
-        bridge.make_params(req.config, req.params)
+        _check_grid(req, "amplitudes", "frequencies")
         return _submit("sweep", req.model_dump())
 
     @app.post("/api/jobs/gap", status_code=202)
@@ -301,13 +306,7 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
 
     @app.post("/api/jobs/power", status_code=202)
     def job_power(req: PowerRequest):
-        nd, nf = _grid_size(req.dampings), _grid_size(req.frequencies)
-        if nd * nf > settings.max_grid_points:
-            raise HTTPException(422, f"dampings x frequencies: {nd} x {nf} points, more "
-                                     f"than the {settings.max_grid_points} allowed")
-        bridge.grid(req.dampings, "dampings")
-        bridge.grid(req.frequencies, "frequencies")
-        bridge.make_params(req.config, req.params)
+        _check_grid(req, "dampings", "frequencies")
         return _submit("power", req.model_dump())
 
     @app.get("/api/jobs")
