@@ -67,13 +67,19 @@ def _cmd_gap_benchmark(args) -> int:
 
 
 def add_gap_commands(sub) -> None:
-    g = sub.add_parser("gap", help="diagnose the sim-to-real gap of a model on trials")
+    from .effects import CATALOGUE
+
+    g = sub.add_parser("gap", help="diagnose the sim-to-real gap of a model on trials",
+                       description="Where the model misses, which catalogue effect explains "
+                       "it and how much of the gap it closes on the validation trials. Takes "
+                       "about a minute for 3 x 600 s pendulum trials, a few for system.")
     g.add_argument("--config", required=True, choices=CONFIGS)
     g.add_argument("--train", nargs="+", required=True, help="training trial CSVs")
     g.add_argument("--validate", nargs="+", required=True,
                    help="validation trial CSVs (scored, never fitted)")
     g.add_argument("--params", help="baseline parameter JSON (default: identify it on --train)")
-    g.add_argument("--effects", help="comma-separated catalogue effects to consider (default all)")
+    g.add_argument("--effects", help="comma-separated catalogue effects to consider (default "
+                   "all): " + ", ".join(CATALOGUE))
     g.add_argument("--out", required=True, help="REPORT.json")
     g.add_argument("--html", help="also write an HTML report with plots")
     g.set_defaults(func=_cmd_gap)

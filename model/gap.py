@@ -280,6 +280,8 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         else:
             d["validation_fit"] = None
             d["score"] = None
+            if not c.sign_ok:  # the screen found no physical size: no estimate to show
+                d["params"] = {}
         candidates.append(d)
 
     timings["total_s"] = time.perf_counter() - t_start

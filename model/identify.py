@@ -376,7 +376,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         if identifiable[n] and e != 0 and 1.96 * s > 0.02 * abs(e):
             identifiable[n] = False
             warnings_.append(f"{n} is determined only to +-{100 * 1.96 * s / abs(e):.1f} % "
-                             f"(95 %): the data barely see it")
+                             f"(95 %), looser than the +-2 % this tool calls identified")
 
     # combinations: value and standard error by the delta method
     combos = {}

@@ -34,13 +34,16 @@ def _cmd_serve(args) -> int:
 def build_parser():
     ap = model_parser()
     sub = next(a for a in ap._actions if a.dest == "command")
-    s = sub.add_parser("serve", help="run the REST API (and later the dashboard)")
+    s = sub.add_parser("serve", help="run the dashboard, the REST API and the 3D view",
+                       description="Serve the browser dashboard at http://HOST:PORT/, the "
+                       "REST API under /api (OpenAPI at /docs) and the viser 3D view on its "
+                       "own port (IPWEC_VIEW3D_PORT, default 8080, or the next free one).")
     s.add_argument("--host", help="bind address (default 127.0.0.1, or IPWEC_HOST)")
     s.add_argument("--port", type=int, help="port (default 8000, or IPWEC_PORT)")
     s.add_argument("--data-dir", help="where trials, jobs and results live (default: "
                    "IPWEC_DATA_DIR, else ~/.local/share/ipwec)")
     s.add_argument("--workers", type=int, help="job worker processes at once (default 2)")
-    s.add_argument("--log-level", default="warning")
+    s.add_argument("--log-level", default="warning", help="uvicorn's log level")
     s.set_defaults(func=_cmd_serve)
     return ap
 

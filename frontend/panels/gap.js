@@ -101,7 +101,11 @@ async function showResult(result, job) {
   const channels = Object.keys(shrink.fit_before || {});
   replace(els.results,
     el("div", { class: "verdict", id: "gap-verdict", "data-testid": "gap-verdict" },
-      "Verdict: ", el("strong", {}, verdictWords), ` (confidence ${fmt(100 * (v.confidence ?? 0), 3)} %)`),
+      "Verdict: ", el("strong", {}, verdictWords), ` (confidence ${fmt(100 * (v.confidence ?? 0), 3)} %)`,
+      el("span", { class: "muted small", title: "for an effect: the share of the gap it closes, "
+        + "discounted by how close the runner-up came (1 = closes it all, no rival); for none: "
+        + "how far the residual is below the significance threshold" },
+      " what is confidence?")),
     (v.effects || []).length ? el("ul", {}, v.effects.map((e) => el("li", {},
       `${e.effect} at ${e.location}: ${paramsText(e.params)}`))) : null,
     el("p", { id: "gap-summary" }, "Where: ", where.summary || "—"),

@@ -129,7 +129,10 @@ async function showResult(result, job) {
       `identify-${job.id}.json`, JSON.stringify(result, null, 1)) }, "Download JSON")),
     el("h3", {}, "Parameters (Table A.1)"), el("div", { class: "table-wrap" }, paramTable(result.table || [])),
     Object.keys(combos).length ? el("p", { class: "small" }, "What the equations see: ",
-      Object.entries(combos).map(([k, v]) => `${k} = ${typeof v === "number" ? fmt(v) : JSON.stringify(v)}`).join("; ")) : null,
+      Object.entries(combos).map(([k, v]) => (typeof v === "number" ? `${k} = ${fmt(v)}`
+        : `${k} = ${fmt(v.estimate)} ± ${fmt(v.stderr)} (start ${fmt(v.initial)})`
+          + (v.note ? `, ${v.note}` : "") + (v.identifiable === false ? ", not identified" : "")))
+        .join("; ")) : null,
     el("h3", {}, "Warnings"),
     warnings.length ? el("div", { class: "warnings", id: "id-warnings" },
       el("ul", {}, warnings.map((w) => el("li", {}, w))))

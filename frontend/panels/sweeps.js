@@ -118,13 +118,13 @@ async function showResult(result, job) {
       const unit = unitOf(result, m.key, ch);
       const div = el("div", { class: "plot", id: `sw-heat-${m.key}-${ch}`,
         "data-testid": "sweep-heatmap", "data-metric": m.key, "data-channel": ch });
-      els.maps.append(div);
+      els.maps.append(div);  // every div is in the grid before any plot measures its cell
       const heat = { type: "heatmap", x: result.frequencies, y: result.amplitudes, z,
         colorscale: m.scale, reversescale: !!m.reverse, hoverongaps: false,
         colorbar: { title: { text: unit, side: "right" }, thickness: 14 },
         hovertemplate: `f = %{x:.3g} Hz<br>A = %{y:.3g} N m<br>${m.short} = `
           + `%{z:.4g} ${unit}<extra></extra>` };
-      draws.push(plot(div, [heat, ...markers.map((t) => ({ ...t, showlegend: false }))], {
+      draws.push(() => plot(div, [heat, ...markers.map((t) => ({ ...t, showlegend: false }))], {
         title: { text: `${m.label}: ${channelInfo(ch).label}`, font: { size: 13 } },
         height: 320, margin: { l: 64, r: 16, t: 40, b: 48 },
         xaxis: { title: { text: "frequency, Hz" } },
@@ -132,7 +132,7 @@ async function showResult(result, job) {
       }));
     }
   }
-  await Promise.all(draws);
+  await Promise.all(draws.map((draw) => draw()));
   if (markers.length) {
     els.maps.append(el("p", { class: "muted small" },
       "× no steady state within the time limit; ○ flagged (fell, spring beyond 90°, diverged): ",
