@@ -89,6 +89,38 @@ class IdentifyResult:
         return rows
 
 
+def _batch_means(J, r, problem, chunk):
+    """B = sum over time batches of g g^T, g = J_c^T r_c, with Bartlett lag-1 terms.
+
+    A batch takes the same time window of every channel of a trial: the channels' residuals
+    are driven by the same errors (an angle error and its velocity error), so summing them
+    per channel and squaring separately would drop their cross terms and understate the
+    variance. Neighbouring batches share the residual's memory at their boundary; the
+    lag-1 terms with weight 1/2 (Newey-West on the batch sums) keep B positive semidefinite.
+    """
+    p = J.shape[1]
+    B = np.zeros((p, p))
+    i0 = 0
+    for grp in problem.groups:
+        k = len(grp["ys"])
+        m = grp["ys"][0][1].size
+        gs = []
+        for c0 in range(0, m, chunk):
+            c1 = min(c0 + chunk, m)
+            g = np.zeros(p)
+            for j in range(k):
+                a, b = i0 + j * m + c0, i0 + j * m + c1
+                g += J[a:b].T @ r[a:b]
+            gs.append(g)
+        i0 += k * m
+        for a, g in enumerate(gs):
+            B += np.outer(g, g)
+            if a:
+                cross = np.outer(g, gs[a - 1])
+                B += 0.5 * (cross + cross.T)
+    return B
+
+
 def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = None,
              free: Sequence[str] | None = None, fixed: Sequence[str] | None = None,
              weights: dict | None = None, method: str = "segmented+full",
@@ -294,17 +326,9 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     inv = (Vt.T / np.where(sv > rank_tol, sv**2, np.inf)) @ Vt
     A_inv = inv / np.outer(col, col)  # (J^T J)^-1 in scaled parameters
     # The residuals are coloured (input noise filtered by the dynamics), so the covariance
-    # is the batch-means sandwich A^-1 (sum_c g_c g_c^T) A^-1 over BATCH_S chunks, g_c = J_c^T
-    # r_c, never below the white-noise value s^2 A^-1.
+    # is the batch-means sandwich A^-1 B A^-1, never below the white-noise value s^2 A^-1.
     chunk = max(50, int(round(BATCH_S / (problem.dt * decimate))))
-    B = np.zeros((J.shape[1], J.shape[1]))
-    i0 = 0
-    for size in problem.blocks:
-        for c0 in range(i0, i0 + size, chunk):
-            c1 = min(c0 + chunk, i0 + size)
-            g = J[c0:c1].T @ r[c0:c1]
-            B += np.outer(g, g)
-        i0 += size
+    B = _batch_means(J, r, problem, chunk)
     cov_sandwich = A_inv @ B @ A_inv
     white = s2 * A_inv
     inflate = np.sqrt(np.maximum(np.diag(cov_sandwich), 0) / np.maximum(np.diag(white), 1e-300))

@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 import model
@@ -52,10 +53,47 @@ def test_recovers_the_truth_from_the_papers_initial_values(config):
     for ch, fit in doc["fit"]["validation"][0]["nonlinear"].items():
         assert fit >= ceiling[ch]["fit_percent"] - 0.5, ch
     json.dumps(doc)  # serialisable as RESULT.json
-    if misses:
-        # Known and open (issue 3): transducer noise on the torques biases an output-error
-        # fit (errors in variables) by ~1e-4 relative, more than the narrowest intervals.
-        pytest.xfail("truth outside the 95 % interval: " + "; ".join(misses))
+    assert not misses, "truth outside the 95 % interval: " + "; ".join(misses)
+
+
+@pytest.mark.slow
+def test_interval_coverage_over_seeds():
+    """The 95 % intervals cover at their nominal rate: the z-scores of pendulum's J_2, b_rel
+    and mu_2 over eight seeds have an RMS near 1. Squaring the batch sums per channel
+    (dropping the angle/velocity cross terms) made the intervals
+    about 1.45x too narrow (z RMS about 1.7) on these seeds."""
+    truth = model.default_params("pendulum")
+    z = []
+    for seed in range(1, 9):
+        trials = bench_trials("pendulum", truth, seed=seed)
+        res = identify("pendulum", [trials[k] for k in ("train_1", "train_2", "train_3")])
+        for n in ("J_2", "b_rel", "mu_2"):
+            lo, hi = res.ci95[n]
+            z.append((res.params[n] - truth[n]) / ((hi - lo) / 3.92))
+    z = np.array(z)
+    assert np.sqrt(np.mean(z**2)) < 1.45, z.round(2)
+    assert np.sum(np.abs(z) > 1.96) <= 3, z.round(2)
+
+
+def test_batch_means_keeps_the_cross_channel_terms():
+    """Two channels carrying the same error: the batch sum is 2 g, so B = 4 g g^T."""
+    from types import SimpleNamespace
+
+    from model.identify import _batch_means
+
+    rng = np.random.default_rng(0)
+    m, p = 200, 2
+    Jc, rc = rng.normal(size=(m, p)), rng.normal(size=m)
+    J, r = np.vstack([Jc, Jc]), np.concatenate([rc, rc])
+    problem = SimpleNamespace(groups=[{"ys": [("a", np.zeros(m)), ("b", np.zeros(m))]}])
+    g = Jc.T @ rc
+    np.testing.assert_allclose(_batch_means(J, r, problem, chunk=m), 4 * np.outer(g, g))
+    # two batches: their own terms plus half the lag-1 cross terms, both ways
+    B = _batch_means(J, r, problem, chunk=m // 2)
+    g1, g2 = 2 * Jc[:100].T @ rc[:100], 2 * Jc[100:].T @ rc[100:]
+    want = np.outer(g1, g1) + np.outer(g2, g2) + 0.5 * (np.outer(g1, g2) + np.outer(g2, g1))
+    np.testing.assert_allclose(B, want)
+    assert np.all(np.linalg.eigvalsh(B) >= -1e-9)
 
 
 def test_short_pendulum_identification_and_flags():
