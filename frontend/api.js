@@ -13,6 +13,7 @@ export class ApiError extends Error {
 }
 
 const REASONS = {
+  401: "this server needs its API token",
   404: "not found",
   409: "conflict",
   413: "too large",
@@ -47,12 +48,44 @@ async function errorFrom(response, path) {
     { status: response.status, detail, path });
 }
 
+// A server started with IPWEC_API_TOKEN wants it on every /api call. The dashboard takes it
+// from the page address once (?token=...), keeps it in this browser, and asks for it when
+// the server answers 401.
+const TOKEN_KEY = "ipwec-api-token";
+
+function storedToken() {
+  const fromUrl = new URLSearchParams(window.location.search).get("token");
+  if (fromUrl) {
+    localStorage.setItem(TOKEN_KEY, fromUrl);
+    const url = new URL(window.location.href);
+    url.searchParams.delete("token");
+    window.history.replaceState(null, "", url);
+  }
+  return localStorage.getItem(TOKEN_KEY) || "";
+}
+
+function askForToken() {
+  const given = window.prompt("This ipwec server needs its API token (IPWEC_API_TOKEN):");
+  if (given) localStorage.setItem(TOKEN_KEY, given.trim());
+  return Boolean(given);
+}
+
+/** The address of a job's event stream (EventSource sends no headers: token in the query). */
+function eventsUrl(id) {
+  const token = storedToken();
+  const base = `/api/jobs/${encodeURIComponent(id)}/events`;
+  return token ? `${base}?token=${encodeURIComponent(token)}` : base;
+}
+
 /**
  * One request; resolves to the parsed JSON answer (null for 204), rejects with ApiError.
  * `json` is sent as a JSON body, `form` (a FormData) as multipart.
  */
-export async function request(method, path, { json, form, signal } = {}) {
+export async function request(method, path, opts = {}, retried = false) {
+  const { json, form, signal } = opts;
   const init = { method, signal, headers: { Accept: "application/json" } };
+  const token = storedToken();
+  if (token) init.headers.Authorization = `Bearer ${token}`;
   if (json !== undefined) {
     init.headers["Content-Type"] = "application/json";
     init.body = JSON.stringify(json);
@@ -66,6 +99,9 @@ export async function request(method, path, { json, form, signal } = {}) {
     if (err.name === "AbortError") throw err;
     throw new ApiError(`the server did not answer (${err.message}); is ipwec serve running?`,
       { path });
+  }
+  if (response.status === 401 && !retried && askForToken()) {
+    return request(method, path, opts, true);
   }
   if (!response.ok) throw await errorFrom(response, path);
   if (response.status === 204) return null;
@@ -113,7 +149,7 @@ function streamUntilDone(id, onProgress, signal) {
   // resolves true when the job reached a terminal state, false if the stream broke
   return new Promise((resolve) => {
     openStreams += 1;
-    const source = new EventSource(`/api/jobs/${encodeURIComponent(id)}/events`);
+    const source = new EventSource(eventsUrl(id));
     let finished = false;
     const close = (result) => {
       if (finished) return;

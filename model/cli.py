@@ -212,22 +212,52 @@ def _read_trials(paths, config):
     return out
 
 
+def executor_from_args(args):
+    """The executor the --scheduler option (else $IPWEC_DASK_SCHEDULER) names."""
+    from .executor import make_executor
+
+    ex = make_executor(getattr(args, "scheduler", None))
+    if ex.name != "local":
+        print(f"executor: {ex.describe()}", file=sys.stderr)
+    return ex
+
+
+def add_scheduler_arg(p) -> None:
+    p.add_argument("--scheduler", help="Dask scheduler to run the work on, tcp://host:8786 "
+                   "(default: $IPWEC_DASK_SCHEDULER; unset or 'local': this machine)")
+
+
 def _cmd_identify(args) -> int:
-    from .identify import identify
+    from .batch import identify_many
     from .params import initial_params
     from .report import dump_json, result_document
 
     init = (initial_params(args.config) if args.params is None
             else _load_params(args.config, args.params))
-    train = _read_trials(args.train, args.config)
+    sets = [_read_trials(paths, args.config) for paths in args.train]
     validate = _read_trials(args.validate, args.config)
     free = args.free.split(",") if args.free else None
     fixed = args.fixed.split(",") if args.fixed else None
-    print(f"identifying {args.config} from {len(train)} training trial(s)", file=sys.stderr)
-    res = identify(args.config, list(train.values()), init=init, free=free, fixed=fixed,
-                   method=args.method, segment_s=args.segment,
-                   regularisation=args.regularisation, progress=_progress_printer())
-    doc = result_document(res, train, validate)
+    ex = executor_from_args(args)
+    print(f"identifying {args.config} from {' + '.join(str(len(t)) for t in sets)} "
+          f"training trial(s)", file=sys.stderr)
+    try:
+        results = identify_many(args.config, [list(t.values()) for t in sets], executor=ex,
+                                init=init, free=free, fixed=fixed, method=args.method,
+                                segment_s=args.segment, regularisation=args.regularisation,
+                                progress=_progress_printer())
+    finally:
+        ex.close()
+    docs = [result_document(res, train, validate) for res, train in zip(results, sets)]
+    if len(docs) > 1:  # a batch: one document per --train set, in order
+        dump_json(args.out, {"batch": docs})
+        for k, (res, doc) in enumerate(zip(results, docs)):
+            print(f"set {k + 1}: {res.method}: {res.iterations} iterations, "
+                  f"{res.elapsed_s:.1f} s; " + ", ".join(
+                      f"{r['name']} {r['estimate']:.6g}" for r in doc["table"] if r["free"]))
+        print(f"-> {args.out}")
+        return 0
+    res, doc = results[0], docs[0]
     dump_json(args.out, doc)
     print(f"{res.method}: {res.iterations} iterations, {res.simulations} simulations, "
           f"{res.elapsed_s:.1f} s -> {args.out}")
@@ -316,7 +346,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser("identify", help="grey-box identification from trials")
     config_arg(i)
-    i.add_argument("--train", nargs="+", required=True, help="training trial CSVs")
+    i.add_argument("--train", nargs="+", action="append", required=True,
+                   help="training trial CSVs; repeat --train for a batch of identifications "
+                   "(one result per set, run as parallel tasks on a Dask scheduler)")
     i.add_argument("--validate", nargs="*", default=[], help="validation trial CSVs")
     grp = i.add_mutually_exclusive_group()
     grp.add_argument("--free", help="comma-separated parameters to estimate")
@@ -328,6 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--regularisation", type=float, default=0.0,
                    help="weight of a pull toward the initial values")
     i.add_argument("--out", required=True, help="RESULT.json")
+    add_scheduler_arg(i)
     i.set_defaults(func=_cmd_identify)
 
     r = sub.add_parser("reproduce", help="the paper's workflow on emulated trials")

@@ -13,7 +13,7 @@ __all__ = ["add_gap_commands"]
 
 
 def _cmd_gap(args) -> int:
-    from .cli import _load_params, _progress_printer, _read_trials
+    from .cli import _load_params, _progress_printer, _read_trials, executor_from_args
     from .gap import diagnose
     from .gap_report import write_gap_html
     from .report import dump_json
@@ -24,8 +24,13 @@ def _cmd_gap(args) -> int:
     effects = [e.strip() for e in args.effects.split(",")] if args.effects else None
     print(f"diagnosing the {args.config} model on {len(train)} training and "
           f"{len(validate)} validation trial(s)", file=sys.stderr)
-    res = diagnose(args.config, list(train.values()), list(validate.values()),
-                   baseline=baseline, effects=effects, progress=_progress_printer())
+    ex = executor_from_args(args)
+    try:
+        res = diagnose(args.config, list(train.values()), list(validate.values()),
+                       baseline=baseline, effects=effects, progress=_progress_printer(),
+                       executor=ex)
+    finally:
+        ex.close()
     doc = res.document
     dump_json(args.out, doc)
     v, s = doc["verdict"], doc["shrink"]
@@ -82,6 +87,8 @@ def add_gap_commands(sub) -> None:
                    "all): " + ", ".join(CATALOGUE))
     g.add_argument("--out", required=True, help="REPORT.json")
     g.add_argument("--html", help="also write an HTML report with plots")
+    from .cli import add_scheduler_arg
+    add_scheduler_arg(g)
     g.set_defaults(func=_cmd_gap)
 
     b = sub.add_parser("gap-benchmark", help="blinded self-check of the gap diagnosis")

@@ -16,7 +16,7 @@ MAX_POINTS = 10_000
 
 
 def _cmd_sweep(args) -> int:
-    from .cli import _load_params, _progress_printer
+    from .cli import _load_params, _progress_printer, executor_from_args
     from .cli_power import parse_grid
     from .report import dump_json
     from .sweep import DEFAULT_GRID, DEFAULT_INPUT, sweep
@@ -32,8 +32,12 @@ def _cmd_sweep(args) -> int:
                          f"more than the {MAX_POINTS} this command runs")
     print(f"sweeping {args.config}: sine on {inp}, {amps.size} amplitudes x {freqs.size} "
           f"frequencies, nonlinear and linear to steady state", file=sys.stderr)
-    res = sweep(args.config, params, amps, freqs, input=inp, tol=args.tol,
-                max_time=args.max_time, progress=_progress_printer())
+    ex = executor_from_args(args)
+    try:
+        res = sweep(args.config, params, amps, freqs, input=inp, tol=args.tol,
+                    max_time=args.max_time, progress=_progress_printer(), executor=ex)
+    finally:
+        ex.close()
     doc = res.to_dict()
     dump_json(args.out, doc)
     print(f"{res.elapsed_s:.1f} s, {res.info['simulations']} runs, steady state at "
@@ -70,4 +74,6 @@ def add_sweep_command(sub) -> None:
                    help="give up on steady state after this many seconds simulated")
     s.add_argument("--out", required=True, help="SWEEP.json")
     s.add_argument("--html", help="also write the heatmaps as HTML")
+    from .cli import add_scheduler_arg
+    add_scheduler_arg(s)
     s.set_defaults(func=_cmd_sweep)

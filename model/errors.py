@@ -9,6 +9,7 @@ __all__ = [
     "TrialError",
     "SimulationDiverged",
     "IdentificationCancelled",
+    "ExecutorError",
 ]
 
 
@@ -54,3 +55,7 @@ class SimulationDiverged(IpwecError):
 
 class IdentificationCancelled(IpwecError):
     """The cancel flag was raised; the identification stopped between simulations."""
+
+
+class ExecutorError(IpwecError):
+    """The Dask cluster could not run the work (unreachable, no workers, workers died)."""

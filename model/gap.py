@@ -26,6 +26,7 @@ from typing import Callable, Sequence
 from .configs import MEASURED, check_config
 from .errors import ConfigError
 from .evaluate import simulate_trial
+from .executor import LocalExecutor
 from .gap_screen import JOINT_PARAMS, candidate_list, refit, screen
 from .gap_where import describe, noise_floor, where_splits
 from .identify import identify
@@ -101,11 +102,24 @@ def _closure(e0, e1, f) -> float:
     return float((e0 - e1) / gap) if gap > 0 else 0.0
 
 
+def _refit_task(job, shared, cancel):
+    """One candidate re-identification (a task of :mod:`model.executor`)."""
+    effect_list, label, start, segmented, full = job
+    return refit(shared["config"], start or shared["baseline"], effect_list,
+                 shared["base_free"], shared["train"], shared["weights"], cancel=cancel,
+                 label=label, stride=2, all_free=full,
+                 iterations=DECISION["refit_iterations"] if segmented else 0,
+                 full_iterations=DECISION["full_iterations"] if full else 0)
+
+
 def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *,
              baseline: ParamSet | None = None, effects: list[str] | None = None,
              seed: int = 0, progress: Callable[[float, str], None] | None = None,
-             cancel: Callable[[], bool] | None = None) -> dict:
-    """Diagnose the gap of ``config``'s model on these trials (see the module docstring)."""
+             cancel: Callable[[], bool] | None = None, executor=None) -> dict:
+    """Diagnose the gap of ``config``'s model on these trials (see the module docstring).
+
+    The candidates' re-identifications run as tasks on ``executor`` (:mod:`model.executor`;
+    default local, in this process)."""
     t_start = time.perf_counter()
     check_config(config)
     if not train:
@@ -115,6 +129,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
                           "validation trials are never fitted, only scored")
     pairs = candidate_list(config, effects)
     timings = {}
+    ex = executor or LocalExecutor()
 
     def report(frac, msg):
         if progress is not None:
@@ -178,23 +193,36 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     leaders = [c for c in leaders if c.explained >= DECISION["refit_share"] * leaders[0].explained]
     evaluated = {}
 
-    def evaluate(effect_list, label, start=None, segmented=True, full=False):
-        p, info = refit(config, start or baseline, effect_list, base_free, ftrain, w,
-                        cancel=cancel, label=label, stride=2, all_free=full,
-                        iterations=DECISION["refit_iterations"] if segmented else 0,
-                        full_iterations=DECISION["full_iterations"] if full else 0)
-        vs = {k: simulate_trial(vtrials[k], config, p) for k in vnames}
-        e = _energies(vtrials, vs, {k: floors[k] for k in vnames}, channels)
-        fit, _ = _fits(e)
-        e1 = _normalised(e)[0]
-        return {"params": p, "info": info, "fit": fit, "closure": _closure(E0, e1, F),
-                "gain": (E0 - e1) / F if F > 0 else 0.0, "sims": vs}
+    shared = {"config": config, "baseline": baseline, "base_free": base_free,
+              "train": ftrain, "weights": w}
 
-    # the leaders are ranked on a segmented re-identification; the chosen one is then
-    # refined on full-length simulations, as identification does
-    for i, c in enumerate(leaders):
-        report(0.55 + 0.3 * i / max(len(leaders), 1), f"re-identifying {c.effect} at {c.location}")
-        evaluated[c.key] = evaluate([c.as_effect()], f"refit {c.effect}")
+    def evaluate_many(jobs, message):
+        """Re-identify each (effects, label, start, segmented, full) on the training trials
+        (tasks on the executor), then score each on the validation trials."""
+        report(0.55, message)
+        fitted = ex.map(_refit_task, jobs, shared=shared, label="gap refits", cancel=cancel,
+                        progress=lambda f, m: report(0.55 + 0.3 * f, f"{message}: {m}"))
+        out = []
+        for p, info in fitted:
+            vs = {k: simulate_trial(vtrials[k], config, p) for k in vnames}
+            e = _energies(vtrials, vs, {k: floors[k] for k in vnames}, channels)
+            fit, _ = _fits(e)
+            e1 = _normalised(e)[0]
+            out.append({"params": p, "info": info, "fit": fit, "closure": _closure(E0, e1, F),
+                        "gain": (E0 - e1) / F if F > 0 else 0.0, "sims": vs})
+        return out
+
+    def evaluate(effect_list, label, start=None, segmented=True, full=False):
+        return evaluate_many([(effect_list, label, start, segmented, full)], label)[0]
+
+    # the leaders are ranked on a segmented re-identification (independent tasks); the
+    # chosen one is then refined on full-length simulations, as identification does
+    if leaders:
+        results = evaluate_many([([c.as_effect()], f"refit {c.effect}", None, True, False)
+                                 for c in leaders],
+                                "re-identifying " + ", ".join(f"{c.effect} at {c.location}"
+                                                              for c in leaders))
+        evaluated = {c.key: r for c, r in zip(leaders, results)}
     timings["refit_s"] = time.perf_counter() - t0
 
     # 4. verdict

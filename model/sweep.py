@@ -44,6 +44,7 @@ from .errors import ConfigError
 from .lti import lti, modes
 from .metrics import DISPLAY_UNITS, thd_percent
 from .params import ParamSet
+from .executor import LocalExecutor
 from .residuals import check_cancel
 from .simulate import simulate_batch, stability_step
 from .state import equilibrium
@@ -164,31 +165,13 @@ def _step(freq, dt_max, limit):
     return 1.0 / (freq * m), m
 
 
-def sweep(config: str, params: ParamSet, amplitudes, frequencies, *, input: str | None = None,
-          tol: float = 1e-3, max_time: float = 1500.0, dt_max: float = 0.005,
-          measure_s: float = 10.0, shoot: bool | str = "auto",
-          progress: Callable[[float, str], None] | None = None,
-          cancel: Callable[[], bool] | None = None) -> SweepResult:
-    """Sweep sine amplitude x frequency on ``input``; see the module docstring."""
-    t_start = time.perf_counter()
-    check_config(config)
-    if params.config != config:
-        raise ConfigError(f"parameters are for {params.config!r}, not {config!r}")
-    inp = input or DEFAULT_INPUT[config]
-    if inp not in INPUTS[config]:
-        raise ConfigError(f"input {inp!r} does not drive config {config!r}; it has "
-                          f"{', '.join(INPUTS[config])}")
-    amps = np.atleast_1d(np.asarray(amplitudes, dtype=float))
-    freqs = np.atleast_1d(np.asarray(frequencies, dtype=float))
-    if amps.size == 0 or freqs.size == 0:
-        raise ConfigError("the sweep needs at least one amplitude and one frequency")
-    if not np.all(np.isfinite(amps)) or np.any(amps <= 0):
-        raise ConfigError("amplitudes must be finite and > 0 (N m)")
-    nyq_limit = 0.05 / dt_max
-    if not np.all(np.isfinite(freqs)) or np.any(freqs <= 0) or np.any(freqs > nyq_limit):
-        raise ConfigError(f"frequencies must be in (0, {nyq_limit:g}] Hz")
-    if not 0 < tol < 1:
-        raise ConfigError("tol must be in (0, 1)")
+def _sweep_columns(cols, shared, cancel):
+    """One task of a sweep: the frequencies ``freqs[cols]``, every amplitude (steady state
+    of both models, then the metrics). Returns the columns' arrays, flags and run count."""
+    config, params, amps, inp = (shared[k] for k in ("config", "params", "amps", "inp"))
+    tol, max_time, dt_max, measure_s, shoot, limit = (
+        shared[k] for k in ("tol", "max_time", "dt_max", "measure_s", "shoot", "limit"))
+    freqs = shared["freqs"][cols]
     chans = MEASURED[config]
     idx = [OUTPUTS.index(c) for c in chans]
     na, nf = amps.size, freqs.size
@@ -198,11 +181,6 @@ def sweep(config: str, params: ParamSet, amplitudes, frequencies, *, input: str 
     steady = np.zeros((na, nf), bool)
     settle = np.full((na, nf), np.nan)
     flags = []
-    limit = stability_step(config, params)
-    if shoot == "auto":  # worth it when a mode takes long to decay (the swing's: ~400 s)
-        decay = [1.0 / max(md["damping_ratio"] * 2 * math.pi * md["natural_frequency_hz"], 1e-12)
-                 for md in modes(config, params)]
-        shoot = max(decay) > 20.0
     n_sims = 0
     for jf, f in enumerate(freqs):
         check_cancel(cancel)
@@ -265,8 +243,6 @@ def sweep(config: str, params: ParamSet, amplitudes, frequencies, *, input: str 
             for k in done:
                 settle[active[k], jf] = elapsed - meas_p * period
             active = np.delete(active, done)
-            if progress is not None:
-                progress((jf + 1 - active.size / na) / nf, f"{f:.3g} Hz: {na - active.size}/{na}")
         # metrics over the last meas_p whole periods of the last block
         n_meas = min(meas_p, block_p) * m
         for a in range(na):
@@ -292,6 +268,69 @@ def sweep(config: str, params: ParamSet, amplitudes, frequencies, *, input: str 
                 den = np.linalg.norm(ynl[:, i] - ynl[:, i].mean())
                 fit[c][a, jf] = 100.0 * (1.0 - np.linalg.norm(d) / den) if den > 0 else np.nan
                 thd[c][a, jf] = thd_percent(ynl[:, i], p_meas)
+    return {"rmse": rmse, "fit": fit, "thd": thd, "steady": steady, "settle": settle,
+            "flags": flags, "simulations": n_sims}
+
+
+def sweep(config: str, params: ParamSet, amplitudes, frequencies, *, input: str | None = None,
+          tol: float = 1e-3, max_time: float = 1500.0, dt_max: float = 0.005,
+          measure_s: float = 10.0, shoot: bool | str = "auto",
+          progress: Callable[[float, str], None] | None = None,
+          cancel: Callable[[], bool] | None = None, executor=None,
+          chunk: int = 1) -> SweepResult:
+    """Sweep sine amplitude x frequency on ``input``; see the module docstring.
+
+    The frequencies are independent: they run as tasks of ``chunk`` frequencies (all
+    amplitudes of each) on ``executor`` (:mod:`model.executor`; default local, in this
+    process). Every grid point's result is the same whatever the chunking or executor.
+    """
+    t_start = time.perf_counter()
+    check_config(config)
+    if params.config != config:
+        raise ConfigError(f"parameters are for {params.config!r}, not {config!r}")
+    inp = input or DEFAULT_INPUT[config]
+    if inp not in INPUTS[config]:
+        raise ConfigError(f"input {inp!r} does not drive config {config!r}; it has "
+                          f"{', '.join(INPUTS[config])}")
+    amps = np.atleast_1d(np.asarray(amplitudes, dtype=float))
+    freqs = np.atleast_1d(np.asarray(frequencies, dtype=float))
+    if amps.size == 0 or freqs.size == 0:
+        raise ConfigError("the sweep needs at least one amplitude and one frequency")
+    if not np.all(np.isfinite(amps)) or np.any(amps <= 0):
+        raise ConfigError("amplitudes must be finite and > 0 (N m)")
+    nyq_limit = 0.05 / dt_max
+    if not np.all(np.isfinite(freqs)) or np.any(freqs <= 0) or np.any(freqs > nyq_limit):
+        raise ConfigError(f"frequencies must be in (0, {nyq_limit:g}] Hz")
+    if not 0 < tol < 1:
+        raise ConfigError("tol must be in (0, 1)")
+    chans = MEASURED[config]
+    na, nf = amps.size, freqs.size
+    limit = stability_step(config, params)
+    if shoot == "auto":  # worth it when a mode takes long to decay (the swing's: ~400 s)
+        decay = [1.0 / max(md["damping_ratio"] * 2 * math.pi * md["natural_frequency_hz"], 1e-12)
+                 for md in modes(config, params)]
+        shoot = max(decay) > 20.0
+    shared = {"config": config, "params": params, "amps": amps, "freqs": freqs, "inp": inp,
+              "tol": tol, "max_time": max_time, "dt_max": dt_max, "measure_s": measure_s,
+              "shoot": bool(shoot), "limit": limit}
+    chunk = max(1, int(chunk))
+    items = [list(range(j, min(j + chunk, nf))) for j in range(0, nf, chunk)]
+    parts = (executor or LocalExecutor()).map(_sweep_columns, items, shared=shared,
+                                              label="sweep frequencies", progress=progress,
+                                              cancel=cancel)
+    rmse = {c: np.full((na, nf), np.nan) for c in chans}
+    fit = {c: np.full((na, nf), np.nan) for c in chans}
+    thd = {c: np.full((na, nf), np.nan) for c in chans}
+    steady = np.zeros((na, nf), bool)
+    settle = np.full((na, nf), np.nan)
+    flags, n_sims = [], 0
+    for cols, part in zip(items, parts):
+        for c in chans:
+            rmse[c][:, cols], fit[c][:, cols], thd[c][:, cols] = (
+                part["rmse"][c], part["fit"][c], part["thd"][c])
+        steady[:, cols], settle[:, cols] = part["steady"], part["settle"]
+        flags += part["flags"]
+        n_sims += part["simulations"]
     return SweepResult(config, inp, amps, freqs, chans, rmse, fit, thd, steady, settle, flags,
                        time.perf_counter() - t_start,
                        {"tol": tol, "max_time_s": max_time, "dt_max_s": dt_max,

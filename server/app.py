@@ -7,6 +7,7 @@ or column; nothing a user sends reaches a 500. Long work runs as jobs (:mod:`ser
 from __future__ import annotations
 
 import asyncio
+import hmac
 import json
 import time
 from contextlib import asynccontextmanager
@@ -44,7 +45,10 @@ class SimulateRequest(BaseModel):
 
 class IdentifyRequest(BaseModel):
     config: Config
-    train: list[str] = Field(min_length=1)
+    train: list[str] = Field(default_factory=list)
+    train_sets: list[list[str]] | None = Field(
+        None, min_length=1, max_length=64,
+        description="a batch: one identification per set of trial ids (instead of train)")
     validate_: list[str] = Field(default_factory=list, alias="validate")
     free: list[str] | None = None
     fixed: list[str] | None = None
@@ -98,7 +102,8 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
         if settings.load_samples:
             from .samples import load_samples_async
             app.state.samples_thread = load_samples_async(store)
-        runner = JobRunner(store, workers=settings.workers) if start_jobs else None
+        runner = (JobRunner(store, workers=settings.workers,
+                            scheduler=settings.dask_scheduler) if start_jobs else None)
         if runner is not None:
             runner.start()
         app.state.runner = runner
@@ -120,6 +125,25 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
                   "inverted-pendulum wave energy converter bench.")
     app.state.store = store
     app.state.settings = settings
+
+    if settings.api_token:
+        token = settings.api_token.encode()
+
+        @app.middleware("http")
+        async def _require_token(request: Request, call_next):
+            # every /api call; the event streams (EventSource sends no headers) may pass
+            # it as ?token=
+            if request.url.path.startswith("/api"):
+                auth = request.headers.get("authorization", "")
+                given = (auth[7:] if auth.lower().startswith("bearer ") else
+                         request.headers.get("x-api-token") or
+                         request.query_params.get("token") or "")
+                if not hmac.compare_digest(given.encode(), token):
+                    return JSONResponse(status_code=401, content={
+                        "detail": "Authorization: missing or wrong API token; send "
+                                  "'Authorization: Bearer <IPWEC_API_TOKEN>'"},
+                        headers={"WWW-Authenticate": "Bearer"})
+            return await call_next(request)
 
     @app.exception_handler(IpwecError)
     async def _model_error(request: Request, exc: IpwecError):
@@ -143,7 +167,10 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
         runner = app.state.runner
         return {"status": "ok", "time": time.time(),
                 "jobs_running": len(runner.running) if runner else 0,
-                "data_dir": str(store.root)}
+                "data_dir": str(store.root),
+                "executor": (f"dask {settings.dask_scheduler}" if settings.dask_scheduler
+                             else "local worker processes"),
+                "auth": bool(settings.api_token)}
 
     @app.get("/api/params/{config}")
     def params(config: Config):
@@ -272,7 +299,14 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
 
     @app.post("/api/jobs/identify", status_code=202)
     def job_identify(req: IdentifyRequest):
+        if bool(req.train) == bool(req.train_sets):
+            raise HTTPException(422, "train: give the training trial ids in train, or a "
+                                     "batch in train_sets (not both)")
         _check_trials(req.config, req.train, "train")
+        for k, ids in enumerate(req.train_sets or []):
+            if not ids:
+                raise HTTPException(422, f"train_sets[{k}]: give at least one trial id")
+            _check_trials(req.config, ids, f"train_sets[{k}]")
         _check_trials(req.config, req.validate_, "validate")
         bridge.make_params(req.config, req.params, initial=True)  # refuse bad values now
         return _submit("identify", req.model_dump(by_alias=True))

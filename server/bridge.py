@@ -145,31 +145,35 @@ def _trials(store, ids, what):
     return {store.trial(i)["name"] + f" [{i}]": store.load_trial(i) for i in ids}
 
 
-def _identify(req, store, progress, cancel):
-    from model.identify import identify
+def _identify(req, store, progress, cancel, ex):
+    from model.batch import identify_many
     from model.report import result_document
 
     config = req["config"]
-    train = _trials(store, req.get("train"), "train")
+    batch = req.get("train_sets")
+    sets = ([_trials(store, ids, f"train_sets[{k}]") for k, ids in enumerate(batch)]
+            if batch else [_trials(store, req.get("train"), "train")])
     val = _trials(store, req.get("validate") or [], "validate") if req.get("validate") else {}
     init = make_params(config, req.get("params"), initial=True)
-    res = identify(config, list(train.values()), init=init, free=req.get("free"),
-                   fixed=req.get("fixed"), progress=progress, cancel=cancel)
-    return result_document(res, train, val)
+    results = identify_many(config, [list(t.values()) for t in sets], executor=ex,
+                            init=init, free=req.get("free"), fixed=req.get("fixed"),
+                            progress=progress, cancel=cancel)
+    docs = [result_document(res, train, val) for res, train in zip(results, sets)]
+    return {"batch": docs} if batch else docs[0]
 
 
-def _sweep(req, store, progress, cancel):
+def _sweep(req, store, progress, cancel, ex):
     from model.sweep import sweep
 
     config = req["config"]
     p = make_params(config, req.get("params"))
     res = sweep(config, p, grid(req["amplitudes"], "amplitudes"),
                 grid(req["frequencies"], "frequencies"), input=req.get("input"),
-                progress=progress, cancel=cancel)
+                progress=progress, cancel=cancel, executor=ex)
     return res.to_dict()
 
 
-def _gap(req, store, progress, cancel):
+def _gap(req, store, progress, cancel, ex):
     from model.gap import diagnose
 
     config = req["config"]
@@ -177,11 +181,12 @@ def _gap(req, store, progress, cancel):
     val = _trials(store, req.get("validate"), "validate")
     base = make_params(config, req["params"]) if req.get("params") else None
     res = diagnose(config, list(train.values()), list(val.values()), baseline=base,
-                   effects=req.get("effects"), progress=progress, cancel=cancel)
+                   effects=req.get("effects"), progress=progress, cancel=cancel,
+                   executor=ex)
     return res.document
 
 
-def _power(req, store, progress, cancel):
+def _power(req, store, progress, cancel, ex):
     from model.power import map_document, power_map
 
     config = req["config"]
@@ -191,7 +196,7 @@ def _power(req, store, progress, cancel):
                      amplitude=float(req.get("amplitude", 2.0)), progress=progress))
 
 
-def _simulate(req, store, progress, cancel):
+def _simulate(req, store, progress, cancel, ex):
     trial = store.load_trial(req["trial_id"]) if req.get("trial_id") else None
     progress(0.1, "simulating")
     return simulate(req, trial)
@@ -201,5 +206,14 @@ _RUNNERS = {"identify": _identify, "sweep": _sweep, "gap": _gap, "power": _power
             "simulate": _simulate}
 
 
-def run_job(kind: str, request: dict, store, progress, cancel) -> dict:
-    return _RUNNERS[kind](request, store, progress, cancel)
+def executor(scheduler: str = ""):
+    """The model's executor for a Dask address, or the local one."""
+    from model.executor import LocalExecutor, make_executor
+
+    return make_executor(scheduler) if scheduler else LocalExecutor()
+
+
+def run_job(kind: str, request: dict, store, progress, cancel, executor=None) -> dict:
+    from model.executor import LocalExecutor
+
+    return _RUNNERS[kind](request, store, progress, cancel, executor or LocalExecutor())

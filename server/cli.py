@@ -20,10 +20,13 @@ def _cmd_serve(args) -> int:
     from .settings import Settings
 
     settings = Settings.from_env(host=args.host, port=args.port, data_dir=args.data_dir,
-                                 workers=args.workers)
+                                 workers=args.workers, dask_scheduler=args.scheduler)
     app = create_app(settings)
     print(f"ipwec: serving http://{settings.host}:{settings.port}/ (API docs at /docs), "
-          f"data in {settings.data_dir}", file=sys.stderr, flush=True)
+          f"data in {settings.data_dir}, jobs on "
+          f"{settings.dask_scheduler or 'local worker processes'}"
+          f"{', API token required' if settings.api_token else ''}",
+          file=sys.stderr, flush=True)
     # an open /api/jobs/{id}/events stream ends only with its job: without a graceful
     # timeout a stop (SIGTERM, Ctrl-C) would wait for the job to finish
     uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level,
@@ -43,6 +46,8 @@ def build_parser():
     s.add_argument("--data-dir", help="where trials, jobs and results live (default: "
                    "IPWEC_DATA_DIR, else ~/.local/share/ipwec)")
     s.add_argument("--workers", type=int, help="job worker processes at once (default 2)")
+    s.add_argument("--scheduler", help="run the jobs' tasks on this Dask scheduler, "
+                   "tcp://host:8786 (default: IPWEC_DASK_SCHEDULER; unset: local processes)")
     s.add_argument("--log-level", default="warning", help="uvicorn's log level")
     s.set_defaults(func=_cmd_serve)
     return ap

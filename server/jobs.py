@@ -7,7 +7,9 @@ its progress there and checks the cancel flag between model iterations (the mode
 stop within ``grace_s`` is terminated. A worker that dies without finishing its job (killed,
 crashed) leaves the job failed with the exit code. On start-up, jobs that were running when
 the server stopped are marked failed with that reason; queued jobs run. Workers run at a
-lower CPU priority (nice 10) than the API process.
+lower CPU priority (nice 10) than the API process. With a Dask scheduler set
+(``IPWEC_DASK_SCHEDULER``) the worker process drives the job and its tasks (sweep chunks,
+candidate re-identifications, identifications) run on the cluster.
 """
 
 from __future__ import annotations
@@ -23,8 +25,11 @@ from .store import Store
 __all__ = ["JobRunner", "worker_main"]
 
 
-def worker_main(data_dir: str, job_id: str) -> None:
-    """Entry point of a worker process: run one job to its end."""
+def worker_main(data_dir: str, job_id: str, scheduler: str = "") -> None:
+    """Entry point of a worker process: run one job to its end.
+
+    With ``scheduler`` (a Dask address) the job's tasks run on that cluster and this
+    process only drives them: progress and cancellation work the same."""
     from model.errors import IdentificationCancelled, IpwecError
 
     from . import bridge
@@ -48,8 +53,11 @@ def worker_main(data_dir: str, job_id: str) -> None:
             state["cancel"] = store.cancel_requested(job_id)
         return state["cancel"]
 
+    executor = None
     try:
-        result = bridge.run_job(job["kind"], job["request"], store, progress, cancel)
+        executor = bridge.executor(scheduler)
+        result = bridge.run_job(job["kind"], job["request"], store, progress, cancel,
+                                executor)
     except IdentificationCancelled:
         store.finish(job_id, "cancelled", message="cancelled")
     except IpwecError as exc:
@@ -58,26 +66,37 @@ def worker_main(data_dir: str, job_id: str) -> None:
         store.finish(job_id, "failed", error=f"internal error: {exc!r}\n"
                      + traceback.format_exc(limit=5), message="failed: internal error")
     else:
-        if store.cancel_requested(job_id):
-            store.finish(job_id, "cancelled", message="cancelled")
-            return
-        try:
-            store.finish(job_id, "succeeded", result=result, message="done")
-        except (TypeError, ValueError) as exc:  # a result that is not JSON: a bug, said so
-            store.finish(job_id, "failed", error=f"internal error: the result could not be "
-                         f"stored as JSON ({exc})", message="failed: internal error")
+        _store_result(store, job_id, result)
+    finally:
+        if executor is not None:
+            try:
+                executor.close()
+            except Exception:  # a scheduler already gone: nothing to close
+                pass
+
+
+def _store_result(store, job_id, result) -> None:
+    if store.cancel_requested(job_id):
+        store.finish(job_id, "cancelled", message="cancelled")
+        return
+    try:
+        store.finish(job_id, "succeeded", result=result, message="done")
+    except (TypeError, ValueError) as exc:  # a result that is not JSON: a bug, said so
+        store.finish(job_id, "failed", error=f"internal error: the result could not be "
+                     f"stored as JSON ({exc})", message="failed: internal error")
 
 
 class JobRunner(threading.Thread):
     """Starts queued jobs in worker processes and watches them."""
 
     def __init__(self, store: Store, workers: int = 2, grace_s: float = 5.0,
-                 poll_s: float = 0.1):
+                 poll_s: float = 0.1, scheduler: str = ""):
         super().__init__(name="ipwec-jobs", daemon=True)
         self.store = store
         self.workers = max(1, int(workers))
         self.grace_s = grace_s
         self.poll_s = poll_s
+        self.scheduler = scheduler or ""
         self.ctx = mp.get_context("spawn")
         self.running: dict[str, tuple] = {}  # job id -> (process, cancel seen at)
         self._stop_event = threading.Event()
@@ -122,7 +141,8 @@ class JobRunner(threading.Thread):
             job = self.store.claim_next()
             if job is None:
                 break
-            proc = self.ctx.Process(target=worker_main, args=(str(self.store.root), job["id"]),
+            proc = self.ctx.Process(target=worker_main,
+                                    args=(str(self.store.root), job["id"], self.scheduler),
                                     name=f"ipwec-job-{job['id']}", daemon=True)
             proc.start()
             self.running[job["id"]] = (proc, None)

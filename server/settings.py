@@ -29,6 +29,8 @@ class Settings:
     load_samples: bool = True  # load the bundled sample trials on first start
     view3d: bool = True  # run the viser 3D view
     view3d_port: int = 8080  # viser takes the next free port if this one is busy
+    dask_scheduler: str = ""  # tcp://host:8786: run the jobs' tasks on this Dask cluster
+    api_token: str = ""  # when set, every /api call needs it (Authorization: Bearer ...)
 
     def __post_init__(self):
         if not self.data_dir:
@@ -38,8 +40,8 @@ class Settings:
     def from_env(cls, **overrides) -> "Settings":
         """IPWEC_DATA_DIR, IPWEC_HOST, IPWEC_PORT, IPWEC_WORKERS, IPWEC_MAX_UPLOAD_BYTES,
         IPWEC_MAX_ROWS, IPWEC_MAX_GRID_POINTS, IPWEC_MAX_QUEUE, IPWEC_SYNC_SAMPLES,
-        IPWEC_LOAD_SAMPLES, IPWEC_VIEW3D, IPWEC_VIEW3D_PORT; explicit ``overrides`` (not
-        None) win."""
+        IPWEC_LOAD_SAMPLES, IPWEC_VIEW3D, IPWEC_VIEW3D_PORT, IPWEC_DASK_SCHEDULER,
+        IPWEC_API_TOKEN; explicit ``overrides`` (not None) win."""
         vals = {}
         for f in fields(cls):
             env = os.environ.get(f"IPWEC_{f.name.upper()}")
@@ -52,3 +54,8 @@ class Settings:
                     vals[f.name] = env
         vals.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**vals)
+
+    @classmethod
+    def env_names(cls) -> list[str]:
+        """Every environment variable the server reads."""
+        return [f"IPWEC_{f.name.upper()}" for f in fields(cls)]
