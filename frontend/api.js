@@ -100,7 +100,8 @@ export async function request(method, path, opts = {}, retried = false) {
     throw new ApiError(`the server did not answer (${err.message}); is ipwec serve running?`,
       { path });
   }
-  if (response.status === 401 && !retried && askForToken()) {
+  // another request may have asked for the token meanwhile: then just retry with it
+  if (response.status === 401 && !retried && (storedToken() !== token || askForToken())) {
     return request(method, path, opts, true);
   }
   if (!response.ok) throw await errorFrom(response, path);

@@ -133,7 +133,8 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
         async def _require_token(request: Request, call_next):
             # every /api call; the event streams (EventSource sends no headers) may pass
             # it as ?token=
-            if request.url.path.startswith("/api"):
+            path = request.url.path
+            if path == "/api" or path.startswith("/api/"):  # not /api.js, the page's module
                 auth = request.headers.get("authorization", "")
                 given = (auth[7:] if auth.lower().startswith("bearer ") else
                          request.headers.get("x-api-token") or

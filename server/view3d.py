@@ -45,7 +45,9 @@ class View3D:
         self.host = host
         self.port = int(self.server.get_port())
         self.fps = fps
-        self.lock = threading.Lock()
+        # reentrant: setting a GUI value from the animation loop (which holds the lock) can
+        # run that value's on_update callback in the same thread, and it takes the lock too
+        self.lock = threading.RLock()
         self.t = np.zeros(1)
         self.angles = {"sim": np.zeros((1, 2)), "meas": None}
         self.geom = dict(_GEOM_DEFAULTS)

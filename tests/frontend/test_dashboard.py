@@ -6,6 +6,7 @@ page is watched: no console error and no request to anything but 127.0.0.1. Scre
 of a few panels go to docs/dashboard-*.png.
 """
 
+import contextlib
 import io
 import os
 import shutil
@@ -36,12 +37,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    data = tmp_path_factory.mktemp("data")
+@contextlib.contextmanager
+def _serve(data, **env_extra):
+    """`ipwec serve` on a data dir, as a user starts it; yields its base URL."""
     log = open(data / "server.log", "w+")
     port, view_port = _free_port(), _free_port()
-    env = {**os.environ, "IPWEC_LOAD_SAMPLES": "0", "IPWEC_VIEW3D_PORT": str(view_port)}
+    env = {**os.environ, "IPWEC_LOAD_SAMPLES": "0", "IPWEC_VIEW3D_PORT": str(view_port),
+           **env_extra}
+    headers = ({"Authorization": f"Bearer {env_extra['IPWEC_API_TOKEN']}"}
+               if "IPWEC_API_TOKEN" in env_extra else {})
     proc = subprocess.Popen([sys.executable, "-m", "server.cli", "serve", "--port", str(port),
                              "--data-dir", str(data), "--workers", "2"],
                             cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
@@ -53,7 +57,8 @@ def server(tmp_path_factory):
                 log.seek(0)
                 pytest.fail(f"ipwec serve exited with {proc.returncode}:\n{log.read()}")
             try:
-                if httpx.get(f"{base}/api/health", timeout=2).status_code == 200:
+                if httpx.get(f"{base}/api/health", headers=headers,
+                             timeout=2).status_code == 200:
                     break
             except httpx.HTTPError:
                 pass
@@ -71,6 +76,12 @@ def server(tmp_path_factory):
         except subprocess.TimeoutExpired:
             proc.kill()
         log.close()
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    with _serve(tmp_path_factory.mktemp("data")) as base:
+        yield base
 
 
 @pytest.fixture(scope="module")
@@ -354,3 +365,38 @@ def test_view3d_connects_and_draws(server, stored, watched):
     assert "following" in page.inner_text("#view3d-following")
     page.wait_for_timeout(2500)  # let the scene render a few frames for the picture
     _shot(page, "3d")
+
+
+def test_a_server_with_an_api_token(tmp_path, browser, csvs):
+    """With IPWEC_API_TOKEN the page takes the token from its address once, keeps it, and
+    asks for it when it has none; without it every /api call is refused."""
+    with _serve(tmp_path, IPWEC_API_TOKEN="tok-123") as base:
+        assert httpx.get(f"{base}/api/trials", timeout=10).status_code == 401
+        r = httpx.post(f"{base}/api/trials", data={"config": "pendulum", "name": "t1"},
+                       headers={"Authorization": "Bearer tok-123"},
+                       files={"file": ("t1.csv", io.BytesIO(csvs["train_1"].read_bytes()),
+                                       "text/csv")}, timeout=60)
+        assert r.status_code == 201, r.text
+        ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
+        w = Watched(ctx.new_page())
+        page = w.page
+        page.goto(f"{base}/?token=tok-123#trials")
+        page.wait_for_selector("body[data-ready=true]", timeout=30_000)
+        page.wait_for_function("document.querySelector('#panel-trials').innerText"
+                               ".includes('t1')", timeout=30_000)
+        assert "token" not in page.url  # taken off the address bar
+        assert page.evaluate("localStorage.getItem('ipwec-api-token')") == "tok-123"
+        ctx.close()
+        w.check()
+        # a new browser profile without the token: the page asks, then works
+        ctx = browser.new_context()
+        w = Watched(ctx.new_page())
+        w.refusals_expected(401)
+        asked = []
+        w.page.on("dialog", lambda d: (asked.append(d.message), d.accept("tok-123")))
+        w.page.goto(f"{base}/#trials")
+        w.page.wait_for_function("document.querySelector('#panel-trials').innerText"
+                                 ".includes('t1')", timeout=30_000)
+        assert asked and "API token" in asked[0]
+        ctx.close()
+        w.check()

@@ -46,6 +46,7 @@ def test_api_token_guards_every_api_call(tmp_path):
         assert c.get("/api/trials", headers={"X-API-Token": "s3cret"}).status_code == 200
         assert c.get("/api/health?token=s3cret").status_code == 200  # for EventSource
         assert c.get("/").status_code == 200  # the page itself; it asks for the token
+        assert c.get("/api.js").status_code == 200  # a page module, not an /api call
     with TestClient(create_app(_settings(tmp_path / "open"), start_jobs=False)) as c:
         h = c.get("/api/health").json()
         assert h["auth"] is False and h["executor"] == "local worker processes"
