@@ -48,6 +48,8 @@ DECISION = {
     "baseline_iterations": 12,
     "baseline_refine": 4,
     "refit_iterations": 8,
+    # iterations of the full-length refinement of a baseline no effect explains
+    "polish_iterations": 8,
     "full_iterations": 5,
     # a second effect is looked for when the first closes less than this share
     "second_below": 0.9,
@@ -162,19 +164,26 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     named = {f"train_{i + 1}": t for i, t in enumerate(train)}
     named.update({f"validation_{i + 1}": t for i, t in enumerate(validation)})
     role_of = {k: ("train" if k.startswith("train") else "validation") for k in named}
-    sims = {k: simulate_trial(t, config, baseline) for k, t in named.items()}
-    floors = {k: noise_floor(t, sims[k], config, baseline, seed=seed + i)
-              for i, (k, t) in enumerate(named.items())}
-    where = where_splits(config, named, sims, floors, role_of=role_of, params=baseline)
-    where["summary"] = describe(where)
     vnames = [k for k in named if role_of[k] == "validation"]
     vtrials = {k: named[k] for k in vnames}
     channels = [c for c in MEASURED[config] if any(t.has(c) for t in validation)]
-    e_base = _energies(vtrials, {k: sims[k] for k in vnames}, {k: floors[k] for k in vnames},
-                       channels)
-    fit_before, fit_ceiling = _fits(e_base)
-    E0, F = _normalised(e_base)
-    gap_significant = bool(where["significant"]) and E0 > DECISION["gap_ratio"] * F
+
+    def where_stage(params):
+        """The baseline's residuals against the floor: splits, validation energies."""
+        sims_ = {k: simulate_trial(t, config, params) for k, t in named.items()}
+        floors_ = {k: noise_floor(t, sims_[k], config, params, seed=seed + i)
+                   for i, (k, t) in enumerate(named.items())}
+        where_ = where_splits(config, named, sims_, floors_, role_of=role_of, params=params)
+        where_["summary"] = describe(where_)
+        e = _energies(vtrials, {k: sims_[k] for k in vnames},
+                      {k: floors_[k] for k in vnames}, channels)
+        before, ceiling = _fits(e)
+        e0, f = _normalised(e)
+        significant = bool(where_["significant"]) and e0 > DECISION["gap_ratio"] * f
+        return sims_, floors_, where_, before, ceiling, e0, f, significant
+
+    (sims, floors, where, fit_before, fit_ceiling, E0, F,
+     gap_significant) = where_stage(baseline)
     timings["where_s"] = time.perf_counter() - t0
 
     # 3. which: screen every candidate, re-identify the leaders, score on validation
@@ -262,6 +271,21 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
                     best = both
         if best["closure"] < DECISION["accept_closure"]:
             chosen, best = [], None
+    if (not chosen and gap_significant and base_free and base_info["method"] is not None
+            and DECISION["polish_iterations"] > 0):
+        # "unexplained" is only said of a gap a converged baseline leaves: the baseline's
+        # iterations were capped (step 1), so refine it on full-length simulations first
+        t0 = time.perf_counter()
+        report(0.93, "refining the baseline before calling the gap unexplained")
+        res = identify(config, list(train), init=baseline, method="full",
+                       max_iterations=DECISION["polish_iterations"], cancel=cancel)
+        (sims, floors, where, fit_before, fit_ceiling, E0, F,
+         gap_significant) = where_stage(res.params)
+        baseline = res.params
+        base_info = {**base_info, "method": base_info["method"] + " + refined on "
+                     "full-length simulations (no catalogue effect closed the gap)",
+                     "warnings": res.warnings}
+        timings["baseline_refine_s"] = time.perf_counter() - t0
     if chosen:
         second_best = next((v["closure"] for k, v in ranked if k not in chosen), 0.0)
         confidence = max(0.0, min(1.0, best["closure"])) * max(

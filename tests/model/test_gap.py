@@ -178,3 +178,42 @@ def test_hidden_cases_full_protocol(config, seed, kind):
         (eff,) = case["effects"]
         assert (v["effect"], v["location"]) == (eff.name, eff.location), (eff.label, v)
         assert doc["shrink"]["closure_pct"] > 60
+
+
+def test_an_unconverged_baseline_is_refined_before_calling_a_gap_unexplained(monkeypatch):
+    """A baseline stopped after one iteration leaves a 'gap' no effect closes; the diagnosis
+    refines the baseline on full-length simulations and finds no gap instead of calling it
+    unexplained (system cases 25 and 34 of the gap benchmark did this)."""
+    import model.gap as gap
+
+    truth = model.default_params("pendulum").replace(
+        b_rel=0.2 * 1.3, mu_2=0.149 * 0.8, J_2=0.494 * 1.02)
+    trials = bench_trials("pendulum", truth, seed=77, duration=DURATION)
+    train, val = _split(trials)
+    monkeypatch.setitem(gap.DECISION, "baseline_iterations", 1)
+    monkeypatch.setitem(gap.DECISION, "baseline_refine", 1)
+    monkeypatch.setitem(gap.DECISION, "polish_iterations", 0)  # the old behaviour
+    # only an effect the data do not show is on the list, so no effect can absorb the
+    # rough baseline's misfit
+    only = ["cogging_torque"]
+    rough = diagnose("pendulum", train, val, effects=only).document
+    assert rough["shrink"]["gap_significant"], rough["shrink"]
+    assert rough["verdict"]["effect"] == "unexplained"
+    monkeypatch.setitem(gap.DECISION, "polish_iterations", 8)
+    doc = diagnose("pendulum", train, val, effects=only).document
+    assert doc["verdict"]["effect"] == "none", doc["verdict"]
+    assert not doc["shrink"]["gap_significant"]
+    assert doc["shrink"]["residual_to_floor"] < rough["shrink"]["residual_to_floor"]
+    assert "refined on full-length" in doc["baseline"]["method"]
+    assert doc["timings"]["baseline_refine_s"] > 0
+
+
+def test_a_real_gap_stays_unexplained_after_the_baseline_is_refined(drag_case):
+    """Refining the baseline cannot absorb a real unmodelled effect (quadratic drag, with
+    only other effects on the list): the verdict stays unexplained."""
+    _, _, trials = drag_case
+    train, val = _split(trials)
+    doc = diagnose("pendulum", train, val, effects=["cogging_torque"]).document
+    assert doc["verdict"]["effect"] == "unexplained", doc["verdict"]
+    assert "refined on full-length" in doc["baseline"]["method"]
+    assert doc["shrink"]["residual_to_floor"] > 1.25
