@@ -142,8 +142,8 @@ class DaskExecutor:
 
         results, pending = [None] * n, set(range(n))
         resubmits, done_before, no_worker_since = 0, -1, None
-        submit(range(n), 0)
         try:
+            submit(range(n), 0)
             while pending:
                 lost = []
                 for i in sorted(pending):
@@ -192,11 +192,13 @@ class DaskExecutor:
                     raise self._no_workers(label)
                 time.sleep(self.poll_s)
         finally:
+            started = any(f is not None for f in futures)
             for f in futures + item_refs + [refs["shared"]]:
                 if f is not None:
                     f.release()
             try:
-                if pending:  # cancelled or failed: tasks still running stop at their next check
+                if pending and started:  # cancelled or failed: running tasks stop at their
+                    # next check
                     event.set()  # (and it stays set for them to read)
                 else:  # nothing runs any more: drop the event from the scheduler
                     event.clear()

@@ -153,6 +153,24 @@ def test_cancel_stops_the_running_dask_tasks(dask_ex):
         assert _seconds_until_idle(c, 20.0) is not None
 
 
+def test_a_submission_that_fails_halfway_stops_the_tasks_already_running(dask_ex):
+    def wait_for_cancel(item, shared, cancel):  # a minute of work unless cancelled
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60 and not cancel():
+            time.sleep(0.1)
+        return item
+
+    class Unsendable:  # the third input fails to go to the cluster, after the first two run
+        def __reduce__(self):
+            time.sleep(2.0)
+            raise TypeError("this input cannot be pickled")
+
+    with pytest.raises(TypeError, match="Unsendable|cannot be pickled"):
+        dask_ex.map(wait_for_cancel, [1, 2, Unsendable()], label="halfway")
+    with Client(dask_ex.address, set_as_default=False) as c:
+        assert _seconds_until_idle(c, 20.0) is not None
+
+
 def test_a_killed_worker_is_retried_and_the_job_completes(cluster, short_sets):
     local = identify_many("pendulum", short_sets, executor=LocalExecutor(), **FAST)
     ex = DaskExecutor(cluster.scheduler_address, no_worker_timeout=60)
