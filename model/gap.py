@@ -104,6 +104,18 @@ def _closure(e0, e1, f) -> float:
     return float((e0 - e1) / gap) if gap > 0 else 0.0
 
 
+def _none_confidence(where, e0, f) -> float:
+    """How clearly the gap is within noise: the larger of two margins, either of which
+    makes it so: every validation channel below its threshold (1 at the floor, 0 at the
+    threshold), and the validation energy below ``gap_ratio`` times the floor's."""
+    rows = [r for r in where["channels"] if r["role"] == "validation"
+            and r["ratio_to_floor"] is not None and (r.get("threshold") or 0.0) > 1.0]
+    m_where = min(((r["threshold"] - r["ratio_to_floor"]) / (r["threshold"] - 1.0)
+                   for r in rows), default=0.0)
+    m_gap = 1.0 - (e0 / f - 1.0) / (DECISION["gap_ratio"] - 1.0) if f > 0 else 0.0
+    return round(float(min(1.0, max(0.0, m_where, m_gap))), 3)
+
+
 def _refit_task(job, shared, cancel):
     """One candidate re-identification (a task of :mod:`model.executor`)."""
     effect_list, label, start, segmented, full = job
@@ -297,8 +309,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
                    "confidence": round(float(confidence), 3)}
     elif not gap_significant:
         verdict = {"effect": "none", "location": None, "effects": [],
-                   "confidence": round(float(min(1.0, max(0.0, 1.0 - (E0 / F - 1.0) / (
-                       DECISION["gap_ratio"] - 1.0)))), 3) if F > 0 else 0.0}
+                   "confidence": _none_confidence(where, E0, F)}
     else:
         top = ranked[0][1]["closure"] if ranked else 0.0
         verdict = {"effect": "unexplained", "location": None, "effects": [],

@@ -19,10 +19,11 @@ import itertools
 import numpy as np
 from scipy import signal, stats
 
-from .configs import INPUTS, MEASURED
+from .configs import INPUTS, MEASURED, OUTPUTS
+from .errors import SimulationDiverged
 from .evaluate import initial_state
 from .params import default_params
-from .simulate import simulate
+from .simulate import simulate_batch
 
 __all__ = ["BAND_EDGES", "CHANNEL_NAMES", "describe", "noise_floor", "where_splits"]
 
@@ -35,16 +36,18 @@ SEGMENT_S = 20.0  # Welch segment length, s
 WHITE_BAND = (50.0, 400.0)  # Hz, where the floor is read as white
 REVERSAL_S = 0.1
 P_BAND = 1e-3  # band test level
+FLOOR_DRAWS = 8  # draws of the transducer noise the stated floor averages over
 DOF_CAP = 1000.0  # bins and segments are not independent, nor is the floor exactly known
 _HANN_BINS = 2.0  # contiguous Hann bins carry about half the naive 2 K n_bins dof
 
 
 def _welch(x, dt, seg_s=SEGMENT_S):
-    """(f, one-sided PSD, number of averaged segments); mean kept (no detrending)."""
-    nper = int(min(x.size, max(8, round(seg_s / dt))))
+    """(f, one-sided PSD, number of averaged segments) along the last axis; mean kept."""
+    size = x.shape[-1]
+    nper = int(min(size, max(8, round(seg_s / dt))))
     f, p = signal.welch(x, fs=1.0 / dt, window="hann", nperseg=nper, noverlap=nper // 2,
-                        detrend=False)
-    return f, p, 1 + (x.size - nper) // (nper - nper // 2)
+                        detrend=False, axis=-1)
+    return f, p, 1 + (size - nper) // (nper - nper // 2)
 
 
 def _white_level(x, dt):
@@ -91,27 +94,59 @@ def noise_floor(trial, sim, config, params, *, seed=0, method="auto") -> dict:
 
 
 def _stated_floor(trial, sim, config, params, res, chans, seed) -> dict:
-    """White sensor floor plus the simulated response to the transducer noise."""
+    """White sensor floor plus the simulated response to the transducer noise.
+
+    The response is averaged over ``FLOOR_DRAWS`` draws of the noise: a lightly damped
+    mode (the swing's decays over minutes) turns it into a narrow-band signal whose energy
+    over one trial has only about ten degrees of freedom, so a single draw can be off by a
+    factor of two either way. The spread of the draws' energies gives ``energy_dof``, the
+    degrees of freedom of the residual energy expected under this floor, which the
+    channel tests use instead of assuming a broadband residual.
+    """
     dt, n = trial.dt, trial.n
-    out = {}
     x0 = initial_state(trial, config, params)[0]
     rng = np.random.default_rng(seed)
-    clean = {u: np.asarray(trial.get(u), float) for u in ("tau_swing", "tau_gen")}
-    noisy = dict(clean)
+    draws = {}
     for u in INPUTS[config]:
         if trial.has(u):
-            level = _white_level(clean[u], dt)
-            noisy[u] = clean[u] + rng.normal(0.0, np.sqrt(level / (2.0 * dt)), n)
-    kw = {"dt": dt, "x0": x0, "variant": sim.variant, "substeps": sim.substeps}
-    base = simulate(config, params, **clean, **kw)
-    pert = simulate(config, params, **noisy, **kw)
+            clean = np.asarray(trial.get(u), float)
+            sd = np.sqrt(_white_level(clean, dt) / (2.0 * dt))
+            draws[u] = np.vstack([clean, clean + rng.normal(0.0, sd, (FLOOR_DRAWS, n))])
+    if draws:
+        outs, status = simulate_batch(config, params, dt=dt, x0=np.tile(x0, (FLOOR_DRAWS + 1, 1)),
+                                      variant=sim.variant, substeps=sim.substeps, **draws)
+        if status[0] >= 0:
+            raise SimulationDiverged("the noise-floor simulation of the baseline diverged",
+                                     t=float(trial.t[status[0]]), index=int(status[0]))
+        ok = 1 + np.flatnonzero(status[1:] < 0)  # a draw that diverged is left out
+    out = {}
     for c in chans:
-        f, p_tr, k = _welch(pert.channel(c) - base.channel(c), dt)
-        psd = _white_level(res[c], dt) + p_tr
+        white = _white_level(res[c], dt)
+        if draws and ok.size >= 2:
+            j = OUTPUTS.index(c)
+            d = outs[ok, :, j] - outs[0, :, j]
+            f, p_draws, k = _welch(d, dt)
+            m = ok.size
+            p_tr = p_draws.mean(axis=0)
+            v_tr = p_draws.var(axis=0, ddof=1) / m  # scatter of the mean over the draws
+            e_draws = np.mean(d**2, axis=1)
+            e_tr = float(e_draws.mean())
+            nu_tr = (2.0 * e_tr**2 / float(e_draws.var(ddof=1))
+                     if e_draws.var(ddof=1) > 0 else np.inf)
+        else:
+            f, _, k = _welch(res[c], dt)
+            p_tr = v_tr = np.zeros(f.size)
+            m, e_tr, nu_tr = 1, 0.0, np.inf
+        psd = white + p_tr
         with np.errstate(divide="ignore", invalid="ignore"):
-            dof = np.where(p_tr > 0, 2.0 * k * (psd / p_tr) ** 2, np.inf)
-        out[c] = {"method": "stated", "psd_f": f, "psd": psd,
-                  "variance": float(np.trapezoid(psd, f)), "dof": np.minimum(dof, 1e9)}
+            dof = np.minimum(np.where(p_tr > 0, 2.0 * k * m * (psd / p_tr) ** 2, np.inf),
+                             np.where(v_tr > 0, 2.0 * psd**2 / v_tr, np.inf))
+        variance = float(np.trapezoid(psd, f))
+        e_w = max(variance - e_tr, 0.0)  # the white part: one dof per sample
+        denom = e_w**2 / n + (e_tr**2 / nu_tr if np.isfinite(nu_tr) else 0.0)
+        out[c] = {"method": "stated", "psd_f": f, "psd": psd, "variance": variance,
+                  "dof": np.minimum(dof, 1e9), "draws": int(m),
+                  "energy_dof": float(min(variance**2 / denom, n)) if denom > 0 else float(n)}
     return out
 
 
@@ -180,10 +215,24 @@ def _bandwidth(p_f, v_f, df):
     return float(np.sum(p_f)) ** 2 * df / s2 if s2 > 0 else np.inf
 
 
-def _threshold(duration, bandwidth, floor_dof):
+def _energy_dof(floors, keys, c, sizes):
+    """Degrees of freedom of the residual energy pooled over trials (Satterthwaite), from
+    the floors' ``energy_dof``; None when a floor does not carry one (periodic floors)."""
+    e = [floors[k][c]["variance"] * sizes[k] for k in keys]
+    nu = [floors[k][c].get("energy_dof") for k in keys]
+    if any(v is None for v in nu) or sum(e) <= 0:
+        return None
+    return sum(e) ** 2 / sum(ek**2 / max(v, 1.0) for ek, v in zip(e, nu))
+
+
+def _threshold(duration, bandwidth, floor_dof, energy_dof=None):
     """1 + 5 sigma of the variance ratio under the floor: the residual's n_eff =
-    duration * min(10, 2 * bandwidth), plus the floor estimate's own scatter."""
+    duration * min(10, 2 * bandwidth), at most the floor's ``energy_dof`` (a narrow-band
+    residual has fewer than its Welch bandwidth suggests), plus the floor estimate's own
+    scatter."""
     n_r = max(1.0, duration * min(10.0, 2.0 * bandwidth))
+    if energy_dof is not None:
+        n_r = max(1.0, min(n_r, energy_dof))
     n_f = min(floor_dof, 10.0 * duration)
     return 1.0 + 5.0 * np.sqrt(2.0 / n_r + 2.0 / max(n_f, 1.0))
 
@@ -226,10 +275,12 @@ def where_splits(config, trials, sims, floors, *, role_of, params=None) -> dict:
             fv = sum(floors[k][c]["variance"] * res[k][c].size for k in kc) / nn
             f, _, p_f, v_f, _ = _pool(res, floors, kc, c, dt)
             ratio = _ratio(mse, fv)
-            thr = _threshold(nn * dt, _bandwidth(p_f, v_f, f[1]), _floor_dof(p_f, v_f))
+            thr = _threshold(nn * dt, _bandwidth(p_f, v_f, f[1]), _floor_dof(p_f, v_f),
+                             _energy_dof(floors, kc, c, {k: res[k][c].size for k in kc}))
             norm[c] = mse / msy if msy > 0 else 0.0
             rows.append({"channel": c, "role": role, "rms": _num(np.sqrt(mse)),
                          "floor_rms": _num(np.sqrt(fv)), "ratio_to_floor": ratio,
+                         "threshold": _num(thr),
                          "significant": bool(ratio is not None and ratio > thr)})
         tot = sum(norm.values())
         for row in rows:

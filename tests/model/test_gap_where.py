@@ -190,3 +190,42 @@ def test_auto_floor_takes_the_lower_estimate(truth_runs):
     with pytest.raises(ValueError, match="not periodic"):
         noise_floor(Trial(tr.t, tr.columns, {}, (), "system"),
                     sims["validation"], "system", p, method="periodic")
+
+
+@pytest.fixture(scope="module")
+def swing_truth_runs():
+    """Full-length swing protocols of the plain model at their truth, for three hidden
+    draws of the parameters (seed 1007 was a false alarm of the single-draw floor)."""
+    from model.gap_benchmark import draw_case
+
+    out = {}
+    for seed in (1007, 2101, 2102):
+        truth = draw_case("swing", seed, kind="none")["truth"]
+        trials = bench_trials("swing", truth, seed=seed)
+        out[seed] = (truth, trials, *_analyse("swing", trials, truth))
+    return out
+
+
+def test_the_swing_residual_at_the_truth_is_within_the_floor(swing_truth_runs):
+    # the transducer noise excites the swing's lightly damped mode: its share of the
+    # residual is narrow-band, about ten dof per trial, and varies two-fold between noise
+    # draws; a floor from one draw, or tests that assume a broadband residual, call that
+    # a model error
+    for seed, (truth, trials, sims, floors, where) in swing_truth_runs.items():
+        assert not where["significant"], seed
+        for c in ("theta_swing", "omega_swing"):
+            row = _row(where, c, "validation")
+            assert row["ratio_to_floor"] < row["threshold"], (seed, c)
+            fl = floors["validation"][c]
+            assert fl["method"] == "stated" and fl["draws"] == 8
+            n = trials["validation"].n
+            assert fl["energy_dof"] < 0.001 * n  # far from one dof per sample
+
+
+def test_the_stated_floor_hardly_depends_on_its_noise_draws(swing_truth_runs):
+    truth, trials, sims = swing_truth_runs[2101][:3]
+    tr, sim = trials["validation"], sims["validation"]
+    a = noise_floor(tr, sim, "swing", truth, seed=11, method="stated")
+    b = noise_floor(tr, sim, "swing", truth, seed=12, method="stated")
+    for c in ("theta_swing", "omega_swing"):
+        assert a[c]["variance"] / b[c]["variance"] == pytest.approx(1.0, abs=0.3), c
