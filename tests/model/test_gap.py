@@ -168,6 +168,7 @@ def _hidden(config, seed, kind):
     ("pendulum", 777001, "none"), ("pendulum", 777002, "single"),
     ("pendulum", 777003, "single"), ("pendulum", 777004, "single"),
     ("system", 777005, "none"), ("system", 777006, "single"),
+    ("swing", 777007, "none"), ("swing", 777008, "single"),
 ])
 def test_hidden_cases_full_protocol(config, seed, kind):
     case, doc = _hidden(config, seed, kind)
