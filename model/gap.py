@@ -47,7 +47,14 @@ DECISION = {
     # iteration caps of the baseline identification (segmented, full) and of a refit
     "baseline_iterations": 12,
     "baseline_refine": 4,
+    # the baseline's segmented stages use every k-th 10 s segment (its full-length stage
+    # then uses all the data)
+    "baseline_stride": 3,
+    # and a segmented stage rerun after a held mass was moved (same model, products kept)
+    "baseline_moved": 5,
     "refit_iterations": 8,
+    # full-length iterations of the leader's refinement (all baseline parameters free)
+    "refine_iterations": 4,
     # iterations of the full-length refinement of a baseline no effect explains
     "polish_iterations": 8,
     "full_iterations": 5,
@@ -118,12 +125,12 @@ def _none_confidence(where, e0, f) -> float:
 
 def _refit_task(job, shared, cancel):
     """One candidate re-identification (a task of :mod:`model.executor`)."""
-    effect_list, label, start, segmented, full = job
+    effect_list, label, start, segmented, full_iterations = job
     return refit(shared["config"], start or shared["baseline"], effect_list,
                  shared["base_free"], shared["train"], shared["weights"], cancel=cancel,
-                 label=label, stride=2, all_free=full,
+                 label=label, stride=2, all_free=full_iterations > 0,
                  iterations=DECISION["refit_iterations"] if segmented else 0,
-                 full_iterations=DECISION["full_iterations"] if full else 0)
+                 full_iterations=full_iterations)
 
 
 def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *,
@@ -143,6 +150,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
                           "validation trials are never fitted, only scored")
     pairs = candidate_list(config, effects)
     timings = {}
+    trail = []  # the decision steps taken after the screen, with their numbers
     ex = executor or LocalExecutor()
 
     def report(frac, msg):
@@ -155,7 +163,9 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         # a baseline that lacks an effect converges slowly and no better for it: cap its
         # iterations (a baseline without a gap converges well within them)
         res = identify(config, list(train), max_iterations=DECISION["baseline_iterations"],
-                       refine_iterations=DECISION["baseline_refine"], segment_stride=2,
+                       refine_iterations=DECISION["baseline_refine"],
+                       segment_stride=DECISION["baseline_stride"],
+                       moved_iterations=DECISION["baseline_moved"],
                        progress=lambda f, m: report(0.4 * f, "baseline: " + m), cancel=cancel)
         baseline = res.params
         base_free = list(res.free)
@@ -203,8 +213,10 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     report(0.5, "screening the effect catalogue")
     ftrain = [filtered_inputs(t, 20.0) for t in train]
     w = default_weights(ftrain, [c for c in MEASURED[config] if any(t.has(c) for t in ftrain)])
+    # every other segment, as the baseline's segmented stages: plenty for a signature's
+    # size and its spread, half the simulations
     problem = ResidualProblem(config, baseline, base_free, ftrain, w, 10.0, 20, 0.0, None,
-                              cancel, "screen")
+                              cancel, "screen", stride=2)
     screened = screen(problem, baseline, pairs)
     timings["screen_s"] = time.perf_counter() - t0
 
@@ -218,7 +230,8 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
               "train": ftrain, "weights": w}
 
     def evaluate_many(jobs, message):
-        """Re-identify each (effects, label, start, segmented, full) on the training trials
+        """Re-identify each (effects, label, start, segmented, full-length iterations, all
+        baseline parameters free when > 0) on the training trials
         (tasks on the executor), then score each on the validation trials."""
         report(0.55, message)
         fitted = ex.map(_refit_task, jobs, shared=shared, label="gap refits", cancel=cancel,
@@ -233,13 +246,13 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
                         "gain": (E0 - e1) / F if F > 0 else 0.0, "sims": vs})
         return out
 
-    def evaluate(effect_list, label, start=None, segmented=True, full=False):
+    def evaluate(effect_list, label, start=None, segmented=True, full=0):
         return evaluate_many([(effect_list, label, start, segmented, full)], label)[0]
 
     # the leaders are ranked on a segmented re-identification (independent tasks); the
     # chosen one is then refined on full-length simulations, as identification does
     if leaders:
-        results = evaluate_many([([c.as_effect()], f"refit {c.effect}", None, True, False)
+        results = evaluate_many([([c.as_effect()], f"refit {c.effect}", None, True, 0)
                                  for c in leaders],
                                 "re-identifying " + ", ".join(f"{c.effect} at {c.location}"
                                                               for c in leaders))
@@ -248,15 +261,22 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
 
     # 4. verdict
     ranked = sorted(evaluated.items(), key=lambda kv: -kv[1]["closure"])
+    t0 = time.perf_counter()
     if ranked and ranked[0][1]["gain"] >= DECISION["accept_gain"]:
         # the leader is refined on full-length simulations before it is judged
         key, lead = ranked[0]
         report(0.85, f"refining {key[0]} at {key[1]} on full-length simulations")
         first = [e for e in lead["params"].effects if (e.name, e.location) == key]
-        polished = evaluate(first, "refine", start=lead["params"], segmented=False, full=True)
+        polished = evaluate(first, "refine", start=lead["params"], segmented=False,
+                            full=DECISION["refine_iterations"])
+        trail.append({"step": "refine the leader on full-length simulations",
+                      "candidate": f"{key[0]}@{key[1]}",
+                      "closure_before": round(float(lead["closure"]), 4),
+                      "closure_after": round(float(polished["closure"]), 4)})
         if polished["closure"] >= lead["closure"]:
             evaluated[key] = polished
             ranked = sorted(evaluated.items(), key=lambda kv: -kv[1]["closure"])
+        timings["refine_s"] = time.perf_counter() - t0
     # greedy forward selection: the best single effect, then a second one screened with the
     # first in the model; the set is accepted if together they close enough of the gap
     chosen, best = [], None
@@ -267,20 +287,27 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         E1 = best["closure"]
         if E1 < DECISION["second_below"] and gap_significant:
             report(0.9, "looking for a second effect")
+            t0 = time.perf_counter()
             p1 = best["params"]
             prob2 = ResidualProblem(config, p1, base_free, ftrain, w, 10.0, 20, 0.0, None,
-                                    cancel, "screen 2")
+                                    cancel, "screen 2", stride=2)
             second = [c for c in screen(prob2, p1, pairs) if c.sign_ok and
                       c.dbic > DECISION["screen_dbic"] and c.key != key]
             if second:
                 c2 = max(second, key=lambda c: c.explained)
                 first = [e for e in p1.effects if (e.name, e.location) == key]
+                # from the refined first effect and the screen's estimate of the second:
+                # straight to full length, every baseline parameter free
                 both = evaluate(first + [c2.as_effect()], "refit two effects", start=p1,
-                                full=True)
+                                segmented=False, full=DECISION["full_iterations"])
+                trail.append({"step": "second effect", "candidate": f"{c2.effect}@{c2.location}",
+                              "closure_one": round(float(E1), 4),
+                              "closure_both": round(float(both["closure"]), 4)})
                 if (both["closure"] - E1 >= DECISION["second_closure"]
                         and both["gain"] - best["gain"] >= DECISION["accept_gain"]):
                     chosen.append(c2.key)
                     best = both
+            timings["second_s"] = time.perf_counter() - t0
         if best["closure"] < DECISION["accept_closure"]:
             chosen, best = [], None
     if (not chosen and gap_significant and base_free and base_info["method"] is not None
@@ -358,6 +385,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         "verdict": verdict,
         "shrink": shrink,
         "decision": dict(DECISION),
+        "trail": trail,
         "timings": {k: round(v, 2) for k, v in timings.items()},
     }
     return GapResult(doc, named, sims, best["sims"] if best else {}, floors)

@@ -42,12 +42,27 @@ _HANN_BINS = 2.0  # contiguous Hann bins carry about half the naive 2 K n_bins d
 
 
 def _welch(x, dt, seg_s=SEGMENT_S):
-    """(f, one-sided PSD, number of averaged segments) along the last axis; mean kept."""
+    """(f, one-sided PSD, number of averaged segments) along the last axis; mean kept.
+
+    Welch's estimate (periodic Hann window, 50 % overlap, no detrending, density scaling,
+    as ``scipy.signal.welch`` with those options) with all segments of a row in one FFT;
+    scipy's transforms them one by one, ten times slower on these long trials."""
+    x = np.asarray(x, dtype=float)
     size = x.shape[-1]
     nper = int(min(size, max(8, round(seg_s / dt))))
-    f, p = signal.welch(x, fs=1.0 / dt, window="hann", nperseg=nper, noverlap=nper // 2,
-                        detrend=False, axis=-1)
-    return f, p, 1 + (size - nper) // (nper - nper // 2)
+    step = nper - nper // 2
+    n_seg = 1 + (size - nper) // step
+    win = signal.get_window("hann", nper)
+    scale = dt / float(win @ win)
+    f = np.fft.rfftfreq(nper, dt)
+    rows = x.reshape(-1, size)
+    p = np.empty((rows.shape[0], f.size))
+    for i, row in enumerate(rows):
+        segs = np.lib.stride_tricks.sliding_window_view(row, nper)[::step][:n_seg]
+        spec = np.fft.rfft(segs * win, axis=-1)
+        p[i] = (spec.real ** 2 + spec.imag ** 2).mean(axis=0) * scale
+    p[:, 1:(nper + 1) // 2] *= 2.0  # one-sided: all but DC (and Nyquist for even nper)
+    return f, p.reshape(x.shape[:-1] + (f.size,)), n_seg
 
 
 def _white_level(x, dt):

@@ -127,6 +127,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
              segment_s: float = 10.0, decimate: int = 20, regularisation: float = 1e-8,
              max_iterations: int = 30, refine_iterations: int = 10,
              input_filter_hz: float | None = 20.0, segment_stride: int = 1,
+             moved_iterations: int | None = None,
              progress: Callable[[float, str], None] | None = None,
              cancel: Callable[[], bool] | None = None) -> IdentifyResult:
     """Estimate the free parameters of ``config`` from the training trials.
@@ -142,6 +143,9 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     emulated trials). None feeds the torques as measured.
     ``segment_stride``: use every k-th segment in segmented stages (faster; the full-length
     stage, which gives the uncertainty, always uses all the data).
+    ``moved_iterations``: iteration cap of a segmented stage rerun after a held mass was
+    moved (default ``max_iterations``); the rerun starts from the same model, the products
+    of mass and lengths kept.
     ``regularisation``: weight of a penalty pulling scaled parameters toward ``init``; the
     default 1e-8 is far too weak to move an estimate the data determine, but it pins the
     directions the data cannot see, so the optimiser stops instead of wandering along
@@ -158,6 +162,10 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         raise ConfigError("identification needs at least one training trial")
     if method not in ("segmented+full", "segmented", "full"):
         raise ConfigError(f"unknown method {method!r}: segmented+full, segmented or full")
+    if moved_iterations is not None and not (isinstance(moved_iterations, int)
+                                             and moved_iterations >= 1):
+        raise ConfigError(f"moved_iterations must be a whole number >= 1, got "
+                          f"{moved_iterations!r}")
     if not (isinstance(segment_stride, int) and segment_stride >= 1):
         raise ConfigError(f"segment_stride must be a whole number >= 1, got {segment_stride!r}")
     init = init if init is not None else initial_params(config)
@@ -297,7 +305,8 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                         moved[n] = min(max(current[n] * ratio, lo_n), hi_n)
             if not moved:
                 break
-            current, sol = run_stage(si, f"{label}, masses moved", seg, iters, opt_free,
+            current, sol = run_stage(si, f"{label}, masses moved", seg,
+                                     moved_iterations or iters, opt_free,
                                      current.replace(**moved))
     released = False
     if ridge_held:

@@ -99,6 +99,7 @@ class ResidualProblem:
         hi = np.array([base.bound(n)[1] for n in free]) / self.scale
         self.bounds = (lo, hi)
         self.n_res = None
+        self._last = None  # (z, residuals) of the last evaluation
 
     def params_at(self, z) -> ParamSet:
         vals = {n: float(v) for n, v in zip(self.free, z * self.scale)}
@@ -160,7 +161,13 @@ class ResidualProblem:
         return [np.concatenate(rk) for rk in res]
 
     def fun(self, z):
-        return self.simulate_sets([z])[0]
+        z = np.asarray(z, dtype=float)
+        last = self._last  # least_squares asks for the Jacobian where it just evaluated
+        if last is not None and np.array_equal(last[0], z):
+            return last[1].copy()
+        r = self.simulate_sets([z])[0]
+        self._last = (z.copy(), r)
+        return r.copy()
 
     def jac(self, z):
         h = 1e-6 * np.maximum(np.abs(z), 1e-2)

@@ -229,3 +229,23 @@ def test_the_stated_floor_hardly_depends_on_its_noise_draws(swing_truth_runs):
     b = noise_floor(tr, sim, "swing", truth, seed=12, method="stated")
     for c in ("theta_swing", "omega_swing"):
         assert a[c]["variance"] / b[c]["variance"] == pytest.approx(1.0, abs=0.3), c
+
+
+@pytest.mark.parametrize("shape, dt, seg_s", [((30001,), 1e-3, 2.0), ((2, 3, 5003), 0.01, 7.0),
+                                              ((4, 999), 1e-3, 0.251), ((50,), 1e-3, 20.0)])
+def test_the_welch_estimate_is_scipys(shape, dt, seg_s):
+    """The vectorised Welch estimate equals scipy's with the same options (odd and even
+    segment lengths, leading axes, a record shorter than one segment)."""
+    from scipy import signal
+
+    from model.gap_where import _welch
+
+    x = np.random.default_rng(5).standard_normal(shape) + 0.3
+    f, p, k = _welch(x, dt, seg_s)
+    nper = int(min(shape[-1], max(8, round(seg_s / dt))))
+    f_ref, p_ref = signal.welch(x, fs=1.0 / dt, window="hann", nperseg=nper,
+                                noverlap=nper // 2, detrend=False, axis=-1)
+    assert p.shape == p_ref.shape
+    np.testing.assert_allclose(f, f_ref)
+    np.testing.assert_allclose(p, p_ref, rtol=1e-10, atol=1e-14 * p_ref.max())
+    assert k == 1 + (shape[-1] - nper) // (nper - nper // 2)

@@ -150,3 +150,33 @@ def test_bad_requests():
         identify("swing", [trials["train_1"]], free=["m_9"])
     with pytest.raises(model.ConfigError, match="no theta_rel"):
         identify("pendulum", [trials["train_1"]])
+
+
+def test_the_jacobian_reuses_the_evaluation_at_its_point_and_nothing_else():
+    """least_squares asks for the Jacobian where it just evaluated: that evaluation is
+    reused (one simulation per column, not one more), a new point is simulated afresh, and a
+    caller that changes a returned vector does not change what the next call returns."""
+    from model.residuals import ResidualProblem, default_weights
+
+    p = model.default_params("pendulum")
+    tr = bench_trials("pendulum", p, seed=4, duration=30.0)["train_1"]
+    w = default_weights([tr], ["theta_rel", "omega_rel"])
+    prob = ResidualProblem("pendulum", p, ["J_2", "b_rel"], [tr], w, 10.0, 20, 0.0, None,
+                           None, "test")
+    z = prob.z_init.copy()
+    r0 = prob.fun(z)
+    n = prob.simulations
+    J = prob.jac(z)
+    assert prob.simulations == 3 * n  # + two columns, one run of each segment per column
+    r0[:] = 0.0
+    np.testing.assert_array_equal(prob.fun(z), prob.fun(z.copy()))
+    assert np.any(prob.fun(z) != 0.0)
+    z2 = z * 1.01
+    r2 = prob.fun(z2)
+    assert prob.simulations == 4 * n and not np.allclose(r2, prob.fun(z))
+    # the cached point is a copy: changing z after the call does not fool the cache
+    z3 = z.copy()
+    r3 = prob.fun(z3)
+    z3 *= 1.02
+    assert not np.array_equal(prob.fun(z3), r3)
+    assert J.shape == (r0.size, 2) and np.all(np.isfinite(J))
