@@ -26,7 +26,7 @@ import numpy as np
 
 from .effects import CATALOGUE, Effect, locations_in, qualified
 from .params import ParamSet
-from .residuals import ResidualProblem
+from .residuals import ResidualProblem, solve
 
 __all__ = ["Candidate", "SCREEN", "candidate_list", "screen", "refit", "JOINT_PARAMS"]
 
@@ -165,8 +165,6 @@ def refit(config, baseline: ParamSet, effects: list[Effect], base_free, trials, 
     As identification does: a segmented stage (from measured states, robust), then a
     full-length stage, which is what pins damping and friction levels down.
     """
-    from scipy.optimize import least_squares
-
     have = {(e.name, e.location) for e in baseline.effects}
     current = baseline.replace(effects=[*baseline.effects,
                                         *[e for e in effects if (e.name, e.location) not in have]])
@@ -183,9 +181,7 @@ def refit(config, baseline: ParamSet, effects: list[Effect], base_free, trials, 
             continue
         problem = ResidualProblem(config, current, names, list(trials), weights, seg,
                                   decimate, 1e-8, progress, cancel, label, stride=strd)
-        sol = least_squares(problem.fun, problem.z_init, jac=problem.jac,
-                            bounds=problem.bounds, method="trf", x_scale="jac",
-                            max_nfev=iters, ftol=1e-6, xtol=1e-8, gtol=1e-8)
+        sol = solve(problem, iters, ftol=1e-6)
         current = problem.params_at(sol.x)
         info["iterations"] += int(sol.nfev)
         info["simulations"] += problem.simulations

@@ -19,7 +19,7 @@ from .params import ParamSet
 from .simulate import simulate_batch
 from .trials import Trial
 
-__all__ = ["ResidualProblem", "filtered_inputs", "default_weights", "check_cancel"]
+__all__ = ["ResidualProblem", "solve", "filtered_inputs", "default_weights", "check_cancel"]
 
 
 def check_cancel(cancel) -> None:
@@ -186,6 +186,33 @@ class ResidualProblem:
         for j, (rj, hj) in enumerate(zip(rs, steps)):
             J[:, j] = (rj - r0) / hj
         return J
+
+
+def solve(problem: ResidualProblem, max_nfev: int, *, ftol=1e-6, xtol=1e-8, gtol=1e-8):
+    """``scipy.optimize.least_squares`` (trf, bounds, Jacobian scaling) on ``problem``
+    without the Jacobian it computes after its last allowed evaluation.
+
+    Once ``max_nfev`` evaluations are spent, trf still differentiates at an accepted point
+    and then stops: that Jacobian only fills the result's ``jac``, ``grad`` and
+    ``optimality``, never ``x``. It costs a simulation per parameter, so it is skipped (the
+    previous one is returned in its place). ``x`` is the same as without the skip; use
+    least_squares itself where the final Jacobian is wanted (an uncertainty)."""
+    from scipy.optimize import least_squares
+
+    state = {"nfev": 0, "J": None}
+
+    def fun(z):
+        state["nfev"] += 1
+        return problem.fun(z)
+
+    def jac(z):
+        if state["nfev"] >= max_nfev and state["J"] is not None:
+            return state["J"]
+        state["J"] = problem.jac(z)
+        return state["J"]
+
+    return least_squares(fun, problem.z_init, jac=jac, bounds=problem.bounds, method="trf",
+                         x_scale="jac", max_nfev=max_nfev, ftol=ftol, xtol=xtol, gtol=gtol)
 
 
 def filtered_inputs(trial: Trial, f_hz: float) -> Trial:

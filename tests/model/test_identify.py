@@ -180,3 +180,34 @@ def test_the_jacobian_reuses_the_evaluation_at_its_point_and_nothing_else():
     z3 *= 1.02
     assert not np.array_equal(prob.fun(z3), r3)
     assert J.shape == (r0.size, 2) and np.all(np.isfinite(J))
+
+
+def test_solve_skips_only_the_jacobian_the_optimiser_never_uses():
+    """model.residuals.solve ends at the same point as least_squares with every Jacobian,
+    one Jacobian (a simulation per parameter) cheaper."""
+    from scipy.optimize import least_squares
+
+    from model.residuals import ResidualProblem, default_weights, solve
+
+    p = model.default_params("pendulum")
+    tr = bench_trials("pendulum", p.replace(b_rel=p["b_rel"] * 1.3), seed=6,
+                      duration=30.0)["train_1"]
+    w = default_weights([tr], ["theta_rel", "omega_rel"])
+
+    def problem():
+        return ResidualProblem("pendulum", p, ["J_2", "b_rel", "mu_2"], [tr], w, 10.0, 20,
+                               0.0, None, None, "test")
+
+    for nfev in (1, 3):
+        ref_prob, prob = problem(), problem()
+        ref = least_squares(ref_prob.fun, ref_prob.z_init, jac=ref_prob.jac,
+                            bounds=ref_prob.bounds, method="trf", x_scale="jac",
+                            max_nfev=nfev, ftol=1e-6, xtol=1e-8, gtol=1e-8)
+        sol = solve(prob, nfev, ftol=1e-6)
+        np.testing.assert_array_equal(sol.x, ref.x)
+        assert sol.nfev == ref.nfev == nfev
+        per_jacobian = 3 * prob.n_runs  # a run of every segment per parameter
+        saved = ref_prob.simulations - prob.simulations
+        # the first Jacobian is needed to start; after that the last one is skipped
+        assert saved == (per_jacobian if nfev > 1 else 0)
+    assert not np.array_equal(sol.x, prob.z_init)  # it did move toward the truth
