@@ -46,7 +46,7 @@ def _welch(x, dt, seg_s=SEGMENT_S):
 
     Welch's estimate (periodic Hann window, 50 % overlap, no detrending, density scaling,
     as ``scipy.signal.welch`` with those options) with all segments of a row in one FFT;
-    scipy's transforms them one by one, ten times slower on these long trials."""
+    scipy's transforms them one by one (on a system case's floors: 2.8 s against 8.2 s)."""
     x = np.asarray(x, dtype=float)
     size = x.shape[-1]
     nper = int(min(size, max(8, round(seg_s / dt))))
