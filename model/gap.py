@@ -57,7 +57,8 @@ DECISION = {
     "refine_iterations": 4,
     # iterations of the full-length refinement of a baseline no effect explains
     "polish_iterations": 8,
-    "full_iterations": 5,
+    # full-length iterations of the two-effect refit (it starts from the refined leader)
+    "second_iterations": 3,
     # a second effect is looked for when the first closes less than this share
     "second_below": 0.9,
     # the validation gap counts as significant when the Where analysis finds a channel
@@ -299,7 +300,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
                 # from the refined first effect and the screen's estimate of the second:
                 # straight to full length, every baseline parameter free
                 both = evaluate(first + [c2.as_effect()], "refit two effects", start=p1,
-                                segmented=False, full=DECISION["full_iterations"])
+                                segmented=False, full=DECISION["second_iterations"])
                 trail.append({"step": "second effect", "candidate": f"{c2.effect}@{c2.location}",
                               "closure_one": round(float(E1), 4),
                               "closure_both": round(float(both["closure"]), 4)})

@@ -228,7 +228,8 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     # each structural ridge (a mass against the lengths that only appear multiplied by
     # it) is held at the initial mass while optimising, which removes the exactly flat
     # directions; if that pushes a length onto a bound, the mass is moved (up to three
-    # times) and, as a last resort, released for a final full-length stage
+    # times; a move whose refit costs more is undone) and, as a last resort, released
+    # for a final full-length stage
     ridge_held = []
     if free is None:
         for m in REFERENCE[config]:
@@ -305,9 +306,16 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                         moved[n] = min(max(current[n] * ratio, lo_n), hi_n)
             if not moved:
                 break
+            before = (current, sol, state["problem"])
             current, sol = run_stage(si, f"{label}, masses moved", seg,
                                      moved_iterations or iters, opt_free,
                                      current.replace(**moved))
+            if sol.cost > before[1].cost:
+                # the moved fit is worse than the one on the bound (same segments, same
+                # weights): keep the fit before the move and stop moving
+                stages[-1]["status"] += "; rejected: the cost rose, the fit before it is kept"
+                current, sol, state["problem"] = before
+                break
     released = False
     if ridge_held:
         if lengths_at_bound(sol):

@@ -211,3 +211,49 @@ def test_solve_skips_only_the_jacobian_the_optimiser_never_uses():
         # the first Jacobian is needed to start; after that the last one is skipped
         assert saved == (per_jacobian if nfev > 1 else 0)
     assert not np.array_equal(sol.x, prob.z_init)  # it did move toward the truth
+
+
+def _bound_pushing_start():
+    """Pendulum trials and a start whose held m_2 pushes r_2 onto its upper bound: the
+    data want m_2*r_2 = 1.18, and 13.91 * 0.083 is 1.15."""
+    trials = bench_trials("pendulum", seed=5, duration=60.0)
+    init = model.initial_params("pendulum").replace(
+        r_2=0.08, bounds={"r_2": (0.07, 0.083), "m_2": (10.0, 20.0)})
+    return [trials["train_1"], trials["train_2"]], init
+
+
+@pytest.mark.parametrize("worse", [False, True])
+def test_a_mass_move_is_kept_only_if_it_lowers_the_cost(monkeypatch, worse):
+    """r_2 on its bound: m_2 is moved (m_2*r_2 kept) and the segmented stage refitted. The
+    refit is kept when its cost is lower; when it is higher (forced here by reporting a
+    higher cost for it), the fit before the move carries on with m_2 where it was."""
+    import scipy.optimize
+
+    train, init = _bound_pushing_start()
+    real = scipy.optimize.least_squares
+    calls = []
+
+    def spy(fun, x0, *a, **k):
+        sol = real(fun, x0, *a, **k)
+        calls.append(sol)
+        if worse and len(calls) == 2:  # the stage after the first move
+            sol.cost = calls[0].cost * 10.0
+        return sol
+
+    monkeypatch.setattr(scipy.optimize, "least_squares", spy)
+    res = identify("pendulum", train, init=init, max_iterations=15, refine_iterations=2,
+                   moved_iterations=3)
+    moved = [st for st in res.stages if "masses moved" in st["stage"]]
+    assert moved, [st["stage"] for st in res.stages]
+    full = next(st for st in res.stages if st["stage"] == "full")
+    if worse:
+        assert len(moved) == 1 and "rejected" in moved[0]["status"]
+        # the full-length stage started from the fit on the bound (r_2 still there, so
+        # hardly better), not from the moved one; the masses are then released
+        assert full["cost"] > 0.5 * res.stages[0]["cost"]
+        assert res.stages[-1]["stage"] == "full, masses released"
+    else:
+        assert "rejected" not in moved[0]["status"]
+        assert moved[0]["cost"] < 0.01 * res.stages[0]["cost"]
+        assert full["cost"] < 0.01 * res.stages[0]["cost"]
+        assert res.params["m_2"] != init["m_2"]
