@@ -69,8 +69,10 @@ DECISION = {
     # lowers the validation residual energy by at least this share of the floor's energy
     "accept_closure": 0.5,
     "accept_gain": 0.1,
-    # a second effect is accepted when it adds at least this much closure
-    "second_closure": 0.15,
+    # a second effect is accepted when it closes at least this share of the gap the first
+    # leaves (a share, not an absolute closure: after a first effect that closes 85 %, no
+    # second could add an absolute 0.15)
+    "second_closure": 0.5,
 }
 
 
@@ -122,6 +124,18 @@ def _none_confidence(where, e0, f) -> float:
                    for r in rows), default=0.0)
     m_gap = 1.0 - (e0 / f - 1.0) / (DECISION["gap_ratio"] - 1.0) if f > 0 else 0.0
     return round(float(min(1.0, max(0.0, m_where, m_gap))), 3)
+
+
+def _share_of_the_rest(closure_one, closure_both) -> float:
+    """The share of the gap left by the first effect that the second one closes."""
+    return float((closure_both - closure_one) / max(1.0 - closure_one, 1e-9))
+
+
+def _second_accepted(one, both) -> bool:
+    """A second effect stays when it closes ``second_closure`` of the gap the first leaves
+    and lowers the validation energy by ``accept_gain`` floors more than the first alone."""
+    return (_share_of_the_rest(one["closure"], both["closure"]) >= DECISION["second_closure"]
+            and both["gain"] - one["gain"] >= DECISION["accept_gain"])
 
 
 def _refit_task(job, shared, cancel):
@@ -303,9 +317,10 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
                                 segmented=False, full=DECISION["second_iterations"])
                 trail.append({"step": "second effect", "candidate": f"{c2.effect}@{c2.location}",
                               "closure_one": round(float(E1), 4),
-                              "closure_both": round(float(both["closure"]), 4)})
-                if (both["closure"] - E1 >= DECISION["second_closure"]
-                        and both["gain"] - best["gain"] >= DECISION["accept_gain"]):
+                              "closure_both": round(float(both["closure"]), 4),
+                              "share_of_the_rest": round(_share_of_the_rest(
+                                  E1, both["closure"]), 4)})
+                if _second_accepted(best, both):
                     chosen.append(c2.key)
                     best = both
             timings["second_s"] = time.perf_counter() - t0

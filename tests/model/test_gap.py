@@ -218,3 +218,20 @@ def test_a_real_gap_stays_unexplained_after_the_baseline_is_refined(drag_case):
     assert doc["verdict"]["effect"] == "unexplained", doc["verdict"]
     assert "refined on full-length" in doc["baseline"]["method"]
     assert doc["shrink"]["residual_to_floor"] > 1.25
+
+
+def test_a_second_effect_is_judged_on_the_gap_the_first_leaves():
+    """Case 6 of the system benchmark: the first effect closes 0.85, both close 0.998. An
+    absolute 0.15 more closure could never be reached there; 0.148 of the 0.150 left is
+    98 % of it, so the pair stays. Half of what is left, or a gain within the floor, is not
+    enough."""
+    from model.gap import DECISION, _second_accepted
+
+    one = {"closure": 0.8498, "gain": 3.0}
+    assert _second_accepted(one, {"closure": 0.9976, "gain": 3.6})
+    assert not _second_accepted(one, {"closure": 0.92, "gain": 3.6})  # 47 % of the rest
+    assert not _second_accepted(one, {"closure": 0.9976, "gain": 3.05})  # within the floor
+    low = {"closure": 0.2773, "gain": 1.0}  # case 33: the refined leader alone
+    assert _second_accepted(low, {"closure": 0.7061, "gain": 2.0})
+    assert not _second_accepted(low, {"closure": 0.5, "gain": 2.0})  # 31 % of the rest
+    assert DECISION["second_closure"] == 0.5
