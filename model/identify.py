@@ -446,8 +446,11 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         if st["stage"].startswith("segmented") else (
             "full-length refinement" if st["stage"] == "full"
             else "full-length refinement with the masses released") for st in stages))
-    if any("masses moved" in st["stage"] for st in stages):
+    moves = [st for st in stages if "masses moved" in st["stage"]]
+    if any("rejected" not in st["status"] for st in moves):
         method_text += " (held masses moved once a length reached its bound)"
+    elif moves:
+        method_text += " (a move of the held masses was tried and undone: it raised the cost)"
     if progress is not None:
         progress(1.0, "done")
     for a, _, _ in auto_held:

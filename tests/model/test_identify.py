@@ -252,8 +252,10 @@ def test_a_mass_move_is_kept_only_if_it_lowers_the_cost(monkeypatch, worse):
         # hardly better), not from the moved one; the masses are then released
         assert full["cost"] > 0.5 * res.stages[0]["cost"]
         assert res.stages[-1]["stage"] == "full, masses released"
+        assert "tried and undone" in res.method
     else:
         assert "rejected" not in moved[0]["status"]
         assert moved[0]["cost"] < 0.01 * res.stages[0]["cost"]
         assert full["cost"] < 0.01 * res.stages[0]["cost"]
         assert res.params["m_2"] != init["m_2"]
+        assert "held masses moved" in res.method
