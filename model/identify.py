@@ -314,6 +314,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                 # the moved fit is worse than the one on the bound (same segments, same
                 # weights): keep the fit before the move and stop moving
                 stages[-1]["status"] += "; rejected: the cost rose, the fit before it is kept"
+                stages[-1]["rejected"] = True
                 current, sol, state["problem"] = before
                 break
     released = False
@@ -447,7 +448,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
             "full-length refinement" if st["stage"] == "full"
             else "full-length refinement with the masses released") for st in stages))
     moves = [st for st in stages if "masses moved" in st["stage"]]
-    if any("rejected" not in st["status"] for st in moves):
+    if any(not st.get("rejected") for st in moves):
         method_text += " (held masses moved once a length reached its bound)"
     elif moves:
         method_text += " (a move of the held masses was tried and undone: it raised the cost)"
