@@ -143,9 +143,12 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     emulated trials). None feeds the torques as measured.
     ``segment_stride``: use every k-th segment in segmented stages (faster; the full-length
     stage, which gives the uncertainty, always uses all the data).
-    ``moved_iterations``: iteration cap of a segmented stage rerun after a held mass was
-    moved (default ``max_iterations``); the rerun starts from the same model, the products
-    of mass and lengths kept.
+    ``moved_iterations``: iterations a segmented stage rerun after a held mass was moved
+    gets to show that the move lowers the cost (default ``max_iterations``); the rerun
+    starts from the same model, the products of mass and lengths kept. A move that does
+    not lower the cost within them is undone; one that does runs on to ``max_iterations``
+    (a move left half-converged would leave the full-length stage a worse start than no
+    move at all).
     ``regularisation``: weight of a penalty pulling scaled parameters toward ``init``; the
     default 1e-8 is far too weak to move an estimate the data determine, but it pins the
     directions the data cannot see, so the optimiser stops instead of wandering along
@@ -317,6 +320,10 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                 stages[-1]["rejected"] = True
                 current, sol, state["problem"] = before
                 break
+            if sol.status == 0 and moved_iterations and moved_iterations < iters:
+                # the move pays, but its rerun stopped at the probe's cap: finish it
+                current, sol = run_stage(si, f"{label}, masses moved, continued", seg,
+                                         iters - moved_iterations, opt_free, current)
     released = False
     if ridge_held:
         if lengths_at_bound(sol):
