@@ -79,6 +79,8 @@ def _white_level(x, dt):
 def noise_floor(trial, sim, config, params, *, seed=0, method="auto") -> dict:
     """Noise floor of the residual of each measured channel: see the module docstring.
 
+    ``sim`` is the simulation of ``params`` on ``trial`` (the residual is ``trial - sim``).
+
     ``method``: ``periodic``, ``stated``, or ``auto`` (default): for a periodic trial the
     lower of the two per channel (the period-to-period variation also carries what is left
     of slowly decaying transients, such as the swing's 400 s mode), otherwise stated.
@@ -121,25 +123,35 @@ def _stated_floor(trial, sim, config, params, res, chans, seed) -> dict:
     dt, n = trial.dt, trial.n
     x0 = initial_state(trial, config, params)[0]
     rng = np.random.default_rng(seed)
+    # the noise-free run is ``sim`` itself when it started where the draws start (the batch
+    # simulator gives the same samples as a single run); otherwise it is simulated with them
+    reuse = (sim.t.size == n and np.array_equal(sim.x0, x0)
+             and bool(np.all(np.isfinite(sim.outputs))))
     draws = {}
     for u in INPUTS[config]:
         if trial.has(u):
             clean = np.asarray(trial.get(u), float)
             sd = np.sqrt(_white_level(clean, dt) / (2.0 * dt))
-            draws[u] = np.vstack([clean, clean + rng.normal(0.0, sd, (FLOOR_DRAWS, n))])
+            noisy = clean + rng.normal(0.0, sd, (FLOOR_DRAWS, n))
+            draws[u] = noisy if reuse else np.vstack([clean, noisy])
     if draws:
-        outs, status = simulate_batch(config, params, dt=dt, x0=np.tile(x0, (FLOOR_DRAWS + 1, 1)),
+        rows = FLOOR_DRAWS + (0 if reuse else 1)
+        outs, status = simulate_batch(config, params, dt=dt, x0=np.tile(x0, (rows, 1)),
                                       variant=sim.variant, substeps=sim.substeps, **draws)
-        if status[0] >= 0:
-            raise SimulationDiverged("the noise-floor simulation of the baseline diverged",
-                                     t=float(trial.t[status[0]]), index=int(status[0]))
-        ok = 1 + np.flatnonzero(status[1:] < 0)  # a draw that diverged is left out
+        if reuse:
+            base = sim.outputs
+        else:
+            if status[0] >= 0:
+                raise SimulationDiverged("the noise-floor simulation of the baseline diverged",
+                                         t=float(trial.t[status[0]]), index=int(status[0]))
+            base, outs, status = outs[0], outs[1:], status[1:]
+        ok = np.flatnonzero(status < 0)  # a draw that diverged is left out
     out = {}
     for c in chans:
         white = _white_level(res[c], dt)
         if draws and ok.size >= 2:
             j = OUTPUTS.index(c)
-            d = outs[ok, :, j] - outs[0, :, j]
+            d = outs[ok, :, j] - base[:, j]
             f, p_draws, k = _welch(d, dt)
             m = ok.size
             p_tr = p_draws.mean(axis=0)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from .configs import MEASURED
@@ -100,6 +101,7 @@ class ResidualProblem:
         self.bounds = (lo, hi)
         self.n_res = None
         self._last = None  # (z, residuals) of the last evaluation
+        self._stacked = None  # the groups stacked by segment length (see _batches)
 
     def params_at(self, z) -> ParamSet:
         vals = {n: float(v) for n, v in zip(self.free, z * self.scale)}
@@ -129,31 +131,61 @@ class ResidualProblem:
             base += m
         return np.concatenate(idx)
 
+    def _batches(self):
+        """Groups of equal segment length, stacked so that one batch runs them together:
+        a full-length evaluation of three equal trials is one parallel batch of three runs,
+        not three one-run batches that leave the other cores idle."""
+        if self._stacked is None:
+            by_len = {}
+            for gi, g in enumerate(self.groups):
+                by_len.setdefault(g["seg_n"], []).append(gi)
+            self._stacked = []
+            for seg_n, gis in by_len.items():
+                rows = [(gi, r) for gi in gis for r in range(self.groups[gi]["X0"].shape[0])]
+                self._stacked.append({
+                    "seg_n": seg_n, "rows": rows,
+                    "U_sw": np.concatenate([self.groups[gi]["U_sw"] for gi in gis]),
+                    "U_gen": np.concatenate([self.groups[gi]["U_gen"] for gi in gis]),
+                    "X0": np.concatenate([self.groups[gi]["X0"] for gi in gis])})
+        return self._stacked
+
+    def _chunk(self, seg_n, n_jobs) -> int:
+        """Runs per batch call: about a second of work (a cancel is seen quickly), a
+        multiple of the cores (a prange over 3 runs on 2 cores idles one of them a third of
+        the time), and balanced so the last call is not a lone run."""
+        per_run = seg_n * 2.5e-7 * (2.0 if self.config == "system" else 1.0)
+        cores = max(1, int(numba.get_num_threads()))
+        def ceil_div(a, b):
+            return -(-a // b)
+
+        chunk = cores * ceil_div(max(1, int(1.0 / max(per_run, 1e-9))), cores)
+        calls = ceil_div(n_jobs, chunk)
+        return cores * ceil_div(ceil_div(n_jobs, calls), cores)
+
     def residuals_for(self, psets) -> list[np.ndarray]:
         """Weighted residual vectors (no regularisation rows) for several parameter sets."""
-        res = [[] for _ in psets]
-        for g in self.groups:
-            m = g["X0"].shape[0]
-            # chunks of about a second of work, so a cancel is seen quickly
-            per_run = g["seg_n"] * 2.5e-7 * (2.0 if self.config == "system" else 1.0)
-            chunk = max(1, int(1.0 / max(per_run, 1e-9)))
-            jobs = [(k, r) for k in range(len(psets)) for r in range(m)]
-            outs = {}
+        outs = {}
+        for b in self._batches():
+            jobs = [(k, ri) for k in range(len(psets)) for ri in range(len(b["rows"]))]
+            chunk = self._chunk(b["seg_n"], len(jobs))
             for c0 in range(0, len(jobs), chunk):
                 self._check_cancel()
                 part = jobs[c0:c0 + chunk]
                 out, status = simulate_batch(
-                    self.config, [psets[k] for k, _ in part], tau_swing=g["U_sw"],
-                    tau_gen=g["U_gen"], dt=self.dt, x0=g["X0"][[r for _, r in part]],
-                    input_index=[r for _, r in part])
+                    self.config, [psets[k] for k, _ in part], tau_swing=b["U_sw"],
+                    tau_gen=b["U_gen"], dt=self.dt, x0=b["X0"][[ri for _, ri in part]],
+                    input_index=[ri for _, ri in part])
                 self.simulations += len(part)
-                for (k, r), o, st in zip(part, out, status):
-                    outs[(k, r)] = (o, st)
+                for (k, ri), o, st in zip(part, out, status):
+                    outs[(k, *b["rows"][ri])] = (np.ascontiguousarray(o[::self.decim]), st)
+        res = [[] for _ in psets]
+        for gi, g in enumerate(self.groups):
+            m = g["X0"].shape[0]
             for k in range(len(psets)):
                 for (ch, y), w in zip(g["ys"], g["ws"]):
                     j = ("theta_swing", "theta_rel", "omega_swing", "omega_rel").index(ch)
-                    sim = np.stack([outs[(k, r)][0][::self.decim, j] for r in range(m)])
-                    bad = np.array([outs[(k, r)][1] >= 0 for r in range(m)])
+                    sim = np.stack([outs[(k, gi, r)][0][:, j] for r in range(m)])
+                    bad = np.array([outs[(k, gi, r)][1] >= 0 for r in range(m)])
                     r_ = (sim - y) * w
                     if bad.any():  # a diverged run: a large finite penalty, never NaN
                         r_[bad] = 1e3

@@ -249,3 +249,36 @@ def test_the_welch_estimate_is_scipys(shape, dt, seg_s):
     np.testing.assert_allclose(f, f_ref)
     np.testing.assert_allclose(p, p_ref, rtol=1e-10, atol=1e-14 * p_ref.max())
     assert k == 1 + (shape[-1] - nper) // (nper - nper // 2)
+
+
+def test_the_stated_floor_reuses_the_baseline_run_only_when_it_started_there(monkeypatch):
+    """The noise-free run of the floor is the baseline simulation itself when that started
+    from the same state (8 noisy runs, not 9); a baseline run from elsewhere (here the
+    equilibrium) is not a valid reference, so the noise-free run is simulated again, and
+    the transducer-noise response comes out the same either way."""
+    import model.gap_where as gw
+    from model.evaluate import simulate_trial
+
+    p = model.default_params("pendulum")
+    tr = bench_trials("pendulum", p, seed=8, duration=30.0)["train_1"]
+    rows = []
+    real = gw.simulate_batch
+
+    def counting(*a, **k):
+        out = real(*a, **k)
+        rows.append(out[0].shape[0])
+        return out
+
+    monkeypatch.setattr(gw, "simulate_batch", counting)
+    here = simulate_trial(tr, "pendulum", p)
+    elsewhere = simulate_trial(tr, "pendulum", p, x0="equilibrium")
+    assert not np.array_equal(here.x0, elsewhere.x0)
+    a = noise_floor(tr, here, "pendulum", p, seed=1, method="stated")
+    b = noise_floor(tr, elsewhere, "pendulum", p, seed=1, method="stated")
+    assert rows == [gw.FLOOR_DRAWS, gw.FLOOR_DRAWS + 1]
+    for c in a:
+        white_a = gw._white_level(tr.get(c) - here.channel(c), tr.dt)
+        white_b = gw._white_level(tr.get(c) - elsewhere.channel(c), tr.dt)
+        np.testing.assert_allclose(a[c]["psd"] - white_a, b[c]["psd"] - white_b,
+                                   rtol=1e-9, atol=1e-12 * white_a)
+        assert a[c]["draws"] == b[c]["draws"] == gw.FLOOR_DRAWS
