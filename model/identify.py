@@ -146,9 +146,9 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     ``moved_iterations``: iterations a segmented stage rerun after a held mass was moved
     gets to show that the move lowers the cost (default ``max_iterations``); the rerun
     starts from the same model, the products of mass and lengths kept. A move that does
-    not lower the cost within them is undone; one that does runs on to ``max_iterations``
-    (a move left half-converged would leave the full-length stage a worse start than no
-    move at all).
+    not lower the cost within them is undone; one that more than halves it runs on to
+    ``max_iterations`` (a move left half-converged would leave the full-length stage a worse
+    start than no move at all).
     ``regularisation``: weight of a penalty pulling scaled parameters toward ``init``; the
     default 1e-8 is far too weak to move an estimate the data determine, but it pins the
     directions the data cannot see, so the optimiser stops instead of wandering along
@@ -320,8 +320,12 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                 stages[-1]["rejected"] = True
                 current, sol, state["problem"] = before
                 break
-            if sol.status == 0 and moved_iterations and moved_iterations < iters:
-                # the move pays, but its rerun stopped at the probe's cap: finish it
+            if (sol.status == 0 and moved_iterations and moved_iterations < iters
+                    and sol.cost < 0.5 * before[1].cost):
+                # the move changed the fit (the cost more than halved: swing cases 14, 23
+                # fall 95 %), but its rerun stopped at the probe's cap: finish it. A move
+                # that barely lowers the cost (system case 6: 0.1 %) is not worth the
+                # iterations and keeps the probe's fit
                 current, sol = run_stage(si, f"{label}, masses moved, continued", seg,
                                          iters - moved_iterations, opt_free, current)
     released = False

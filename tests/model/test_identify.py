@@ -262,20 +262,28 @@ def test_a_mass_move_is_kept_only_if_it_lowers_the_cost(monkeypatch, worse):
 
 
 def test_a_paying_move_cut_off_at_its_probe_cap_is_finished():
-    """A moved rerun gets ``moved_iterations`` to show that it lowers the cost; one that does
-    but was cut off there runs on (swing benchmark cases 14 and 23: a half-converged move
-    left the full-length stage on a length bound, and the gap diagnosis called a plain
-    quadratic drag 'unexplained')."""
+    """A moved rerun gets ``moved_iterations`` to show that it lowers the cost; one that
+    more than halves it but was cut off there runs on (swing benchmark cases 14 and 23: a
+    half-converged move left the full-length stage on a length bound, and the gap
+    diagnosis called a plain quadratic drag 'unexplained'). A probe that barely moves the
+    cost is not continued."""
     train, init = _bound_pushing_start()
     res = identify("pendulum", train, init=init, max_iterations=15, refine_iterations=2,
-                   moved_iterations=1)
+                   moved_iterations=2)
     names = [st["stage"] for st in res.stages]
     i = names.index("segmented, masses moved")
     probe, rest = res.stages[i], res.stages[i + 1]
-    assert probe["iterations"] == 1 and "rejected" not in probe["status"], names
+    assert probe["iterations"] == 2 and "rejected" not in probe["status"], names
+    assert probe["cost"] < 0.5 * res.stages[0]["cost"]
     assert rest["stage"] == "segmented, masses moved, continued", names
-    assert 1 <= rest["iterations"] <= 14
+    assert 1 <= rest["iterations"] <= 13
     assert rest["cost"] <= probe["cost"]
     full = next(st for st in res.stages if st["stage"] == "full")
     assert full["cost"] < 0.01 * res.stages[0]["cost"]
     assert "held masses moved" in res.method
+    # one iteration does not halve the cost here: no continuation, the probe's fit is kept
+    res1 = identify("pendulum", train, init=init, max_iterations=15, refine_iterations=2,
+                    moved_iterations=1)
+    names1 = [st["stage"] for st in res1.stages]
+    assert "segmented, masses moved" in names1
+    assert not any("continued" in n for n in names1), names1
