@@ -180,7 +180,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         res = identify(config, list(train), max_iterations=DECISION["baseline_iterations"],
                        refine_iterations=DECISION["baseline_refine"],
                        segment_stride=DECISION["baseline_stride"],
-                       moved_iterations=DECISION["baseline_moved"],
+                       moved_iterations=DECISION["baseline_moved"], final_jacobian=False,
                        progress=lambda f, m: report(0.4 * f, "baseline: " + m), cancel=cancel)
         baseline = res.params
         base_free = list(res.free)
@@ -333,7 +333,8 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         t0 = time.perf_counter()
         report(0.93, "refining the baseline before calling the gap unexplained")
         res = identify(config, list(train), init=baseline, method="full",
-                       max_iterations=DECISION["polish_iterations"], cancel=cancel)
+                       max_iterations=DECISION["polish_iterations"], final_jacobian=False,
+                       cancel=cancel)
         (sims, floors, where, fit_before, fit_ceiling, E0, F,
          gap_significant) = where_stage(res.params)
         baseline = res.params

@@ -127,7 +127,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
              segment_s: float = 10.0, decimate: int = 20, regularisation: float = 1e-8,
              max_iterations: int = 30, refine_iterations: int = 10,
              input_filter_hz: float | None = 20.0, segment_stride: int = 1,
-             moved_iterations: int | None = None,
+             moved_iterations: int | None = None, final_jacobian: bool = True,
              progress: Callable[[float, str], None] | None = None,
              cancel: Callable[[], bool] | None = None) -> IdentifyResult:
     """Estimate the free parameters of ``config`` from the training trials.
@@ -149,6 +149,12 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     not lower the cost within them is undone; one that more than halves it runs on to
     ``max_iterations`` (a move left half-converged would leave the full-length stage a worse
     start than no move at all).
+    ``final_jacobian``: a stage that stops at its iteration cap is not differentiated
+    again at its end (a simulation per free parameter, used only by the uncertainty); the
+    last stage is, for the uncertainty, unless this is False (the gap diagnosis, which
+    reports only the warnings): then, if that stage stopped at its cap, stderr, ci95 and
+    correlations are NaN, a warning says so, and only the structural warnings (ridges,
+    singular directions) are given. The estimates are the same either way.
     ``regularisation``: weight of a penalty pulling scaled parameters toward ``init``; the
     default 1e-8 is far too weak to move an estimate the data determine, but it pins the
     directions the data cannot see, so the optimiser stops instead of wandering along
@@ -266,9 +272,22 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                 progress(min(frac, 0.99), f"{label}: evaluation {calls['n']}")
             return problem.fun(z)
 
-        sol = least_squares(fun, problem.z_init, jac=problem.jac, bounds=problem.bounds,
+        jac_state = {"J": None, "skipped": False}
+
+        def jac(z):
+            # once the evaluations are spent, trf still differentiates at the last accepted
+            # point, only to fill the result's ``jac`` (x is final): the previous one stands
+            # in (the uncertainty differentiates the last stage again when it needs it)
+            if calls["n"] >= iters and jac_state["J"] is not None:
+                jac_state["skipped"] = True
+                return jac_state["J"]
+            jac_state["J"] = problem.jac(z)
+            return jac_state["J"]
+
+        sol = least_squares(fun, problem.z_init, jac=jac, bounds=problem.bounds,
                             method="trf", x_scale="jac", max_nfev=iters, ftol=1e-7,
                             xtol=1e-8, gtol=1e-8)
+        state["jac_skipped"] = jac_state["skipped"]
         stages.append({"stage": label, "segment_s": seg, "iterations": int(sol.nfev),
                        "cost": float(sol.cost), "status": sol.message,
                        "simulations": problem.simulations, "free": list(names)})
@@ -309,7 +328,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                         moved[n] = min(max(current[n] * ratio, lo_n), hi_n)
             if not moved:
                 break
-            before = (current, sol, state["problem"])
+            before = (current, sol, state["problem"], state["jac_skipped"])
             current, sol = run_stage(si, f"{label}, masses moved", seg,
                                      moved_iterations or iters, opt_free,
                                      current.replace(**moved))
@@ -318,7 +337,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                 # weights): keep the fit before the move and stop moving
                 stages[-1]["status"] += "; rejected: the cost rose, the fit before it is kept"
                 stages[-1]["rejected"] = True
-                current, sol, state["problem"] = before
+                current, sol, state["problem"], state["jac_skipped"] = before
                 break
             if (sol.status == 0 and moved_iterations and moved_iterations < iters
                     and sol.cost < 0.5 * before[1].cost):
@@ -339,6 +358,13 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
         free_names = opt_free
     problem = state["problem"]
     J_final, r_final = sol.jac, sol.fun
+    if state["jac_skipped"] and final_jacobian:
+        sims_before = problem.simulations
+        J_final = problem.jac(sol.x)  # the Jacobian trf would have computed there
+        total_sims += problem.simulations - sims_before
+    # without that Jacobian (final_jacobian=False) the one at hand is a step from the
+    # estimate: good for the structure (ridges, singular directions), not for sizes
+    no_uncertainty = state["jac_skipped"] and not final_jacobian
 
     # uncertainty from the last stage's Jacobian (regularisation rows excluded)
     n_data = r_final.size - (len(free_names) if regularisation > 0 else 0)
@@ -368,7 +394,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     # effect on the free estimates, S = (J^T J)^-1 J^T J_h, widens the intervals
     considered = [a for a, _, _ in auto_held] + ([] if released else ridge_held)
     cov_combo = cov  # the combinations do not move along the ridges of the held masses
-    if considered:
+    if considered and not no_uncertainty:
         hp = ResidualProblem(config, current, considered, list(train), w,
                              stages[-1]["segment_s"], decimate, 0.0, None, cancel, "consider")
         Jh = hp.jac(hp.z_init)[:n_data]  # columns per unit of scaled held parameter
@@ -384,6 +410,10 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
     corr = np.where(np.isfinite(corr), corr, 0.0)
+    if no_uncertainty:
+        se = np.full(len(free_names), np.nan)
+        corr = np.full_like(corr, np.nan)
+        cov_combo = np.full_like(cov_combo, np.nan)
     est = np.array([current[n] for n in free_names])
 
     warnings_, identifiable = [], {n: True for n in free_names}
@@ -425,6 +455,11 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
             if abs(corr[i, j]) > 0.995 and not ({a, b} <= hidden):
                 warnings_.append(f"{a} and {b} are almost perfectly correlated "
                                  f"(r = {corr[i, j]:+.4f}): the data barely separate them")
+    if no_uncertainty:
+        warnings_.append(
+            f"uncertainty not computed: the last stage ({stages[-1]['stage']}) stopped at its "
+            f"cap of {stages[-1]['iterations']} evaluations and was not differentiated again "
+            f"(stderr, ci95 and correlations are NaN)")
     for n, e, s in zip(free_names, est, se):
         if identifiable[n] and e != 0 and 1.96 * s > 0.02 * abs(e):
             identifiable[n] = False

@@ -287,3 +287,26 @@ def test_a_paying_move_cut_off_at_its_probe_cap_is_finished():
     names1 = [st["stage"] for st in res1.stages]
     assert "segmented, masses moved" in names1
     assert not any("continued" in n for n in names1), names1
+
+
+def test_a_capped_last_stage_is_differentiated_again_only_for_the_uncertainty():
+    """A stage stopped at its cap is not differentiated again at its end; the last one is,
+    for the uncertainty (one Jacobian of the full-length problem). Without it
+    (final_jacobian=False, the gap diagnosis) the estimates are the same, the sizes of
+    the uncertainty are NaN and a warning says why."""
+    train, init = _bound_pushing_start()
+    kw = dict(init=init, max_iterations=15, refine_iterations=2, moved_iterations=2)
+    full = identify("pendulum", train, **kw)
+    quick = identify("pendulum", train, final_jacobian=False, **kw)
+    assert full.stages[-1]["iterations"] == 2 and "maximum" in full.stages[-1]["status"]
+    assert quick.params.to_dict() == full.params.to_dict()
+    assert [st["cost"] for st in quick.stages] == [st["cost"] for st in full.stages]
+    assert all(np.isfinite(full.stderr[n]) and full.stderr[n] > 0 for n in full.free)
+    assert all(np.isnan(quick.stderr[n]) for n in quick.free)
+    assert any("uncertainty not computed" in w for w in quick.warnings)
+    assert not any("uncertainty not computed" in w for w in full.warnings)
+    assert not any("determined only" in w for w in quick.warnings)
+    # the saving is the last stage's Jacobian (a run per free parameter and trial) and the
+    # held masses' consider columns
+    saved = full.simulations - quick.simulations
+    assert saved % len(train) == 0 and saved >= len(full.free) * len(train), saved
