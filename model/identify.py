@@ -38,6 +38,8 @@ from .params import ParamSet, initial_params, param_specs
 from .residuals import ResidualProblem, default_weights, filtered_inputs
 from .trials import Trial
 
+#: a mass-move probe cut off at its cap runs on when it lowered the cost by this share
+MOVE_PAYS = 0.01
 BATCH_S = 30.0  # batch length of the batch-means covariance, s (>> the ~5 s memory of pendulum)
 
 __all__ = ["identify", "IdentifyResult", "IdentificationCancelled", "COMBINATIONS",
@@ -146,7 +148,7 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     ``moved_iterations``: iterations a segmented stage rerun after a held mass was moved
     gets to show that the move lowers the cost (default ``max_iterations``); the rerun
     starts from the same model, the products of mass and lengths kept. A move that does
-    not lower the cost within them is undone; one that more than halves it runs on to
+    not lower the cost within them is undone; one that lowers it by more than 1 % runs on to
     ``max_iterations`` (a move left half-converged would leave the full-length stage a worse
     start than no move at all).
     ``final_jacobian``: a stage that stops at its iteration cap is not differentiated
@@ -340,11 +342,11 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                 current, sol, state["problem"], state["jac_skipped"] = before
                 break
             if (sol.status == 0 and moved_iterations and moved_iterations < iters
-                    and sol.cost < 0.5 * before[1].cost):
-                # the move changed the fit (the cost more than halved: swing cases 14, 23
-                # fall 95 %), but its rerun stopped at the probe's cap: finish it. A move
-                # that barely lowers the cost (system case 6: 0.1 %) is not worth the
-                # iterations and keeps the probe's fit
+                    and sol.cost < (1.0 - MOVE_PAYS) * before[1].cost):
+                # the move changed the fit (swing cases 14, 23: the cost falls 95 %; swing
+                # input-delay case 2: 46 %), but its rerun stopped at the probe's cap:
+                # finish it. A move that barely lowers the cost (system case 6: 0.1 %) is
+                # not worth the iterations and keeps the probe's fit
                 current, sol = run_stage(si, f"{label}, masses moved, continued", seg,
                                          iters - moved_iterations, opt_free, current)
     released = False

@@ -263,7 +263,7 @@ def test_a_mass_move_is_kept_only_if_it_lowers_the_cost(monkeypatch, worse):
 
 def test_a_paying_move_cut_off_at_its_probe_cap_is_finished():
     """A moved rerun gets ``moved_iterations`` to show that it lowers the cost; one that
-    more than halves it but was cut off there runs on (swing benchmark cases 14 and 23: a
+    lowers it by more than 1 % but was cut off there runs on (swing benchmark cases 14 and 23: a
     half-converged move left the full-length stage on a length bound, and the gap
     diagnosis called a plain quadratic drag 'unexplained'). A probe that barely moves the
     cost is not continued."""
@@ -281,7 +281,7 @@ def test_a_paying_move_cut_off_at_its_probe_cap_is_finished():
     full = next(st for st in res.stages if st["stage"] == "full")
     assert full["cost"] < 0.01 * res.stages[0]["cost"]
     assert "held masses moved" in res.method
-    # one iteration does not halve the cost here: no continuation, the probe's fit is kept
+    # one iteration lowers the cost by 0.001 % here: no continuation, the probe's fit kept
     res1 = identify("pendulum", train, init=init, max_iterations=15, refine_iterations=2,
                     moved_iterations=1)
     names1 = [st["stage"] for st in res1.stages]
