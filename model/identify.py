@@ -35,7 +35,7 @@ from .errors import ConfigError, IdentificationCancelled, ParameterError, Simula
 from .identifiability import (COMBINATIONS, HIDDEN, REFERENCE, combination_values,
                               degenerate_pairs)
 from .params import ParamSet, initial_params, param_specs
-from .residuals import ResidualProblem, default_weights, filtered_inputs
+from .residuals import ResidualProblem, default_weights, filtered_inputs, solve
 from .trials import Trial
 
 #: a mass-move probe cut off at its cap runs on when it lowered the cost by this share
@@ -165,7 +165,6 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
     returning True stops the work within about a second (IdentificationCancelled).
     Raises SimulationDiverged if the model diverges at the starting values.
     """
-    from scipy.optimize import least_squares
 
     t_start = time.perf_counter()
     check_config(config)
@@ -265,31 +264,15 @@ def identify(config: str, train: Sequence[Trial], *, init: ParamSet | None = Non
                 f"the {config} model diverges at the starting parameters on a training trial "
                 f"({label} simulation); check the initial values and the trials' units",
                 t=float("nan"), index=-1)
-        calls = {"n": 0}
-
-        def fun(z):
-            calls["n"] += 1
+        def on_eval(n):
             if progress is not None:
-                frac = (si + min(calls["n"] / (iters + 1), 1.0)) / plan_total
-                progress(min(frac, 0.99), f"{label}: evaluation {calls['n']}")
-            return problem.fun(z)
+                frac = (si + min(n / (iters + 1), 1.0)) / plan_total
+                progress(min(frac, 0.99), f"{label}: evaluation {n}")
 
-        jac_state = {"J": None, "skipped": False}
-
-        def jac(z):
-            # once the evaluations are spent, trf still differentiates at the last accepted
-            # point, only to fill the result's ``jac`` (x is final): the previous one stands
-            # in (the uncertainty differentiates the last stage again when it needs it)
-            if calls["n"] >= iters and jac_state["J"] is not None:
-                jac_state["skipped"] = True
-                return jac_state["J"]
-            jac_state["J"] = problem.jac(z)
-            return jac_state["J"]
-
-        sol = least_squares(fun, problem.z_init, jac=jac, bounds=problem.bounds,
-                            method="trf", x_scale="jac", max_nfev=iters, ftol=1e-7,
-                            xtol=1e-8, gtol=1e-8)
-        state["jac_skipped"] = jac_state["skipped"]
+        # a stage stopped at its cap is not differentiated again at its end (solve): the
+        # uncertainty differentiates the last stage again when it needs it
+        sol = solve(problem, iters, ftol=1e-7, xtol=1e-8, gtol=1e-8, on_eval=on_eval)
+        state["jac_skipped"] = sol.jac_skipped
         stages.append({"stage": label, "segment_s": seg, "iterations": int(sol.nfev),
                        "cost": float(sol.cost), "status": sol.message,
                        "simulations": problem.simulations, "free": list(names)})

@@ -220,7 +220,8 @@ class ResidualProblem:
         return J
 
 
-def solve(problem: ResidualProblem, max_nfev: int, *, ftol=1e-6, xtol=1e-8, gtol=1e-8):
+def solve(problem: ResidualProblem, max_nfev: int, *, ftol=1e-6, xtol=1e-8, gtol=1e-8,
+          on_eval=None):
     """``scipy.optimize.least_squares`` (trf, bounds, Jacobian scaling) on ``problem``
     without the Jacobian it computes after its last allowed evaluation.
 
@@ -228,23 +229,30 @@ def solve(problem: ResidualProblem, max_nfev: int, *, ftol=1e-6, xtol=1e-8, gtol
     and then stops: that Jacobian only fills the result's ``jac``, ``grad`` and
     ``optimality``, never ``x``. It costs a simulation per parameter, so it is skipped (the
     previous one is returned in its place). ``x`` is the same as without the skip; use
-    least_squares itself where the final Jacobian is wanted (an uncertainty)."""
+    least_squares itself where the final Jacobian is wanted (an uncertainty), or
+    differentiate again at ``x`` when the result's ``jac_skipped`` says it was skipped.
+    ``on_eval(n)`` is called before the n-th evaluation (progress)."""
     from scipy.optimize import least_squares
 
-    state = {"nfev": 0, "J": None}
+    state = {"nfev": 0, "J": None, "skipped": False}
 
     def fun(z):
         state["nfev"] += 1
+        if on_eval is not None:
+            on_eval(state["nfev"])
         return problem.fun(z)
 
     def jac(z):
         if state["nfev"] >= max_nfev and state["J"] is not None:
+            state["skipped"] = True
             return state["J"]
         state["J"] = problem.jac(z)
         return state["J"]
 
-    return least_squares(fun, problem.z_init, jac=jac, bounds=problem.bounds, method="trf",
-                         x_scale="jac", max_nfev=max_nfev, ftol=ftol, xtol=xtol, gtol=gtol)
+    sol = least_squares(fun, problem.z_init, jac=jac, bounds=problem.bounds, method="trf",
+                        x_scale="jac", max_nfev=max_nfev, ftol=ftol, xtol=xtol, gtol=gtol)
+    sol.jac_skipped = state["skipped"]
+    return sol
 
 
 def filtered_inputs(trial: Trial, f_hz: float) -> Trial:
