@@ -29,8 +29,8 @@ import httpx
 import numpy as np
 
 import model
-from model.bench import bench_trials
-from model.trials import write_trial
+from model.data.bench import bench_trials
+from model.data.trials import write_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 TERMINAL = ("succeeded", "failed", "cancelled")

@@ -15,7 +15,7 @@ import argparse
 import json
 from pathlib import Path
 
-from model.gap_benchmark import format_benchmark, run_benchmark
+from model.gap.benchmark import format_benchmark, run_benchmark
 
 
 def main() -> None:

@@ -14,8 +14,8 @@ import argparse
 import time
 
 import model
-from model.bench import bench_trials
-from model.identify import combination_values, identify
+from model.data.bench import bench_trials
+from model.identification.fit import combination_values, identify
 
 
 def run(config: str, duration: float | None) -> dict:

@@ -21,11 +21,11 @@ import numba
 import numpy as np
 
 import model
-from model.bench import bench_trials
-from model.configs import MEASURED
-from model.identify import initial_params
-from model.residuals import ResidualProblem, default_weights
-from model.simulate import simulate_batch
+from model.data.bench import bench_trials
+from model.core.configs import MEASURED
+from model.identification.fit import initial_params
+from model.identification.residuals import ResidualProblem, default_weights
+from model.sim.simulate import simulate_batch
 
 CHANNELS = ("theta_swing", "theta_rel", "omega_swing", "omega_rel")
 

@@ -19,8 +19,8 @@ import numpy as np
 from distributed import LocalCluster
 
 import model
-from model.executor import DaskExecutor, LocalExecutor
-from model.sweep import sweep
+from model.runtime.executor import DaskExecutor, LocalExecutor
+from model.analysis.sweep import sweep
 
 
 def _same(a, b) -> bool:

@@ -24,9 +24,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import model
-from model.configs import config_code
-from model.dynamics import rhs
-from model.state import to_global
+from model.core.configs import config_code
+from model.core.dynamics import rhs
+from model.sim.equilibrium import to_global
 
 
 def best_of(fn, repeat=3):
@@ -97,7 +97,7 @@ def bench_cli():
     with tempfile.TemporaryDirectory() as d:
         trial = Path(d) / "t.csv"
         out = Path(d) / "o.csv"
-        exe = [sys.executable, "-m", "model.cli"]
+        exe = [sys.executable, "-m", "model.cli.main"]
         subprocess.run(exe + ["signal", "multisine", "--config", "system", "--period", "60",
                               "--periods", "1", "--out", str(trial)], check=True,
                        capture_output=True)

@@ -15,7 +15,7 @@ import argparse
 import numpy as np
 
 import model
-from model.sweep import DEFAULT_GRID, DEFAULT_INPUT, sweep
+from model.analysis.sweep import DEFAULT_GRID, DEFAULT_INPUT, sweep
 
 
 def run(config: str, n: int) -> None:

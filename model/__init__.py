@@ -7,18 +7,18 @@ excitation signals of the paper's protocol, fit/RMSE/THD metrics and trial files
 All quantities are SI (s, m, kg, N m, rad, rad/s).
 """
 
-from .configs import CONFIGS, INPUTS, MEASURED, OUTPUTS, VARIANTS
-from .state import equilibrium, total_energy
-from .errors import (ConfigError, IpwecError, ParameterError, SimulationDiverged,
+from .core.configs import CONFIGS, INPUTS, MEASURED, OUTPUTS, VARIANTS
+from .sim.equilibrium import equilibrium, total_energy
+from .core.errors import (ConfigError, IpwecError, ParameterError, SimulationDiverged,
                      TrialError)
-from .evaluate import score, simulate_trial
-from .lti import LTIModel, frequency_response, lti, modes
-from .metrics import fit_percent, rmse, thd_percent
-from .params import ParamSet, default_params, initial_params, param_specs
-from .signals import filtered_noise, pink_multisine, sine
-from .simulate import SimulationResult, simulate, simulate_batch
-from .spring import SpringCurve
-from .trials import Trial, read_trial, trial_from_arrays, write_trial
+from .data.evaluate import score, simulate_trial
+from .sim.lti import LTIModel, frequency_response, lti, modes
+from .data.metrics import fit_percent, rmse, thd_percent
+from .core.params import ParamSet, default_params, initial_params, param_specs
+from .data.signals import filtered_noise, pink_multisine, sine
+from .sim.simulate import SimulationResult, simulate, simulate_batch
+from .core.spring import SpringCurve
+from .data.trials import Trial, read_trial, trial_from_arrays, write_trial
 
 __all__ = [
     "CONFIGS", "VARIANTS", "INPUTS", "OUTPUTS", "MEASURED",

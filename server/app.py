@@ -19,7 +19,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, StreamingResponse
 from pydantic import BaseModel, Field
 
-from model.errors import IpwecError
+from model.core.errors import IpwecError
 
 from . import bridge
 from .jobs import JobRunner
@@ -194,8 +194,8 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
     @app.post("/api/trials", status_code=201)
     async def upload(file: UploadFile = File(...), config: str = Form(...),
                      name: str | None = Form(None), mapping: str | None = Form(None)):
-        from model.configs import check_config
-        from model.trials import read_trial
+        from model.core.configs import check_config
+        from model.data.trials import read_trial
 
         check_config(config)
         data = await file.read(settings.max_upload_bytes + 1)
@@ -335,7 +335,7 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
         if req.params:
             bridge.make_params(req.config, req.params)
         if req.effects:
-            from model.gap_screen import candidate_list
+            from model.gap.screen import candidate_list
             candidate_list(req.config, req.effects)
         return _submit("gap", req.model_dump(by_alias=True))
 

@@ -13,8 +13,8 @@ import math
 import numpy as np
 
 import model
-from model.errors import ConfigError, ParameterError
-from model.params import ParamSet, default_params, param_specs
+from model.core.errors import ConfigError, ParameterError
+from model.core.params import ParamSet, default_params, param_specs
 
 __all__ = ["params_info", "make_params", "simulate", "modes", "frequency_response",
            "run_job", "JOB_KINDS", "grid"]
@@ -146,8 +146,8 @@ def _trials(store, ids, what):
 
 
 def _identify(req, store, progress, cancel, ex):
-    from model.batch import identify_many
-    from model.report import result_document
+    from model.identification.batch import identify_many
+    from model.reports.result import result_document
 
     config = req["config"]
     batch = req.get("train_sets")
@@ -163,7 +163,7 @@ def _identify(req, store, progress, cancel, ex):
 
 
 def _sweep(req, store, progress, cancel, ex):
-    from model.sweep import sweep
+    from model.analysis.sweep import sweep
 
     config = req["config"]
     p = make_params(config, req.get("params"))
@@ -174,7 +174,7 @@ def _sweep(req, store, progress, cancel, ex):
 
 
 def _gap(req, store, progress, cancel, ex):
-    from model.gap import diagnose
+    from model.gap.diagnosis import diagnose
 
     config = req["config"]
     train = _trials(store, req.get("train"), "train")
@@ -187,7 +187,7 @@ def _gap(req, store, progress, cancel, ex):
 
 
 def _power(req, store, progress, cancel, ex):
-    from model.power import map_document, power_map
+    from model.analysis.power import map_document, power_map
 
     config = req["config"]
     p = make_params(config, req.get("params"))
@@ -208,12 +208,12 @@ _RUNNERS = {"identify": _identify, "sweep": _sweep, "gap": _gap, "power": _power
 
 def executor(scheduler: str = ""):
     """The model's executor for a Dask address, or the local one."""
-    from model.executor import LocalExecutor, make_executor
+    from model.runtime.executor import LocalExecutor, make_executor
 
     return make_executor(scheduler) if scheduler else LocalExecutor()
 
 
 def run_job(kind: str, request: dict, store, progress, cancel, executor=None) -> dict:
-    from model.executor import LocalExecutor
+    from model.runtime.executor import LocalExecutor
 
     return _RUNNERS[kind](request, store, progress, cancel, executor or LocalExecutor())

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import sys
 
-from model.cli import build_parser as model_parser
-from model.cli import main as model_main
+from model.cli.main import build_parser as model_parser
+from model.cli.main import main as model_main
 
 __all__ = ["main", "build_parser"]
 

@@ -30,7 +30,7 @@ def worker_main(data_dir: str, job_id: str, scheduler: str = "") -> None:
 
     With ``scheduler`` (a Dask address) the job's tasks run on that cluster and this
     process only drives them: progress and cancellation work the same."""
-    from model.errors import IdentificationCancelled, IpwecError
+    from model.core.errors import IdentificationCancelled, IpwecError
 
     from . import bridge
 

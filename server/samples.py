@@ -20,9 +20,9 @@ _MARKER = ".samples-loaded"
 
 def load_samples(store) -> list[dict]:
     """Emulate and store the sample trials, unless this data dir already had them."""
-    from model.bench import bench_trials
-    from model.effects import parse_effect
-    from model.params import default_params
+    from model.data.bench import bench_trials
+    from model.core.effects import parse_effect
+    from model.core.params import default_params
 
     marker = store.root / _MARKER
     if marker.exists():

@@ -125,7 +125,7 @@ class Store:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        from model.trials import Trial
+        from model.data.trials import Trial
 
         rec = self.trial(tid)
         data = (self.root / "trials" / f"{tid}.parquet").read_bytes()

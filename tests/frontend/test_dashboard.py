@@ -87,8 +87,8 @@ def server(tmp_path_factory):
 @pytest.fixture(scope="module")
 def csvs(tmp_path_factory):
     import model
-    from model.bench import bench_trials
-    from model.trials import write_trial
+    from model.data.bench import bench_trials
+    from model.data.trials import write_trial
 
     d = tmp_path_factory.mktemp("trials")
     trials = bench_trials("pendulum", model.default_params("pendulum"), seed=3, duration=40.0)

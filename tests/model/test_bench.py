@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import model
-from model.bench import SensorModel, bench_trials, emulate, protocol_inputs, write_bench
-from model.effects import Effect
+from model.data.bench import SensorModel, bench_trials, emulate, protocol_inputs, write_bench
+from model.core.effects import Effect
 
 
 def test_sensor_model_quantises_angles_and_adds_noise():

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from model import read_trial
-from model.cli import main
+from model.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -14,11 +14,11 @@ import pytest
 from distributed import Client, LocalCluster
 
 import model
-from model.batch import identify_many
-from model.bench import bench_trials
-from model.errors import ExecutorError, IdentificationCancelled
-from model.executor import DaskExecutor, LocalExecutor, make_executor
-from model.sweep import sweep
+from model.identification.batch import identify_many
+from model.data.bench import bench_trials
+from model.core.errors import ExecutorError, IdentificationCancelled
+from model.runtime.executor import DaskExecutor, LocalExecutor, make_executor
+from model.analysis.sweep import sweep
 
 FAST = {"free": ["J_2", "b_rel", "mu_2"], "max_iterations": 6, "refine_iterations": 3}
 
@@ -120,8 +120,8 @@ def test_identifications_are_the_same_on_dask_as_local(dask_ex, short_sets):
 
 @pytest.mark.slow
 def test_gap_refits_are_the_same_on_dask_as_local(dask_ex):
-    from model.effects import Effect
-    from model.gap import diagnose
+    from model.core.effects import Effect
+    from model.gap.diagnosis import diagnose
 
     truth = model.default_params("pendulum").replace(
         effects=[Effect("quadratic_drag", "pendulum", {"c_q": 0.08})])

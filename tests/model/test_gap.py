@@ -11,16 +11,16 @@ import json
 import pytest
 
 import model
-from model.bench import bench_trials
-from model.cli import main
-from model.effects import Effect
-from model.errors import ConfigError, ParameterError
-from model.gap import diagnose
-from model.gap_benchmark import draw_case
-from model.gap_report import write_gap_html
-from model.gap_screen import candidate_list, screen
-from model.residuals import ResidualProblem, default_weights, filtered_inputs
-from model.trials import write_trial
+from model.data.bench import bench_trials
+from model.cli.main import main
+from model.core.effects import Effect
+from model.core.errors import ConfigError, ParameterError
+from model.gap.diagnosis import diagnose
+from model.gap.benchmark import draw_case
+from model.reports.gap import write_gap_html
+from model.gap.screen import candidate_list, screen
+from model.identification.residuals import ResidualProblem, default_weights, filtered_inputs
+from model.data.trials import write_trial
 
 DURATION = 150.0
 
@@ -49,7 +49,7 @@ def test_effect_parameters_by_qualified_name():
     assert p["backlash:pendulum:delta"] == 0.01
     q = p.replace(**{"backlash:pendulum:delta": 0.02})
     assert q["backlash:pendulum:delta"] == 0.02 and p["backlash:pendulum:delta"] == 0.01
-    assert q.vector()[model.layout.DELTA] == 0.02
+    assert q.vector()[model.core.layout.DELTA] == 0.02
     assert p.bound("backlash:pendulum:delta")[0] == 0.0
     with pytest.raises(ParameterError, match="not in this parameter set"):
         p["quadratic_drag:pendulum:c_q"]
@@ -185,7 +185,7 @@ def test_an_unconverged_baseline_is_refined_before_calling_a_gap_unexplained(mon
     """A baseline stopped after one iteration leaves a 'gap' no effect closes; the diagnosis
     refines the baseline on full-length simulations and finds no gap instead of calling it
     unexplained (system cases 25 and 34 of the gap benchmark did this)."""
-    import model.gap as gap
+    import model.gap.diagnosis as gap
 
     truth = model.default_params("pendulum").replace(
         b_rel=0.2 * 1.3, mu_2=0.149 * 0.8, J_2=0.494 * 1.02)
@@ -225,7 +225,7 @@ def test_a_second_effect_is_judged_on_the_gap_the_first_leaves():
     absolute 0.15 more closure could never be reached there; 0.148 of the 0.150 left is
     98 % of it, so the pair stays. Half of what is left, or a gain within the floor, is not
     enough."""
-    from model.gap import DECISION, _second_accepted
+    from model.gap.diagnosis import DECISION, _second_accepted
 
     one = {"closure": 0.8498, "gain": 3.0}
     assert _second_accepted(one, {"closure": 0.9976, "gain": 3.6})

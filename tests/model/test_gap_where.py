@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import model
-from model.bench import SensorModel, bench_trials, protocol_inputs
-from model.effects import Effect
-from model.gap_where import describe, noise_floor, where_splits
-from model.trials import Trial
+from model.data.bench import SensorModel, bench_trials, protocol_inputs
+from model.core.effects import Effect
+from model.gap.where import describe, noise_floor, where_splits
+from model.data.trials import Trial
 
 SEED, DURATION = 3, 60.0  # multisine: period 24 s, 2.5 periods
 SENSOR = SensorModel()
@@ -196,7 +196,7 @@ def test_auto_floor_takes_the_lower_estimate(truth_runs):
 def swing_truth_runs():
     """Full-length swing protocols of the plain model at their truth, for three hidden
     draws of the parameters (seed 1007 was a false alarm of the single-draw floor)."""
-    from model.gap_benchmark import draw_case
+    from model.gap.benchmark import draw_case
 
     out = {}
     for seed in (1007, 2101, 2102):
@@ -238,7 +238,7 @@ def test_the_welch_estimate_is_scipys(shape, dt, seg_s):
     segment lengths, leading axes, a record shorter than one segment)."""
     from scipy import signal
 
-    from model.gap_where import _welch
+    from model.gap.where import _welch
 
     x = np.random.default_rng(5).standard_normal(shape) + 0.3
     f, p, k = _welch(x, dt, seg_s)
@@ -256,8 +256,8 @@ def test_the_stated_floor_reuses_the_baseline_run_only_when_it_started_there(mon
     from the same state (8 noisy runs, not 9); a baseline run from elsewhere (here the
     equilibrium) is not a valid reference, so the noise-free run is simulated again, and
     the transducer-noise response comes out the same either way."""
-    import model.gap_where as gw
-    from model.evaluate import simulate_trial
+    import model.gap.where as gw
+    from model.data.evaluate import simulate_trial
 
     p = model.default_params("pendulum")
     tr = bench_trials("pendulum", p, seed=8, duration=30.0)["train_1"]

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import model
-from model.bench import bench_trials
-from model.identify import IdentificationCancelled, combination_values, identify
-from model.report import result_document
+from model.data.bench import bench_trials
+from model.identification.fit import IdentificationCancelled, combination_values, identify
+from model.reports.result import result_document
 
 EXPECTED_HIDDEN = {"swing": {"m_tot", "L_y", "L_x"}, "pendulum": {"m_2", "r_2"},
                    "system": {"m_1", "J_1", "L_y", "L_x", "r_y", "r_x", "m_2", "r_2"}}
@@ -79,7 +79,7 @@ def test_batch_means_keeps_the_cross_channel_terms():
     """Two channels carrying the same error: the batch sum is 2 g, so B = 4 g g^T."""
     from types import SimpleNamespace
 
-    from model.identify import _batch_means
+    from model.identification.fit import _batch_means
 
     rng = np.random.default_rng(0)
     m, p = 200, 2
@@ -115,7 +115,7 @@ def test_short_pendulum_identification_and_flags():
 def test_cancel_stops_between_simulation_chunks(monkeypatch):
     trials = bench_trials("pendulum", seed=2, duration=60.0)
     calls = {"n": 0, "after": 0, "flag": False}
-    import model.residuals as mi
+    import model.identification.residuals as mi
 
     real = mi.simulate_batch
 
@@ -156,7 +156,7 @@ def test_the_jacobian_reuses_the_evaluation_at_its_point_and_nothing_else():
     """least_squares asks for the Jacobian where it just evaluated: that evaluation is
     reused (one simulation per column, not one more), a new point is simulated afresh, and a
     caller that changes a returned vector does not change what the next call returns."""
-    from model.residuals import ResidualProblem, default_weights
+    from model.identification.residuals import ResidualProblem, default_weights
 
     p = model.default_params("pendulum")
     tr = bench_trials("pendulum", p, seed=4, duration=30.0)["train_1"]
@@ -187,7 +187,7 @@ def test_solve_skips_only_the_jacobian_the_optimiser_never_uses():
     one Jacobian (a simulation per parameter) cheaper."""
     from scipy.optimize import least_squares
 
-    from model.residuals import ResidualProblem, default_weights, solve
+    from model.identification.residuals import ResidualProblem, default_weights, solve
 
     p = model.default_params("pendulum")
     tr = bench_trials("pendulum", p.replace(b_rel=p["b_rel"] * 1.3), seed=6,

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from model import IpwecError, fit_percent, rmse, thd_percent
-from model.metrics import rmse_report
+from model.data.metrics import rmse_report
 
 
 def test_fit_percent_hand_cases():

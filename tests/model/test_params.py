@@ -85,8 +85,8 @@ def test_param_json_is_valid_json_with_units():
 
 
 def test_effects_validate_round_trip_and_reach_the_vector(tmp_path):
-    from model import layout
-    from model.effects import Effect, parse_effect
+    from model.core import layout
+    from model.core.effects import Effect, parse_effect
 
     e = parse_effect("quadratic_drag:pendulum:c_q=0.05")
     p = default_params("system").replace(effects=[e, Effect("input_delay", "tau_gen", {"d": 0.01})])

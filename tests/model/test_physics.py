@@ -5,10 +5,10 @@ import pytest
 
 import model
 from model import SpringCurve, default_params, equilibrium, simulate, total_energy
-from model.state import to_global
-from model.configs import config_code
-from model.dynamics import rhs
-from model.lti import frequency_response, lti
+from model.sim.equilibrium import to_global
+from model.core.configs import config_code
+from model.core.dynamics import rhs
+from model.sim.lti import frequency_response, lti
 
 CONFIGS = model.CONFIGS
 
@@ -225,7 +225,7 @@ def test_simulate_argument_errors():
 
 
 def test_delayed_input_shifts_and_preserves_the_impulse():
-    from model.simulate import delayed_input
+    from model.sim.simulate import delayed_input
 
     u = np.array([0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0])
     np.testing.assert_array_equal(delayed_input(u, 2e-3, 1e-3), [0, 0, 0, 1, 0, 0, 2])

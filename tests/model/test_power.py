@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 import model
-from model import power, waves
-from model.bode import bode_data, bode_figure, power_figure
-from model.cli_power import parse_grid
-from model.errors import ConfigError, IpwecError
+from model.analysis import power
+from model.data import waves
+from model.reports.bode import bode_data, bode_figure, power_figure
+from model.cli.power import parse_grid
+from model.core.errors import ConfigError, IpwecError
 
 
 def _frictionless(config="system"):
@@ -21,7 +22,7 @@ def _frictionless(config="system"):
 
 def _run(argv):
     """The ipwec entry point (exit 2 and ``error: ...`` on bad input)."""
-    from model.cli import main
+    from model.cli.main import main
 
     return main(argv)
 

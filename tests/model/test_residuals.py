@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 import model
-from model.bench import bench_trials
-from model.configs import MEASURED
-from model.residuals import ResidualProblem, default_weights
-from model.simulate import simulate_batch
+from model.data.bench import bench_trials
+from model.core.configs import MEASURED
+from model.identification.residuals import ResidualProblem, default_weights
+from model.sim.simulate import simulate_batch
 
 
 @pytest.mark.parametrize("seg_s", [None, 10.0])

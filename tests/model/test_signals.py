@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from model import ConfigError, filtered_noise, pink_multisine, sine
-from model.signals import noise_filter
+from model.data.signals import noise_filter
 from scipy import signal as sps
 
 

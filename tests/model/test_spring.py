@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from model import ParameterError, SpringCurve, default_params
-from model.dynamics import spring_curve, spring_tau
-from model.spring import k_avg, k_eq, spring_force, spring_stiffness_slope
+from model.core.dynamics import spring_curve, spring_tau
+from model.core.spring import k_avg, k_eq, spring_force, spring_stiffness_slope
 
 
 def test_k_avg_of_default_curve():

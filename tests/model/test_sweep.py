@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import model
-from model.errors import ConfigError
-from model.metrics import thd_percent
-from model.sweep import sweep
-from model.sweep_report import write_sweep_html
+from model.core.errors import ConfigError
+from model.data.metrics import thd_percent
+from model.analysis.sweep import sweep
+from model.reports.sweep import write_sweep_html
 
 
 def _direct(config, params, inp, amp, freq, duration, dt=1e-3, periods=None):
@@ -107,7 +107,7 @@ def test_bad_requests():
 
 
 def test_sweep_cli(tmp_path, capsys):
-    from model.cli import main
+    from model.cli.main import main
 
     rc = main(["sweep", "--config", "swing", "--amplitudes", "0.5,2", "--frequencies",
                "0.3:0.9:3", "--out", str(tmp_path / "s.json"), "--html", str(tmp_path / "s.html")])

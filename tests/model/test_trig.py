@@ -3,7 +3,7 @@ import math
 import numpy as np
 from numba import njit
 
-from model.trig import fsin, sincos
+from model.core.trig import fsin, sincos
 
 
 @njit(cache=True)

@@ -8,8 +8,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 import model
-from model.bench import bench_trials
-from model.trials import write_trial
+from model.data.bench import bench_trials
+from model.data.trials import write_trial
 from server.app import create_app
 from server.settings import Settings
 

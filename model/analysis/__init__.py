@@ -1,0 +1,1 @@
+"""Analyses of an identified model: linear-validity maps (sweep) and absorbed PTO power."""

@@ -1,0 +1,1 @@
+"""The ``ipwec`` command: one module per command family; ``main`` builds the parser."""

@@ -1,0 +1,185 @@
+"""Bench emulator: synthetic trials that behave like the rig (issue 3).
+
+Truth = the ``nonlinear`` model with any catalogue effects (:mod:`model.effects`), driven
+by the actuators' true torques; a sensor model turns it into what the bench records at
+1 kHz:
+
+- angles: encoder quantisation, 18 bit per revolution on the pendulum angle, 25 bit on the
+  swing;
+- velocities as the drives report them: the true velocity plus the white noise of one-sample
+  differencing of the drive encoder (generator: 19 bit behind the 3:1 gearbox; swing motor:
+  25 bit), sigma = q / (dt sqrt 12), plus a small electronic floor;
+- torques: the input columns are what the transducers measured (true torque plus
+  transducer noise: 0.02 N m RMS on the +-200 N m swing transducer, 0.005 N m on the
+  +-50 N m generator one), not the true torque.
+
+Trials follow the paper's protocol (SPEC section 7): ``swing`` four pink multisines (two
+signals plus copies scaled 5:4 and 3:4), ``pendulum`` four filtered-noise records of zero
+mean scaled so the spring stays within +-45 deg, ``system`` four multisines on both inputs.
+The first three are for training, the fourth (the 3:4 copy, or the fourth noise record)
+for validation.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core.configs import INPUTS, OUTPUTS, check_config
+from ..core.errors import ConfigError
+from ..core.params import ParamSet, default_params
+from .signals import filtered_noise, pink_multisine
+from ..sim.simulate import simulate
+from ..sim.equilibrium import equilibrium
+from .trials import Trial, trial_from_arrays, write_trial
+
+__all__ = ["SensorModel", "emulate", "protocol_inputs", "bench_trials", "write_bench",
+           "TRIAL_NAMES", "DEFAULT_RMS"]
+
+TRIAL_NAMES = ("train_1", "train_2", "train_3", "validation")
+#: RMS of the input torques (N m) of the protocol's unscaled signals
+DEFAULT_RMS = {"tau_swing": 2.0, "tau_gen": 0.4}
+_SPRING_LIMIT = np.deg2rad(45.0)
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """The bench's sensors. Angles quantised, velocities and torques noisy (SI)."""
+
+    rate_hz: float = 1000.0
+    bits_rel: int = 18
+    bits_swing: int = 25
+    drive_bits_rel: int = 19  # generator encoder, behind the N_1 gearbox
+    drive_bits_swing: int = 25
+    velocity_floor: float = 2e-4  # rad/s RMS, drive electronics
+    torque_noise_swing: float = 0.02  # N m RMS
+    torque_noise_gen: float = 0.005  # N m RMS
+
+    def velocity_sigma(self, channel: str, n_1: float = 3.0) -> float:
+        dt = 1.0 / self.rate_hz
+        if channel == "omega_rel":
+            q = 2 * np.pi / 2**self.drive_bits_rel / n_1
+        else:
+            q = 2 * np.pi / 2**self.drive_bits_swing
+        return float(np.hypot(q / (dt * np.sqrt(12.0)), self.velocity_floor))
+
+    def quantum(self, channel: str) -> float:
+        bits = self.bits_rel if channel == "theta_rel" else self.bits_swing
+        return 2 * np.pi / 2**bits
+
+
+def emulate(config: str, truth: ParamSet, *, tau_swing=None, tau_gen=None, seed: int = 0,
+            sensor: SensorModel = SensorModel(), x0=None, metadata=None) -> Trial:
+    """One bench trial: simulate the truth and pass it through the sensors.
+
+    ``tau_swing``/``tau_gen`` are the actuators' true torques (N m) at the sensor rate.
+    Starts from the zero-input equilibrium unless ``x0`` is given.
+    """
+    check_config(config)
+    dt = 1.0 / sensor.rate_hz
+    res = simulate(config, truth, tau_swing=tau_swing, tau_gen=tau_gen, dt=dt,
+                   x0=x0 if x0 is not None else equilibrium(config, truth), variant="nonlinear")
+    rng = np.random.default_rng(seed)
+    cols = {}
+    for role, u, sigma in (("tau_swing", tau_swing, sensor.torque_noise_swing),
+                           ("tau_gen", tau_gen, sensor.torque_noise_gen)):
+        if role in INPUTS[config]:
+            u = np.zeros(res.t.size) if u is None else np.asarray(u, float)
+            cols[role] = u + rng.normal(0.0, sigma, u.size)
+    for ch in OUTPUTS:
+        if (ch.endswith("_rel") and config == "swing") or (
+                ch.endswith("_swing") and config == "pendulum"):
+            continue
+        y = res.channel(ch)
+        if ch.startswith("theta"):
+            q = sensor.quantum(ch)
+            cols[ch] = np.round(y / q) * q
+        else:
+            cols[ch] = y + rng.normal(0.0, sensor.velocity_sigma(ch, truth["N_1"]), y.size)
+    meta = {"config": config, "source": "ipwec bench emulator", **(metadata or {})}
+    return trial_from_arrays(res.t, cols, config=config, metadata=meta)
+
+
+def _spring_scale(config, truth, tau_gen, tau_swing=None, target=np.deg2rad(40.0)):
+    """Gain that keeps |theta_mag| below ``target`` for this generator torque."""
+    gain = 1.0
+    for _ in range(3):
+        r = simulate(config, truth, tau_gen=gain * tau_gen, tau_swing=tau_swing, dt=1e-3)
+        thm = np.max(np.abs(truth["N_2"] * r.theta_rel - truth["theta_s"]))
+        if thm <= target:
+            break
+        gain *= 0.97 * target / thm
+    return gain
+
+
+def protocol_inputs(config: str, *, seed: int = 1, duration: float | None = None,
+                    truth: ParamSet | None = None, rms: dict | None = None):
+    """The four command-torque sets of the paper's protocol: list of (name, inputs dict).
+
+    Multisine trials last 2.5 periods (period 300 s, or ``duration``/2.5 when shorter);
+    noise trials last ``duration`` (600 s by default).
+    """
+    check_config(config)
+    rms = {**DEFAULT_RMS, **(rms or {})}
+    truth = truth or default_params(config)
+    sets = []
+    if config in ("swing", "system"):
+        dur = 750.0 if duration is None else float(duration)
+        period = min(300.0, dur / 2.5)
+        sig = {}
+        for j, role in enumerate(INPUTS[config]):
+            for k in range(2):
+                _, u = pink_multisine(rms=rms[role], seed=seed + 10 * j + k, period=period,
+                                      periods=dur / period)
+                sig[(role, k)] = u
+        recipe = [(0, 1.0), (1, 1.0), (0, 1.25), (1, 0.75)]
+        for name, (k, gain) in zip(TRIAL_NAMES, recipe):
+            sets.append((name, {role: gain * sig[(role, k)] for role in INPUTS[config]},
+                         {"signal": f"pink multisine {chr(65 + k)} x {gain:g}",
+                          "period_s": f"{period:g}"}))
+        if config == "system":
+            g = min(_spring_scale(config, truth, s[1]["tau_gen"], s[1]["tau_swing"])
+                    for s in sets)
+            for _, inputs, meta in sets:
+                inputs["tau_gen"] = g * inputs["tau_gen"]
+                meta["gen_gain"] = f"{g:.4g}"
+        return sets
+    dur = 600.0 if duration is None else float(duration)
+    for k, name in enumerate(TRIAL_NAMES):
+        _, u = filtered_noise(rms=rms["tau_gen"], seed=seed + k, duration=dur)
+        g = _spring_scale(config, truth, u)
+        sets.append((name, {"tau_gen": g * u},
+                     {"signal": f"filtered noise seed {seed + k}", "gain": f"{g:.4g}"}))
+    return sets
+
+
+def bench_trials(config: str, truth: ParamSet | None = None, *, seed: int = 1,
+                 duration: float | None = None, sensor: SensorModel = SensorModel()):
+    """The protocol's four emulated trials as {name: Trial}."""
+    truth = truth or default_params(config)
+    if truth.config != config:
+        raise ConfigError(f"truth parameters are for {truth.config!r}, not {config!r}")
+    out = {}
+    for i, (name, inputs, meta) in enumerate(protocol_inputs(config, seed=seed,
+                                                             duration=duration, truth=truth)):
+        out[name] = emulate(config, truth, seed=seed * 1000 + i, sensor=sensor,
+                            metadata={"trial": name, **meta}, **inputs)
+    return out
+
+
+def write_bench(out_dir, config: str, truth: ParamSet | None = None, *, seed: int = 1,
+                duration: float | None = None, sensor: SensorModel = SensorModel()) -> dict:
+    """Write train_1..3.csv, validation.csv and truth.json; returns the paths."""
+    truth = truth or default_params(config)
+    trials = bench_trials(config, truth, seed=seed, duration=duration, sensor=sensor)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {name: write_trial(out / f"{name}.csv", tr) for name, tr in trials.items()}
+    truth_doc = {"config": config, "seed": seed, "params": truth.to_dict(),
+                 "effects": [e.to_dict() for e in truth.effects], "sensor": asdict(sensor)}
+    (out / "truth.json").write_text(json.dumps(truth_doc, indent=2) + "\n")
+    paths["truth"] = out / "truth.json"
+    return paths

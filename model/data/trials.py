@@ -1,0 +1,392 @@
+"""Trial files (SPEC section 8): read, validate, convert to SI, resample, write.
+
+A trial CSV has optional ``# key: value`` metadata lines, one header row, then one row per
+sample. Known columns are ``t``, ``tau_swing``, ``tau_gen``, ``theta_swing``, ``theta_rel``,
+``omega_swing``, ``omega_rel``; a unit in brackets overrides the SI default
+(``theta_rel[deg]``). Other headers are read through an explicit mapping
+(role -> ``"column"``, ``"column[unit]"`` or ``{"column": ..., "unit": ...}``).
+
+Every refusal is a :class:`~model.errors.TrialError` whose message names the column and
+row (data rows count from 1; the file line is given too) and suggests the fix.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.csv as pa_csv
+
+from ..core.configs import INPUTS, MEASURED, OUTPUTS, check_config
+from ..core.errors import TrialError
+
+__all__ = ["Trial", "read_trial", "write_trial", "ROLES", "UNITS", "trial_from_arrays"]
+
+#: role -> physical quantity
+ROLES = {
+    "t": "time",
+    "tau_swing": "torque",
+    "tau_gen": "torque",
+    "theta_swing": "angle",
+    "theta_rel": "angle",
+    "omega_swing": "angular velocity",
+    "omega_rel": "angular velocity",
+}
+#: quantity -> {unit: factor to SI}
+UNITS = {
+    "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0},
+    "angle": {"rad": 1.0, "deg": math.pi / 180, "mrad": 1e-3, "rev": 2 * math.pi},
+    "angular velocity": {"rad/s": 1.0, "deg/s": math.pi / 180, "rpm": 2 * math.pi / 60,
+                         "rev/s": 2 * math.pi, "mrad/s": 1e-3},
+    "torque": {"N m": 1.0, "Nm": 1.0, "N*m": 1.0, "N.m": 1.0, "mN m": 1e-3, "mNm": 1e-3,
+               "N mm": 1e-3, "Nmm": 1e-3, "kN m": 1e3, "kNm": 1e3},
+}
+SI_UNIT = {"time": "s", "angle": "rad", "angular velocity": "rad/s", "torque": "N m"}
+#: largest plausible magnitude in SI, and the likely mistake past it
+_PLAUSIBLE = {
+    "angle": (10.0, "deg"),
+    "angular velocity": (60.0, "deg/s"),
+    "torque": (1000.0, "N mm"),
+}
+_IRREGULAR_TOL = 0.01  # relative deviation of a time step from the median
+_HEADER = re.compile(r"^\s*([^\[\]]+?)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
+
+
+@dataclass(frozen=True)
+class Trial:
+    """A validated trial on a uniform time grid, all columns in SI units."""
+
+    t: np.ndarray
+    columns: Mapping[str, np.ndarray]
+    metadata: Mapping[str, str] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+    config: str | None = None
+    source: str = ""
+
+    @property
+    def n(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def dt(self) -> float:
+        return float(self.t[1] - self.t[0]) if self.t.size > 1 else float("nan")
+
+    @property
+    def rate_hz(self) -> float:
+        return 1.0 / self.dt
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    def has(self, role: str) -> bool:
+        return role in self.columns
+
+    def get(self, role: str) -> np.ndarray:
+        """A column in SI; absent inputs are zero, absent outputs raise TrialError."""
+        if role in self.columns:
+            return self.columns[role]
+        if role in ("tau_swing", "tau_gen"):
+            return np.zeros(self.n)
+        raise TrialError(f"trial has no column {role}", column=role)
+
+    def measured_state0(self) -> np.ndarray | None:
+        """First-sample state (theta_swing, theta_rel, omega_swing, omega_rel) or None.
+
+        Angles from the first sample; velocities where measured, else zero. None when the
+        trial measures none of the configuration's angles.
+        """
+        chans = MEASURED[self.config] if self.config else OUTPUTS
+        angles = [c for c in chans if c.startswith("theta")]
+        if not any(self.has(c) for c in angles):
+            return None
+        return np.array([self.columns[c][0] if self.has(c) else 0.0 for c in OUTPUTS])
+
+
+def _split_header(h: str) -> tuple[str, str | None]:
+    m = _HEADER.match(str(h))
+    if not m:
+        return str(h).strip(), None
+    return m.group(1).strip(), (m.group(2) if m.group(2) is not None else None)
+
+
+def _factor(role: str, unit: str | None, column: str) -> float:
+    q = ROLES[role]
+    if unit is None or unit == "":
+        return 1.0
+    norm = " ".join(unit.split())
+    table = UNITS[q]
+    if norm in table:
+        return table[norm]
+    raise TrialError(
+        f"column {column!r}: unknown unit [{unit}] for {q}; known units: "
+        f"{', '.join(table)}", column=column)
+
+
+def _row_ranges(idx: np.ndarray, limit: int = 3) -> str:
+    """'rows 4-9, 12' for 0-based data indices (printed 1-based)."""
+    if idx.size == 0:
+        return ""
+    parts, start, prev = [], idx[0], idx[0]
+    for i in idx[1:]:
+        if i == prev + 1:
+            prev = i
+            continue
+        parts.append((start, prev))
+        start = prev = i
+    parts.append((start, prev))
+    text = ", ".join(f"{a + 1}" if a == b else f"{a + 1}-{b + 1}" for a, b in parts[:limit])
+    more = f" and {len(parts) - limit} more" if len(parts) > limit else ""
+    return ("rows " if idx.size > 1 else "row ") + text + more
+
+
+def _parse_mapping(mapping: Mapping | None) -> dict[str, tuple[str, str | None]]:
+    if not mapping:
+        return {}
+    out = {}
+    for role, spec in mapping.items():
+        if role not in ROLES:
+            raise TrialError(f"mapping: unknown role {role!r}; roles are {', '.join(ROLES)}",
+                             column=str(role))
+        if isinstance(spec, Mapping):
+            col = spec.get("column")
+            unit = spec.get("unit")
+            if not col:
+                raise TrialError(f"mapping for {role}: give a 'column'", column=role)
+            out[role] = (str(col), unit)
+        elif isinstance(spec, str):
+            name, unit = _split_header(spec)
+            out[role] = (spec if unit is None else name, unit)
+        else:
+            raise TrialError(f"mapping for {role} must be a column name or "
+                             "{'column': ..., 'unit': ...}", column=role)
+    return out
+
+
+def _read_text(source) -> tuple[str, str]:
+    if isinstance(source, (str, Path)) and not (isinstance(source, str) and "\n" in source):
+        path = Path(source)
+        if not path.exists():
+            raise TrialError(f"trial file {path} does not exist")
+        try:
+            return path.read_text(encoding="utf-8-sig"), str(path)
+        except UnicodeDecodeError:
+            raise TrialError(f"{path} is not a UTF-8 text (CSV) file") from None
+    if isinstance(source, bytes):
+        try:
+            return source.decode("utf-8-sig"), "<upload>"
+        except UnicodeDecodeError:
+            raise TrialError("the upload is not a UTF-8 text (CSV) file") from None
+    if hasattr(source, "read"):
+        data = source.read()
+        if isinstance(data, bytes):
+            return _read_text(data)[0], "<stream>"
+        return str(data), "<stream>"
+    return str(source), "<text>"
+
+
+def read_trial(source, *, config: str | None = None, mapping: Mapping | None = None,
+               require_outputs: bool = True) -> Trial:
+    """Read and validate a trial CSV (path, bytes, text or file object).
+
+    ``config`` checks that the file has what that configuration needs (and agrees with a
+    ``# config:`` metadata line); ``require_outputs=False`` accepts input-only files.
+    Raises :class:`TrialError` naming the column and row of the problem.
+    """
+    if config is not None:
+        check_config(config)
+    text, label = _read_text(source)
+    lines = text.splitlines()
+    meta, n_meta = {}, 0
+    for line in lines:
+        if line.startswith("#"):
+            n_meta += 1
+            body = line[1:].strip()
+            if ":" in body:
+                k, v = body.split(":", 1)
+                meta[k.strip()] = v.strip()
+        else:
+            break
+    if n_meta >= len(lines) or not lines[n_meta].strip():
+        raise TrialError(f"{label}: no header row after the metadata lines")
+    file_config = meta.get("config")
+    if file_config is not None and file_config not in ("swing", "pendulum", "system"):
+        raise TrialError(f"metadata 'config: {file_config}' is not one of swing, pendulum, "
+                         "system", column="config")
+    if config is not None and file_config is not None and file_config != config:
+        raise TrialError(
+            f"this is a {file_config!r} trial (metadata 'config: {file_config}'), but config "
+            f"{config!r} was asked; pick config {file_config!r} or another file",
+            column="config")
+    cfg = config or file_config
+    try:
+        df = pd.read_csv(io.StringIO("\n".join(lines[n_meta:])), skip_blank_lines=True)
+    except pd.errors.ParserError as exc:
+        raise TrialError(f"{label}: not a well-formed CSV ({exc})") from None
+    except pd.errors.EmptyDataError:
+        raise TrialError(f"{label}: the file is empty") from None
+    if len(df) < 2:
+        raise TrialError(f"{label}: needs at least 2 data rows, found {len(df)}")
+    header_line = n_meta + 1
+
+    # which file column serves which role, in which unit
+    maps = _parse_mapping(mapping)
+    headers = [str(c) for c in df.columns]
+    dup = sorted({h for h in headers if headers.count(h) > 1})
+    if dup:
+        raise TrialError(f"column {dup[0]!r} appears more than once in the header",
+                         column=dup[0])
+    chosen: dict[str, tuple[str, str | None]] = {}
+    ignored = []
+    if maps:
+        for role, (col, unit) in maps.items():
+            if col not in headers:
+                raise TrialError(f"mapping for {role}: column {col!r} is not in the file; "
+                                 f"columns are {', '.join(headers)}", column=col)
+            chosen[role] = (col, unit)
+    used = {c for c, _ in chosen.values()}
+    for h in headers:
+        if h in used:
+            continue
+        name, unit = _split_header(h)
+        if name in ROLES and name not in chosen:
+            chosen[name] = (h, unit)
+        elif name in ROLES:
+            raise TrialError(f"two columns give {name}: {chosen[name][0]!r} and {h!r}",
+                             column=h)
+        else:
+            ignored.append(h)
+    if "t" not in chosen:
+        raise TrialError(
+            f"{label}: no time column 't'; columns are {', '.join(headers)}. Name it t "
+            "(or t[ms]) or pass a column mapping", column="t")
+    warnings: list[str] = []
+    if ignored:
+        warnings.append(f"ignored column(s) not in the trial format: {', '.join(ignored)}")
+
+    # what the configuration needs
+    if cfg is not None:
+        needed = list(MEASURED[cfg]) if require_outputs else []
+        needed = [c for c in needed if not c.startswith("omega")]
+        missing = [c for c in needed if c not in chosen]
+        if missing:
+            others = [c for c in chosen if c.startswith("theta")]
+            hint = ""
+            if others:
+                guess = "swing" if others == ["theta_swing"] else (
+                    "pendulum" if others == ["theta_rel"] else "system")
+                hint = f"; the file has {', '.join(others)}: is it a {guess!r} trial?"
+            raise TrialError(f"column {missing[0]} is required for config {cfg!r} but "
+                             f"missing{hint}", column=missing[0])
+        for role in INPUTS[cfg]:
+            if role not in chosen:
+                warnings.append(f"no {role} column: taken as zero")
+
+    data: dict[str, np.ndarray] = {}
+    for role, (col, unit) in chosen.items():
+        factor = _factor(role, unit, col)
+        col_data = df[col]
+        if not pd.api.types.is_numeric_dtype(col_data):  # a cell is not a number: find it
+            raw = col_data.astype(str).str.strip()
+            num = pd.to_numeric(raw, errors="coerce")
+            bad_text = (num.isna() & (raw != "") & (raw.str.lower() != "nan")).to_numpy()
+            if bad_text.any():
+                i = int(np.argmax(bad_text))
+                raise TrialError(
+                    f"column {col!r} has non-numeric value {raw.iloc[i]!r} at row {i + 1} "
+                    f"(file line {header_line + i + 1})", column=col, row=i + 1)
+            col_data = num
+        vals = col_data.to_numpy(dtype=float)
+        bad = ~np.isfinite(vals)
+        if bad.any():
+            idx = np.flatnonzero(bad)
+            raise TrialError(
+                f"column {col!r} has NaN/inf or empty cells at {_row_ranges(idx)} (file line "
+                f"{header_line + idx[0] + 1}); remove or fill those rows",
+                column=col, row=int(idx[0] + 1))
+        q = ROLES[role]
+        if q in _PLAUSIBLE:
+            lim, likely = _PLAUSIBLE[q]
+            peak = np.max(np.abs(vals * factor))
+            if peak > lim:
+                i = int(np.argmax(np.abs(vals)))
+                raise TrialError(
+                    f"column {col!r} reaches {vals[i]:g} {unit or SI_UNIT[q]} at row {i + 1}, "
+                    f"implausible for {q} in {unit or SI_UNIT[q]} (limit {lim:g} "
+                    f"{SI_UNIT[q]}); if it is in {likely}, name the column {role}[{likely}]",
+                    column=col, row=i + 1)
+        data[role] = vals * factor
+
+    t = data.pop("t")
+    steps = np.diff(t)
+    if (steps <= 0).any():
+        i = int(np.argmax(steps <= 0)) + 1
+        verb = "repeats" if steps[i - 1] == 0 else "goes backwards"
+        raise TrialError(
+            f"time {verb} at row {i + 1} (file line {header_line + i + 1}): t = {t[i]:g} s "
+            f"after {t[i - 1]:g} s; time must increase", column=chosen["t"][0], row=i + 1)
+    med = float(np.median(steps))
+    if med >= 0.5:
+        raise TrialError(
+            f"median time step is {med:g} s, implausible for a 1 kHz bench record; if t is "
+            f"in ms name the column t[ms]", column=chosen["t"][0])
+    irregular = np.abs(steps - med) > _IRREGULAR_TOL * med
+    if irregular.any():
+        idx = np.flatnonzero(irregular)
+        n_new = int(math.floor((t[-1] - t[0]) / med + 1e-9)) + 1
+        grid = t[0] + med * np.arange(n_new)
+        where = _row_ranges(idx + 1)
+        warnings.append(
+            f"irregular sampling at {where} (t = {t[idx[0]]:.6g}-{t[idx[-1] + 1]:.6g} s, "
+            f"largest step {steps.max():g} s); resampled to the median interval {med:g} s by "
+            f"linear interpolation ({t.size} -> {n_new} samples)")
+        data = {k: np.interp(grid, t, v) for k, v in data.items()}
+        t = grid
+    else:
+        t = t[0] + med * np.arange(t.size) if np.max(np.abs(steps - med)) > 0 else t
+    return Trial(t=t, columns=data, metadata=meta, warnings=tuple(warnings), config=cfg,
+                 source=label)
+
+
+def trial_from_arrays(t, columns: Mapping[str, np.ndarray], *, config: str | None = None,
+                      metadata: Mapping[str, str] | None = None) -> Trial:
+    """A Trial from SI arrays (e.g. a generated signal or an emulated bench record)."""
+    t = np.asarray(t, dtype=float)
+    cols = {}
+    for k, v in columns.items():
+        if k not in ROLES or k == "t":
+            raise TrialError(f"unknown trial column {k!r}", column=k)
+        v = np.asarray(v, dtype=float)
+        if v.shape != t.shape:
+            raise TrialError(f"column {k} has {v.size} samples, t has {t.size}", column=k)
+        cols[k] = v
+    meta = dict(metadata or {})
+    if config:
+        meta.setdefault("config", config)
+    return Trial(t=t, columns=cols, metadata=meta, config=config, source="<arrays>")
+
+
+def write_trial(path, trial: Trial | None = None, *, t=None, columns=None, metadata=None) -> Path:
+    """Write a trial CSV in SI units with ``# key: value`` metadata lines."""
+    if trial is not None:
+        t, columns = trial.t, trial.columns
+        metadata = {**dict(trial.metadata), **dict(metadata or {})}
+    order = ["t"] + [c for c in ROLES if c != "t" and c in columns]
+    arrays = [np.asarray(t if c == "t" else columns[c], dtype=float) for c in order]
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("wb") as fh:
+        head = "".join(f"# {k}: {str(v).replace(chr(10), ' ')}\n"
+                       for k, v in (metadata or {}).items())
+        fh.write((head + ",".join(order) + "\n").encode())
+        # pyarrow writes shortest round-trip floats, some 30x faster than pandas
+        pa_csv.write_csv(pa.table(dict(zip(order, arrays))), fh,
+                         write_options=pa_csv.WriteOptions(include_header=False))
+    return path

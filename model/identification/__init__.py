@@ -1,0 +1,6 @@
+"""Output-error identification: residuals and their Jacobian, the staged fit, its
+uncertainty and identifiability warnings, batches of identifications as tasks."""
+
+from .fit import IdentifyResult, identify
+
+__all__ = ["identify", "IdentifyResult"]

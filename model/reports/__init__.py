@@ -1,0 +1,2 @@
+"""Documents for people: RESULT.json tables, HTML pages and plotly figures, and the paper's
+workflow reproduced as a report."""

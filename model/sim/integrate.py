@@ -1,0 +1,107 @@
+"""Compiled fixed-step RK4 integration with zero-order-hold inputs (SPEC section 5).
+
+Sample k's input is held over [t_k, t_k+1); each interval is split into ``substeps`` RK4
+steps; states are written at the sample times. Outputs are the measured channels
+(theta_swing, theta_rel, omega_swing, omega_rel). Input delays (effect catalogue) are
+applied to the input arrays before integration (:func:`model.simulate.delayed_input`).
+
+Performance note: the right-hand side is inlined at one call site (the stage loop). A
+non-inlined call that passes arrays pays reference counting on every evaluation, which made
+the first version five times slower.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ..core.dynamics import rhs
+from ..core.layout import NP
+
+__all__ = ["integrate", "integrate_batch"]
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _as_tuple(p):
+    assert p.shape[0] == NP
+    return (
+        p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7],
+        p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15],
+        p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23],
+        p[24], p[25], p[26], p[27], p[28], p[29], p[30], p[31],
+        p[32],
+    )
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def integrate(model, variant, p, kind, knots, coefs, u_sw, u_gen, dt, substeps, x0, out):
+    """Integrate one run of configuration code ``model`` and variant code ``variant``.
+
+    Writes ``out[n, 4]`` (measured layout); returns -1, or the first non-finite sample
+    (rows from there are NaN).
+    """
+    # the parameters as a tuple of scalars: they stay in registers, whereas array loads
+    # are repeated after every store to ``out`` (the compiler cannot rule out aliasing)
+    q = _as_tuple(p)
+    n = out.shape[0]
+    h = dt / substeps
+    x1, x2, w1, w2 = x0[0], x0[1], x0[2], x0[3]
+    out[0, 0] = x1
+    out[0, 1] = x2 - x1
+    out[0, 2] = w1
+    out[0, 3] = w2 - w1
+    for k in range(n - 1):
+        us = u_sw[k]
+        ug = u_gen[k]
+        for s in range(substeps):
+            da = db = dc = dd = 0.0
+            sa = sb = sc = sd = 0.0
+            for stage in range(4):
+                if stage == 0:
+                    c = 0.0
+                    wgt = 1.0
+                elif stage == 3:
+                    c = 1.0
+                    wgt = 1.0
+                else:
+                    c = 0.5
+                    wgt = 2.0
+                ch = c * h
+                da, db, dc, dd = rhs(model, variant, x1 + ch * da, x2 + ch * db, w1 + ch * dc,
+                                     w2 + ch * dd, us, ug, q, kind, knots, coefs)
+                sa += wgt * da
+                sb += wgt * db
+                sc += wgt * dc
+                sd += wgt * dd
+            h6 = h / 6.0
+            x1 += h6 * sa
+            x2 += h6 * sb
+            w1 += h6 * sc
+            w2 += h6 * sd
+        if not math.isfinite(x1 + x2 + w1 + w2):  # NaN and inf propagate through the sum
+            for j in range(k + 1, n):
+                for c in range(4):
+                    out[j, c] = np.nan
+            return k + 1
+        out[k + 1, 0] = x1
+        out[k + 1, 1] = x2 - x1
+        out[k + 1, 2] = w1
+        out[k + 1, 3] = w2 - w1
+    return -1
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract"})
+def integrate_batch(model, variant, P, kind, knots, coefs, U_sw, U_gen, in_idx, dt, substeps,
+                    X0, out, status):
+    """Run ``P.shape[0]`` independent integrations in parallel over all cores.
+
+    Run i uses parameters ``P[i]``, inputs ``U_sw[in_idx[i]]``, ``U_gen[in_idx[i]]`` and
+    initial state ``X0[i]``; writes ``out[i]`` and ``status[i]`` (see :func:`integrate`).
+    """
+    m = P.shape[0]
+    for i in prange(m):
+        r = in_idx[i]
+        status[i] = integrate(model, variant, P[i], kind, knots, coefs, U_sw[r], U_gen[r],
+                              dt, substeps, X0[i], out[i])

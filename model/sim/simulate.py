@@ -1,0 +1,265 @@
+"""Simulation entry points: one run (:func:`simulate`) and many in parallel (:func:`simulate_batch`).
+
+Inputs are sampled torques (N m) held over each sample interval; outputs are the measured
+channels in SI. Integration is fixed-step RK4 with ``substeps`` steps per sample interval
+(SPEC section 5); the compiled core lives in :mod:`model.integrate`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import layout as L
+from ..core.configs import MEASURED, OUTPUTS, check_config, check_variant, config_code, variant_code
+from .equilibrium import equilibrium, to_global
+from ..core.errors import ConfigError, SimulationDiverged, TrialError
+from .integrate import integrate, integrate_batch
+from ..core.params import ParamSet
+
+__all__ = ["SimulationResult", "simulate", "simulate_batch", "stability_step", "delayed_input"]
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Trajectories of one run; all arrays have the length of ``t`` (SI units).
+
+    Channels a configuration does not have are identically zero.
+    """
+
+    config: str
+    variant: str
+    t: np.ndarray
+    theta_swing: np.ndarray
+    theta_rel: np.ndarray
+    omega_swing: np.ndarray
+    omega_rel: np.ndarray
+    x0: np.ndarray
+    dt: float
+    substeps: int
+    info: dict = field(default_factory=dict)
+
+    @property
+    def outputs(self) -> np.ndarray:
+        """(n, 4) array of the four output channels in :data:`model.configs.OUTPUTS` order."""
+        return np.column_stack([getattr(self, c) for c in OUTPUTS])
+
+    def channel(self, name: str) -> np.ndarray:
+        if name not in OUTPUTS:
+            raise ConfigError(f"unknown output channel {name!r}; expected one of {OUTPUTS}")
+        return getattr(self, name)
+
+
+def _as_input(name: str, u, n: int | None) -> np.ndarray | None:
+    if u is None:
+        return None
+    arr = np.ascontiguousarray(np.asarray(u, dtype=float).ravel())
+    if n is not None and arr.shape[0] != n:
+        raise TrialError(f"{name} has {arr.shape[0]} samples, expected {n}", column=name)
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise TrialError(f"{name} is not finite at sample {i}", column=name, row=i)
+    return arr
+
+
+def _resolve_x0(config: str, params: ParamSet, variant: str, x0) -> np.ndarray:
+    if x0 is None:
+        return equilibrium(config, params, variant)
+    if isinstance(x0, dict):
+        unknown = set(x0) - set(OUTPUTS)
+        if unknown:
+            raise ConfigError(f"x0: unknown channel(s) {sorted(unknown)}; expected {OUTPUTS}")
+        return np.array([float(x0.get(c, 0.0)) for c in OUTPUTS])
+    arr = np.asarray(x0, dtype=float).ravel()
+    chans = MEASURED[config]
+    if arr.size == 4:
+        return arr
+    if arr.size == len(chans):
+        full = np.zeros(4)
+        for v, c in zip(arr, chans):
+            full[OUTPUTS.index(c)] = v
+        return full
+    raise ConfigError(f"x0 needs 4 values {OUTPUTS} or {len(chans)} values {chans}")
+
+
+def delayed_input(u: np.ndarray, d: float, dt: float) -> np.ndarray:
+    """Held input applied ``d`` seconds late, as the mean over each sample interval (N m).
+
+    With d = (m + f) dt, interval k sees (1 - f) u[k - m] + f u[k - m - 1]; the input
+    impulse over every interval is exact. Before the record starts the first sample holds.
+    """
+    if d == 0:
+        return u
+    if d < 0:
+        raise ConfigError(f"an input delay must be >= 0 s, got {d!r}")
+    m = int(np.floor(d / dt + 1e-12))
+    f = d / dt - m
+    idx = np.arange(u.size)
+    a = u[np.clip(idx - m, 0, None)]
+    b = u[np.clip(idx - m - 1, 0, None)]
+    return np.ascontiguousarray((1.0 - f) * a + f * b)
+
+
+def stability_step(config: str, params: ParamSet) -> float:
+    """Largest RK4 step (s) that keeps the regularised Coulomb term stable.
+
+    Near zero velocity mu tanh(w/omega_c) acts as a damper mu/omega_c; RK4 is stable for
+    h * (mu/omega_c)/J < 2.78.
+    """
+    p = params.vector()
+    rates = []
+    if config in ("swing", "system"):
+        rates.append(p[L.MU1] / p[L.WC] / p[L.J1])
+    if config in ("pendulum", "system"):
+        rates.append(p[L.MU2] / p[L.WC] / p[L.J2])
+    rate = max(rates) if rates else 0.0
+    return np.inf if rate == 0 else 2.78 / rate
+
+
+def simulate(config: str, params: ParamSet, *, tau_swing=None, tau_gen=None, dt: float,
+             x0=None, variant: str = "nonlinear", substeps: int = 1, n: int | None = None,
+             t0: float = 0.0) -> SimulationResult:
+    """Simulate ``config`` driven by sampled input torques (N m), sample interval ``dt`` (s).
+
+    ``x0``: None (the variant's zero-input equilibrium), 4 values in measured layout
+    (theta_swing, theta_rel, omega_swing, omega_rel; rad, rad/s), the configuration's own
+    channels, or a dict by channel name. Absent inputs are zero; ``n`` sets the length when
+    no input is given. Raises :class:`SimulationDiverged` on a non-finite state,
+    :class:`ConfigError`, :class:`ParameterError` or :class:`TrialError` on bad arguments.
+    """
+    check_config(config)
+    check_variant(variant)
+    if not isinstance(params, ParamSet):
+        raise ConfigError("params must be a ParamSet (see model.default_params)")
+    if params.config != config:
+        raise ConfigError(f"params are for config {params.config!r}, not {config!r}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ConfigError(f"dt must be a positive number of seconds, got {dt!r}")
+    if int(substeps) != substeps or substeps < 1:
+        raise ConfigError(f"substeps must be a positive integer, got {substeps!r}")
+    lengths = [len(np.ravel(u)) for u in (tau_swing, tau_gen) if u is not None]
+    if lengths:
+        n_in = lengths[0]
+        if any(m != n_in for m in lengths):
+            raise TrialError(f"tau_swing and tau_gen differ in length ({lengths})")
+        if n is not None and n != n_in:
+            raise TrialError(f"n = {n} does not match the inputs' {n_in} samples")
+        n = n_in
+    if n is None or n < 1:
+        raise ConfigError("give at least one input or the number of samples n")
+    u_sw = _as_input("tau_swing", tau_swing, n)
+    u_gen = _as_input("tau_gen", tau_gen, n)
+    zeros = np.zeros(n)
+    u_sw = zeros if u_sw is None else u_sw
+    u_gen = zeros if u_gen is None else u_gen
+    h = dt / substeps
+    h_max = stability_step(config, params)
+    if variant == "nonlinear" and h > h_max:
+        warnings.warn(
+            f"step {h:g} s exceeds the Coulomb-term stability limit {h_max:.3g} s; "
+            f"use substeps >= {int(np.ceil(dt / h_max))}", RuntimeWarning, stacklevel=2)
+    x0m = _resolve_x0(config, params, variant, x0)
+    xg = np.ascontiguousarray(to_global(config, x0m))
+    kind, knots, coefs = params.spring.compiled()
+    vec = params.vector()
+    if variant == "nonlinear":
+        u_sw = delayed_input(u_sw, vec[L.D_SW], dt)
+        u_gen = delayed_input(u_gen, vec[L.D_GEN], dt)
+    out = np.empty((n, 4))
+    status = integrate(config_code(config), variant_code(variant), vec, kind,
+                       knots, coefs, u_sw, u_gen, float(dt), int(substeps), xg, out)
+    t = t0 + dt * np.arange(n)
+    if status >= 0:
+        raise SimulationDiverged(
+            f"{config} ({variant}) simulation diverged at t = {t[status]:.4g} s (sample "
+            f"{status}): the state became non-finite; check parameters, input scale, or "
+            f"use more substeps", t=float(t[status]), index=int(status))
+    return SimulationResult(config, variant, t, out[:, 0], out[:, 1], out[:, 2], out[:, 3],
+                            x0m, float(dt), int(substeps))
+
+
+def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: float, x0=None,
+                   variant: str = "nonlinear", substeps: int = 1, n: int | None = None,
+                   input_index=None, raise_on_diverge: bool = False):
+    """Run many independent simulations in parallel on all cores.
+
+    ``params``: one ParamSet or a sequence of m. ``tau_swing``/``tau_gen``: (r, n) arrays
+    of r input sets (or (n,) for one). ``input_index``: length-m row of input set per run
+    (default: run i uses set i, or set 0 when r == 1). ``x0``: None (equilibrium of each
+    run's parameters) or an (m, 4) measured-layout array. Returns ``(outputs, status)``:
+    outputs (m, n, 4) in OUTPUTS order and status (m,) with -1 for a finite run, else the
+    first non-finite sample (that run's rows are NaN from there).
+    """
+    check_config(config)
+    check_variant(variant)
+    plist = [params] if isinstance(params, ParamSet) else list(params)
+    if not plist:
+        raise ConfigError("simulate_batch needs at least one parameter set")
+    for ps in plist:
+        if not isinstance(ps, ParamSet) or ps.config != config:
+            raise ConfigError(f"every parameter set must be a ParamSet for {config!r}")
+    if any(ps.spring != plist[0].spring for ps in plist):
+        raise ConfigError("all runs of one batch must share the spring curve")
+
+    def as2d(name, u):
+        if u is None:
+            return None
+        a = np.asarray(u, dtype=float)
+        a = a[None, :] if a.ndim == 1 else a
+        if a.ndim != 2:
+            raise TrialError(f"{name} must be (r, n) or (n,)", column=name)
+        if not np.all(np.isfinite(a)):
+            raise TrialError(f"{name} has non-finite values", column=name)
+        return np.ascontiguousarray(a)
+
+    U_sw, U_gen = as2d("tau_swing", tau_swing), as2d("tau_gen", tau_gen)
+    shapes = [u.shape for u in (U_sw, U_gen) if u is not None]
+    if shapes:
+        if any(s != shapes[0] for s in shapes):
+            raise TrialError(f"tau_swing and tau_gen shapes differ: {shapes}")
+        r, n = shapes[0]
+    elif n is None:
+        raise ConfigError("give at least one input or the number of samples n")
+    else:
+        r = 1
+    U_sw = np.zeros((r, n)) if U_sw is None else U_sw
+    U_gen = np.zeros((r, n)) if U_gen is None else U_gen
+    m = len(plist) if len(plist) > 1 else (r if input_index is None else len(input_index))
+    if len(plist) == 1 and m > 1:
+        plist = plist * m
+    if input_index is None:
+        idx = np.arange(m) if r == m else np.zeros(m, dtype=np.int64)
+        if r not in (1, m):
+            raise ConfigError(f"{r} input sets for {m} runs: give input_index")
+    else:
+        idx = np.asarray(input_index, dtype=np.int64)
+        if idx.shape != (m,) or idx.min() < 0 or idx.max() >= r:
+            raise ConfigError(f"input_index must be {m} indices in [0, {r})")
+    P = np.ascontiguousarray(np.stack([ps.vector() for ps in plist]))
+    delays = P[:, [L.D_SW, L.D_GEN]]
+    if variant == "nonlinear" and np.any(delays != 0):  # each run gets its own shifted inputs
+        U_sw = np.stack([delayed_input(U_sw[j], d, dt) for j, d in zip(idx, delays[:, 0])])
+        U_gen = np.stack([delayed_input(U_gen[j], d, dt) for j, d in zip(idx, delays[:, 1])])
+        idx = np.arange(m)
+    if x0 is None:
+        X0m = np.stack([equilibrium(config, ps, variant) for ps in plist])
+    else:
+        X0m = np.asarray(x0, dtype=float)
+        if X0m.shape == (4,):
+            X0m = np.tile(X0m, (m, 1))
+        if X0m.shape != (m, 4):
+            raise ConfigError(f"x0 must be (m, 4) = ({m}, 4), got {X0m.shape}")
+    X0 = np.ascontiguousarray(to_global(config, X0m))
+    kind, knots, coefs = plist[0].spring.compiled()
+    out = np.empty((m, n, 4))
+    status = np.empty(m, dtype=np.int64)
+    integrate_batch(config_code(config), variant_code(variant), P, kind, knots, coefs, U_sw,
+                    U_gen, np.ascontiguousarray(idx), float(dt), int(substeps), X0, out, status)
+    if raise_on_diverge and (status >= 0).any():
+        i = int(np.argmax(status >= 0))
+        raise SimulationDiverged(f"run {i} of the batch diverged at sample {status[i]}",
+                                 t=float(status[i] * dt), index=int(status[i]))
+    return out, status
