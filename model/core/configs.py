@@ -11,6 +11,9 @@ __all__ = [
     "ANGLE_CHANNELS",
     "INPUTS",
     "MEASURED",
+    "CHANNEL_LABELS",
+    "CHANNEL_UNITS",
+    "INPUT_LABELS",
     "config_code",
     "variant_code",
     "check_config",
@@ -37,6 +40,15 @@ MEASURED = {
     "pendulum": ("theta_rel", "omega_rel"),
     "system": ("theta_swing", "theta_rel", "omega_swing", "omega_rel"),
 }
+
+#: The one table of channel names for people (reports, the dashboard through the API).
+CHANNEL_LABELS = {"theta_swing": "swing angle", "theta_rel": "pendulum angle",
+                  "omega_swing": "swing velocity", "omega_rel": "pendulum velocity"}
+#: SI unit of each output channel and input column.
+CHANNEL_UNITS = {"theta_swing": "rad", "theta_rel": "rad", "omega_swing": "rad/s",
+                 "omega_rel": "rad/s", "tau_swing": "N m", "tau_gen": "N m"}
+#: The input columns for people.
+INPUT_LABELS = {"tau_swing": "swing torque", "tau_gen": "generator torque"}
 
 _CONFIG_CODES = {"swing": 0, "pendulum": 1, "system": 2}
 _VARIANT_CODES = {"nonlinear": 0, "linear": 1}
