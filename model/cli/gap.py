@@ -6,28 +6,28 @@ import json
 import sys
 from pathlib import Path
 
-from ..core.configs import CONFIGS
 from ..core.errors import IpwecError
+from .common import (add_config_arg, add_scheduler_arg, executor_from_args, load_params,
+                     progress_printer, read_trials)
 
 __all__ = ["add_gap_commands"]
 
 
 def _cmd_gap(args) -> int:
-    from .main import _load_params, _progress_printer, _read_trials, executor_from_args
     from ..gap.diagnosis import diagnose
     from ..reports.gap import write_gap_html
     from ..reports.result import dump_json
 
-    train = _read_trials(args.train, args.config)
-    validate = _read_trials(args.validate, args.config)
-    baseline = _load_params(args.config, args.params) if args.params else None
+    train = read_trials(args.train, args.config)
+    validate = read_trials(args.validate, args.config)
+    baseline = load_params(args.config, args.params) if args.params else None
     effects = [e.strip() for e in args.effects.split(",")] if args.effects else None
     print(f"diagnosing the {args.config} model on {len(train)} training and "
           f"{len(validate)} validation trial(s)", file=sys.stderr)
     ex = executor_from_args(args)
     try:
         res = diagnose(args.config, list(train.values()), list(validate.values()),
-                       baseline=baseline, effects=effects, progress=_progress_printer(),
+                       baseline=baseline, effects=effects, progress=progress_printer(),
                        executor=ex)
     finally:
         ex.close()
@@ -78,7 +78,7 @@ def add_gap_commands(sub) -> None:
                        description="Where the model misses, which catalogue effect explains "
                        "it and how much of the gap it closes on the validation trials. Takes "
                        "about a minute for 3 x 600 s pendulum trials, a few for system.")
-    g.add_argument("--config", required=True, choices=CONFIGS)
+    add_config_arg(g, help=None)
     g.add_argument("--train", nargs="+", required=True, help="training trial CSVs")
     g.add_argument("--validate", nargs="+", required=True,
                    help="validation trial CSVs (scored, never fitted)")
@@ -87,14 +87,13 @@ def add_gap_commands(sub) -> None:
                    "all): " + ", ".join(CATALOGUE))
     g.add_argument("--out", required=True, help="REPORT.json")
     g.add_argument("--html", help="also write an HTML report with plots")
-    from .main import add_scheduler_arg
     add_scheduler_arg(g)
     g.set_defaults(func=_cmd_gap)
 
     b = sub.add_parser("gap-benchmark", help="blinded self-check of the gap diagnosis")
     b.add_argument("--cases", type=int, default=40)
     b.add_argument("--seed", type=int, default=1)
-    b.add_argument("--config", choices=CONFIGS, help="default: pendulum, system, swing")
+    add_config_arg(b, required=False, help="default: pendulum, system, swing")
     b.add_argument("--duration", type=float, help="shorter trials for a quick look, s")
     b.add_argument("--out", help="write every case and the summary as JSON")
     b.set_defaults(func=_cmd_gap_benchmark)

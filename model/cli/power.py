@@ -1,4 +1,4 @@
-"""The ``ipwec bode`` and ``ipwec power`` commands, and the grid parser they share.
+"""The ``ipwec bode`` and ``ipwec power`` commands.
 
     ipwec bode --config C [--params P.json] [--fmin 0.05 --fmax 3 --n 400]
                [--out BODE.html] [--json BODE.json]
@@ -7,7 +7,8 @@
                  | --waves jonswap|pm --hs H --tp T --duration S [--seed N] --damping C)
                 --out POWER.json [--html POWER.html]
 
-GRID is ``lo:hi:n`` (numpy.linspace(lo, hi, n)) or a comma-separated list of numbers.
+GRID is ``lo:hi:n`` (numpy.linspace(lo, hi, n)) or a comma-separated list of numbers
+(:func:`model.data.grids.parse_grid`).
 """
 
 from __future__ import annotations
@@ -17,69 +18,24 @@ import sys
 
 import numpy as np
 
-from ..core.configs import CONFIGS
 from ..core.errors import IpwecError
+from ..data.grids import parse_grid
+from .common import add_config_arg, load_params, positive, progress_printer
 
-__all__ = ["add_power_commands", "parse_grid"]
-
-
-def parse_grid(text: str, name: str) -> np.ndarray:
-    """``lo:hi:n`` -> numpy.linspace(lo, hi, n); ``a,b,c`` -> [a, b, c] (floats).
-
-    Raises :class:`IpwecError` naming the option ``name`` (e.g. "--dampings") on bad text:
-    not numbers, non-finite values, n not a positive integer, or an empty list.
-    """
-    if text is None or not str(text).strip():
-        raise IpwecError(f"{name}: empty grid; give lo:hi:n or a comma-separated list")
-    s = str(text).strip()
-
-    def num(tok: str, what: str) -> float:
-        try:
-            v = float(tok)
-        except ValueError:
-            raise IpwecError(f"{name}: {what} {tok.strip()!r} in {s!r} is not a number; "
-                             f"expected lo:hi:n or a comma-separated list") from None
-        if not math.isfinite(v):
-            raise IpwecError(f"{name}: {what} {tok.strip()!r} in {s!r} is not finite")
-        return v
-
-    if ":" in s:
-        parts = s.split(":")
-        if len(parts) != 3:
-            raise IpwecError(f"{name}: {s!r} must be lo:hi:n (three fields), got "
-                             f"{len(parts)} fields")
-        lo, hi = num(parts[0], "lo"), num(parts[1], "hi")
-        n = num(parts[2], "n")
-        if n != int(n) or n < 1:
-            raise IpwecError(f"{name}: n = {parts[2].strip()!r} in {s!r} must be a positive "
-                             f"integer")
-        if int(n) > 1_000_000:
-            raise IpwecError(f"{name}: n = {int(n)} points is too many")
-        return np.linspace(lo, hi, int(n))
-    toks = [t for t in s.split(",")]
-    if any(not t.strip() for t in toks):
-        raise IpwecError(f"{name}: empty entry in the list {s!r}")
-    return np.array([num(t, "value") for t in toks])
-
-
-def _positive(value, option: str) -> float:
-    if value is None or not (math.isfinite(value) and value > 0):
-        raise IpwecError(f"{option} must be a positive number, got {value!r}")
-    return float(value)
+__all__ = ["add_power_commands"]
 
 
 def _cmd_bode(args) -> int:
     from ..reports.bode import bode_data, bode_figure, write_figures_html
-    from .main import _load_params
     from ..reports.result import dump_json
 
-    fmin = _positive(args.fmin, "--fmin")
-    fmax = _positive(args.fmax, "--fmax")
+    fmin = positive(args.fmin, "--fmin")
+    fmax = positive(args.fmax, "--fmax")
     if not fmax > fmin:
         raise IpwecError(f"--fmax ({fmax:g} Hz) must be above --fmin ({fmin:g} Hz)")
     if args.n < 2:
         raise IpwecError(f"--n must be at least 2 frequencies, got {args.n}")
-    params = _load_params(args.config, args.params)
+    params = load_params(args.config, args.params)
     freqs = np.logspace(np.log10(fmin), np.log10(fmax), args.n)
     data = bode_data(args.config, params, freqs)
     print(f"{args.config}: LTI model at the zero-input rest state (Coulomb terms dropped)")
@@ -117,13 +73,9 @@ def _check_power_config(config: str) -> None:
                          "from. Use --config system")
 
 
-def _cmd_power(args) -> int:
-    from .main import _load_params, _progress_printer
-    from ..reports.result import dump_json
-
-    _check_power_config(args.config)
-    waves = args.waves is not None
-    if waves:
+def _check_power_form(args) -> None:
+    """The options of one form only: the power map or the --waves record."""
+    if args.waves is not None:
         extra = [_opt(o) for o in _MAP_OPTS if getattr(args, o) is not None]
         if extra:
             raise IpwecError(f"power: {', '.join(extra)} belong(s) to the power-map form; "
@@ -131,21 +83,34 @@ def _cmd_power(args) -> int:
         missing = [_opt(o) for o in _WAVE_OPTS if getattr(args, o) is None]
         if missing:
             raise IpwecError(f"power --waves {args.waves}: {', '.join(missing)} required")
-    else:
-        extra = [_opt(o) for o in _WAVE_OPTS if getattr(args, o) is not None]
-        if extra:
-            raise IpwecError(f"power: {', '.join(extra)} belong(s) to the --waves form; "
-                             f"a power map takes --dampings --frequencies --amplitude")
-        missing = [_opt(o) for o in _MAP_OPTS if getattr(args, o) is None]
-        if missing:
-            raise IpwecError(f"power: {', '.join(missing)} required for a power map "
-                             f"(or use --waves jonswap|pm ...)")
-    dt = _positive(args.dt, "--dt")
+        return
+    extra = [_opt(o) for o in _WAVE_OPTS if getattr(args, o) is not None]
+    if extra:
+        raise IpwecError(f"power: {', '.join(extra)} belong(s) to the --waves form; "
+                         f"a power map takes --dampings --frequencies --amplitude")
+    missing = [_opt(o) for o in _MAP_OPTS if getattr(args, o) is None]
+    if missing:
+        raise IpwecError(f"power: {', '.join(missing)} required for a power map "
+                         f"(or use --waves jonswap|pm ...)")
+
+
+def _cmd_power(args) -> int:
+    from ..reports.result import dump_json
+
+    _check_power_config(args.config)
+    _check_power_form(args)
+    dt = positive(args.dt, "--dt")
     if args.settle is not None and not (math.isfinite(args.settle) and args.settle >= 0):
         raise IpwecError(f"--settle must be >= 0 s, got {args.settle!r}")
-    params = _load_params(args.config, args.params)
-    if waves:
+    params = load_params(args.config, args.params)
+    if args.waves is not None:
         return _power_waves(args, params, dt, dump_json)
+    return _power_map(args, params, dt, dump_json)
+
+
+def _power_map(args, params, dt, dump_json) -> int:
+    from ..analysis.power import map_document, power_map
+
     dampings = parse_grid(args.dampings, "--dampings")
     if np.any(dampings < 0):
         raise IpwecError(f"--dampings must be >= 0 N m s/rad (passive dampers), got "
@@ -157,13 +122,11 @@ def _cmd_power(args) -> int:
         raise IpwecError(f"--amplitude must be finite, got {args.amplitude!r}")
     if args.periods < 1:
         raise IpwecError(f"--periods must be at least 1, got {args.periods}")
-    from ..analysis.power import map_document, power_map
-
     print(f"power map: {dampings.size} dampings x {freqs.size} frequencies, tau_swing sine "
           f"{args.amplitude:g} N m, {args.config} nonlinear", file=sys.stderr)
     res = power_map(args.config, params, dampings, freqs, amplitude=args.amplitude,
                     periods=args.periods, settle_s=args.settle, dt=dt,
-                    progress=_progress_printer())
+                    progress=progress_printer())
     doc = map_document(res)
     dump_json(args.out, doc)
     lo = res["linear_optimum"]
@@ -189,9 +152,9 @@ def _power_waves(args, params, dt, dump_json) -> int:
 
     if args.damping < 0 or not math.isfinite(args.damping):
         raise IpwecError(f"--damping must be >= 0 N m s/rad, got {args.damping!r}")
-    hs = _positive(args.hs, "--hs")
-    tp = _positive(args.tp, "--tp")
-    duration = _positive(args.duration, "--duration")
+    hs = positive(args.hs, "--hs")
+    tp = positive(args.tp, "--tp")
+    duration = positive(args.duration, "--duration")
     gain = DEFAULT_GAIN if args.gain is None else args.gain
     if not math.isfinite(gain):
         raise IpwecError(f"--gain must be finite, got {gain!r}")
@@ -232,8 +195,9 @@ def _power_waves(args, params, dt, dump_json) -> int:
 
 
 def add_power_commands(sub) -> None:
+    """The bode and power sub-commands."""
     b = sub.add_parser("bode", help="Bode plot and natural frequencies of the LTI model")
-    b.add_argument("--config", required=True, choices=CONFIGS)
+    add_config_arg(b, help=None)
     b.add_argument("--params", help="parameter JSON (default: the paper's estimates)")
     b.add_argument("--fmin", type=float, default=0.05, help="lowest frequency, Hz")
     b.add_argument("--fmax", type=float, default=3.0, help="highest frequency, Hz")
@@ -243,8 +207,7 @@ def add_power_commands(sub) -> None:
     b.set_defaults(func=_cmd_bode)
 
     p = sub.add_parser("power", help="power absorbed by a damper PTO (map or irregular waves)")
-    p.add_argument("--config", required=True, choices=CONFIGS,
-                   help="rig configuration (only system has a drive and a generator)")
+    add_config_arg(p, help="rig configuration (only system has a drive and a generator)")
     p.add_argument("--params", help="parameter JSON (default: the paper's estimates)")
     p.add_argument("--dampings", help="map: PTO dampings c, N m s/rad (lo:hi:n or a,b,c)")
     p.add_argument("--frequencies", help="map: drive frequencies, Hz (lo:hi:n or a,b,c)")

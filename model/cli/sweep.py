@@ -6,23 +6,23 @@ import sys
 
 import numpy as np
 
-from ..core.configs import CONFIGS
 from ..core.errors import IpwecError
+from ..data.grids import parse_grid
+from .common import (add_config_arg, add_scheduler_arg, executor_from_args, load_params,
+                     progress_printer)
 
-__all__ = ["add_sweep_command"]
+__all__ = ["add_sweep_commands"]
 
 #: largest grid the command accepts (amplitudes x frequencies)
 MAX_POINTS = 10_000
 
 
 def _cmd_sweep(args) -> int:
-    from .main import _load_params, _progress_printer, executor_from_args
-    from .power import parse_grid
     from ..reports.result import dump_json
     from ..analysis.sweep import DEFAULT_GRID, DEFAULT_INPUT, sweep
     from ..reports.sweep import write_sweep_html
 
-    params = _load_params(args.config, args.params)
+    params = load_params(args.config, args.params)
     inp = args.input or DEFAULT_INPUT[args.config]
     (a0, a1), (f0, f1) = DEFAULT_GRID.get(inp, DEFAULT_GRID["tau_swing"])
     amps = parse_grid(args.amplitudes or f"{a0}:{a1}:20", "--amplitudes")
@@ -35,7 +35,7 @@ def _cmd_sweep(args) -> int:
     ex = executor_from_args(args)
     try:
         res = sweep(args.config, params, amps, freqs, input=inp, tol=args.tol,
-                    max_time=args.max_time, progress=_progress_printer(), executor=ex)
+                    max_time=args.max_time, progress=progress_printer(), executor=ex)
     finally:
         ex.close()
     doc = res.to_dict()
@@ -59,9 +59,10 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
-def add_sweep_command(sub) -> None:
+def add_sweep_commands(sub) -> None:
+    """The sweep sub-command."""
     s = sub.add_parser("sweep", help="RMSE / fit / THD maps of linear vs nonlinear")
-    s.add_argument("--config", required=True, choices=CONFIGS)
+    add_config_arg(s, help=None)
     s.add_argument("--input", choices=("tau_swing", "tau_gen"),
                    help="driven input (default: tau_swing, or tau_gen for pendulum)")
     s.add_argument("--amplitudes", help="N m: lo:hi:n or a,b,c (default: 20 over the "
@@ -74,6 +75,5 @@ def add_sweep_command(sub) -> None:
                    help="give up on steady state after this many seconds simulated")
     s.add_argument("--out", required=True, help="SWEEP.json")
     s.add_argument("--html", help="also write the heatmaps as HTML")
-    from .main import add_scheduler_arg
     add_scheduler_arg(s)
     s.set_defaults(func=_cmd_sweep)

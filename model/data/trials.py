@@ -198,25 +198,55 @@ def read_trial(source, *, config: str | None = None, mapping: Mapping | None = N
 
     ``config`` checks that the file has what that configuration needs (and agrees with a
     ``# config:`` metadata line); ``require_outputs=False`` accepts input-only files.
-    Raises :class:`TrialError` naming the column and row of the problem.
+    Columns come back in SI units on a uniform time grid (irregular sampling is resampled,
+    with a warning). Raises :class:`TrialError` naming the column and row of the problem.
     """
     if config is not None:
         check_config(config)
     text, label = _read_text(source)
     lines = text.splitlines()
-    meta, n_meta = {}, 0
-    for line in lines:
-        if line.startswith("#"):
-            n_meta += 1
-            body = line[1:].strip()
-            if ":" in body:
-                k, v = body.split(":", 1)
-                meta[k.strip()] = v.strip()
-        else:
-            break
+    meta, n_meta = _read_metadata(lines)
     if n_meta >= len(lines) or not lines[n_meta].strip():
         raise TrialError(f"{label}: no header row after the metadata lines")
-    file_config = meta.get("config")
+    cfg = _trial_config(meta.get("config"), config)
+    df = _read_table(lines[n_meta:], label)
+    header_line = n_meta + 1  # file line of the header; data row i is on line header_line + i
+    chosen, ignored = _choose_columns([str(c) for c in df.columns], _parse_mapping(mapping),
+                                      label)
+    warnings: list[str] = []
+    if ignored:
+        warnings.append(f"ignored column(s) not in the trial format: {', '.join(ignored)}")
+    if cfg is not None:
+        warnings += _check_needed_columns(chosen, cfg, require_outputs)
+    data = {role: _column_si(df[col], role, col, unit, header_line)
+            for role, (col, unit) in chosen.items()}
+    t = data.pop("t")
+    t, data, resampled = _uniform_grid(t, data, chosen["t"][0], header_line)
+    if resampled:
+        warnings.append(resampled)
+    return Trial(t=t, columns=data, metadata=meta, warnings=tuple(warnings), config=cfg,
+                 source=label)
+
+
+def _read_metadata(lines: list[str]) -> tuple[dict[str, str], int]:
+    """The leading ``# key: value`` lines as a dict, and how many comment lines lead."""
+    meta, n_meta = {}, 0
+    for line in lines:
+        if not line.startswith("#"):
+            break
+        n_meta += 1
+        body = line[1:].strip()
+        if ":" in body:
+            k, v = body.split(":", 1)
+            meta[k.strip()] = v.strip()
+    return meta, n_meta
+
+
+def _trial_config(file_config: str | None, config: str | None) -> str | None:
+    """The trial's configuration: the one asked for, else the file's ``# config:`` line.
+
+    Raises TrialError if the file names an unknown configuration or another one than asked.
+    """
     if file_config is not None and file_config not in ("swing", "pendulum", "system"):
         raise TrialError(f"metadata 'config: {file_config}' is not one of swing, pendulum, "
                          "system", column="config")
@@ -225,33 +255,38 @@ def read_trial(source, *, config: str | None = None, mapping: Mapping | None = N
             f"this is a {file_config!r} trial (metadata 'config: {file_config}'), but config "
             f"{config!r} was asked; pick config {file_config!r} or another file",
             column="config")
-    cfg = config or file_config
+    return config or file_config
+
+
+def _read_table(lines: list[str], label: str) -> pd.DataFrame:
+    """The header and data rows as a DataFrame of at least 2 rows."""
     try:
-        df = pd.read_csv(io.StringIO("\n".join(lines[n_meta:])), skip_blank_lines=True)
+        df = pd.read_csv(io.StringIO("\n".join(lines)), skip_blank_lines=True)
     except pd.errors.ParserError as exc:
         raise TrialError(f"{label}: not a well-formed CSV ({exc})") from None
     except pd.errors.EmptyDataError:
         raise TrialError(f"{label}: the file is empty") from None
     if len(df) < 2:
         raise TrialError(f"{label}: needs at least 2 data rows, found {len(df)}")
-    header_line = n_meta + 1
+    return df
 
-    # which file column serves which role, in which unit
-    maps = _parse_mapping(mapping)
-    headers = [str(c) for c in df.columns]
+
+def _choose_columns(headers: list[str], maps: dict[str, tuple[str, str | None]],
+                    label: str) -> tuple[dict[str, tuple[str, str | None]], list[str]]:
+    """Which file column serves which role, in which unit: {role: (column, unit)}, and
+    the columns no role uses. The mapping comes first, then headers named after a role."""
     dup = sorted({h for h in headers if headers.count(h) > 1})
     if dup:
         raise TrialError(f"column {dup[0]!r} appears more than once in the header",
                          column=dup[0])
     chosen: dict[str, tuple[str, str | None]] = {}
-    ignored = []
-    if maps:
-        for role, (col, unit) in maps.items():
-            if col not in headers:
-                raise TrialError(f"mapping for {role}: column {col!r} is not in the file; "
-                                 f"columns are {', '.join(headers)}", column=col)
-            chosen[role] = (col, unit)
+    for role, (col, unit) in maps.items():
+        if col not in headers:
+            raise TrialError(f"mapping for {role}: column {col!r} is not in the file; "
+                             f"columns are {', '.join(headers)}", column=col)
+        chosen[role] = (col, unit)
     used = {c for c, _ in chosen.values()}
+    ignored = []
     for h in headers:
         if h in used:
             continue
@@ -267,92 +302,103 @@ def read_trial(source, *, config: str | None = None, mapping: Mapping | None = N
         raise TrialError(
             f"{label}: no time column 't'; columns are {', '.join(headers)}. Name it t "
             "(or t[ms]) or pass a column mapping", column="t")
-    warnings: list[str] = []
-    if ignored:
-        warnings.append(f"ignored column(s) not in the trial format: {', '.join(ignored)}")
+    return chosen, ignored
 
-    # what the configuration needs
-    if cfg is not None:
-        needed = list(MEASURED[cfg]) if require_outputs else []
-        needed = [c for c in needed if not c.startswith("omega")]
-        missing = [c for c in needed if c not in chosen]
-        if missing:
-            others = [c for c in chosen if c.startswith("theta")]
-            hint = ""
-            if others:
-                guess = "swing" if others == ["theta_swing"] else (
-                    "pendulum" if others == ["theta_rel"] else "system")
-                hint = f"; the file has {', '.join(others)}: is it a {guess!r} trial?"
-            raise TrialError(f"column {missing[0]} is required for config {cfg!r} but "
-                             f"missing{hint}", column=missing[0])
-        for role in INPUTS[cfg]:
-            if role not in chosen:
-                warnings.append(f"no {role} column: taken as zero")
 
-    data: dict[str, np.ndarray] = {}
-    for role, (col, unit) in chosen.items():
-        factor = _factor(role, unit, col)
-        col_data = df[col]
-        if not pd.api.types.is_numeric_dtype(col_data):  # a cell is not a number: find it
-            raw = col_data.astype(str).str.strip()
-            num = pd.to_numeric(raw, errors="coerce")
-            bad_text = (num.isna() & (raw != "") & (raw.str.lower() != "nan")).to_numpy()
-            if bad_text.any():
-                i = int(np.argmax(bad_text))
-                raise TrialError(
-                    f"column {col!r} has non-numeric value {raw.iloc[i]!r} at row {i + 1} "
-                    f"(file line {header_line + i + 1})", column=col, row=i + 1)
-            col_data = num
-        vals = col_data.to_numpy(dtype=float)
-        bad = ~np.isfinite(vals)
-        if bad.any():
-            idx = np.flatnonzero(bad)
+def _check_needed_columns(chosen: Mapping[str, tuple], cfg: str,
+                          require_outputs: bool) -> list[str]:
+    """Refuse a trial without the angles ``cfg`` measures (when outputs are required);
+    return a warning per absent input, which is taken as zero."""
+    needed = list(MEASURED[cfg]) if require_outputs else []
+    needed = [c for c in needed if not c.startswith("omega")]
+    missing = [c for c in needed if c not in chosen]
+    if missing:
+        others = [c for c in chosen if c.startswith("theta")]
+        hint = ""
+        if others:
+            guess = "swing" if others == ["theta_swing"] else (
+                "pendulum" if others == ["theta_rel"] else "system")
+            hint = f"; the file has {', '.join(others)}: is it a {guess!r} trial?"
+        raise TrialError(f"column {missing[0]} is required for config {cfg!r} but "
+                         f"missing{hint}", column=missing[0])
+    return [f"no {role} column: taken as zero" for role in INPUTS[cfg] if role not in chosen]
+
+
+def _column_si(col_data: pd.Series, role: str, col: str, unit: str | None,
+               header_line: int) -> np.ndarray:
+    """One column in SI units, refused if a cell is not a finite number or the values are
+    implausible for the quantity (the likely unit mistake is named)."""
+    factor = _factor(role, unit, col)
+    if not pd.api.types.is_numeric_dtype(col_data):  # a cell is not a number: find it
+        raw = col_data.astype(str).str.strip()
+        num = pd.to_numeric(raw, errors="coerce")
+        bad_text = (num.isna() & (raw != "") & (raw.str.lower() != "nan")).to_numpy()
+        if bad_text.any():
+            i = int(np.argmax(bad_text))
             raise TrialError(
-                f"column {col!r} has NaN/inf or empty cells at {_row_ranges(idx)} (file line "
-                f"{header_line + idx[0] + 1}); remove or fill those rows",
-                column=col, row=int(idx[0] + 1))
-        q = ROLES[role]
-        if q in _PLAUSIBLE:
-            lim, likely = _PLAUSIBLE[q]
-            peak = np.max(np.abs(vals * factor))
-            if peak > lim:
-                i = int(np.argmax(np.abs(vals)))
-                raise TrialError(
-                    f"column {col!r} reaches {vals[i]:g} {unit or SI_UNIT[q]} at row {i + 1}, "
-                    f"implausible for {q} in {unit or SI_UNIT[q]} (limit {lim:g} "
-                    f"{SI_UNIT[q]}); if it is in {likely}, name the column {role}[{likely}]",
-                    column=col, row=i + 1)
-        data[role] = vals * factor
+                f"column {col!r} has non-numeric value {raw.iloc[i]!r} at row {i + 1} "
+                f"(file line {header_line + i + 1})", column=col, row=i + 1)
+        col_data = num
+    vals = col_data.to_numpy(dtype=float)
+    bad = ~np.isfinite(vals)
+    if bad.any():
+        idx = np.flatnonzero(bad)
+        raise TrialError(
+            f"column {col!r} has NaN/inf or empty cells at {_row_ranges(idx)} (file line "
+            f"{header_line + idx[0] + 1}); remove or fill those rows",
+            column=col, row=int(idx[0] + 1))
+    q = ROLES[role]
+    if q in _PLAUSIBLE:
+        lim, likely = _PLAUSIBLE[q]
+        peak = np.max(np.abs(vals * factor))
+        if peak > lim:
+            i = int(np.argmax(np.abs(vals)))
+            raise TrialError(
+                f"column {col!r} reaches {vals[i]:g} {unit or SI_UNIT[q]} at row {i + 1}, "
+                f"implausible for {q} in {unit or SI_UNIT[q]} (limit {lim:g} "
+                f"{SI_UNIT[q]}); if it is in {likely}, name the column {role}[{likely}]",
+                column=col, row=i + 1)
+    return vals * factor
 
-    t = data.pop("t")
+
+def _uniform_grid(t: np.ndarray, data: dict[str, np.ndarray], t_col: str,
+                  header_line: int) -> tuple[np.ndarray, dict[str, np.ndarray], str | None]:
+    """The samples on a uniform time grid of the median step, s, and the warning of a
+    resampling (None when the steps were regular to 1 %).
+
+    Raises TrialError where time repeats or goes backwards, or if the median step is
+    0.5 s or more (t probably in ms).
+    """
     steps = np.diff(t)
     if (steps <= 0).any():
         i = int(np.argmax(steps <= 0)) + 1
         verb = "repeats" if steps[i - 1] == 0 else "goes backwards"
         raise TrialError(
             f"time {verb} at row {i + 1} (file line {header_line + i + 1}): t = {t[i]:g} s "
-            f"after {t[i - 1]:g} s; time must increase", column=chosen["t"][0], row=i + 1)
+            f"after {t[i - 1]:g} s; time must increase", column=t_col, row=i + 1)
     med = float(np.median(steps))
     if med >= 0.5:
         raise TrialError(
             f"median time step is {med:g} s, implausible for a 1 kHz bench record; if t is "
-            f"in ms name the column t[ms]", column=chosen["t"][0])
+            f"in ms name the column t[ms]", column=t_col)
     irregular = np.abs(steps - med) > _IRREGULAR_TOL * med
     if irregular.any():
-        idx = np.flatnonzero(irregular)
-        n_new = int(math.floor((t[-1] - t[0]) / med + 1e-9)) + 1
-        grid = t[0] + med * np.arange(n_new)
-        where = _row_ranges(idx + 1)
-        warnings.append(
-            f"irregular sampling at {where} (t = {t[idx[0]]:.6g}-{t[idx[-1] + 1]:.6g} s, "
-            f"largest step {steps.max():g} s); resampled to the median interval {med:g} s by "
-            f"linear interpolation ({t.size} -> {n_new} samples)")
-        data = {k: np.interp(grid, t, v) for k, v in data.items()}
-        t = grid
-    else:
-        t = t[0] + med * np.arange(t.size) if np.max(np.abs(steps - med)) > 0 else t
-    return Trial(t=t, columns=data, metadata=meta, warnings=tuple(warnings), config=cfg,
-                 source=label)
+        return _resample(t, data, steps, med, np.flatnonzero(irregular))
+    t = t[0] + med * np.arange(t.size) if np.max(np.abs(steps - med)) > 0 else t
+    return t, data, None
+
+
+def _resample(t: np.ndarray, data: dict[str, np.ndarray], steps: np.ndarray, med: float,
+              idx: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
+    """Linear interpolation onto ``t[0] + med k``; ``idx``: the irregular steps."""
+    n_new = int(math.floor((t[-1] - t[0]) / med + 1e-9)) + 1
+    grid = t[0] + med * np.arange(n_new)
+    where = _row_ranges(idx + 1)
+    warning = (
+        f"irregular sampling at {where} (t = {t[idx[0]]:.6g}-{t[idx[-1] + 1]:.6g} s, "
+        f"largest step {steps.max():g} s); resampled to the median interval {med:g} s by "
+        f"linear interpolation ({t.size} -> {n_new} samples)")
+    return grid, {k: np.interp(grid, t, v) for k, v in data.items()}, warning
 
 
 def trial_from_arrays(t, columns: Mapping[str, np.ndarray], *, config: str | None = None,

@@ -27,6 +27,7 @@ from __future__ import annotations
 import os
 import time
 import uuid
+from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 from ..core.errors import ExecutorError
@@ -78,6 +79,30 @@ def _dask_task(fn, item, shared, event_name):
     return fn(item, shared, cancel)
 
 
+@dataclass
+class _DaskMap:
+    """The state of one :meth:`DaskExecutor.map`: per item its scattered input, future and
+    result; the items still pending; how often lost items were submitted again."""
+
+    fn: Callable
+    items: list
+    shared: object
+    label: str
+    event_name: str
+    key_prefix: str
+    shared_ref: object = None
+    futures: list = field(init=False)
+    item_refs: list = field(init=False)
+    results: list = field(init=False)
+    pending: set = field(init=False)
+    resubmits: int = 0
+
+    def __post_init__(self):
+        n = len(self.items)
+        self.futures, self.item_refs, self.results = [None] * n, [None] * n, [None] * n
+        self.pending = set(range(n))
+
+
 class DaskExecutor:
     """Tasks on a Dask cluster. ``address``: the scheduler, e.g. ``tcp://scheduler:8786``."""
 
@@ -121,92 +146,112 @@ class DaskExecutor:
         event_name = f"ipwec-cancel-{tag}"
         event = Event(event_name, client=self.client)
         safe = "".join(ch if ch.isalnum() else "-" for ch in label)[:40]
-        refs = {"shared": None}
-        futures, item_refs = [None] * n, [None] * n
-
-        def submit(indices, attempt):
-            self._wait_for_workers(label, cancel)
-            # the inputs go to the cluster as data, not inside the task graph (trials are
-            # large); scattered data dies with its worker, so a resubmission scatters again
-            if refs["shared"] is not None:
-                refs["shared"].release()
-            refs["shared"] = (self.client.scatter([shared], hash=False)[0]
-                              if shared is not None else None)
-            for i in indices:
-                if item_refs[i] is not None:
-                    item_refs[i].release()
-                item_refs[i] = self.client.scatter([items[i]], hash=False)[0]
-                futures[i] = self.client.submit(
-                    _dask_task, fn, item_refs[i], refs["shared"], event_name,
-                    key=f"ipwec-{safe}-{tag}-{i}-{attempt}", pure=False)
-
-        results, pending = [None] * n, set(range(n))
-        resubmits, done_before, no_worker_since = 0, -1, None
+        run = _DaskMap(fn=fn, items=items, shared=shared, label=label, event_name=event_name,
+                       key_prefix=f"ipwec-{safe}-{tag}")
         try:
-            submit(range(n), 0)
-            while pending:
-                lost = []
-                for i in sorted(pending):
-                    st = futures[i].status
-                    if st == "finished":
-                        try:
-                            results[i] = futures[i].result()
-                        except Exception:  # its result died with a worker: run it again
-                            lost.append(i)
-                            continue
-                        pending.discard(i)
-                        futures[i].release()
-                        item_refs[i].release()
-                        futures[i] = item_refs[i] = None
-                    elif st == "error":
-                        self._raise_task_error(futures[i], i, n, label)
-                    elif st in ("cancelled", "lost"):
-                        lost.append(i)
-                if lost:
-                    # a worker died holding this work's inputs: the scheduler cannot
-                    # recompute scattered data, so scatter and submit those items again
-                    if resubmits >= 2:
-                        raise ExecutorError(
-                            f"{label}: Dask workers holding the work died {resubmits + 1} "
-                            f"times; the job failed, resubmit it when the cluster at "
-                            f"{self.address} is healthy")
-                    resubmits += 1
-                    submit(lost, resubmits)
-                    continue
-                done = n - len(pending)
-                if done != done_before and progress is not None and pending:
-                    progress(done / n, f"{label} {done}/{n} (Dask)")
-                done_before = done
-                if not pending:
-                    break
-                if cancel is not None and cancel():
-                    event.set()
-                    self.client.cancel([futures[i] for i in pending])
-                    check_cancel(lambda: True)
-                if self._workers():
-                    no_worker_since = None
-                elif no_worker_since is None:
-                    no_worker_since = time.monotonic()
-                elif time.monotonic() - no_worker_since > self.no_worker_timeout:
-                    self.client.cancel([futures[i] for i in pending])
-                    raise self._no_workers(label)
-                time.sleep(self.poll_s)
+            self._submit(run, range(n), 0, cancel)
+            self._wait(run, event, progress, cancel)
         finally:
-            started = any(f is not None for f in futures)
-            for f in futures + item_refs + [refs["shared"]]:
-                if f is not None:
-                    f.release()
-            try:
-                if pending and started:  # cancelled or failed: running tasks stop at their
-                    # next check
-                    event.set()  # (and it stays set for them to read)
-                else:  # nothing runs any more: drop the event from the scheduler
-                    event.clear()
-            except Exception:  # the scheduler may be gone; nothing to stop or clean up then
-                pass
+            self._release(run, event)
         if progress is not None:
             progress(1.0, f"{label} {n}/{n} (Dask)")
-        return results
+        return run.results
+
+    def _submit(self, run: _DaskMap, indices, attempt: int, cancel) -> None:
+        """Scatter the inputs and submit the items ``indices`` (attempt 0, then 1, 2)."""
+        self._wait_for_workers(run.label, cancel)
+        # the inputs go to the cluster as data, not inside the task graph (trials are
+        # large); scattered data dies with its worker, so a resubmission scatters again
+        if run.shared_ref is not None:
+            run.shared_ref.release()
+        run.shared_ref = (self.client.scatter([run.shared], hash=False)[0]
+                          if run.shared is not None else None)
+        for i in indices:
+            if run.item_refs[i] is not None:
+                run.item_refs[i].release()
+            run.item_refs[i] = self.client.scatter([run.items[i]], hash=False)[0]
+            run.futures[i] = self.client.submit(
+                _dask_task, run.fn, run.item_refs[i], run.shared_ref, run.event_name,
+                key=f"{run.key_prefix}-{i}-{attempt}", pure=False)
+
+    def _wait(self, run: _DaskMap, event, progress, cancel) -> None:
+        """Poll until every item has its result; resubmit lost items, honour a cancel,
+        fail when no worker has been connected for ``no_worker_timeout`` s."""
+        n = len(run.items)
+        done_before, no_worker_since = -1, None
+        while run.pending:
+            lost = self._collect(run)
+            if lost:
+                # a worker died holding this work's inputs: the scheduler cannot
+                # recompute scattered data, so scatter and submit those items again
+                if run.resubmits >= 2:
+                    raise ExecutorError(
+                        f"{run.label}: Dask workers holding the work died "
+                        f"{run.resubmits + 1} times; the job failed, resubmit it when the "
+                        f"cluster at {self.address} is healthy")
+                run.resubmits += 1
+                self._submit(run, lost, run.resubmits, cancel)
+                continue
+            done = n - len(run.pending)
+            if done != done_before and progress is not None and run.pending:
+                progress(done / n, f"{run.label} {done}/{n} (Dask)")
+            done_before = done
+            if not run.pending:
+                break
+            if cancel is not None and cancel():
+                event.set()
+                self.client.cancel([run.futures[i] for i in run.pending])
+                check_cancel(lambda: True)
+            no_worker_since = self._check_workers(run, no_worker_since)
+            time.sleep(self.poll_s)
+
+    def _collect(self, run: _DaskMap) -> list[int]:
+        """Take the results of the finished items; return the items to run again."""
+        lost = []
+        for i in sorted(run.pending):
+            st = run.futures[i].status
+            if st == "finished":
+                try:
+                    run.results[i] = run.futures[i].result()
+                except Exception:  # its result died with a worker: run it again
+                    lost.append(i)
+                    continue
+                run.pending.discard(i)
+                run.futures[i].release()
+                run.item_refs[i].release()
+                run.futures[i] = run.item_refs[i] = None
+            elif st == "error":
+                self._raise_task_error(run.futures[i], i, len(run.items), run.label)
+            elif st in ("cancelled", "lost"):
+                lost.append(i)
+        return lost
+
+    def _check_workers(self, run: _DaskMap, no_worker_since: float | None) -> float | None:
+        """Since when (time.monotonic()) no worker is connected, None if one is; cancels
+        the pending tasks and raises ExecutorError past ``no_worker_timeout``."""
+        if self._workers():
+            return None
+        if no_worker_since is None:
+            return time.monotonic()
+        if time.monotonic() - no_worker_since > self.no_worker_timeout:
+            self.client.cancel([run.futures[i] for i in run.pending])
+            raise self._no_workers(run.label)
+        return no_worker_since
+
+    def _release(self, run: _DaskMap, event) -> None:
+        """Drop the futures and scattered data; tell still-running tasks to stop."""
+        started = any(f is not None for f in run.futures)
+        for f in run.futures + run.item_refs + [run.shared_ref]:
+            if f is not None:
+                f.release()
+        try:
+            if run.pending and started:  # cancelled or failed: running tasks stop at their
+                # next check
+                event.set()  # (and it stays set for them to read)
+            else:  # nothing runs any more: drop the event from the scheduler
+                event.clear()
+        except Exception:  # the scheduler may be gone; nothing to stop or clean up then
+            pass
 
     def _no_workers(self, label) -> ExecutorError:
         return ExecutorError(

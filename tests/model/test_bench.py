@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import model
-from model.data.bench import SensorModel, bench_trials, emulate, protocol_inputs, write_bench
+from model.data.bench import SensorModel, emulate, protocol_inputs, write_bench
 from model.core.effects import Effect
 
 
@@ -25,23 +25,22 @@ def test_sensor_model_quantises_angles_and_adds_noise():
     assert np.std(dtau) == pytest.approx(s.torque_noise_swing, rel=0.05)
 
 
-def test_protocol_trials():
+def test_protocol_trials(bench):
     sets = protocol_inputs("swing", seed=2, duration=50.0)
     (n1, a, _), (n2, b, _), (n3, a5, _), (n4, b3, _) = sets
     assert (n1, n4) == ("train_1", "validation")
     np.testing.assert_allclose(a5["tau_swing"], 1.25 * a["tau_swing"])
     np.testing.assert_allclose(b3["tau_swing"], 0.75 * b["tau_swing"])
     assert np.corrcoef(a["tau_swing"], b["tau_swing"])[0, 1] < 0.5
-    trials = bench_trials("pendulum", duration=40.0)
+    trials = bench("pendulum", duration=40.0)
     for tr in trials.values():
         assert abs(tr.get("tau_gen").mean()) < 0.01  # zero-mean generator torque
         thm = 0.7 * tr.get("theta_rel") - model.default_params("pendulum")["theta_s"]
         assert np.max(np.abs(thm)) < np.deg2rad(45.0)  # spring kept in its linear range
 
 
-def test_write_bench_files_and_truth(tmp_path):
-    p = model.default_params("pendulum").replace(
-        effects=[Effect("quadratic_drag", "pendulum", {"c_q": 0.05})])
+def test_write_bench_files_and_truth(tmp_path, drag_params):
+    p = drag_params
     paths = write_bench(tmp_path, "pendulum", p, seed=4, duration=20.0)
     assert sorted(x.name for x in paths.values()) == [
         "train_1.csv", "train_2.csv", "train_3.csv", "truth.json", "validation.csv"]

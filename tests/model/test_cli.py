@@ -6,8 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import model
 from model import read_trial
 from model.cli.main import main
+from model.cli.simulate import DEFAULT_RMS
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -18,11 +20,15 @@ def test_signal_then_simulate_round_trip(tmp_path, capsys):
                  "1", "--out", str(sig)]) == 0
     tr = read_trial(sig, config="system", require_outputs=False)
     assert tr.n == 20_000 and tr.has("tau_swing") and tr.has("tau_gen")
+    for role in ("tau_swing", "tau_gen"):  # one whole period: the RMS asked for, exactly
+        assert np.sqrt(np.mean(tr.get(role) ** 2)) == pytest.approx(DEFAULT_RMS[role])
     out = tmp_path / "sim.csv"
     assert main(["simulate", "--config", "system", "--trial", str(sig), "--out", str(out)]) == 0
     res = read_trial(out, config="system")
     assert res.metadata["x0"] == "equilibrium"  # input-only trial: SPEC fallback
-    assert np.ptp(res.get("theta_rel")) > 0
+    eq = model.equilibrium("system", model.default_params("system"))
+    assert res.get("theta_swing")[0] == pytest.approx(eq[0], abs=1e-12)
+    assert res.get("theta_rel")[0] == pytest.approx(eq[1], abs=1e-12)
     # simulating the simulated file from its first sample reproduces it
     both = tmp_path / "both.csv"
     tr2 = tmp_path / "trial.csv"
@@ -35,23 +41,29 @@ def test_signal_then_simulate_round_trip(tmp_path, capsys):
     assert len(fits) == 4 and min(fits) > 99.99
 
 
-def test_modes_json(capsys):
-    assert main(["modes", "--config", "pendulum", "--json"]) == 0
+def test_modes_json_is_the_model_s_modes_and_equilibrium(write_file, capsys):
+    base_p = model.default_params("pendulum")
+    p = base_p.replace(b_rel=2 * base_p["b_rel"])
+    path = write_file("p.json", p.to_json())
+    assert main(["modes", "--config", "pendulum", "--params", str(path), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     (m,) = data["modes"]
-    assert 0.1 < m["natural_frequency_hz"] < 2 and 0 < m["damping_ratio"] < 1
-    assert "theta_rel" in data["equilibrium_rad"]
+    (ref,) = model.modes("pendulum", p)
+    assert m["natural_frequency_hz"] == pytest.approx(ref["natural_frequency_hz"], rel=1e-12)
+    assert m["damping_ratio"] == pytest.approx(ref["damping_ratio"], rel=1e-12)
+    (base,) = model.modes("pendulum", base_p)
+    assert m["damping_ratio"] > 1.5 * base["damping_ratio"]  # the file's b_rel was used
+    assert data["equilibrium_rad"] == {
+        "theta_rel": pytest.approx(model.equilibrium("pendulum", p)[1], abs=1e-12)}
 
 
-def test_errors_exit_2_with_a_message(tmp_path, capsys):
-    bad = tmp_path / "bad.csv"
-    bad.write_text("t,tau_gen,theta_rel\n0,0,0\n0.001,0,nan\n")
+def test_errors_exit_2_with_a_message(tmp_path, write_file, capsys):
+    bad = write_file("bad.csv", "t,tau_gen,theta_rel\n0,0,0\n0.001,0,nan\n")
     assert main(["simulate", "--config", "pendulum", "--trial", str(bad), "--out",
                  str(tmp_path / "o.csv")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "theta_rel" in err and "row 2" in err
-    p = tmp_path / "p.json"
-    p.write_text(json.dumps({"m_2": -3}))
+    p = write_file("p.json", json.dumps({"m_2": -3}))
     assert main(["modes", "--config", "pendulum", "--params", str(p)]) == 2
     assert "m_2" in capsys.readouterr().err
 
@@ -66,12 +78,22 @@ def test_ci_runs_the_readme_test_command():
     assert test_cmd in ci
 
 
-def test_bench_then_identify(tmp_path, capsys):
-    d = tmp_path / "bench"
-    assert main(["bench", "--config", "pendulum", "--duration", "40", "--seed", "3",
-                 "--effect", "quadratic_drag:pendulum:c_q=0.01", "--out-dir", str(d)]) == 0
-    truth = json.loads((d / "truth.json").read_text())
-    assert truth["effects"][0]["effect"] == "quadratic_drag"
+def test_bench_writes_the_protocol_and_its_truth(pendulum_bench, bench):
+    run = pendulum_bench
+    truth = json.loads((run.dir / "truth.json").read_text())
+    assert truth["effects"] == [{"effect": "quadratic_drag", "location": "pendulum",
+                                 "params": {"c_q": 0.01}}]
+    assert model.ParamSet.from_dict(truth["params"]) == run.truth
+    emulated = bench("pendulum", run.truth, seed=run.seed, duration=run.duration)
+    for name, tr in emulated.items():  # the files are those trials, to the printed digit
+        got = read_trial(run.dir / f"{name}.csv", config="pendulum")
+        assert got.n == tr.n == 40_000
+        for ch, v in tr.columns.items():
+            np.testing.assert_allclose(got.get(ch), v, rtol=1e-12, atol=1e-15, err_msg=ch)
+
+
+def test_identify_from_bench_files(pendulum_bench, tmp_path, capsys):
+    d = pendulum_bench.dir
     out = tmp_path / "result.json"
     assert main(["identify", "--config", "pendulum", "--train", str(d / "train_1.csv"),
                  str(d / "train_2.csv"), "--validate", str(d / "validation.csv"),
@@ -79,11 +101,20 @@ def test_bench_then_identify(tmp_path, capsys):
     doc = json.loads(out.read_text())
     for key in ("estimates", "table", "fit", "rmse", "warnings", "method", "elapsed_s"):
         assert key in doc
-    assert len(doc["fit"]["train"]) == 2 and len(doc["fit"]["validation"]) == 1
+    assert [r["trial"] for r in doc["fit"]["train"]] == ["train_1", "train_2"]
+    assert [r["trial"] for r in doc["fit"]["validation"]] == ["validation"]
     v = doc["fit"]["validation"][0]
     assert set(v["nonlinear"]) == {"theta_rel", "omega_rel"} and "linear" in v
-    row = {r["name"]: r for r in doc["table"]}["J_2"]
-    assert row["free"] and row["ci95"][0] < row["estimate"] < row["ci95"][1]
+    assert min(v["nonlinear"].values()) > 85.0
+    rows = {r["name"]: r for r in doc["table"]}
+    assert {n for n, r in rows.items() if r["free"]} == {"J_2", "b_rel", "mu_2"}
+    start, truth = model.initial_params("pendulum"), model.default_params("pendulum")
+    for name in ("m_2", "r_2", "k_backlash"):  # held at the start (the paper's initial values)
+        assert rows[name]["estimate"] == start[name]
+    for name in ("J_2", "mu_2"):  # moved from the start toward the truth
+        assert abs(rows[name]["estimate"] - truth[name]) < abs(start[name] - truth[name])
+    # the unmodelled quadratic drag shows up as extra viscous damping
+    assert rows["b_rel"]["estimate"] > truth["b_rel"]
     assert "%" in capsys.readouterr().err  # progress was shown
 
 

@@ -73,8 +73,11 @@ def test_unknown_name_and_bad_bounds():
 
 
 def test_widened_bounds_admit_a_value():
+    with pytest.raises(ParameterError, match="outside its bounds"):
+        default_params("pendulum").replace(m_2=20.0)  # the default bounds refuse it
     p = default_params("pendulum").replace(m_2=20.0, bounds={"m_2": (1.0, 30.0)})
-    assert p["m_2"] == 20.0
+    assert p["m_2"] == 20.0 and p.bounds["m_2"] == (1.0, 30.0)
+    assert ParamSet.from_dict(p.to_dict()) == p  # and the widened set round-trips
 
 
 def test_param_json_is_valid_json_with_units():

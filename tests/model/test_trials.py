@@ -4,20 +4,6 @@ import pytest
 from model import TrialError, read_trial, trial_from_arrays, write_trial
 
 
-def _csv(header, rows, meta=()):
-    lines = [f"# {m}" for m in meta] + [",".join(header)]
-    lines += [",".join(str(v) for v in r) for r in rows]
-    return "\n".join(lines) + "\n"
-
-
-def _rows(n=50, dt=0.001):
-    t = np.arange(n) * dt
-    return [(ti, 0.1 * np.sin(ti), 0.01 * ti, 0.02) for ti in t]
-
-
-HEAD = ["t", "tau_gen", "theta_rel", "omega_rel"]
-
-
 def test_round_trip(tmp_path):
     t = np.arange(100) * 1e-3
     cols = {"tau_gen": np.sin(t), "theta_rel": 0.1 * t, "omega_rel": np.full(100, 0.1)}
@@ -31,8 +17,8 @@ def test_round_trip(tmp_path):
     assert tr.warnings == ()
 
 
-def test_unit_suffixes_convert_to_si():
-    text = _csv(["t[ms]", "tau_gen[mNm]", "theta_rel[deg]", "omega_rel[deg/s]"],
+def test_unit_suffixes_convert_to_si(csv_text):
+    text = csv_text(["t[ms]", "tau_gen[mNm]", "theta_rel[deg]", "omega_rel[deg/s]"],
                 [(0, 1000, 90, 180), (1, 2000, 45, 0), (2, 0, 0, 0)])
     tr = read_trial(text, config="pendulum")
     assert tr.dt == pytest.approx(1e-3)
@@ -41,8 +27,8 @@ def test_unit_suffixes_convert_to_si():
     assert tr.get("omega_rel")[0] == pytest.approx(np.pi)
 
 
-def test_column_mapping_and_ignored_columns():
-    text = _csv(["time_ms", "enc2", "torque", "extra"], [(0, 1.0, 0.5, 9), (1, 2.0, 0.5, 9), (2, 3.0, 0.5, 9)])
+def test_column_mapping_and_ignored_columns(csv_text):
+    text = csv_text(["time_ms", "enc2", "torque", "extra"], [(0, 1.0, 0.5, 9), (1, 2.0, 0.5, 9), (2, 3.0, 0.5, 9)])
     tr = read_trial(text, config="pendulum", mapping={
         "t": "time_ms[ms]", "theta_rel": {"column": "enc2", "unit": "deg"}, "tau_gen": "torque"})
     assert tr.get("theta_rel")[2] == pytest.approx(np.deg2rad(3.0))
@@ -54,18 +40,18 @@ def test_column_mapping_and_ignored_columns():
         read_trial(text, mapping={"angle": "enc2"})
 
 
-def test_absent_input_is_zero_with_a_warning():
-    text = _csv(["t", "theta_rel"], [(0, 0.0), (0.001, 0.1), (0.002, 0.2)])
+def test_absent_input_is_zero_with_a_warning(csv_text):
+    text = csv_text(["t", "theta_rel"], [(0, 0.0), (0.001, 0.1), (0.002, 0.2)])
     tr = read_trial(text, config="pendulum")
     assert not tr.get("tau_gen").any()
     assert any("no tau_gen column" in w for w in tr.warnings)
 
 
-def test_irregular_time_is_resampled_with_a_warning_that_says_where():
+def test_irregular_time_is_resampled_with_a_warning_that_says_where(pendulum_csv):
     t = np.arange(200) * 1e-3
     t[100:] += 0.0004  # one late sample shifts the rest
     rows = [(ti, 0.0, ti, 1.0) for ti in t]
-    tr = read_trial(_csv(HEAD, rows), config="pendulum")
+    tr = read_trial(pendulum_csv(rows), config="pendulum")
     assert np.allclose(np.diff(tr.t), 1e-3)
     (w,) = [w for w in tr.warnings if "irregular" in w]
     assert "row 101" in w and "resampled" in w
@@ -79,44 +65,65 @@ def test_irregular_time_is_resampled_with_a_warning_that_says_where():
     (lambda r: r.__setitem__(5, (r[4][0],) + tuple(r[5][1:])), r"time repeats at row 6"),
     (lambda r: r.__setitem__(3, (r[3][0], r[3][1], 57.3, r[3][3])), r"theta_rel.*implausible.*theta_rel\[deg\]"),
 ])
-def test_bad_rows_are_refused_with_row_and_column(mutate, pattern):
-    rows = _rows()
+def test_bad_rows_are_refused_with_row_and_column(mutate, pattern, pendulum_rows,
+                                                  pendulum_csv):
+    rows = pendulum_rows()
     mutate(rows)
     with pytest.raises(TrialError, match=pattern):
-        read_trial(_csv(HEAD, rows), config="pendulum")
+        read_trial(pendulum_csv(rows), config="pendulum")
 
 
-def test_nan_ranges_are_reported():
-    rows = _rows()
+def test_nan_ranges_are_reported(pendulum_rows, pendulum_csv):
+    rows = pendulum_rows()
     for i in range(20, 31):
         rows[i] = (rows[i][0], rows[i][1], "nan", rows[i][3])
     with pytest.raises(TrialError, match="rows 21-31") as info:
-        read_trial(_csv(HEAD, rows), config="pendulum")
+        read_trial(pendulum_csv(rows), config="pendulum")
     assert info.value.column == "theta_rel" and info.value.row == 21
 
 
-def test_missing_column_wrong_config_and_unknown_unit():
-    swing = _csv(["t", "tau_swing", "theta_swing"], [(0, 0, 0), (0.001, 0, 0.1), (0.002, 0, 0.1)])
+def test_missing_column_wrong_config_and_unknown_unit(csv_text, pendulum_rows, pendulum_csv):
+    swing = csv_text(["t", "tau_swing", "theta_swing"],
+                     [(0, 0, 0), (0.001, 0, 0.1), (0.002, 0, 0.1)])
     with pytest.raises(TrialError, match="theta_rel is required for config 'pendulum'.*'swing' trial"):
         read_trial(swing, config="pendulum")
-    meta = _csv(HEAD, _rows(), meta=["config: swing"])
+    meta = pendulum_csv(pendulum_rows(), meta=["config: swing"])
     with pytest.raises(TrialError, match="this is a 'swing' trial.*'pendulum' was asked"):
         read_trial(meta, config="pendulum")
     with pytest.raises(TrialError, match=r"unknown unit \[furlong\].*deg"):
-        read_trial(_csv(["t", "tau_gen", "theta_rel[furlong]"], [(0, 0, 0), (0.001, 0, 0)]))
+        read_trial(csv_text(["t", "tau_gen", "theta_rel[furlong]"], [(0, 0, 0), (0.001, 0, 0)]))
     with pytest.raises(TrialError, match="no time column 't'"):
-        read_trial(_csv(["time", "theta_rel"], [(0, 0), (1, 0)]))
+        read_trial(csv_text(["time", "theta_rel"], [(0, 0), (1, 0)]))
     with pytest.raises(TrialError, match="if t is in ms name the column t\\[ms\\]"):
-        read_trial(_csv(["t", "theta_rel"], [(0, 0), (1, 0), (2, 0)]))
+        read_trial(csv_text(["t", "theta_rel"], [(0, 0), (1, 0), (2, 0)]))
     with pytest.raises(TrialError, match="at least 2 data rows"):
-        read_trial(_csv(HEAD, _rows(1)))
+        read_trial(pendulum_csv(pendulum_rows(1)))
     with pytest.raises(TrialError, match="does not exist"):
         read_trial("/nonexistent/trial.csv")
 
 
-def test_input_only_trial_is_accepted_when_outputs_are_not_required():
-    text = _csv(["t", "tau_swing", "tau_gen"], [(0, 1, 0), (0.001, 1, 0), (0.002, 1, 0)])
+def test_input_only_trial_is_accepted_when_outputs_are_not_required(csv_text):
+    text = csv_text(["t", "tau_swing", "tau_gen"], [(0, 1, 0), (0.001, 1, 0), (0.002, 1, 0)])
     tr = read_trial(text, config="system", require_outputs=False)
     assert tr.measured_state0() is None
     with pytest.raises(TrialError, match="theta_swing is required"):
         read_trial(text, config="system")
+
+
+def test_errors_give_the_file_line_after_the_metadata(write_file, pendulum_rows, pendulum_csv):
+    rows = pendulum_rows()
+    rows[1] = (rows[1][0], rows[1][1], "nan", rows[1][3])
+    path = write_file("meta.csv", pendulum_csv(rows, meta=["config: pendulum", "rig: test"]))
+    # two metadata lines and the header: data row 2 is file line 5
+    with pytest.raises(TrialError, match=r"at row 2 \(file line 5\)") as info:
+        read_trial(path)
+    assert info.value.column == "theta_rel" and info.value.row == 2
+
+
+def test_jitter_within_one_percent_is_snapped_to_a_uniform_grid_silently(pendulum_csv):
+    k = np.arange(300)
+    t = k * 1e-3 + 2e-7 * np.sin(k)
+    tr = read_trial(pendulum_csv([(ti, 0.0, 0.01, 1.0) for ti in t]), config="pendulum")
+    assert tr.warnings == () and tr.n == 300
+    np.testing.assert_allclose(tr.t, tr.t[0] + tr.dt * k, rtol=0, atol=1e-15)
+    assert np.max(np.abs(tr.t - t)) > 1e-7  # the file's times were replaced, not kept

@@ -1,0 +1,108 @@
+"""What the command families share: parameter and trial loading, the progress bar, the
+executor option, and the argument helpers.
+
+Nothing here prints to stdout; warnings and progress go to stderr. Every refusal is an
+:class:`~model.core.errors.IpwecError`, which :func:`model.cli.main.main` turns into
+``error: ...`` and exit status 2.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from ..core import configs
+from ..core.errors import IpwecError
+
+__all__ = ["load_params", "parse_map", "progress_printer", "read_trials", "executor_from_args",
+           "add_scheduler_arg", "add_config_arg", "positive"]
+
+
+def load_params(config: str, path: str | None):
+    """The parameter set of ``config``: the paper's defaults, or the JSON file at ``path``.
+
+    Raises IpwecError if the file does not exist, ParameterError if it is not a valid set.
+    """
+    from ..core.params import ParamSet, default_params
+
+    if path is None:
+        return default_params(config)
+    p = Path(path)
+    if not p.exists():
+        raise IpwecError(f"--params: file {p} does not exist")
+    return ParamSet.from_json(p, config)
+
+
+def parse_map(items: list[str] | None) -> dict:
+    """``--map ROLE=COLUMN[unit]`` options as the trial reader's mapping {role: column}."""
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise IpwecError(f"--map {item!r}: expected ROLE=COLUMN or ROLE=COLUMN[unit]")
+        role, col = item.split("=", 1)
+        out[role.strip()] = col.strip()
+    return out
+
+
+def progress_printer(stream=None):
+    """A ``progress(fraction, message)`` callback drawing a bar on ``stream`` (stderr).
+
+    It redraws when the fraction moved by 2 % or more, and ends the line at 100 %.
+    """
+    state = {"last": -1.0}
+
+    def show(frac, msg):
+        if frac - state["last"] >= 0.02 or frac >= 1.0:
+            state["last"] = frac
+            print(f"\r  [{'#' * int(30 * frac):30s}] {100 * frac:5.1f} % {msg:40s}",
+                  end="" if frac < 1.0 else "\n", file=stream or sys.stderr, flush=True)
+    return show
+
+
+def read_trials(paths, config) -> dict:
+    """Trial files as {name: Trial}, the name the file's stem (primed when repeated).
+
+    Each trial's warnings are printed to stderr with its path; a bad file raises TrialError.
+    """
+    from ..data.trials import read_trial
+
+    out = {}
+    for p in paths or []:
+        tr = read_trial(p, config=config)
+        for w in tr.warnings:
+            print(f"warning: {p}: {w}", file=sys.stderr)
+        name = Path(p).stem
+        while name in out:
+            name += "'"
+        out[name] = tr
+    return out
+
+
+def executor_from_args(args):
+    """The executor the --scheduler option (else $IPWEC_DASK_SCHEDULER) names."""
+    from ..runtime.executor import make_executor
+
+    ex = make_executor(getattr(args, "scheduler", None))
+    if ex.name != "local":
+        print(f"executor: {ex.describe()}", file=sys.stderr)
+    return ex
+
+
+def add_scheduler_arg(p) -> None:
+    """The --scheduler option of the commands that can run on a Dask cluster."""
+    p.add_argument("--scheduler", help="Dask scheduler to run the work on, tcp://host:8786 "
+                   "(default: $IPWEC_DASK_SCHEDULER; unset or 'local': this machine)")
+
+
+def add_config_arg(p, required: bool = True, help: str | None = "rig configuration") -> None:
+    """The --config option: one of swing, pendulum, system."""
+    p.add_argument("--config", required=required, choices=configs.CONFIGS, help=help)
+
+
+def positive(value, option: str) -> float:
+    """``value`` as a float if it is a finite number above zero, else IpwecError naming
+    ``option``."""
+    if value is None or not (math.isfinite(value) and value > 0):
+        raise IpwecError(f"{option} must be a positive number, got {value!r}")
+    return float(value)

@@ -1,0 +1,103 @@
+"""The ``ipwec identify`` and ``ipwec reproduce`` commands: grey-box identification from
+trial files, and the paper's workflow on emulated trials."""
+
+from __future__ import annotations
+
+import sys
+
+from .common import (add_config_arg, add_scheduler_arg, executor_from_args, load_params,
+                     progress_printer, read_trials)
+
+__all__ = ["add_identify_commands"]
+
+
+def _cmd_identify(args) -> int:
+    from ..core.params import initial_params
+    from ..identification.batch import identify_many
+    from ..identification.options import IdentifyOptions
+    from ..reports.result import dump_json, result_document
+
+    init = (initial_params(args.config) if args.params is None
+            else load_params(args.config, args.params))
+    sets = [read_trials(paths, args.config) for paths in args.train]
+    validate = read_trials(args.validate, args.config)
+    options = IdentifyOptions(free=args.free.split(",") if args.free else None,
+                              fixed=args.fixed.split(",") if args.fixed else None,
+                              method=args.method, segment_s=args.segment,
+                              regularisation=args.regularisation)
+    ex = executor_from_args(args)
+    print(f"identifying {args.config} from {' + '.join(str(len(t)) for t in sets)} "
+          f"training trial(s)", file=sys.stderr)
+    try:
+        results = identify_many(args.config, [list(t.values()) for t in sets], options,
+                                init=init, executor=ex, progress=progress_printer())
+    finally:
+        ex.close()
+    docs = [result_document(res, train, validate) for res, train in zip(results, sets)]
+    if len(docs) > 1:  # a batch: one document per --train set, in order
+        dump_json(args.out, {"batch": docs})
+        _print_batch(results, docs)
+        print(f"-> {args.out}")
+        return 0
+    dump_json(args.out, docs[0])
+    _print_result(results[0], docs[0], args.out)
+    return 0
+
+
+def _print_batch(results, docs) -> None:
+    for k, (res, doc) in enumerate(zip(results, docs)):
+        print(f"set {k + 1}: {res.method}: {res.iterations} iterations, "
+              f"{res.elapsed_s:.1f} s; " + ", ".join(
+                  f"{r['name']} {r['estimate']:.6g}" for r in doc["table"] if r["free"]))
+
+
+def _print_result(res, doc, out) -> None:
+    print(f"{res.method}: {res.iterations} iterations, {res.simulations} simulations, "
+          f"{res.elapsed_s:.1f} s -> {out}")
+    for row in doc["table"]:
+        if row["free"]:
+            flag = "" if row["identifiable"] else "   (not identifiable: see warnings)"
+            print(f"  {row['name']:11s} {row['estimate']:12.6g} {row['unit']:10s} +- "
+                  f"{row['stderr']:.3g}{flag}")
+    for w in res.warnings:
+        print(f"warning: {w}")
+    for part in ("train", "validation"):
+        for r in doc["fit"][part]:
+            fits = ", ".join(f"{ch} {v:.2f} %" for ch, v in r.get("nonlinear", {}).items())
+            print(f"  {part:10s} {r['trial']:12s} nonlinear fit: {fits}")
+
+
+def _cmd_reproduce(args) -> int:
+    from ..reports.reproduce import reproduce
+
+    reproduce(args.out_dir, seed=args.seed, duration=args.duration,
+              progress=progress_printer())
+    return 0
+
+
+def add_identify_commands(sub) -> None:
+    """The identify and reproduce sub-commands."""
+    i = sub.add_parser("identify", help="grey-box identification from trials")
+    add_config_arg(i)
+    i.add_argument("--train", nargs="+", action="append", required=True,
+                   help="training trial CSVs; repeat --train for a batch of identifications "
+                   "(one result per set, run as parallel tasks on a Dask scheduler)")
+    i.add_argument("--validate", nargs="*", default=[], help="validation trial CSVs")
+    grp = i.add_mutually_exclusive_group()
+    grp.add_argument("--free", help="comma-separated parameters to estimate")
+    grp.add_argument("--fixed", help="comma-separated parameters to hold")
+    i.add_argument("--params", help="initial values and bounds (default: the paper's)")
+    i.add_argument("--method", default="segmented+full",
+                   choices=("segmented+full", "segmented", "full"))
+    i.add_argument("--segment", type=float, default=10.0, help="segment length, s")
+    i.add_argument("--regularisation", type=float, default=0.0,
+                   help="weight of a pull toward the initial values")
+    i.add_argument("--out", required=True, help="RESULT.json")
+    add_scheduler_arg(i)
+    i.set_defaults(func=_cmd_identify)
+
+    r = sub.add_parser("reproduce", help="the paper's workflow on emulated trials")
+    r.add_argument("--out-dir", required=True)
+    r.add_argument("--seed", type=int, default=1)
+    r.add_argument("--duration", type=float, help="shorter trials for a quick look, s")
+    r.set_defaults(func=_cmd_reproduce)
