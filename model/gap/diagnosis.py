@@ -2,411 +2,54 @@
 
 :func:`diagnose` takes training trials (to fit anything), validation trials (never fitted,
 only scored) and optionally a baseline parameter set (otherwise it identifies one on the
-training trials with :func:`model.identify.identify`), and returns a JSON-ready report:
+training trials with :func:`model.identification.fit.identify`), and returns a
+:class:`GapResult` whose ``document`` is a JSON-ready report:
 
 - ``where``: the baseline residual split by channel, frequency band, motion regime and time
-  window, against the noise floor (:mod:`model.gap_where`);
+  window, against the noise floor (:mod:`model.gap.where`, :mod:`model.gap.floor`);
 - ``candidates``: every catalogue effect at every location of the configuration, screened
-  against the training residual (:mod:`model.gap_screen`), the leaders re-identified on the
-  training trials and scored on the validation trials;
+  against the training residual (:mod:`model.gap.screen`), the leaders re-identified on the
+  training trials and scored on the validation trials (:mod:`model.gap.verdict`);
 - ``verdict``: the effect (or effects) the data demand, ``none`` when the baseline is within
   the noise, or ``unexplained`` when a significant gap remains that no effect closes;
 - ``shrink``: validation fit per channel before, after and at the noise-limited ceiling,
-  and the share of the gap closed.
+  and the share of the gap closed;
+- ``decision``: the :class:`~model.gap.rules.GapRules` used; ``trail``: the decision steps
+  taken after the screen, with their numbers; ``timings``: seconds per stage.
+
+The stages, in order: baseline, where, screen, re-identification of the leaders,
+refinement of the leader, second effect, acceptance, refinement of a baseline no effect
+explains, verdict and document.
 """
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
 from typing import Callable, Sequence
-
 
 from ..core.configs import MEASURED, check_config
 from ..core.errors import ConfigError
-from ..data.evaluate import simulate_trial
-from ..runtime.executor import LocalExecutor
-from .screen import JOINT_PARAMS, candidate_list, refit, screen
-from .where import describe, noise_floor, where_splits
-from ..identification.fit import identify
 from ..core.params import ParamSet
+from ..data.evaluate import simulate_trial
+from ..data.trials import Trial
+from ..identification.fit import identify
+from ..identification.options import IdentifyOptions
 from ..identification.residuals import ResidualProblem, default_weights, filtered_inputs
 from ..runtime.cancel import check_cancel
-from ..data.trials import Trial
+from ..runtime.executor import LocalExecutor
+from .rules import GapRules
+from .screen import JOINT_PARAMS, Candidate, candidate_list, refit, screen
+from .verdict import (Scored, candidate_rows, closure, effect_verdict, energies, fits,
+                      no_gap_verdict, normalised, second_accepted, share_of_the_rest,
+                      shrink_entry, unexplained_verdict)
+from .floor import noise_floor
+from .where import describe, where_splits
 
-__all__ = ["diagnose", "GapResult", "DECISION"]
+__all__ = ["diagnose", "GapResult", "GapRules"]
 
-#: decision thresholds (documented in the report under "decision")
-DECISION = {
-    # a screened candidate goes on to re-identification when its dBIC is above this
-    "screen_dbic": 10.0,
-    # how many screened candidates are re-identified, and only those whose screen explains
-    # at least this share of what the leader explains
-    "refit_top": 3,
-    "refit_share": 0.25,
-    # iteration caps of the baseline identification (segmented, full) and of a refit
-    "baseline_iterations": 12,
-    "baseline_refine": 4,
-    # the baseline's segmented stages use every k-th 10 s segment (its full-length stage
-    # then uses all the data)
-    "baseline_stride": 3,
-    # and a segmented stage rerun after a held mass was moved (same model, products kept)
-    "baseline_moved": 5,
-    "refit_iterations": 8,
-    # full-length iterations of the leader's refinement (all baseline parameters free)
-    "refine_iterations": 4,
-    # iterations of the full-length refinement of a baseline no effect explains
-    "polish_iterations": 8,
-    # full-length iterations of the two-effect refit (it starts from the refined leader)
-    "second_iterations": 3,
-    # a second effect is looked for when the first closes less than this share
-    "second_below": 0.9,
-    # the validation gap counts as significant when the Where analysis finds a channel
-    # significant and the residual energy exceeds the floor by this factor (the floor
-    # itself is an estimate, good to 10-20 %)
-    "gap_ratio": 1.25,
-    # an effect is accepted when it closes at least this share of the validation gap and
-    # lowers the validation residual energy by at least this share of the floor's energy
-    "accept_closure": 0.5,
-    "accept_gain": 0.1,
-    # a second effect is accepted when it closes at least this share of the gap the first
-    # leaves (a share, not an absolute closure: after a first effect that closes 85 %, no
-    # second could add an absolute 0.15)
-    "second_closure": 0.5,
-}
-
-
-def _energies(trials, sims, floors, channels):
-    """Per channel: residual energy, floor energy and signal energy over the trials."""
-    out = {}
-    for ch in channels:
-        e = f = s = 0.0
-        for name, tr in trials.items():
-            if not tr.has(ch):
-                continue
-            y = tr.get(ch)
-            r = y - sims[name].channel(ch)
-            e += float(r @ r)
-            f += floors[name][ch]["variance"] * y.size
-            s += float(((y - y.mean()) ** 2).sum())
-        out[ch] = (e, f, s)
-    return out
-
-
-def _fits(energies):
-    """Fit % per channel from residual energy, and the noise-limited ceiling."""
-    fit, ceil = {}, {}
-    for ch, (e, f, s) in energies.items():
-        fit[ch] = 100.0 * (1.0 - math.sqrt(e / s)) if s > 0 else 0.0
-        ceil[ch] = 100.0 * (1.0 - math.sqrt(f / s)) if s > 0 else 0.0
-    return fit, ceil
-
-
-def _normalised(energies) -> tuple[float, float]:
-    """Residual and floor energy summed over channels, each relative to its signal."""
-    e = sum(v[0] / v[2] for v in energies.values() if v[2] > 0)
-    f = sum(v[1] / v[2] for v in energies.values() if v[2] > 0)
-    return e, f
-
-
-def _closure(e0, e1, f) -> float:
-    gap = e0 - f
-    return float((e0 - e1) / gap) if gap > 0 else 0.0
-
-
-def _none_confidence(where, e0, f) -> float:
-    """How clearly the gap is within noise: the larger of two margins, either of which
-    makes it so: every validation channel below its threshold (1 at the floor, 0 at the
-    threshold), and the validation energy below ``gap_ratio`` times the floor's."""
-    rows = [r for r in where["channels"] if r["role"] == "validation"
-            and r["ratio_to_floor"] is not None and (r.get("threshold") or 0.0) > 1.0]
-    m_where = min(((r["threshold"] - r["ratio_to_floor"]) / (r["threshold"] - 1.0)
-                   for r in rows), default=0.0)
-    m_gap = 1.0 - (e0 / f - 1.0) / (DECISION["gap_ratio"] - 1.0) if f > 0 else 0.0
-    return round(float(min(1.0, max(0.0, m_where, m_gap))), 3)
-
-
-def _share_of_the_rest(closure_one, closure_both) -> float:
-    """The share of the gap left by the first effect that the second one closes."""
-    return float((closure_both - closure_one) / max(1.0 - closure_one, 1e-9))
-
-
-def _second_accepted(one, both) -> bool:
-    """A second effect stays when it closes ``second_closure`` of the gap the first leaves
-    and lowers the validation energy by ``accept_gain`` floors more than the first alone."""
-    return (_share_of_the_rest(one["closure"], both["closure"]) >= DECISION["second_closure"]
-            and both["gain"] - one["gain"] >= DECISION["accept_gain"])
-
-
-def _refit_task(job, shared, cancel):
-    """One candidate re-identification (a task of :mod:`model.executor`)."""
-    effect_list, label, start, segmented, full_iterations = job
-    return refit(shared["config"], start or shared["baseline"], effect_list,
-                 shared["base_free"], shared["train"], shared["weights"], cancel=cancel,
-                 label=label, stride=2, all_free=full_iterations > 0,
-                 iterations=DECISION["refit_iterations"] if segmented else 0,
-                 full_iterations=full_iterations)
-
-
-def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *,
-             baseline: ParamSet | None = None, effects: list[str] | None = None,
-             seed: int = 0, progress: Callable[[float, str], None] | None = None,
-             cancel: Callable[[], bool] | None = None, executor=None) -> dict:
-    """Diagnose the gap of ``config``'s model on these trials (see the module docstring).
-
-    The candidates' re-identifications run as tasks on ``executor`` (:mod:`model.executor`;
-    default local, in this process)."""
-    t_start = time.perf_counter()
-    check_config(config)
-    if not train:
-        raise ConfigError("gap diagnosis needs at least one training trial")
-    if not validation:
-        raise ConfigError("gap diagnosis needs at least one validation trial; the "
-                          "validation trials are never fitted, only scored")
-    pairs = candidate_list(config, effects)
-    timings = {}
-    trail = []  # the decision steps taken after the screen, with their numbers
-    ex = executor or LocalExecutor()
-
-    def report(frac, msg):
-        if progress is not None:
-            progress(min(max(frac, 0.0), 0.99), msg)
-
-    # 1. the baseline
-    t0 = time.perf_counter()
-    if baseline is None:
-        # a baseline that lacks an effect converges slowly and no better for it: cap its
-        # iterations (a baseline without a gap converges well within them)
-        res = identify(config, list(train), max_iterations=DECISION["baseline_iterations"],
-                       refine_iterations=DECISION["baseline_refine"],
-                       segment_stride=DECISION["baseline_stride"],
-                       moved_iterations=DECISION["baseline_moved"], final_jacobian=False,
-                       progress=lambda f, m: report(0.4 * f, "baseline: " + m), cancel=cancel)
-        baseline = res.params
-        base_free = list(res.free)
-        base_info = {"source": "identified on the training trials", "method": res.method,
-                     "warnings": res.warnings}
-    else:
-        if baseline.config != config:
-            raise ConfigError(f"baseline parameters are for {baseline.config!r}, not {config!r}")
-        base_free = [n for loc in JOINT_PARAMS.values() for n in loc if n in baseline.names]
-        base_free = list(dict.fromkeys(base_free))
-        base_info = {"source": "given", "method": None, "warnings": []}
-    timings["baseline_s"] = time.perf_counter() - t0
-    check_cancel(cancel)
-
-    # 2. where: residuals of the baseline against the noise floor
-    t0 = time.perf_counter()
-    report(0.42, "residuals and noise floor")
-    named = {f"train_{i + 1}": t for i, t in enumerate(train)}
-    named.update({f"validation_{i + 1}": t for i, t in enumerate(validation)})
-    role_of = {k: ("train" if k.startswith("train") else "validation") for k in named}
-    vnames = [k for k in named if role_of[k] == "validation"]
-    vtrials = {k: named[k] for k in vnames}
-    channels = [c for c in MEASURED[config] if any(t.has(c) for t in validation)]
-
-    def where_stage(params):
-        """The baseline's residuals against the floor: splits, validation energies."""
-        sims_ = {k: simulate_trial(t, config, params) for k, t in named.items()}
-        floors_ = {k: noise_floor(t, sims_[k], config, params, seed=seed + i)
-                   for i, (k, t) in enumerate(named.items())}
-        where_ = where_splits(config, named, sims_, floors_, role_of=role_of, params=params)
-        where_["summary"] = describe(where_)
-        e = _energies(vtrials, {k: sims_[k] for k in vnames},
-                      {k: floors_[k] for k in vnames}, channels)
-        before, ceiling = _fits(e)
-        e0, f = _normalised(e)
-        significant = bool(where_["significant"]) and e0 > DECISION["gap_ratio"] * f
-        return sims_, floors_, where_, before, ceiling, e0, f, significant
-
-    (sims, floors, where, fit_before, fit_ceiling, E0, F,
-     gap_significant) = where_stage(baseline)
-    timings["where_s"] = time.perf_counter() - t0
-
-    # 3. which: screen every candidate, re-identify the leaders, score on validation
-    t0 = time.perf_counter()
-    report(0.5, "screening the effect catalogue")
-    ftrain = [filtered_inputs(t, 20.0) for t in train]
-    w = default_weights(ftrain, [c for c in MEASURED[config] if any(t.has(c) for t in ftrain)])
-    # every other segment, as the baseline's segmented stages: plenty for a signature's
-    # size and its spread, half the simulations
-    problem = ResidualProblem(config, baseline, base_free, ftrain, w, 10.0, 20, 0.0, None,
-                              cancel, "screen", stride=2)
-    screened = screen(problem, baseline, pairs)
-    timings["screen_s"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    leaders = [c for c in screened if c.sign_ok and c.dbic > DECISION["screen_dbic"]]
-    leaders = sorted(leaders, key=lambda c: -c.explained)[:DECISION["refit_top"]]
-    leaders = [c for c in leaders if c.explained >= DECISION["refit_share"] * leaders[0].explained]
-    evaluated = {}
-
-    shared = {"config": config, "baseline": baseline, "base_free": base_free,
-              "train": ftrain, "weights": w}
-
-    def evaluate_many(jobs, message):
-        """Re-identify each (effects, label, start, segmented, full-length iterations, all
-        baseline parameters free when > 0) on the training trials
-        (tasks on the executor), then score each on the validation trials."""
-        report(0.55, message)
-        fitted = ex.map(_refit_task, jobs, shared=shared, label="gap refits", cancel=cancel,
-                        progress=lambda f, m: report(0.55 + 0.3 * f, f"{message}: {m}"))
-        out = []
-        for p, info in fitted:
-            vs = {k: simulate_trial(vtrials[k], config, p) for k in vnames}
-            e = _energies(vtrials, vs, {k: floors[k] for k in vnames}, channels)
-            fit, _ = _fits(e)
-            e1 = _normalised(e)[0]
-            out.append({"params": p, "info": info, "fit": fit, "closure": _closure(E0, e1, F),
-                        "gain": (E0 - e1) / F if F > 0 else 0.0, "sims": vs})
-        return out
-
-    def evaluate(effect_list, label, start=None, segmented=True, full=0):
-        return evaluate_many([(effect_list, label, start, segmented, full)], label)[0]
-
-    # the leaders are ranked on a segmented re-identification (independent tasks); the
-    # chosen one is then refined on full-length simulations, as identification does
-    if leaders:
-        results = evaluate_many([([c.as_effect()], f"refit {c.effect}", None, True, 0)
-                                 for c in leaders],
-                                "re-identifying " + ", ".join(f"{c.effect} at {c.location}"
-                                                              for c in leaders))
-        evaluated = {c.key: r for c, r in zip(leaders, results)}
-    timings["refit_s"] = time.perf_counter() - t0
-
-    # 4. verdict
-    ranked = sorted(evaluated.items(), key=lambda kv: -kv[1]["closure"])
-    t0 = time.perf_counter()
-    if ranked and ranked[0][1]["gain"] >= DECISION["accept_gain"]:
-        # the leader is refined on full-length simulations before it is judged
-        key, lead = ranked[0]
-        report(0.85, f"refining {key[0]} at {key[1]} on full-length simulations")
-        first = [e for e in lead["params"].effects if (e.name, e.location) == key]
-        polished = evaluate(first, "refine", start=lead["params"], segmented=False,
-                            full=DECISION["refine_iterations"])
-        trail.append({"step": "refine the leader on full-length simulations",
-                      "candidate": f"{key[0]}@{key[1]}",
-                      "closure_before": round(float(lead["closure"]), 4),
-                      "closure_after": round(float(polished["closure"]), 4)})
-        if polished["closure"] >= lead["closure"]:
-            evaluated[key] = polished
-            ranked = sorted(evaluated.items(), key=lambda kv: -kv[1]["closure"])
-        timings["refine_s"] = time.perf_counter() - t0
-    # greedy forward selection: the best single effect, then a second one screened with the
-    # first in the model; the set is accepted if together they close enough of the gap
-    chosen, best = [], None
-    if ranked and ranked[0][1]["gain"] >= DECISION["accept_gain"]:
-        key, best = ranked[0]
-        chosen = [key]
-        # a second effect: screen again with the first in the model
-        E1 = best["closure"]
-        if E1 < DECISION["second_below"] and gap_significant:
-            report(0.9, "looking for a second effect")
-            t0 = time.perf_counter()
-            p1 = best["params"]
-            prob2 = ResidualProblem(config, p1, base_free, ftrain, w, 10.0, 20, 0.0, None,
-                                    cancel, "screen 2", stride=2)
-            second = [c for c in screen(prob2, p1, pairs) if c.sign_ok and
-                      c.dbic > DECISION["screen_dbic"] and c.key != key]
-            if second:
-                c2 = max(second, key=lambda c: c.explained)
-                first = [e for e in p1.effects if (e.name, e.location) == key]
-                # from the refined first effect and the screen's estimate of the second:
-                # straight to full length, every baseline parameter free
-                both = evaluate(first + [c2.as_effect()], "refit two effects", start=p1,
-                                segmented=False, full=DECISION["second_iterations"])
-                trail.append({"step": "second effect", "candidate": f"{c2.effect}@{c2.location}",
-                              "closure_one": round(float(E1), 4),
-                              "closure_both": round(float(both["closure"]), 4),
-                              "share_of_the_rest": round(_share_of_the_rest(
-                                  E1, both["closure"]), 4)})
-                if _second_accepted(best, both):
-                    chosen.append(c2.key)
-                    best = both
-            timings["second_s"] = time.perf_counter() - t0
-        if best["closure"] < DECISION["accept_closure"]:
-            chosen, best = [], None
-    if (not chosen and gap_significant and base_free and base_info["method"] is not None
-            and DECISION["polish_iterations"] > 0):
-        # "unexplained" is only said of a gap a converged baseline leaves: the baseline's
-        # iterations were capped (step 1), so refine it on full-length simulations first
-        t0 = time.perf_counter()
-        report(0.93, "refining the baseline before calling the gap unexplained")
-        res = identify(config, list(train), init=baseline, method="full",
-                       max_iterations=DECISION["polish_iterations"], final_jacobian=False,
-                       cancel=cancel)
-        (sims, floors, where, fit_before, fit_ceiling, E0, F,
-         gap_significant) = where_stage(res.params)
-        baseline = res.params
-        base_info = {**base_info, "method": base_info["method"] + " + refined on "
-                     "full-length simulations (no catalogue effect closed the gap)",
-                     "warnings": res.warnings}
-        timings["baseline_refine_s"] = time.perf_counter() - t0
-    if chosen:
-        second_best = next((v["closure"] for k, v in ranked if k not in chosen), 0.0)
-        confidence = max(0.0, min(1.0, best["closure"])) * max(
-            0.0, 1.0 - max(0.0, second_best) / max(best["closure"], 1e-9)) ** 0.5
-        verdict = {"effect": chosen[0][0], "location": chosen[0][1],
-                   "effects": [{"effect": k[0], "location": k[1], "params": dict(next(
-                       e for e in best["params"].effects if (e.name, e.location) == k).params)}
-                       for k in chosen],
-                   "confidence": round(float(confidence), 3)}
-    elif not gap_significant:
-        verdict = {"effect": "none", "location": None, "effects": [],
-                   "confidence": _none_confidence(where, E0, F)}
-    else:
-        top = ranked[0][1]["closure"] if ranked else 0.0
-        verdict = {"effect": "unexplained", "location": None, "effects": [],
-                   "confidence": round(float(1.0 - max(0.0, min(1.0, top))), 3)}
-
-    fit_after = best["fit"] if best else dict(fit_before)
-    num = sum(fit_after[c] - fit_before[c] for c in channels)
-    den = sum(fit_ceiling[c] - fit_before[c] for c in channels)
-    shrink = {
-        "fit_before": fit_before, "fit_after": fit_after, "fit_ceiling": fit_ceiling,
-        "closure_pct": float(100.0 * num / den) if den > 0 else 0.0,
-        "closure_per_channel_pct": {c: float(100.0 * (fit_after[c] - fit_before[c]) /
-                                             (fit_ceiling[c] - fit_before[c]))
-                                    if fit_ceiling[c] > fit_before[c] else 0.0 for c in channels},
-        "gap_significant": bool(gap_significant),
-        "residual_to_floor": float(E0 / F) if F > 0 else None,
-    }
-
-    candidates = []
-    for c in sorted(screened, key=lambda c: (c.key not in evaluated,
-                                             -evaluated.get(c.key, {}).get("closure", 0.0),
-                                             -c.dbic)):
-        d = c.to_dict()
-        ev = evaluated.get(c.key)
-        if ev is not None:
-            eff = next(e for e in ev["params"].effects if (e.name, e.location) == c.key)
-            d["params"] = dict(eff.params)
-            d["validation_fit"] = ev["fit"]
-            d["score"] = ev["closure"]
-            d["refit"] = {k: v for k, v in ev["info"].items()}
-        else:
-            d["validation_fit"] = None
-            d["score"] = None
-            if not c.sign_ok:  # the screen found no physical size: no estimate to show
-                d["params"] = {}
-        candidates.append(d)
-
-    timings["total_s"] = time.perf_counter() - t_start
-    report(1.0, "done")
-    doc = {
-        "config": config,
-        "baseline": {**base_info, "params": baseline.to_dict()},
-        "augmented": best["params"].to_dict() if best else None,
-        "where": where,
-        "candidates": candidates,
-        "verdict": verdict,
-        "shrink": shrink,
-        "decision": dict(DECISION),
-        "trail": trail,
-        "timings": {k: round(v, 2) for k, v in timings.items()},
-    }
-    return GapResult(doc, named, sims, best["sims"] if best else {}, floors)
+Key = tuple[str, str]  # (effect, location)
 
 
 @dataclass
@@ -418,3 +61,383 @@ class GapResult:
     baseline_sims: dict  # name -> SimulationResult of the baseline
     augmented_sims: dict  # validation name -> SimulationResult of the chosen model
     floors: dict  # name -> channel -> noise floor
+
+
+@dataclass(frozen=True)
+class Baseline:
+    """The model the gap is measured from."""
+
+    params: ParamSet
+    free: list[str]  # its fitted parameters (a refit frees those of an effect's joint)
+    info: dict  # the report's "baseline" entry without the parameters: source, method, warnings
+
+
+@dataclass(frozen=True)
+class TrialSet:
+    """The trials by report name (train_1.., validation_1..) and what is scored on them."""
+
+    named: dict[str, Trial]
+    role_of: dict[str, str]  # name -> "train" | "validation"
+    validation: dict[str, Trial]
+    channels: list[str]  # measured channels present in the validation trials
+
+
+@dataclass(frozen=True)
+class Residuals:
+    """A baseline's residuals against the noise floor (the "where" stage)."""
+
+    sims: dict  # name -> SimulationResult
+    floors: dict  # name -> channel -> floor
+    where: dict  # the report's "where" entry
+    fit_before: dict  # channel -> validation fit %
+    fit_ceiling: dict  # channel -> noise-limited validation fit %
+    energy: float  # validation residual energy, summed over channels relative to signal
+    floor: float  # the floor's, likewise
+    significant: bool  # the validation gap counts (where significant, energy > gap_ratio floors)
+
+
+@dataclass(frozen=True)
+class RefitData:
+    """What every candidate re-identification needs (shipped once to the executor)."""
+
+    config: str
+    baseline: ParamSet
+    base_free: list[str]
+    train: list[Trial]  # the training trials, inputs filtered as identification does
+    weights: dict
+    refit_iterations: int  # segmented-stage cap (GapRules.refit_iterations)
+
+
+@dataclass(frozen=True)
+class RefitJob:
+    """One re-identification: these effects from ``start`` (default the baseline)."""
+
+    effects: list
+    label: str
+    start: ParamSet | None = None
+    segmented: bool = True  # a segmented stage first (``refit_iterations``)
+    full_iterations: int = 0  # full-length iterations, every baseline parameter free if > 0
+
+
+@dataclass(frozen=True)
+class Run:
+    """The request and hooks every stage after the baseline shares."""
+
+    config: str
+    rules: GapRules
+    seed: int
+    trials: TrialSet
+    pairs: list[Key]  # the catalogue (effect, location) pairs screened
+    report: Callable[[float, str], None]
+    cancel: Callable[[], bool] | None
+    executor: object
+
+
+def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *,
+             rules: GapRules | None = None, baseline: ParamSet | None = None,
+             effects: list[str] | None = None, seed: int = 0,
+             progress: Callable[[float, str], None] | None = None,
+             cancel: Callable[[], bool] | None = None, executor=None) -> GapResult:
+    """Diagnose the gap of ``config``'s model on these trials (see the module docstring).
+
+    ``rules``: the thresholds and iteration caps (default :class:`GapRules`); ``effects``:
+    the catalogue effects to consider (default all); ``seed``: of the noise floors' draws.
+    The candidates' re-identifications run as tasks on ``executor``
+    (:mod:`model.runtime.executor`; default local, in this process).
+    Raises ConfigError for a bad request, ParameterError for an unknown effect,
+    Cancelled when ``cancel()`` turns true."""
+    t_start, timings, trail = time.perf_counter(), {}, []
+    rules = rules or GapRules()
+    pairs = _check_request(config, train, validation, effects)
+    report = _reporter(progress)
+    with _timed(timings, "baseline_s"):
+        base = _baseline(config, train, baseline, rules, report, cancel)
+    check_cancel(cancel)
+    with _timed(timings, "where_s"):
+        report(0.42, "residuals and noise floor")
+        run = Run(config, rules, seed, _trial_set(config, train, validation), pairs, report,
+                  cancel, executor or LocalExecutor())
+        gap = _where(run, base.params)
+    with _timed(timings, "screen_s"):
+        data, screened = _screen_catalogue(run, base, train)
+    with _timed(timings, "refit_s"):
+        evaluated = _reidentify_leaders(run, data, gap, screened)
+    if _accepted_leader(run.rules, _ranked(evaluated)):
+        with _timed(timings, "refine_s"):
+            evaluated, step = _refine_leader(run, data, gap, evaluated)
+        trail.append(step)
+    ranked = _ranked(evaluated)
+    chosen, best = _first_effect(run.rules, ranked)
+    if best is not None and best.closure < rules.second_below and gap.significant:
+        with _timed(timings, "second_s"):
+            chosen, best, step = _second_effect(run, data, gap, chosen, best)
+        trail += [step] if step else []
+    if best is not None and best.closure < rules.accept_closure:
+        chosen, best = [], None
+    if not chosen and _needs_polish(rules, base, gap):
+        with _timed(timings, "baseline_refine_s"):
+            base, gap = _polish_baseline(run, base, train)
+    verdict = _verdict(rules, chosen, best, ranked, gap)
+    timings["total_s"] = time.perf_counter() - t_start
+    report(1.0, "done")
+    doc = _document(run, base, gap, best, candidate_rows(screened, evaluated), verdict,
+                    trail, timings)
+    return GapResult(doc, run.trials.named, gap.sims, best.sims if best else {}, gap.floors)
+
+
+# -- the stages ------------------------------------------------------------------------------
+
+
+def _check_request(config, train, validation, effects) -> list[Key]:
+    """Validate the request; returns the (effect, location) pairs to screen."""
+    check_config(config)
+    if not train:
+        raise ConfigError("gap diagnosis needs at least one training trial")
+    if not validation:
+        raise ConfigError("gap diagnosis needs at least one validation trial; the "
+                          "validation trials are never fitted, only scored")
+    return candidate_list(config, effects)
+
+
+def _reporter(progress):
+    """The progress hook, clipped to [0, 0.99] (1 is the caller's: the job is done)."""
+    def report(frac, msg):
+        if progress is not None:
+            progress(min(max(frac, 0.0), 0.99), msg)
+    return report
+
+
+@contextmanager
+def _timed(timings: dict, name: str):
+    """Record the seconds the block takes as ``timings[name]``."""
+    t0 = time.perf_counter()
+    yield
+    timings[name] = time.perf_counter() - t0
+
+
+def _baseline(config, train, baseline, rules: GapRules, report, cancel) -> Baseline:
+    """The given baseline, or one identified on the training trials."""
+    if baseline is not None:
+        if baseline.config != config:
+            raise ConfigError(f"baseline parameters are for {baseline.config!r}, not {config!r}")
+        free = [n for loc in JOINT_PARAMS.values() for n in loc if n in baseline.names]
+        return Baseline(baseline, list(dict.fromkeys(free)),
+                        {"source": "given", "method": None, "warnings": []})
+    # a baseline that lacks an effect converges slowly and no better for it: cap its
+    # iterations (a baseline without a gap converges well within them)
+    options = IdentifyOptions(max_iterations=rules.baseline_iterations,
+                              refine_iterations=rules.baseline_refine,
+                              segment_stride=rules.baseline_stride,
+                              moved_iterations=rules.baseline_moved, final_jacobian=False)
+    res = identify(config, list(train), options,
+                   progress=lambda f, m: report(0.4 * f, "baseline: " + m), cancel=cancel)
+    return Baseline(res.params, list(res.free),
+                    {"source": "identified on the training trials", "method": res.method,
+                     "warnings": res.warnings})
+
+
+def _trial_set(config, train, validation) -> TrialSet:
+    """Name the trials train_1.., validation_1.. and find the channels to score."""
+    named = {f"train_{i + 1}": t for i, t in enumerate(train)}
+    named.update({f"validation_{i + 1}": t for i, t in enumerate(validation)})
+    role_of = {k: ("train" if k.startswith("train") else "validation") for k in named}
+    vtrials = {k: named[k] for k in named if role_of[k] == "validation"}
+    channels = [c for c in MEASURED[config] if any(t.has(c) for t in validation)]
+    return TrialSet(named, role_of, vtrials, channels)
+
+
+def _where(run: Run, params: ParamSet) -> Residuals:
+    """The baseline's residuals against the floor: splits, validation energies."""
+    config, named, vtrials = run.config, run.trials.named, run.trials.validation
+    sims = {k: simulate_trial(t, config, params) for k, t in named.items()}
+    floors = {k: noise_floor(t, sims[k], config, params, seed=run.seed + i)
+              for i, (k, t) in enumerate(named.items())}
+    where = where_splits(config, named, sims, floors, role_of=run.trials.role_of,
+                         params=params)
+    where["summary"] = describe(where)
+    e = energies(vtrials, {k: sims[k] for k in vtrials}, {k: floors[k] for k in vtrials},
+                 run.trials.channels)
+    before, ceiling = fits(e)
+    e0, f = normalised(e)
+    significant = bool(where["significant"]) and e0 > run.rules.gap_ratio * f
+    return Residuals(sims, floors, where, before, ceiling, e0, f, significant)
+
+
+def _screen_problem(run: Run, data: RefitData, params: ParamSet, label: str):
+    """The segmented residual problem a screen linearises around ``params``: every other
+    segment, as the baseline's segmented stages (plenty for a signature's size and its
+    spread, half the simulations)."""
+    return ResidualProblem(run.config, params, data.base_free, data.train, data.weights,
+                           10.0, 20, 0.0, None, run.cancel, label, stride=2)
+
+
+def _screen_catalogue(run: Run, base: Baseline, train) -> tuple[RefitData, list[Candidate]]:
+    """Screen every candidate against the baseline's training residual."""
+    run.report(0.5, "screening the effect catalogue")
+    ftrain = [filtered_inputs(t, 20.0) for t in train]
+    w = default_weights(ftrain, [c for c in MEASURED[run.config]
+                                 if any(t.has(c) for t in ftrain)])
+    data = RefitData(run.config, base.params, base.free, ftrain, w, run.rules.refit_iterations)
+    screened = screen(_screen_problem(run, data, base.params, "screen"), base.params, run.pairs)
+    return data, screened
+
+
+def _refit_task(job: RefitJob, data: RefitData, cancel):
+    """One candidate re-identification (a task of :mod:`model.runtime.executor`)."""
+    return refit(data.config, job.start or data.baseline, job.effects, data.base_free,
+                 data.train, data.weights, cancel=cancel, label=job.label, stride=2,
+                 all_free=job.full_iterations > 0,
+                 iterations=data.refit_iterations if job.segmented else 0,
+                 full_iterations=job.full_iterations)
+
+
+def _evaluate(run: Run, data: RefitData, gap: Residuals, jobs: list[RefitJob],
+              message: str) -> list[Scored]:
+    """Re-identify each job on the training trials (tasks on the executor), then score
+    each on the validation trials against the baseline's gap."""
+    run.report(0.55, message)
+    fitted = run.executor.map(
+        _refit_task, jobs, shared=data, label="gap refits", cancel=run.cancel,
+        progress=lambda f, m: run.report(0.55 + 0.3 * f, f"{message}: {m}"))
+    vtrials, channels = run.trials.validation, run.trials.channels
+    e0, f0 = gap.energy, gap.floor
+    out = []
+    for p, info in fitted:
+        vs = {k: simulate_trial(vtrials[k], run.config, p) for k in vtrials}
+        e = energies(vtrials, vs, {k: gap.floors[k] for k in vtrials}, channels)
+        fit, _ = fits(e)
+        e1 = normalised(e)[0]
+        out.append(Scored(p, info, fit, closure(e0, e1, f0),
+                          (e0 - e1) / f0 if f0 > 0 else 0.0, vs))
+    return out
+
+
+def _reidentify_leaders(run: Run, data: RefitData, gap: Residuals,
+                        screened: list[Candidate]) -> dict[Key, Scored]:
+    """The leaders of the screen, ranked on a segmented re-identification each
+    (independent tasks) and scored on the validation trials."""
+    rules = run.rules
+    leaders = [c for c in screened if c.sign_ok and c.dbic > rules.screen_dbic]
+    leaders = sorted(leaders, key=lambda c: -c.explained)[:rules.refit_top]
+    leaders = [c for c in leaders if c.explained >= rules.refit_share * leaders[0].explained]
+    if not leaders:
+        return {}
+    results = _evaluate(run, data, gap, [RefitJob([c.as_effect()], f"refit {c.effect}")
+                                         for c in leaders],
+                        "re-identifying " + ", ".join(f"{c.effect} at {c.location}"
+                                                      for c in leaders))
+    return {c.key: r for c, r in zip(leaders, results)}
+
+
+def _ranked(evaluated: dict[Key, Scored]) -> list[tuple[Key, Scored]]:
+    """The re-identified candidates by closure, best first."""
+    return sorted(evaluated.items(), key=lambda kv: -kv[1].closure)
+
+
+def _accepted_leader(rules: GapRules, ranked) -> bool:
+    """Whether the best candidate lowers the validation energy enough to be pursued."""
+    return bool(ranked) and ranked[0][1].gain >= rules.accept_gain
+
+
+def _effects_at(params: ParamSet, key: Key) -> list:
+    return [e for e in params.effects if (e.name, e.location) == key]
+
+
+def _refine_leader(run: Run, data: RefitData, gap: Residuals,
+                   evaluated: dict[Key, Scored]) -> tuple[dict[Key, Scored], dict]:
+    """Refine the leader on full-length simulations (as identification does after its
+    segmented stage), every baseline parameter free; it replaces the segmented estimate
+    if it closes at least as much. Returns the candidates and the trail entry."""
+    key, lead = _ranked(evaluated)[0]
+    run.report(0.85, f"refining {key[0]} at {key[1]} on full-length simulations")
+    job = RefitJob(_effects_at(lead.params, key), "refine", start=lead.params,
+                   segmented=False, full_iterations=run.rules.refine_iterations)
+    polished = _evaluate(run, data, gap, [job], "refine")[0]
+    step = {"step": "refine the leader on full-length simulations",
+            "candidate": f"{key[0]}@{key[1]}",
+            "closure_before": round(float(lead.closure), 4),
+            "closure_after": round(float(polished.closure), 4)}
+    if polished.closure >= lead.closure:
+        evaluated = {**evaluated, key: polished}
+    return evaluated, step
+
+
+def _first_effect(rules: GapRules, ranked) -> tuple[list[Key], Scored | None]:
+    """Greedy forward selection, first step: the best single effect, if it gains enough."""
+    if not _accepted_leader(rules, ranked):
+        return [], None
+    key, best = ranked[0]
+    return [key], best
+
+
+def _second_effect(run: Run, data: RefitData, gap: Residuals, chosen: list[Key],
+                   best: Scored) -> tuple[list[Key], Scored, dict | None]:
+    """Screen again with the first effect in the model; re-identify both from the refined
+    first effect and the screen's estimate of the second (straight to full length, every
+    baseline parameter free); keep the pair if :func:`second_accepted`. Returns the
+    chosen keys, the best model and the trail entry (None when no second candidate)."""
+    rules, (key,) = run.rules, chosen
+    run.report(0.9, "looking for a second effect")
+    p1 = best.params
+    second = [c for c in screen(_screen_problem(run, data, p1, "screen 2"), p1, run.pairs)
+              if c.sign_ok and c.dbic > rules.screen_dbic and c.key != key]
+    if not second:
+        return chosen, best, None
+    c2 = max(second, key=lambda c: c.explained)
+    job = RefitJob(_effects_at(p1, key) + [c2.as_effect()], "refit two effects", start=p1,
+                   segmented=False, full_iterations=rules.second_iterations)
+    both = _evaluate(run, data, gap, [job], "refit two effects")[0]
+    step = {"step": "second effect", "candidate": f"{c2.effect}@{c2.location}",
+            "closure_one": round(float(best.closure), 4),
+            "closure_both": round(float(both.closure), 4),
+            "share_of_the_rest": round(share_of_the_rest(best.closure, both.closure), 4)}
+    if second_accepted(best, both, rules):
+        return [key, c2.key], both, step
+    return chosen, best, step
+
+
+def _needs_polish(rules: GapRules, base: Baseline, gap: Residuals) -> bool:
+    """"unexplained" is only said of a gap a converged baseline leaves: an identified
+    baseline's iterations were capped, so it is refined before the verdict."""
+    return (gap.significant and bool(base.free) and base.info["method"] is not None
+            and rules.polish_iterations > 0)
+
+
+def _polish_baseline(run: Run, base: Baseline, train) -> tuple[Baseline, Residuals]:
+    """Refine the identified baseline on full-length simulations and redo "where"."""
+    run.report(0.93, "refining the baseline before calling the gap unexplained")
+    options = IdentifyOptions(method="full", max_iterations=run.rules.polish_iterations,
+                              final_jacobian=False)
+    res = identify(run.config, list(train), options, init=base.params, cancel=run.cancel)
+    gap = _where(run, res.params)
+    info = {**base.info, "method": base.info["method"] + " + refined on full-length "
+            "simulations (no catalogue effect closed the gap)", "warnings": res.warnings}
+    return Baseline(res.params, base.free, info), gap
+
+
+def _verdict(rules: GapRules, chosen, best, ranked, gap: Residuals) -> dict:
+    """The chosen effects, ``none`` without a significant gap, else ``unexplained``."""
+    if chosen:
+        return effect_verdict(chosen, best, ranked)
+    if not gap.significant:
+        return no_gap_verdict(gap.where, gap.energy, gap.floor, rules)
+    return unexplained_verdict(ranked)
+
+
+def _document(run: Run, base: Baseline, gap: Residuals, best: Scored | None, candidates,
+              verdict, trail, timings) -> dict:
+    """The JSON-ready report (keys in the order the report pages and the API expect)."""
+    fit_after = best.fit if best else dict(gap.fit_before)
+    return {
+        "config": run.config,
+        "baseline": {**base.info, "params": base.params.to_dict()},
+        "augmented": best.params.to_dict() if best else None,
+        "where": gap.where,
+        "candidates": candidates,
+        "verdict": verdict,
+        "shrink": shrink_entry(gap.fit_before, fit_after, gap.fit_ceiling,
+                               run.trials.channels, gap.significant, gap.energy, gap.floor),
+        "decision": asdict(run.rules),
+        "trail": trail,
+        "timings": {k: round(v, 2) for k, v in timings.items()},
+    }

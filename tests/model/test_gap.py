@@ -6,6 +6,7 @@ fixed before the diagnosis was ever run on them (777001...; the benchmark uses s
 for small seeds, which never reach these).
 """
 
+import dataclasses
 import json
 
 import pytest
@@ -16,6 +17,7 @@ from model.cli.main import main
 from model.core.effects import Effect
 from model.core.errors import ConfigError, ParameterError
 from model.gap.diagnosis import diagnose
+from model.gap.rules import GapRules
 from model.gap.benchmark import draw_case
 from model.reports.gap import write_gap_html
 from model.gap.screen import candidate_list, screen
@@ -100,6 +102,14 @@ def test_diagnosis_names_the_effect_and_closes_the_gap(drag_result, tmp_path):
     for key in ("where", "candidates", "verdict", "shrink"):
         assert key in doc
     assert doc["where"]["significant"] and "pendulum" in doc["where"]["summary"]
+    # the leader was refined on full-length simulations, and the report says so
+    step = doc["trail"][0]
+    assert step["step"] == "refine the leader on full-length simulations"
+    assert step["candidate"] == "quadratic_drag@pendulum"
+    # the leader kept is the better of its segmented and its refined estimate
+    best = max(step["closure_before"], step["closure_after"])
+    assert top["score"] == pytest.approx(best, abs=1e-4)
+    assert doc["decision"] == dataclasses.asdict(GapRules())
     json.dumps(doc, allow_nan=False)
     out = write_gap_html(tmp_path / "gap.html", drag_result)
     text = out.read_text()
@@ -181,32 +191,32 @@ def test_hidden_cases_full_protocol(config, seed, kind):
         assert doc["shrink"]["closure_pct"] > 60
 
 
-def test_an_unconverged_baseline_is_refined_before_calling_a_gap_unexplained(monkeypatch):
+def test_an_unconverged_baseline_is_refined_before_calling_a_gap_unexplained():
     """A baseline stopped after one iteration leaves a 'gap' no effect closes; the diagnosis
     refines the baseline on full-length simulations and finds no gap instead of calling it
     unexplained (system cases 25 and 34 of the gap benchmark did this)."""
-    import model.gap.diagnosis as gap
-
     truth = model.default_params("pendulum").replace(
         b_rel=0.2 * 1.3, mu_2=0.149 * 0.8, J_2=0.494 * 1.02)
     trials = bench_trials("pendulum", truth, seed=77, duration=DURATION)
     train, val = _split(trials)
-    monkeypatch.setitem(gap.DECISION, "baseline_iterations", 1)
-    monkeypatch.setitem(gap.DECISION, "baseline_refine", 1)
-    monkeypatch.setitem(gap.DECISION, "polish_iterations", 0)  # the old behaviour
+    rough_rules = dataclasses.replace(GapRules(), baseline_iterations=1, baseline_refine=1,
+                                      polish_iterations=0)  # the old behaviour
     # only an effect the data do not show is on the list, so no effect can absorb the
     # rough baseline's misfit
     only = ["cogging_torque"]
-    rough = diagnose("pendulum", train, val, effects=only).document
+    rough = diagnose("pendulum", train, val, effects=only, rules=rough_rules).document
     assert rough["shrink"]["gap_significant"], rough["shrink"]
     assert rough["verdict"]["effect"] == "unexplained"
-    monkeypatch.setitem(gap.DECISION, "polish_iterations", 8)
-    doc = diagnose("pendulum", train, val, effects=only).document
+    assert rough["decision"]["polish_iterations"] == 0
+    assert "refined on full-length" not in rough["baseline"]["method"]
+    doc = diagnose("pendulum", train, val, effects=only,
+                   rules=dataclasses.replace(rough_rules, polish_iterations=8)).document
     assert doc["verdict"]["effect"] == "none", doc["verdict"]
     assert not doc["shrink"]["gap_significant"]
     assert doc["shrink"]["residual_to_floor"] < rough["shrink"]["residual_to_floor"]
     assert "refined on full-length" in doc["baseline"]["method"]
-    assert doc["timings"]["baseline_refine_s"] > 0
+    # the baseline reported is the refined one, not the rough one it started from
+    assert doc["baseline"]["params"] != rough["baseline"]["params"]
 
 
 def test_a_real_gap_stays_unexplained_after_the_baseline_is_refined(drag_case):
@@ -225,13 +235,20 @@ def test_a_second_effect_is_judged_on_the_gap_the_first_leaves():
     absolute 0.15 more closure could never be reached there; 0.148 of the 0.150 left is
     98 % of it, so the pair stays. Half of what is left, or a gain within the floor, is not
     enough."""
-    from model.gap.diagnosis import DECISION, _second_accepted
+    from types import SimpleNamespace as S
 
-    one = {"closure": 0.8498, "gain": 3.0}
-    assert _second_accepted(one, {"closure": 0.9976, "gain": 3.6})
-    assert not _second_accepted(one, {"closure": 0.92, "gain": 3.6})  # 47 % of the rest
-    assert not _second_accepted(one, {"closure": 0.9976, "gain": 3.05})  # within the floor
-    low = {"closure": 0.2773, "gain": 1.0}  # case 33: the refined leader alone
-    assert _second_accepted(low, {"closure": 0.7061, "gain": 2.0})
-    assert not _second_accepted(low, {"closure": 0.5, "gain": 2.0})  # 31 % of the rest
-    assert DECISION["second_closure"] == 0.5
+    from model.gap.verdict import second_accepted
+
+    rules = GapRules()
+    one = S(closure=0.8498, gain=3.0)
+    assert second_accepted(one, S(closure=0.9976, gain=3.6), rules)
+    assert not second_accepted(one, S(closure=0.92, gain=3.6), rules)  # 47 % of the rest
+    assert not second_accepted(one, S(closure=0.9976, gain=3.05), rules)  # within the floor
+    low = S(closure=0.2773, gain=1.0)  # case 33: the refined leader alone
+    assert second_accepted(low, S(closure=0.7061, gain=2.0), rules)
+    assert not second_accepted(low, S(closure=0.5, gain=2.0), rules)  # 31 % of the rest
+    # the rules decide: a lower bar on the share of the rest lets the 47 % pair stay
+    lenient = dataclasses.replace(rules, second_closure=0.45)
+    assert second_accepted(one, S(closure=0.92, gain=3.6), lenient)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        rules.second_closure = 0.4

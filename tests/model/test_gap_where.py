@@ -1,4 +1,5 @@
-"""Gap diagnosis, "Where": the residual against its noise floor (model.gap_where)."""
+"""Gap diagnosis, "Where": the residual against its noise floor (model.gap.where,
+model.gap.floor)."""
 
 import json
 
@@ -8,7 +9,8 @@ import pytest
 import model
 from model.data.bench import SensorModel, bench_trials, protocol_inputs
 from model.core.effects import Effect
-from model.gap.where import describe, noise_floor, where_splits
+from model.gap.floor import noise_floor
+from model.gap.where import describe, where_splits
 from model.data.trials import Trial
 
 SEED, DURATION = 3, 60.0  # multisine: period 24 s, 2.5 periods
@@ -238,10 +240,10 @@ def test_the_welch_estimate_is_scipys(shape, dt, seg_s):
     segment lengths, leading axes, a record shorter than one segment)."""
     from scipy import signal
 
-    from model.gap.where import _welch
+    from model.gap.floor import welch
 
     x = np.random.default_rng(5).standard_normal(shape) + 0.3
-    f, p, k = _welch(x, dt, seg_s)
+    f, p, k = welch(x, dt, seg_s)
     nper = int(min(shape[-1], max(8, round(seg_s / dt))))
     f_ref, p_ref = signal.welch(x, fs=1.0 / dt, window="hann", nperseg=nper,
                                 noverlap=nper // 2, detrend=False, axis=-1)
@@ -256,29 +258,29 @@ def test_the_stated_floor_reuses_the_baseline_run_only_when_it_started_there(mon
     from the same state (8 noisy runs, not 9); a baseline run from elsewhere (here the
     equilibrium) is not a valid reference, so the noise-free run is simulated again, and
     the transducer-noise response comes out the same either way."""
-    import model.gap.where as gw
+    import model.gap.floor as gf
     from model.data.evaluate import simulate_trial
 
     p = model.default_params("pendulum")
     tr = bench_trials("pendulum", p, seed=8, duration=30.0)["train_1"]
     rows = []
-    real = gw.simulate_batch
+    real = gf.simulate_batch
 
     def counting(*a, **k):
         out = real(*a, **k)
         rows.append(out[0].shape[0])
         return out
 
-    monkeypatch.setattr(gw, "simulate_batch", counting)
+    monkeypatch.setattr(gf, "simulate_batch", counting)
     here = simulate_trial(tr, "pendulum", p)
     elsewhere = simulate_trial(tr, "pendulum", p, x0="equilibrium")
     assert not np.array_equal(here.x0, elsewhere.x0)
     a = noise_floor(tr, here, "pendulum", p, seed=1, method="stated")
     b = noise_floor(tr, elsewhere, "pendulum", p, seed=1, method="stated")
-    assert rows == [gw.FLOOR_DRAWS, gw.FLOOR_DRAWS + 1]
+    assert rows == [gf.FLOOR_DRAWS, gf.FLOOR_DRAWS + 1]
     for c in a:
-        white_a = gw._white_level(tr.get(c) - here.channel(c), tr.dt)
-        white_b = gw._white_level(tr.get(c) - elsewhere.channel(c), tr.dt)
+        white_a = gf.white_level(tr.get(c) - here.channel(c), tr.dt)
+        white_b = gf.white_level(tr.get(c) - elsewhere.channel(c), tr.dt)
         np.testing.assert_allclose(a[c]["psd"] - white_a, b[c]["psd"] - white_b,
                                    rtol=1e-9, atol=1e-12 * white_a)
-        assert a[c]["draws"] == b[c]["draws"] == gw.FLOOR_DRAWS
+        assert a[c]["draws"] == b[c]["draws"] == gf.FLOOR_DRAWS

@@ -1,0 +1,59 @@
+"""The decision rules of the gap diagnosis: thresholds and iteration caps, in one frozen object.
+
+:class:`GapRules` is what :func:`model.gap.diagnose` decides with; the report shows it under
+``decision`` (``dataclasses.asdict``). To try other rules, pass
+``rules=dataclasses.replace(GapRules(), accept_closure=0.6)``; nothing is patched.
+
+Shares and closures are fractions (0-1) of the validation gap, the residual energy above
+the noise floor summed over channels (each relative to its signal energy); a gain is the
+drop of that energy in units of the floor's energy; dBIC is the screen's information
+criterion (:mod:`model.gap.screen`). Iterations count Jacobian evaluations of the
+least-squares solver (its ``max_nfev``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["GapRules"]
+
+
+@dataclass(frozen=True)
+class GapRules:
+    """Thresholds and iteration caps of the gap diagnosis (defaults: the tuned ones)."""
+
+    #: a screened candidate goes on to re-identification when its dBIC is above this
+    screen_dbic: float = 10.0
+    #: how many screened candidates are re-identified, and only those whose screen explains
+    #: at least ``refit_share`` of what the leader explains
+    refit_top: int = 3
+    refit_share: float = 0.25
+    #: iteration caps of the baseline identification (segmented, full) and of a refit
+    baseline_iterations: int = 12
+    baseline_refine: int = 4
+    #: the baseline's segmented stages use every k-th 10 s segment (its full-length stage
+    #: then uses all the data)
+    baseline_stride: int = 3
+    #: and a segmented stage rerun after a held mass was moved (same model, products kept)
+    baseline_moved: int = 5
+    refit_iterations: int = 8
+    #: full-length iterations of the leader's refinement (all baseline parameters free)
+    refine_iterations: int = 4
+    #: iterations of the full-length refinement of a baseline no effect explains (0: none)
+    polish_iterations: int = 8
+    #: full-length iterations of the two-effect refit (it starts from the refined leader)
+    second_iterations: int = 3
+    #: a second effect is looked for when the first closes less than this share
+    second_below: float = 0.9
+    #: the validation gap counts as significant when the Where analysis finds a channel
+    #: significant and the residual energy exceeds the floor by this factor (the floor
+    #: itself is an estimate, good to 10-20 %)
+    gap_ratio: float = 1.25
+    #: an effect is accepted when it closes at least this share of the validation gap and
+    #: lowers the validation residual energy by at least this share of the floor's energy
+    accept_closure: float = 0.5
+    accept_gain: float = 0.1
+    #: a second effect is accepted when it closes at least this share of the gap the first
+    #: leaves (a share, not an absolute closure: after a first effect that closes 85 %, no
+    #: second could add an absolute 0.15)
+    second_closure: float = 0.5
