@@ -3,7 +3,8 @@
 // its kind (the Jobs list, or a reload restoring the latest one).
 
 import { cancelJob, submitJob, TERMINAL } from "./api.js";
-import { clearError, jobResult, on, registerJobKind, showError, trackJob } from "./app.js";
+import { clearError, showError } from "./errors.js";
+import { jobResult, on, registerJobKind, trackJob } from "./store.js";
 import { el, replace } from "./ui.js";
 
 const STATUS_WORDS = {

@@ -1,7 +1,7 @@
 // The editable parameter table (GET /api/params/{config}): name, value, unit, bounds.
 // `.changed()` gives only the values the user changed, which is what the API wants.
 
-import { paramsInfo } from "./app.js";
+import { paramsInfo } from "./store.js";
 import { el, fmt, numberInput, replace, table } from "./ui.js";
 
 export class ParamTable {

@@ -1,28 +1,16 @@
-// plotly.js (the global `Plotly` from /vendor/plotly.min.js) behind a few helpers, with the
-// channels' display names and units. The API speaks SI (rad, rad/s); plots show deg, deg/s
-// like the paper.
+// plotly.js (the global `Plotly` from /vendor/plotly.min.js) behind a few helpers. Channel
+// and input names and labels come from the API (the store's constants); the API speaks SI
+// (rad, rad/s), and plots show deg, deg/s like the paper: that conversion is a display
+// concern and lives here.
+
+import { channelMeta } from "./store.js";
 
 const DEG = 180 / Math.PI;
 
-export const CHANNELS = {
-  theta_swing: { label: "swing angle", unit: "deg", scale: DEG },
-  theta_rel: { label: "pendulum angle", unit: "deg", scale: DEG },
-  omega_swing: { label: "swing velocity", unit: "deg/s", scale: DEG },
-  omega_rel: { label: "pendulum velocity", unit: "deg/s", scale: DEG },
-  tau_swing: { label: "swing torque", unit: "N m", scale: 1 },
-  tau_gen: { label: "generator torque", unit: "N m", scale: 1 },
-};
-
-export const MEASURED = {
-  swing: ["theta_swing", "omega_swing"],
-  pendulum: ["theta_rel", "omega_rel"],
-  system: ["theta_swing", "theta_rel", "omega_swing", "omega_rel"],
-};
-
-export const INPUTS = {
-  swing: ["tau_swing"],
-  pendulum: ["tau_gen"],
-  system: ["tau_swing", "tau_gen"],
+/** SI unit -> the unit plots show and the factor to it. */
+const DISPLAY_UNITS = {
+  rad: { unit: "deg", scale: DEG },
+  "rad/s": { unit: "deg/s", scale: DEG },
 };
 
 export const COLORS = {
@@ -32,8 +20,12 @@ export const COLORS = {
   ghost: "#999999",
 };
 
+/** {label, unit, scale} of a channel or input as plots show it (unit and scale for display). */
 export function channelInfo(ch) {
-  return CHANNELS[ch] || { label: ch, unit: "", scale: 1 };
+  const meta = channelMeta(ch);
+  if (!meta) return { label: ch, unit: "", scale: 1 };
+  const shown = DISPLAY_UNITS[meta.unit] || { unit: meta.unit, scale: 1 };
+  return { label: meta.label, unit: shown.unit, scale: shown.scale };
 }
 
 /** "pendulum angle, deg" */

@@ -3,8 +3,8 @@
 // the 3D view animates.
 
 import { api } from "./api.js";
-import { jobResult, trackJob } from "./app.js";
-import { channelInfo, COLORS, MEASURED, overlayFigure, plot } from "./plots.js";
+import { channelInfo, COLORS, overlayFigure, plot } from "./plots.js";
+import { angleChannels, jobResult, measuredChannels, trackJob, variantNames } from "./store.js";
 import { el, fmt, table } from "./ui.js";
 
 /** One simulation; a long one comes back as a job (202), which is followed to its result. */
@@ -50,15 +50,15 @@ export function drawOverlay(div, config, results, title = "") {
     t: results.nonlinear.trajectory.t, data: results.nonlinear.trajectory });
   if (results.linear) series.push({ name: "linear", color: COLORS.linear, dash: "dash",
     t: results.linear.trajectory.t, data: results.linear.trajectory });
-  const { traces, layout } = overlayFigure(MEASURED[config], series, { title });
+  const { traces, layout } = overlayFigure(measuredChannels(config), series, { title });
   return plot(div, traces, layout);
 }
 
 /** Fit % and RMSE per channel and variant (only for a simulated trial). */
 export function scoresTable(config, results, attrs = {}) {
-  const variants = ["nonlinear", "linear"].filter((v) => results[v]?.scores);
+  const variants = variantNames().filter((v) => results[v]?.scores);
   if (!variants.length) return el("p", { class: "muted" }, "No scores: a signal has no measurement to compare with.");
-  const rows = MEASURED[config].map((ch) => {
+  const rows = measuredChannels(config).map((ch) => {
     const row = { channel: channelInfo(ch).label };
     for (const v of variants) {
       const s = results[v].scores[ch];
@@ -79,7 +79,7 @@ export function sceneTrajectory(config, results, params, title) {
   if (!sim) return null;
   const pick = (src) => {
     const out = {};
-    for (const ch of ["theta_swing", "theta_rel"]) if (src?.[ch]) out[ch] = src[ch];
+    for (const ch of angleChannels()) if (src?.[ch]) out[ch] = src[ch];
     return out;
   };
   const t = sim.trajectory.t;

@@ -1,7 +1,7 @@
 // Checkbox lists of the stored trials of one configuration (training / validation picks),
 // rebuilt when trials come and go, keeping what was ticked.
 
-import { on, trialsOf } from "./app.js";
+import { on, trialsOf } from "./store.js";
 import { checkList, el, replace } from "./ui.js";
 
 export class TrialPicker {
@@ -9,7 +9,7 @@ export class TrialPicker {
     this.node = el("div", { id, "data-testid": id, class: "trial-picker" });
     this.label = label;
     this.id = id;
-    this.config = "pendulum";
+    this.config = null;  // set by setConfig
     this.list = null;
     on("trials", () => this.render());
   }

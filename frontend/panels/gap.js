@@ -2,9 +2,10 @@
 // misses (frequency bands and motion regimes as bar charts), the ranked candidate effects,
 // and how far the gap shrinks on validation data.
 
-import { clearError, showError } from "../app.js";
+import { clearError, showError } from "../errors.js";
 import { JobView } from "../jobview.js";
 import { channelInfo, plot, purge } from "../plots.js";
+import { configNames } from "../store.js";
 import { TrialPicker } from "../trialpick.js";
 import { download, el, field, fmt, replace, select, table } from "../ui.js";
 
@@ -146,7 +147,7 @@ async function showResult(result, job) {
 }
 
 export function init(root) {
-  els.config = select(["pendulum", "swing", "system"], "pendulum", { id: "gap-config",
+  els.config = select(configNames("pendulum"), "pendulum", { id: "gap-config",
     "data-testid": "gap-config", onchange: changeConfig });
   train = new TrialPicker("gap-train", "training trials (baseline identified on these)");
   validate = new TrialPicker("gap-validate", "validation trials (only scored)");

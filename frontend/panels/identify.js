@@ -2,10 +2,11 @@
 // cancel; the result as the paper's Table A.1 (parameters), Tables A.2/A.3 (fit), the
 // warnings, and the validation trial simulated with the estimates.
 
-import { addTrajectory, clearError, paramsInfo, showError, showIn3d, trialName } from "../app.js";
+import { clearError, showError } from "../errors.js";
 import { JobView } from "../jobview.js";
 import { channelInfo } from "../plots.js";
 import { drawOverlay, sceneTrajectory, scoresTable, simulateVariants } from "../simulation.js";
+import { addTrajectory, configNames, paramsInfo, showIn3d, trialName, variantNames } from "../store.js";
 import { TrialPicker } from "../trialpick.js";
 import { checkList, download, el, field, fmt, replace, select, table } from "../ui.js";
 
@@ -150,7 +151,7 @@ async function showResult(result, job) {
   if (!tid) return;
   const title = `${trialName(tid)} with the estimates`;
   const { results, errors } = await simulateVariants({ config: result.config, trial_id: tid,
-    params: result.estimates }, ["nonlinear", "linear"]);
+    params: result.estimates }, variantNames());
   for (const [v, err] of Object.entries(errors)) showError(overlayErr, err, `${v} model`);
   if (!Object.keys(results).length) return;
   replace(overlayScores, scoresTable(result.config, results));
@@ -162,7 +163,7 @@ async function showResult(result, job) {
 }
 
 export function init(root) {
-  els.config = select(["pendulum", "swing", "system"], "pendulum", { id: "id-config",
+  els.config = select(configNames("pendulum"), "pendulum", { id: "id-config",
     "data-testid": "id-config", onchange: changeConfig });
   train = new TrialPicker("id-train", "training trials");
   validate = new TrialPicker("id-validate", "validation trials (scored, not fitted)");

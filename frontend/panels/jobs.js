@@ -3,7 +3,8 @@
 // running jobs can be cancelled, failed or cancelled ones resubmitted.
 
 import { api, cancelJob, TERMINAL } from "../api.js";
-import { jobKindHandler, on, openJob, showError, state, trackJob } from "../app.js";
+import { showError } from "../errors.js";
+import { jobKindHandler, jobs, loadJobs, on, openJob, trackJob } from "../store.js";
 import { ago, el, replace } from "../ui.js";
 
 let els = {};
@@ -80,19 +81,14 @@ function upsert(job) {
 function renderAll() {
   replace(els.list);
   items.clear();
-  const jobs = [...state.jobs.values()].sort((a, b) => (a.created || 0) - (b.created || 0));
-  for (const job of jobs) upsert(job);
-  els.empty.hidden = jobs.length > 0;
+  const all = jobs().sort((a, b) => (a.created || 0) - (b.created || 0));
+  for (const job of all) upsert(job);
+  els.empty.hidden = all.length > 0;
 }
 
 async function refresh() {
   try {
-    const jobs = await api.get("/api/jobs");
-    for (const j of jobs) {
-      state.jobs.set(j.id, { ...(state.jobs.get(j.id) || {}), ...j });
-      if (!TERMINAL.includes(j.status)) trackJob(j).catch(() => {});
-    }
-    renderAll();
+    await loadJobs();  // the store says "jobs", which redraws the list
   } catch (err) {
     showError(els.errors, err, "jobs");
   }
@@ -107,6 +103,7 @@ export function init(root) {
   els.errors, els.empty, els.list));
   on("job", upsert);
   on("jobs-loaded", renderAll);
+  on("jobs", renderAll);
   // keep the "x s ago" fresh without refetching
-  setInterval(() => { for (const job of state.jobs.values()) if (items.has(job.id)) upsert(job); }, 30000);
+  setInterval(() => { for (const job of jobs()) if (items.has(job.id)) upsert(job); }, 30000);
 }

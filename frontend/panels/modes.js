@@ -2,13 +2,13 @@
 // with the natural frequencies marked, and the generator-as-damper power map job.
 
 import { api } from "../api.js";
-import { clearError, showError } from "../app.js";
+import { clearError, showError } from "../errors.js";
 import { JobView } from "../jobview.js";
 import { channelInfo, plot, purge } from "../plots.js";
+import { channelMeta, configNames } from "../store.js";
 import { download, el, field, fmt, gridInputs, numberInput, readNumber, replace, select, table } from "../ui.js";
 
 const PALETTE = ["#1f5fbf", "#e07020", "#2e7d32", "#8e44ad"];
-const SI_UNIT = { theta_swing: "rad", theta_rel: "rad", omega_swing: "rad/s", omega_rel: "rad/s" };
 
 let els = {};
 let damp;
@@ -48,7 +48,7 @@ async function drawBode(config, fr) {
       traces.push({ type: "scatter", mode: "lines", name, legendgroup: out, showlegend: j === 0,
         x: fr.frequency_hz, y: fr.magnitude.map((row) => row[o][j]), line: { color },
         xaxis: `x${sfx(magAx)}`, yaxis: `y${sfx(magAx)}`,
-        hovertemplate: `%{x:.3g} Hz: %{y:.3g} ${SI_UNIT[out] || ""}/(N m)<extra>${name} from ${inp}</extra>` });
+        hovertemplate: `%{x:.3g} Hz: %{y:.3g} ${channelMeta(out)?.unit || ""}/(N m)<extra>${name} from ${inp}</extra>` });
       traces.push({ type: "scatter", mode: "lines", name, legendgroup: out, showlegend: false,
         x: fr.frequency_hz, y: fr.phase_deg.map((row) => row[o][j]), line: { color },
         xaxis: `x${sfx(phAx)}`, yaxis: `y${sfx(phAx)}`,
@@ -158,7 +158,7 @@ async function showPower(result, job) {
 }
 
 export function init(root) {
-  els.config = select(["system", "swing", "pendulum"], "system", { id: "modes-config",
+  els.config = select(configNames("system"), "system", { id: "modes-config",
     "data-testid": "modes-config", onchange: loadModes });
   els.modes = el("div", { id: "modes-list", class: "table-wrap" });
   els.modesErr = el("div", { class: "error-slot" });

@@ -3,10 +3,10 @@
 // 9, 12), the fit % / RMSE table, and "show in 3D".
 
 import { describeError } from "../api.js";
-import { addTrajectory, clearError, on, showError, showIn3d, trialsOf } from "../app.js";
+import { clearError, showError } from "../errors.js";
 import { ParamTable } from "../params.js";
-import { INPUTS } from "../plots.js";
 import { drawOverlay, sceneTrajectory, scoresTable, simulateVariants } from "../simulation.js";
+import { addTrajectory, configNames, inputsOf, on, showIn3d, trialsOf, variantNames } from "../store.js";
 import { el, field, numberInput, readNumber, replace, select } from "../ui.js";
 
 let els = {};
@@ -40,7 +40,7 @@ function syncSource(ev) {
 
 async function changeConfig() {
   const config = els.config.value;
-  replace(els.input, INPUTS[config].map((i) => el("option", { value: i }, i)));
+  replace(els.input, inputsOf(config).map((i) => el("option", { value: i }, i)));
   fillTrials();
   try {
     await params.load(config);
@@ -84,7 +84,7 @@ async function run() {
     return;
   }
   const variant = els.variant.value;
-  const variants = variant === "both" ? ["nonlinear", "linear"] : [variant];
+  const variants = variant === "both" ? variantNames() : [variant];
   els.runBtn.disabled = true;
   replace(els.status, `simulating ${variants.join(" and ")}…`);
   try {
@@ -129,10 +129,11 @@ async function show3d() {
 }
 
 export function init(root) {
-  els.config = select(["pendulum", "swing", "system"], "pendulum", { id: "sim-config",
+  els.config = select(configNames("pendulum"), "pendulum", { id: "sim-config",
     "data-testid": "sim-config", onchange: changeConfig });
-  els.variant = select([["both", "nonlinear and linear"], ["nonlinear", "nonlinear"],
-    ["linear", "linear"]], "both", { id: "sim-variant", "data-testid": "sim-variant" });
+  const variants = variantNames();
+  els.variant = select([["both", variants.join(" and ")], ...variants.map((v) => [v, v])],
+    "both", { id: "sim-variant", "data-testid": "sim-variant" });
   els.srcTrial = el("input", { type: "radio", name: "sim-source", id: "sim-source-trial",
     checked: true, onchange: syncSource });
   els.srcSignal = el("input", { type: "radio", name: "sim-source", id: "sim-source-signal",

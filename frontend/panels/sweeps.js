@@ -3,10 +3,12 @@
 // per channel, with points that did not reach steady state or were flagged marked.
 
 import { JobView } from "../jobview.js";
-import { channelInfo, INPUTS, plot, purge } from "../plots.js";
+import { clearError, showError } from "../errors.js";
+import { channelInfo, plot, purge } from "../plots.js";
+import { configNames, inputsOf } from "../store.js";
 import { download, el, field, fmt, gridInputs, replace, select } from "../ui.js";
-import { clearError, showError } from "../app.js";
 
+/** The grid the form starts with for each configuration (the panel's choice, in N m and Hz). */
 const DEFAULTS = {
   swing: { amp: { lo: 0.25, hi: 5, n: 6 }, freq: { lo: 0.1, hi: 1.5, n: 6 } },
   pendulum: { amp: { lo: 0.1, hi: 1, n: 6 }, freq: { lo: 0.2, hi: 1.5, n: 6 } },
@@ -33,9 +35,11 @@ function setGrid(g, values) {
 function changeConfig() {
   const config = els.config.value;
   replace(els.input, el("option", { value: "" }, "default"),
-    INPUTS[config].map((i) => el("option", { value: i }, i)));
-  setGrid(amp, DEFAULTS[config].amp);
-  setGrid(freq, DEFAULTS[config].freq);
+    inputsOf(config).map((i) => el("option", { value: i }, i)));
+  const grid = DEFAULTS[config];
+  if (!grid) return;
+  setGrid(amp, grid.amp);
+  setGrid(freq, grid.freq);
 }
 
 function start() {
@@ -141,7 +145,7 @@ async function showResult(result, job) {
 }
 
 export function init(root) {
-  els.config = select(["pendulum", "swing", "system"], "pendulum", { id: "sw-config",
+  els.config = select(configNames("pendulum"), "pendulum", { id: "sw-config",
     "data-testid": "sw-config", onchange: changeConfig });
   els.input = el("select", { id: "sw-input" });
   amp = gridInputs("sw-amp", "amplitude", DEFAULTS.pendulum.amp, "N m");

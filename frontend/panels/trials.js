@@ -2,21 +2,28 @@
 // mapping; the server's warnings; the stored trials; a preview plot; delete.
 
 import { api } from "../api.js";
-import { clearError, on, refreshTrials, showError, state } from "../app.js";
+import { clearError, showError } from "../errors.js";
 import { channelTitle, overlayFigure, plot, purge } from "../plots.js";
+import { channelMeta, channelNames, configNames, inputNames, on, refreshTrials, trialById,
+  trials } from "../store.js";
 import { el, field, fmt, replace, select, table } from "../ui.js";
 
-const ROLES = {
-  t: "time", tau_swing: "torque", tau_gen: "torque", theta_swing: "angle",
-  theta_rel: "angle", omega_swing: "angular velocity", omega_rel: "angular velocity",
+/** The units a mapped column may be in, by the SI unit of its role (what the server reads). */
+const UNIT_CHOICES = {
+  s: ["s", "ms", "us", "min"],
+  rad: ["rad", "deg", "mrad", "rev"],
+  "rad/s": ["rad/s", "deg/s", "rpm", "rev/s", "mrad/s"],
+  "N m": ["N m", "mN m", "N mm", "kN m"],
 };
-const UNITS = {
-  time: ["s", "ms", "us", "min"],
-  angle: ["rad", "deg", "mrad", "rev"],
-  "angular velocity": ["rad/s", "deg/s", "rpm", "rev/s", "mrad/s"],
-  torque: ["N m", "mN m", "N mm", "kN m"],
-};
-const CONFIGS = ["pendulum", "swing", "system"];
+
+/** The columns a trial file can have: time, the inputs, the output channels. */
+function roles() {
+  return ["t", ...inputNames(), ...channelNames()];
+}
+
+function unitChoices(role) {
+  return UNIT_CHOICES[role === "t" ? "s" : channelMeta(role)?.unit] || [];
+}
 
 let els = {};
 let chosenFile = null;
@@ -42,14 +49,14 @@ async function sniff(file) {
 }
 
 function mappingRow(role = "theta_rel", column = "", unit = "") {
-  const roleSel = select(Object.keys(ROLES), role, { "aria-label": "role", class: "map-role" });
+  const roleSel = select(roles(), role, { "aria-label": "role", class: "map-role" });
   const colIn = el("input", { type: "text", value: column, placeholder: "column in the file",
     list: "trial-columns", class: "map-column", "aria-label": "column" });
   const unitSel = el("select", { class: "map-unit", "aria-label": "unit" });
   const fillUnits = () => {
     const keep = unitSel.value || unit;
     replace(unitSel, el("option", { value: "" }, "(as named / SI)"),
-      UNITS[ROLES[roleSel.value]].map((u) => el("option", { value: u, selected: u === keep }, u)));
+      unitChoices(roleSel.value).map((u) => el("option", { value: u, selected: u === keep }, u)));
   };
   roleSel.addEventListener("change", fillUnits);
   fillUnits();
@@ -79,7 +86,7 @@ async function chooseFile(file) {
   if (!file) return;
   try {
     const { config, columns } = await sniff(file);
-    if (config && CONFIGS.includes(config)) els.config.value = config;
+    if (config && configNames().includes(config)) els.config.value = config;
     replace(els.columns, columns.map((c) => el("option", { value: c })));
     replace(els.sniffed, columns.length ? `columns: ${columns.join(", ")}` : "");
   } catch {
@@ -159,13 +166,13 @@ function deleteButton(trial) {
   return btn;
 }
 
-function renderList(trials) {
-  if (!trials.length) {
+function renderList(list) {
+  if (!list.length) {
     replace(els.list, el("p", { class: "muted", "data-testid": "trials-empty" },
       "No trials stored yet: upload one above."));
     return;
   }
-  const rows = trials.map((t) => ({ ...t, _attrs: { class: `clickable${t.id === previewId
+  const rows = list.map((t) => ({ ...t, _attrs: { class: `clickable${t.id === previewId
     ? " selected" : ""}`, "data-trial-id": t.id, "data-testid": "trial-row",
   onclick: () => preview(t.id) } }));
   replace(els.list, el("div", { class: "table-wrap" }, table([
@@ -182,8 +189,8 @@ function renderList(trials) {
 
 async function preview(id) {
   previewId = id;
-  renderList(state.trials);
-  const rec = state.trials.find((t) => t.id === id);
+  renderList(trials());
+  const rec = trialById(id);
   replace(els.previewTitle, rec ? `${rec.name} (${rec.config}, ${rec.n} samples)` : id);
   clearError(els.previewErr);
   try {
@@ -228,7 +235,7 @@ export function init(root) {
     const file = ev.dataTransfer?.files?.[0];
     if (file) chooseFile(file);
   });
-  els.config = select(CONFIGS, "pendulum", { id: "trial-config", "data-testid": "trial-config" });
+  els.config = select(configNames("pendulum"), "pendulum", { id: "trial-config", "data-testid": "trial-config" });
   els.name = el("input", { type: "text", id: "trial-name", placeholder: "optional",
     "data-testid": "trial-name" });
   els.columns = el("datalist", { id: "trial-columns" });
@@ -262,6 +269,6 @@ export function init(root) {
       "Refresh")), els.listErr, els.list),
     el("div", { class: "card" }, el("h2", {}, "Preview"), els.previewTitle, els.previewErr,
       els.plot, els.previewNote));
-  renderList(state.trials);
+  renderList(trials());
   on("trials", renderList);
 }

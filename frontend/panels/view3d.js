@@ -3,7 +3,8 @@
 // (POST /api/view3d/control). Without a 3D view on the server it says so and nothing else.
 
 import { api, describeError } from "../api.js";
-import { clearError, on, registerView3d, showError, state } from "../app.js";
+import { clearError, showError } from "../errors.js";
+import { currentTab, on, registerView3d, trajectory, trajectoryKeys } from "../store.js";
 import { el, field, replace, select } from "../ui.js";
 
 let els = {};
@@ -39,7 +40,7 @@ async function probe() {
   }
   replace(els.status, el("p", { class: "muted small" }, `viser at ${info.url}`));
   els.controls.hidden = false;
-  if (state.tab === "view3d") openFrame();
+  if (currentTab() === "view3d") openFrame();
 }
 
 /** The iframe is made the first time the tab is shown (WebGL costs nothing before). */
@@ -57,18 +58,18 @@ function openFrame() {
 }
 
 function fillSources() {
-  const keys = [...state.trajectories.keys()];
+  const keys = trajectoryKeys();
   replace(els.source, keys.length
     ? [el("option", { value: "" }, "(choose a trajectory)"),
       ...keys.map((k) => el("option", { value: k, selected: k === following },
-        state.trajectories.get(k).label))]
+        trajectory(k).label))]
     : el("option", { value: "" }, "nothing simulated on this page yet"));
 }
 
 /** Send trajectory `key` to the 3D view. */
 async function follow(key) {
   if (!info?.enabled) throw new Error(`not available (${info?.detail || "not started"})`);
-  const traj = state.trajectories.get(key);
+  const traj = trajectory(key);
   if (!traj?.scene) throw new Error(`no trajectory ${key} on this page`);
   const answer = await api.post("/api/view3d/scene", traj.scene);
   following = key;
