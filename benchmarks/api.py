@@ -17,9 +17,6 @@ shut down at the end, also on error or Ctrl-C.
 from __future__ import annotations
 
 import argparse
-import os
-import socket
-import subprocess
 import sys
 import tempfile
 import time
@@ -31,67 +28,9 @@ import numpy as np
 import model
 from model.data.bench import bench_trials
 from model.data.trials import write_trial
+from server.launch import LiveServer
 
-ROOT = Path(__file__).resolve().parents[1]
 TERMINAL = ("succeeded", "failed", "cancelled")
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Server:
-    """``python -m server.cli serve`` on a free port; use as a context manager."""
-
-    def __init__(self, data_dir: Path, log: Path, workers: int = 2):
-        self.data_dir, self.log_path, self.workers = data_dir, log, workers
-        self.port = free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.proc = None
-
-    def __enter__(self) -> "Server":
-        env = {**os.environ, "IPWEC_LOAD_SAMPLES": "0", "IPWEC_VIEW3D": "0",
-               "PYTHONUNBUFFERED": "1"}
-        self._log = open(self.log_path, "ab")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "serve", "--port", str(self.port),
-             "--data-dir", str(self.data_dir), "--workers", str(self.workers)],
-            cwd=ROOT, env=env, stdout=self._log, stderr=subprocess.STDOUT)
-        try:
-            self._wait_ready()
-        except BaseException:
-            self.__exit__(None, None, None)
-            raise
-        return self
-
-    def _wait_ready(self, timeout: float = 60.0) -> None:
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < timeout:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"the server exited with {self.proc.returncode}:\n"
-                                   + self.tail())
-            try:
-                if httpx.get(self.url + "/api/health", timeout=2.0).status_code == 200:
-                    return
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.25)
-        raise RuntimeError(f"the server was not healthy after {timeout} s:\n" + self.tail())
-
-    def tail(self, n: int = 3000) -> str:
-        return self.log_path.read_text(errors="replace")[-n:]
-
-    def __exit__(self, *exc) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=10)
-        self._log.close()
 
 
 def check(r: httpx.Response, *ok: int) -> httpx.Response:
@@ -166,14 +105,12 @@ def main() -> int:
                  for k in ("train_1", "train_2", "train_3")}
         paths["sim60"] = write_trial(tmp / "sim60.csv", sixty)
         print(f"emulated trials in {time.perf_counter() - t0:.1f} s", flush=True)
-        (tmp / "data").mkdir()
-        server = Server(tmp / "data", tmp / "server.log", workers=2)
+        server = LiveServer(tmp / "data", workers=2, log=tmp / "server.log", ready_s=60.0)
         try:
             with server, httpx.Client(base_url=server.url, timeout=300.0) as c:
                 return run(c, paths, args)
         except BaseException:
-            if server.log_path.exists():
-                print("server log (tail):\n" + server.tail(), file=sys.stderr)
+            print("server log (tail):\n" + server.tail(), file=sys.stderr)
             raise
 
 

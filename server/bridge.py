@@ -2,7 +2,7 @@
 
 Everything the API or a worker asks of ``model`` goes through these functions: they turn
 plain request dicts (already shape-checked by the API's schemas) into model calls and the
-answers into JSON-ready dicts. Model errors (``model.errors.IpwecError``) pass through
+answers into JSON-ready dicts. Model errors (``model.core.errors.IpwecError``) pass through
 unchanged; the API turns them into 4xx answers naming the field.
 """
 
@@ -13,13 +13,28 @@ import math
 import numpy as np
 
 import model
+from model.core import configs
 from model.core.errors import ConfigError, ParameterError
 from model.core.params import ParamSet, default_params, param_specs
+from model.data.grids import parse_grid
 
-__all__ = ["params_info", "make_params", "simulate", "modes", "frequency_response",
-           "run_job", "JOB_KINDS", "grid"]
+__all__ = ["configs_info", "params_info", "make_params", "grid", "read_trial", "check_effects",
+           "sample_trials", "simulate", "modes", "frequency_response", "executor", "run_job",
+           "JOB_KINDS"]
 
 JOB_KINDS = ("identify", "sweep", "gap", "power")
+
+
+def configs_info() -> dict:
+    """The configurations, variants, output channels and inputs, for the dashboard."""
+    c = configs
+    return {"configs": {k: {"inputs": list(c.INPUTS[k]), "measured": list(c.MEASURED[k])}
+                        for k in c.CONFIGS},
+            "variants": list(c.VARIANTS),
+            "channels": {ch: {"label": c.CHANNEL_LABELS[ch], "unit": c.CHANNEL_UNITS[ch]}
+                         for ch in c.OUTPUTS},
+            "inputs": {k: {"label": v, "unit": c.CHANNEL_UNITS[k]}
+                       for k, v in c.INPUT_LABELS.items()}}
 
 
 def params_info(config: str) -> dict:
@@ -34,7 +49,7 @@ def params_info(config: str) -> dict:
 
 def make_params(config: str, values: dict | None, *, initial: bool = False) -> ParamSet:
     """Defaults (or the paper's initial values) with ``values`` overriding; bounds checked."""
-    model.configs.check_config(config)
+    configs.check_config(config)
     base = model.initial_params(config) if initial else default_params(config)
     if not values:
         return base
@@ -45,19 +60,33 @@ def make_params(config: str, values: dict | None, *, initial: bool = False) -> P
 
 
 def grid(spec, name: str) -> np.ndarray:
-    """A list of numbers or {"lo", "hi", "n"} -> array."""
-    if isinstance(spec, dict):
-        try:
-            lo, hi, n = float(spec["lo"]), float(spec["hi"]), int(spec["n"])
-        except (KeyError, TypeError, ValueError):
-            raise ConfigError(f"{name}: give a list of numbers or {{lo, hi, n}}") from None
-        if n < 1:
-            raise ConfigError(f"{name}: n must be >= 1")
-        return np.linspace(lo, hi, n)
-    a = np.asarray(spec, dtype=float)
-    if a.ndim != 1 or a.size == 0 or not np.all(np.isfinite(a)):
-        raise ConfigError(f"{name}: give a non-empty list of finite numbers")
-    return a
+    """A list of numbers or {"lo", "hi", "n"} -> array; ConfigError naming ``name``."""
+    return parse_grid(spec, name)
+
+
+def read_trial(data: bytes, config: str, mapping: dict | None = None):
+    """An uploaded file's bytes as a validated ``model.data.trials.Trial`` (TrialError
+    naming the row or column otherwise)."""
+    from model.data.trials import read_trial as _read
+
+    return _read(data, config=config, mapping=mapping)
+
+
+def check_effects(config: str, effects: list[str]) -> None:
+    """Refuse effect names the gap diagnosis does not know for ``config`` (ConfigError)."""
+    from model.gap.screen import candidate_list
+
+    candidate_list(config, effects)
+
+
+def sample_trials(config: str, seed: int, duration: float, effects: list[str]) -> dict:
+    """The bench emulator's trials (name -> Trial) of ``config`` with hidden ``effects``
+    (effect specs such as "quadratic_drag:pendulum:c_q=0.08"), ``duration`` s each."""
+    from model.core.effects import parse_effect
+    from model.data.bench import bench_trials
+
+    truth = default_params(config).replace(effects=[parse_effect(e) for e in effects])
+    return bench_trials(config, truth, seed=seed, duration=duration)
 
 
 def _decimated(res, every: int, channels) -> dict:
@@ -73,8 +102,8 @@ def _signal_inputs(config: str, spec: dict) -> tuple[float, dict]:
     rate = float(spec.get("rate", 1000.0))
     if not 1 <= rate <= 10_000:
         raise ConfigError("signal.rate must be in [1, 10000] Hz")
-    role = spec.get("input") or model.configs.INPUTS[config][0]
-    if role not in model.configs.INPUTS[config]:
+    role = spec.get("input") or configs.INPUTS[config][0]
+    if role not in configs.INPUTS[config]:
         raise ConfigError(f"signal.input {role!r} does not drive {config!r}")
     if kind == "sine":
         amp, f = float(spec.get("amplitude", 1.0)), float(spec.get("frequency", 0.5))
@@ -121,7 +150,7 @@ def modes(config: str, values: dict | None) -> dict:
     p = make_params(config, values)
     eq = model.equilibrium(config, p)
     return {"config": config, "modes": model.modes(config, p),
-            "equilibrium": dict(zip(model.configs.OUTPUTS, [float(v) for v in eq]))}
+            "equilibrium": dict(zip(configs.OUTPUTS, [float(v) for v in eq]))}
 
 
 def frequency_response(config: str, values: dict | None, fmin: float, fmax: float,
@@ -147,6 +176,7 @@ def _trials(store, ids, what):
 
 def _identify(req, store, progress, cancel, ex):
     from model.identification.batch import identify_many
+    from model.identification.options import IdentifyOptions
     from model.reports.result import result_document
 
     config = req["config"]
@@ -155,9 +185,9 @@ def _identify(req, store, progress, cancel, ex):
             if batch else [_trials(store, req.get("train"), "train")])
     val = _trials(store, req.get("validate") or [], "validate") if req.get("validate") else {}
     init = make_params(config, req.get("params"), initial=True)
-    results = identify_many(config, [list(t.values()) for t in sets], executor=ex,
-                            init=init, free=req.get("free"), fixed=req.get("fixed"),
-                            progress=progress, cancel=cancel)
+    options = IdentifyOptions(free=req.get("free"), fixed=req.get("fixed"))
+    results = identify_many(config, [list(t.values()) for t in sets], options, init=init,
+                            executor=ex, progress=progress, cancel=cancel)
     docs = [result_document(res, train, val) for res, train in zip(results, sets)]
     return {"batch": docs} if batch else docs[0]
 

@@ -20,22 +20,20 @@ _MARKER = ".samples-loaded"
 
 def load_samples(store) -> list[dict]:
     """Emulate and store the sample trials, unless this data dir already had them."""
-    from model.data.bench import bench_trials
-    from model.core.effects import parse_effect
-    from model.core.params import default_params
+    from .bridge import sample_trials
 
     marker = store.root / _MARKER
     if marker.exists():
         return []
     cfg = RECIPE["config"]
-    truth = default_params(cfg).replace(effects=[parse_effect(e) for e in RECIPE["effects"]])
-    trials = bench_trials(cfg, truth, seed=RECIPE["seed"], duration=RECIPE["duration"])
+    trials = sample_trials(cfg, RECIPE["seed"], RECIPE["duration"], RECIPE["effects"])
     added = [store.add_trial(tr, f"sample {cfg} {name}") for name, tr in trials.items()]
     marker.write_text("\n".join(r["id"] for r in added) + "\n")
     return added
 
 
 def load_samples_async(store) -> threading.Thread:
+    """:func:`load_samples` in a daemon thread (the server answers meanwhile)."""
     th = threading.Thread(target=load_samples, args=(store,), name="ipwec-samples",
                           daemon=True)
     th.start()

@@ -8,12 +8,7 @@ of a few panels go to docs/dashboard-*.png.
 
 import contextlib
 import io
-import os
 import shutil
-import socket
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -31,51 +26,24 @@ DOCS = ROOT / "docs"
 LOCAL = ("http://127.0.0.1:", "ws://127.0.0.1:", "data:", "blob:http://127.0.0.1:")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @contextlib.contextmanager
 def _serve(data, **env_extra):
-    """`ipwec serve` on a data dir, as a user starts it; yields its base URL."""
-    log = open(data / "server.log", "w+")
-    port, view_port = _free_port(), _free_port()
-    env = {**os.environ, "IPWEC_LOAD_SAMPLES": "0", "IPWEC_VIEW3D_PORT": str(view_port),
-           **env_extra}
-    headers = ({"Authorization": f"Bearer {env_extra['IPWEC_API_TOKEN']}"}
-               if "IPWEC_API_TOKEN" in env_extra else {})
-    proc = subprocess.Popen([sys.executable, "-m", "server.cli", "serve", "--port", str(port),
-                             "--data-dir", str(data), "--workers", "2"],
-                            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
-    base = f"http://127.0.0.1:{port}"
+    """`ipwec serve` on a data dir, as a user starts it (3D view on); yields its base URL."""
+    from server.launch import LiveServer, ServerFailed, free_port
+
+    env = {"IPWEC_VIEW3D": "1", "IPWEC_VIEW3D_PORT": str(free_port()), **env_extra}
+    server = LiveServer(data, workers=2, env=env, ready_s=90.0)
     try:
-        t0 = time.monotonic()
-        while True:
-            if proc.poll() is not None:
-                log.seek(0)
-                pytest.fail(f"ipwec serve exited with {proc.returncode}:\n{log.read()}")
-            try:
-                if httpx.get(f"{base}/api/health", headers=headers,
-                             timeout=2).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() - t0 > 90:
-                pytest.fail("ipwec serve did not answer /api/health within 90 s")
-            time.sleep(0.3)
-        page = httpx.get(base + "/", timeout=10)
+        server.start()
+    except ServerFailed as exc:
+        pytest.fail(str(exc))
+    try:
+        page = httpx.get(server.url + "/", timeout=10)
         if page.status_code != 200 or "ipwec" not in page.text:
             pytest.fail(f"the server does not serve the dashboard at / ({page.status_code})")
-        yield base
+        yield server.url
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        log.close()
+        server.close()
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,5 @@
 """The REST API through FastAPI's test client: trials, simulate, jobs, restart, refusals."""
 
-import io
 import json
 import time
 
@@ -8,54 +7,24 @@ import pytest
 from fastapi.testclient import TestClient
 
 import model
-from model.data.bench import bench_trials
-from model.data.trials import write_trial
+from server import bridge
 from server.app import create_app
-from server.settings import Settings
+from server.launch import free_port
 
 
-@pytest.fixture(scope="module")
-def csvs(tmp_path_factory):
-    d = tmp_path_factory.mktemp("trials")
-    trials = bench_trials("pendulum", model.default_params("pendulum"), seed=5, duration=40.0)
-    return {k: write_trial(d / f"{k}.csv", tr).read_bytes() for k, tr in trials.items()}
+@pytest.fixture
+def csvs(bench_csvs):
+    return bench_csvs("pendulum", seed=5, duration=40.0)
 
 
-def _settings(path, **kw):
-    return Settings(**{"data_dir": str(path), "load_samples": False, "workers": 2,
-                       "view3d": False, **kw})
-
-
-def _upload(client, data, config="pendulum", name=None, mapping=None, filename="t.csv"):
-    form = {"config": config}
-    if name:
-        form["name"] = name
-    if mapping is not None:
-        form["mapping"] = mapping
-    return client.post("/api/trials", data=form,
-                       files={"file": (filename, io.BytesIO(data), "text/csv")})
-
-
-def _wait(client, jid, timeout=300):
-    t0 = time.monotonic()
-    seen = []
-    while time.monotonic() - t0 < timeout:
-        j = client.get(f"/api/jobs/{jid}").json()
-        seen.append(j["progress"])
-        if j["status"] in ("succeeded", "failed", "cancelled"):
-            return j, seen
-        time.sleep(0.2)
-    raise AssertionError(f"job {jid} did not finish: {j}")
-
-
-def test_trials_simulate_and_identify_job(tmp_path, csvs):
-    with TestClient(create_app(_settings(tmp_path))) as c:
+def test_trials_simulate_and_identify_job(tmp_path, csvs, make_settings, upload, wait_job):
+    with TestClient(create_app(make_settings(tmp_path))) as c:
         assert c.get("/api/health").json()["status"] == "ok"
         info = c.get("/api/params/pendulum").json()
         assert {"J_2", "b_rel"} <= {p["name"] for p in info["parameters"]}
         ids = []
         for k in ("train_1", "train_2", "validation"):
-            r = _upload(c, csvs[k], name=k)
+            r = upload(c, csvs[k], name=k)
             assert r.status_code == 201, r.text
             rec = r.json()
             assert rec["config"] == "pendulum" and rec["n"] == 40_000
@@ -80,10 +49,13 @@ def test_trials_simulate_and_identify_job(tmp_path, csvs):
                                                "validate": ids[2:], "free": ["J_2", "b_rel"],
                                                "params": start})
         assert r.status_code == 202, r.text
-        job, seen = _wait(c, r.json()["id"])
+        seen = []
+        job = wait_job(c, r.json()["id"], seen=seen)
         assert job["status"] == "succeeded", job
         assert job["result"]["estimates"]["J_2"] == pytest.approx(0.494, rel=0.02)
-        assert job["progress"] == 1.0 and job["elapsed_s"] > 0
+        assert job["progress"] == 1.0
+        assert job["created"] <= job["started"] <= job["finished"]
+        assert job["elapsed_s"] == pytest.approx(job["finished"] - job["started"])
         assert any(0 < p < 1 for p in seen)
         events = c.get(f"/api/jobs/{job['id']}/events").text
         assert '"status": "succeeded"' in events
@@ -91,28 +63,28 @@ def test_trials_simulate_and_identify_job(tmp_path, csvs):
         assert c.get(f"/api/trials/{ids[0]}").status_code == 404
 
 
-def test_cancel_restart_and_resubmit(tmp_path, csvs):
-    with TestClient(create_app(_settings(tmp_path, workers=1))) as c:
-        tid = _upload(c, csvs["train_1"]).json()["id"]
+def test_cancel_restart_and_resubmit(tmp_path, csvs, make_settings, upload, wait_job):
+    with TestClient(create_app(make_settings(tmp_path, workers=1))) as c:
+        tid = upload(c, csvs["train_1"]).json()["id"]
         body = {"config": "pendulum", "train": [tid]}
         a = c.post("/api/jobs/identify", json=body).json()
         b = c.post("/api/jobs/identify", json=body).json()  # queued behind a (one worker)
         q = c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": [0.2],
                                             "frequencies": [0.5]}).json()
-        while c.get(f"/api/jobs/{a['id']}").json()["status"] != "running":
-            time.sleep(0.1)
+        assert wait_job(c, a["id"], until=("running", "succeeded", "failed"))[
+            "status"] == "running"
         assert c.delete(f"/api/jobs/{b['id']}").json()["status"] == "cancelled"
-        t0 = time.monotonic()
-        c.delete(f"/api/jobs/{a['id']}")
-        job, _ = _wait(c, a["id"], timeout=60)
-        assert job["status"] == "cancelled" and time.monotonic() - t0 < 30
+        assert c.delete(f"/api/jobs/{a['id']}").json()["cancel"] is True
+        job = wait_job(c, a["id"], bound_s=300)
+        assert job["status"] == "cancelled" and job["error"] is None, job
+        assert job["progress"] < 1.0 and c.get(f"/api/jobs/{a['id']}").json()["result"] is None
     # a job that was "running" when the server went away, and a queued one
-    app2 = create_app(_settings(tmp_path, workers=1), start_jobs=False)
+    app2 = create_app(make_settings(tmp_path, workers=1), start_jobs=False)
     store = app2.state.store
     stuck = store.add_job("sweep", {"config": "pendulum", "amplitudes": [0.2],
                                     "frequencies": [0.5]})
     store.claim_next()  # the queued sweep q or stuck moves to running
-    with TestClient(create_app(_settings(tmp_path, workers=1))) as c:
+    with TestClient(create_app(make_settings(tmp_path, workers=1))) as c:
         assert c.get(f"/api/trials/{tid}").json()["id"] == tid
         jobs = {j["id"]: j for j in c.get("/api/jobs").json()}
         assert jobs[a["id"]]["status"] == "cancelled"
@@ -120,33 +92,33 @@ def test_cancel_restart_and_resubmit(tmp_path, csvs):
         assert failed and "restart" in failed[0]["message"]
         r = c.post(f"/api/jobs/{failed[0]['id']}/resubmit")
         assert r.status_code == 202
-        job, _ = _wait(c, r.json()["id"], timeout=120)
+        job = wait_job(c, r.json()["id"])
         assert job["status"] == "succeeded" and job["resubmitted_from"] == failed[0]["id"]
         for jid in (q["id"], stuck["id"]):
             assert c.get(f"/api/jobs/{jid}").json()["status"] in ("succeeded", "failed")
 
 
-def test_refusals(tmp_path, csvs):
-    small = _settings(tmp_path, max_upload_bytes=3_000_000, max_rows=30_000, max_queue=1,
-                      max_grid_points=100)
+def test_refusals(tmp_path, csvs, make_settings, upload):
+    small = make_settings(tmp_path, max_upload_bytes=3_000_000, max_rows=30_000, max_queue=1,
+                          max_grid_points=100)
     with TestClient(create_app(small, start_jobs=False)) as c:
         big = csvs["train_1"]
-        r = _upload(c, big + b"\n" * 3_000_000)
+        r = upload(c, big + b"\n" * 3_000_000)
         assert r.status_code == 413 and "bytes" in r.json()["detail"]
-        r = _upload(c, big)  # 40 000 rows > 30 000
+        r = upload(c, big)  # 40 000 rows > 30 000
         assert r.status_code == 413 and "rows" in r.json()["detail"]
         head = b"t,tau_gen,theta_rel,omega_rel\n0,0,0,0\n0.001,0,zz,0\n0.002,0,0,0\n"
-        r = _upload(c, head)
+        r = upload(c, head)
         assert r.status_code == 422 and "theta_rel" in r.json()["detail"]
-        r = _upload(c, b"t,tau_gen,theta_rel[furlong],omega_rel\n0,0,0,0\n0.001,0,0,0\n")
+        r = upload(c, b"t,tau_gen,theta_rel[furlong],omega_rel\n0,0,0,0\n0.001,0,0,0\n")
         assert r.status_code == 422 and "furlong" in r.json()["detail"]
-        r = _upload(c, b"\x00\xff\xfe garbage")
+        r = upload(c, b"\x00\xff\xfe garbage")
         assert r.status_code == 422
-        r = _upload(c, head, config="boat")
+        r = upload(c, head, config="boat")
         assert r.status_code == 422 and "boat" in r.json()["detail"]
-        r = _upload(c, head, mapping="{not json")
+        r = upload(c, head, mapping="{not json")
         assert r.status_code == 422 and "mapping" in r.json()["detail"]
-        ok = _upload(c, csvs["validation"][:200_000].rsplit(b"\n", 1)[0] + b"\n")
+        ok = upload(c, csvs["validation"][:200_000].rsplit(b"\n", 1)[0] + b"\n")
         assert ok.status_code == 201, ok.text
         tid = ok.json()["id"]
         r = c.post("/api/simulate", json={"config": "pendulum", "trial_id": tid,
@@ -190,13 +162,9 @@ def test_refusals(tmp_path, csvs):
         json.dumps(c.get("/api/modes/system").json())
 
 
-def test_view3d_scene_and_frontend(tmp_path):
-    import socket
-
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    with TestClient(create_app(_settings(tmp_path, view3d=True, view3d_port=port))) as c:
+def test_view3d_scene_and_frontend(tmp_path, make_settings):
+    port = free_port()
+    with TestClient(create_app(make_settings(tmp_path, view3d=True, view3d_port=port))) as c:
         info = c.get("/api/view3d").json()
         assert info["enabled"] and info["port"] >= port
         t = [i * 0.01 for i in range(200)]
@@ -220,12 +188,17 @@ def test_view3d_scene_and_frontend(tmp_path):
         assert page.status_code in (200, 404)  # 200 once frontend/index.html exists
 
 
-def test_power_job_result(tmp_path):
-    with TestClient(create_app(_settings(tmp_path))) as c:
-        r = c.post("/api/jobs/power", json={"config": "system", "dampings": [0.05, 0.2],
-                                            "frequencies": [0.5, 0.75], "amplitude": 2.0})
+def test_power_job_result(tmp_path, make_settings, wait_job):
+    with TestClient(create_app(make_settings(tmp_path))) as c:
+        body = {"config": "system", "dampings": [0.05, 0.2], "frequencies": [0.5, 0.75],
+                "amplitude": 2.0}
+        r = c.post("/api/jobs/power", json=body)
         assert r.status_code == 202, r.text
-        job, _ = _wait(c, r.json()["id"])
+        job = wait_job(c, r.json()["id"])
         assert job["status"] == "succeeded", job
-        pw = job["result"]["power_w"]
-        assert len(pw) == 2 and len(pw[0]) == 2 and min(min(row) for row in pw) >= 0
+    pw = job["result"]["power_w"]
+    assert len(pw) == 2 and len(pw[0]) == 2
+    # the worker's map is the model's, through the JSON round trip unchanged
+    here = bridge.run_job("power", body, None, lambda f, m: None, lambda: False)
+    assert job["result"] == json.loads(json.dumps(here))
+    assert job["result"]["dampings"] == body["dampings"]

@@ -2,7 +2,6 @@
 settings the app reads."""
 
 import re
-import time
 from pathlib import Path
 
 import pytest
@@ -17,23 +16,8 @@ from server.settings import Settings
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _settings(path, **kw):
-    return Settings(**{"data_dir": str(path), "load_samples": False, "workers": 1,
-                       "view3d": False, **kw})
-
-
-def _wait(client, jid, until=("succeeded", "failed", "cancelled"), bound_s=300, **kw):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < bound_s:
-        j = client.get(f"/api/jobs/{jid}", **kw).json()
-        if j["status"] in until:
-            return j
-        time.sleep(0.2)
-    raise AssertionError(f"job {jid} still {j['status']} after {bound_s} s")
-
-
-def test_api_token_guards_every_api_call(tmp_path):
-    app = create_app(_settings(tmp_path, api_token="s3cret"), start_jobs=False)
+def test_api_token_guards_every_api_call(tmp_path, make_settings):
+    app = create_app(make_settings(tmp_path, api_token="s3cret"), start_jobs=False)
     with TestClient(app) as c:
         r = c.get("/api/health")
         assert r.status_code == 401 and "Authorization" in r.json()["detail"]
@@ -47,7 +31,8 @@ def test_api_token_guards_every_api_call(tmp_path):
         assert c.get("/api/health?token=s3cret").status_code == 200  # for EventSource
         assert c.get("/").status_code == 200  # the page itself; it asks for the token
         assert c.get("/api.js").status_code == 200  # a page module, not an /api call
-    with TestClient(create_app(_settings(tmp_path / "open"), start_jobs=False)) as c:
+    open_app = create_app(make_settings(tmp_path / "open", workers=1), start_jobs=False)
+    with TestClient(open_app) as c:
         h = c.get("/api/health").json()
         assert h["auth"] is False and h["executor"] == "local worker processes"
 
@@ -59,38 +44,41 @@ def cluster():
         yield cl
 
 
-def test_jobs_run_on_dask_with_the_local_result_and_cancel(tmp_path, cluster):
+def test_jobs_run_on_dask_with_the_local_result_and_cancel(tmp_path, cluster, make_settings,
+                                                           wait_job):
     body = {"config": "pendulum", "amplitudes": {"lo": 0.1, "hi": 0.6, "n": 3},
             "frequencies": {"lo": 0.2, "hi": 1.2, "n": 4}}
     local = bridge._sweep(body, None, lambda f, m: None, lambda: False,
                           bridge.executor(""))
-    app = create_app(_settings(tmp_path, dask_scheduler=cluster.scheduler_address))
+    app = create_app(make_settings(tmp_path, workers=1,
+                                   dask_scheduler=cluster.scheduler_address))
     with TestClient(app) as c:
         assert c.get("/api/health").json()["executor"].startswith("dask tcp://")
+        before = cluster.scheduler.transition_counter
         jid = c.post("/api/jobs/sweep", json=body).json()["id"]
-        job = _wait(c, jid)
+        job = wait_job(c, jid)
         assert job["status"] == "succeeded", job
+        assert cluster.scheduler.transition_counter > before  # its tasks ran on the cluster
         res = job["result"]
         for ch in local["rmse"]:
             assert res["rmse"][ch] == local["rmse"][ch]
             assert res["thd"][ch] == local["thd"][ch]
-        assert "Dask" in job["message"] or job["progress"] == 1.0
         # a big sweep, cancelled once its tasks run on the cluster
         big = {**body, "amplitudes": {"lo": 0.05, "hi": 1.0, "n": 40},
                "frequencies": {"lo": 0.1, "hi": 1.5, "n": 60}}
         jid = c.post("/api/jobs/sweep", json=big).json()["id"]
-        _wait(c, jid, until=("running", "succeeded", "failed"))
+        wait_job(c, jid, until=("running", "succeeded", "failed"))
         assert c.delete(f"/api/jobs/{jid}").status_code in (200, 202)
-        job = _wait(c, jid)
+        job = wait_job(c, jid)
         assert job["status"] == "cancelled", job
 
 
-def test_unreachable_scheduler_fails_the_job_clearly(tmp_path):
-    app = create_app(_settings(tmp_path, dask_scheduler="tcp://127.0.0.1:9"))
+def test_unreachable_scheduler_fails_the_job_clearly(tmp_path, make_settings, wait_job):
+    app = create_app(make_settings(tmp_path, workers=1, dask_scheduler="tcp://127.0.0.1:9"))
     body = {"config": "pendulum", "amplitudes": [0.2], "frequencies": [0.5]}
     with TestClient(app) as c:
         jid = c.post("/api/jobs/sweep", json=body).json()["id"]
-        job = _wait(c, jid)
+        job = wait_job(c, jid)
         assert job["status"] == "failed"
         assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in job["error"]
 

@@ -1,0 +1,90 @@
+"""Trials: upload a CSV or Parquet file, list, read (decimated, a time window), delete."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from fastapi import APIRouter, File, Form, HTTPException, Query, UploadFile
+from fastapi.concurrency import run_in_threadpool
+
+from model.core.configs import check_config
+
+from .. import bridge
+from ..deps import SettingsDep, StoreDep
+from ..schemas import TrialPublic
+from ..settings import Settings
+
+router = APIRouter(prefix="/api/trials", tags=["trials"])
+
+
+def _checked_size(data: bytes, settings: Settings) -> None:
+    """413 for a file over the byte or row limit (``data`` is read one byte past it)."""
+    if len(data) > settings.max_upload_bytes:
+        raise HTTPException(413, f"file: larger than the {settings.max_upload_bytes} "
+                                 f"bytes this server accepts")
+    rows = data.count(b"\n")
+    if rows > settings.max_rows + 50:
+        raise HTTPException(413, f"file: {rows} rows, more than the {settings.max_rows} "
+                                 f"this server accepts")
+
+
+def _mapping(text: str | None) -> dict[str, str] | None:
+    """The form's ``mapping`` field (JSON role -> column) or None; 422 naming it if bad."""
+    try:
+        mp = json.loads(text) if text else None
+    except json.JSONDecodeError:
+        raise HTTPException(422, "mapping: not valid JSON (expected {\"role\": "
+                                 "\"column[unit]\"})") from None
+    if mp is not None and not (isinstance(mp, dict) and all(
+            isinstance(k, str) and isinstance(v, str) for k, v in mp.items())):
+        raise HTTPException(422, "mapping: expected an object of role -> column")
+    return mp
+
+
+@router.post("", status_code=201, response_model=TrialPublic)
+async def upload(settings: SettingsDep, store: StoreDep, file: UploadFile = File(...),
+                 config: str = Form(...), name: str | None = Form(None),
+                 mapping: str | None = Form(None)):
+    check_config(config)
+    data = await file.read(settings.max_upload_bytes + 1)
+    _checked_size(data, settings)
+    mp = _mapping(mapping)
+    # parsing and storing are CPU work: off the event loop, so other requests go on
+    trial = await run_in_threadpool(bridge.read_trial, data, config, mp)
+    label = (name or file.filename or "trial").strip()[:120] or "trial"
+    return await run_in_threadpool(store.add_trial, trial, label)
+
+
+@router.get("", response_model=list[TrialPublic])
+def trials(store: StoreDep):
+    return store.trials()
+
+
+@router.get("/{tid}", response_model=TrialPublic)
+def trial(tid: str, store: StoreDep):
+    return store.trial(tid)
+
+
+@router.get("/{tid}/data")
+def trial_data(tid: str, store: StoreDep, decimate: int = Query(1, ge=1, le=100_000),
+               t0: float | None = None, t1: float | None = None,
+               max_points: int = Query(200_000, ge=10, le=2_000_000)):
+    """The trial's samples between ``t0`` and ``t1`` (s), every ``decimate``-th, at most
+    ``max_points`` of them (decimated further if needed)."""
+    tr = store.load_trial(tid)
+    sel = np.ones(tr.n, bool)
+    if t0 is not None:
+        sel &= tr.t >= t0
+    if t1 is not None:
+        sel &= tr.t <= t1
+    idx = np.flatnonzero(sel)
+    every = max(decimate, int(np.ceil(idx.size / max_points)))
+    idx = idx[::every]
+    return {"id": tid, "decimate": every, "t": tr.t[idx].tolist(),
+            "columns": {k: v[idx].tolist() for k, v in tr.columns.items()}}
+
+
+@router.delete("/{tid}", status_code=204)
+def delete_trial(tid: str, store: StoreDep):
+    store.delete_trial(tid)

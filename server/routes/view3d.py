@@ -1,0 +1,41 @@
+"""The viser 3D view: where it is, show a trajectory in it, play or pause it."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, HTTPException, Request
+
+from ..deps import View3DDep, running_view
+from ..schemas import ControlRequest, SceneRequest, SceneShown, View3DInfo
+
+router = APIRouter(prefix="/api/view3d", tags=["view3d"])
+
+MAX_SAMPLES = 200_000
+
+
+@router.get("", response_model=View3DInfo)
+def view3d_info(request: Request, view: View3DDep):
+    if view is None:
+        return {"enabled": False, "url": None, "port": None,
+                "detail": getattr(request.app.state, "view3d_error", "the 3D view is off")}
+    return {"enabled": True, "url": view.url, "port": view.port,
+            "frames_drawn": view.frames_drawn}
+
+
+@router.post("/scene", response_model=SceneShown)
+def view3d_scene(req: SceneRequest, view: View3DDep):
+    """Show ``simulated`` (and ``measured`` as a ghost) over ``t`` (s); angles in rad."""
+    v = running_view(view)
+    if len(req.t) > MAX_SAMPLES:
+        raise HTTPException(413, f"t: more than {MAX_SAMPLES} samples; decimate the "
+                                 "trajectory")
+    try:
+        n = v.show(req.config, req.t, req.simulated or {}, req.measured, req.params,
+                   req.title or "")
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from None
+    return {"ok": True, "frames": n}
+
+
+@router.post("/control")
+def view3d_control(req: ControlRequest, view: View3DDep):
+    return running_view(view).control(req.action, req.time, req.speed)
