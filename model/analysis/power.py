@@ -22,11 +22,15 @@ simulator takes input torques as given arrays, so this is how the damper is simu
 
 PTO stiffness. k_pto cannot be folded into an existing parameter in general (the spring
 acts through the backlash in series and has the theta_s offset). It is implemented
-exactly in another way: a closed-loop RK4 integrator (:func:`simulate_pto`) that evaluates
-tau_gen = tau_gen,ext - c omega_rel - k_pto (theta_rel - theta_rel,eq) at every RK stage,
-with the same right-hand side (:func:`model.dynamics.rhs`), the same step and the same
-zero-order hold of the external inputs as :func:`model.simulate`. With k_pto = 0 it agrees
-with the folded simulation to rounding (the tests check this). In the LTI model the PTO is
+exactly in another way: in closed loop (:func:`simulate_pto`) the one compiled RK4 of
+:mod:`model.sim.integrate` evaluates
+
+    tau_gen = tau_gen,ext - c omega_rel - k_pto (theta_rel - theta_rel,eq)
+
+at every RK stage, the PTO gains being slots of the parameter vector as the effects are
+(:func:`pto_vector`), with the same step and the same zero-order hold of the external
+inputs as :func:`model.simulate`. With k_pto = 0 it agrees with the folded simulation to
+rounding (the tests check this). In the LTI model the PTO is
 state feedback: A_cl = A - B_gen (c C_omega_rel + k_pto C_theta_rel) (:func:`pto_lti`).
 The PTO torque is not subject to an ``input_delay`` effect on tau_gen (that effect delays
 the external tau_gen array only).
@@ -59,20 +63,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from ..core import layout as L
 from ..core.configs import OUTPUTS, check_config, check_variant, config_code, variant_code
-from ..core.dynamics import rhs
 from ..core.errors import ConfigError, SimulationDiverged
 from ..sim.lti import LTIModel, lti
 from ..core.params import ParamSet
 from ..sim.simulate import (SimulationResult, _resolve_x0, delayed_input, simulate, simulate_batch,
                        stability_step)
 from ..sim.equilibrium import equilibrium, to_global
+from ..sim.integrate import integrate
 
-__all__ = ["fold_damping", "pto_lti", "simulate_pto", "absorbed_power", "linear_power",
-           "optimal_damping_linear", "power_map", "map_document"]
+__all__ = ["fold_damping", "pto_lti", "pto_vector", "simulate_pto", "absorbed_power",
+           "linear_power", "optimal_damping_linear", "power_map", "map_document"]
 
 _NO_GENERATOR = ("config 'swing' has no generator (the pendulum is locked to the swing): "
                  "absorbed power needs config 'system' or 'pendulum'")
@@ -139,61 +142,16 @@ def pto_lti(config: str, params: ParamSet, c: float, k_pto: float = 0.0) -> LTIM
 
 
 # ---- closed-loop integration (PTO stiffness) -------------------------------------------
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _integrate_pto(model, variant, p, kind, knots, coefs, u_sw, u_gen, c, k, th_ref, dt,
-                   substeps, x0, out):
-    """RK4 as :func:`model.integrate.integrate`, with tau_gen = u_gen - c w_rel - k (th_rel -
-    th_ref) evaluated at every stage. Returns -1 or the first non-finite sample."""
-    n = out.shape[0]
-    h = dt / substeps
-    x1, x2, w1, w2 = x0[0], x0[1], x0[2], x0[3]
-    out[0, 0] = x1
-    out[0, 1] = x2 - x1
-    out[0, 2] = w1
-    out[0, 3] = w2 - w1
-    for j in range(n - 1):
-        us = u_sw[j]
-        ug = u_gen[j]
-        for s in range(substeps):
-            da = db = dc = dd = 0.0
-            sa = sb = sc = sd = 0.0
-            for stage in range(4):
-                if stage == 0:
-                    cc = 0.0
-                    wgt = 1.0
-                elif stage == 3:
-                    cc = 1.0
-                    wgt = 1.0
-                else:
-                    cc = 0.5
-                    wgt = 2.0
-                ch = cc * h
-                y1 = x1 + ch * da
-                y2 = x2 + ch * db
-                v1 = w1 + ch * dc
-                v2 = w2 + ch * dd
-                tg = ug - c * (v2 - v1) - k * (y2 - y1 - th_ref)
-                da, db, dc, dd = rhs(model, variant, y1, y2, v1, v2, us, tg, p, kind, knots,
-                                     coefs)
-                sa += wgt * da
-                sb += wgt * db
-                sc += wgt * dc
-                sd += wgt * dd
-            h6 = h / 6.0
-            x1 += h6 * sa
-            x2 += h6 * sb
-            w1 += h6 * sc
-            w2 += h6 * sd
-        if not math.isfinite(x1 + x2 + w1 + w2):
-            for i in range(j + 1, n):
-                for q in range(4):
-                    out[i, q] = np.nan
-            return j + 1
-        out[j + 1, 0] = x1
-        out[j + 1, 1] = x2 - x1
-        out[j + 1, 2] = w1
-        out[j + 1, 3] = w2 - w1
-    return -1
+def pto_vector(params: ParamSet, c: float, k_pto: float, theta_rel_eq: float) -> np.ndarray:
+    """The parameter vector of ``params`` with the PTO law closed around it (slots
+    ``PTO_C``, ``PTO_K``, ``PTO_TH`` of :mod:`model.core.layout`, as the effects are): the
+    compiled integrator then evaluates tau_gen = u_gen - c omega_rel - k_pto (theta_rel -
+    theta_rel_eq) at every RK stage (:func:`model.core.dynamics.pto_torque`)."""
+    vec = params.vector()
+    vec[L.PTO_C] = c
+    vec[L.PTO_K] = k_pto
+    vec[L.PTO_TH] = theta_rel_eq
+    return vec
 
 
 def _inputs(config, tau_swing, tau_gen, n):
@@ -235,6 +193,13 @@ def simulate_pto(config: str, params: ParamSet, c: float, *, k_pto: float = 0.0,
     if not closed_loop:
         return simulate(config, fold_damping(params, c), tau_swing=tau_swing, tau_gen=tau_gen,
                         dt=dt, x0=x0, variant=variant, substeps=substeps, n=n)
+    return _simulate_closed_loop(config, params, c, k_pto, tau_swing, tau_gen, dt, x0, variant,
+                                 substeps, n)
+
+
+def _simulate_closed_loop(config, params, c, k_pto, tau_swing, tau_gen, dt, x0, variant,
+                          substeps, n) -> SimulationResult:
+    """:func:`simulate_pto`'s closed loop: the one compiled RK4 with the PTO slots set."""
     if not (np.isfinite(dt) and dt > 0):
         raise ConfigError(f"dt must be a positive number of seconds, got {dt!r}")
     if int(substeps) != substeps or substeps < 1:
@@ -245,24 +210,23 @@ def simulate_pto(config: str, params: ParamSet, c: float, *, k_pto: float = 0.0,
 
         warnings.warn(f"step {dt / substeps:g} s exceeds the Coulomb-term stability limit "
                       f"{h_max:.3g} s; use substeps >= {int(np.ceil(dt / h_max))}",
-                      RuntimeWarning, stacklevel=2)
-    vec = params.vector()
+                      RuntimeWarning, stacklevel=3)
     zeros = np.zeros(n)
     u_sw = zeros if tau_swing is None else np.ascontiguousarray(np.ravel(tau_swing), float)
     u_gen = zeros if tau_gen is None else np.ascontiguousarray(np.ravel(tau_gen), float)
     if not (np.all(np.isfinite(u_sw)) and np.all(np.isfinite(u_gen))):
         raise ConfigError("the input torques must be finite")
+    th_ref = float(equilibrium(config, params, variant)[1])
+    vec = pto_vector(params, c, k_pto, th_ref)
     if variant == "nonlinear":
         u_sw = delayed_input(u_sw, vec[L.D_SW], dt)
         u_gen = delayed_input(u_gen, vec[L.D_GEN], dt)
-    th_ref = float(equilibrium(config, params, variant)[1])
     x0m = _resolve_x0(config, params, variant, x0)
     xg = np.ascontiguousarray(to_global(config, x0m))
     kind, knots, coefs = params.spring.compiled()
     out = np.empty((n, 4))
-    status = _integrate_pto(config_code(config), variant_code(variant), vec, kind, knots,
-                            coefs, u_sw, u_gen, c, k_pto, th_ref, float(dt), int(substeps),
-                            xg, out)
+    status = integrate(config_code(config), variant_code(variant), vec, kind, knots, coefs,
+                       u_sw, u_gen, float(dt), int(substeps), xg, out)
     t = dt * np.arange(n)
     if status >= 0:
         raise SimulationDiverged(
@@ -442,6 +406,28 @@ def power_map(config: str, params: ParamSet, dampings, frequencies, *, amplitude
     (per frequency, :func:`optimal_damping_linear`), "settle_s", "periods", "dt",
     "amplitude", "config", "variant", "x0", "diverged" (count)}.
     """
+    C, F, amplitude, periods = _check_map_request(config, params, dampings, frequencies,
+                                                  amplitude, input, periods, dt, x0, variant)
+    lin = _LinearPTO(config, params)
+    settle = _map_settle_times(lin, C, F, settle_s)
+    power, lin_power, diverged = _map_runs(config, params, lin, C, F, settle, amplitude,
+                                           periods, dt, x0, variant, substeps, progress,
+                                           max_batch_mb)
+    best_c, best_p = _best_on_grid(C, power)
+    opt = [_optimum(lin, f, amplitude, 1e3) for f in F]
+    return {"config": config, "variant": variant, "input": input, "amplitude": amplitude,
+            "dampings": C, "frequencies": F, "power_w": power, "linear_power_w": lin_power,
+            "best_damping": best_c, "best_power_w": best_p,
+            "linear_optimum": {"damping": np.array([o[0] for o in opt]),
+                               "power_w": np.array([o[1] for o in opt])},
+            "settle_s": settle, "periods": periods, "dt": float(dt), "x0": x0,
+            "diverged": diverged}
+
+
+def _check_map_request(config, params, dampings, frequencies, amplitude, input, periods, dt,
+                       x0, variant):
+    """Validate a :func:`power_map` request; returns (dampings, frequencies, amplitude,
+    periods) as arrays, float and int."""
     _check_map_config(config)
     _check_params(config, params)
     check_variant(variant)
@@ -457,23 +443,35 @@ def power_map(config: str, params: ParamSet, dampings, frequencies, *, amplitude
         raise ConfigError(f"amplitude must be finite, got {amplitude!r}")
     if int(periods) != periods or periods < 1:
         raise ConfigError(f"periods must be a positive integer, got {periods!r}")
-    periods = int(periods)
     if not (np.isfinite(dt) and dt > 0):
         raise ConfigError(f"dt must be a positive number of seconds, got {dt!r}")
     if np.any(1.0 / F < 4 * dt):
         raise ConfigError(f"frequencies up to {F.max():g} Hz need dt < 1/(4 f); got dt {dt:g}")
-    lin = _LinearPTO(config, params)
-    plist = [fold_damping(params, c) for c in C]
-    nd, nf = C.size, F.size
+    return C, F, amplitude, int(periods)
+
+
+def _map_settle_times(lin: _LinearPTO, C, F, settle_s) -> np.ndarray:
+    """Per frequency, the time (s) a run settles before it is measured: ``settle_s``, or
+    3 / (slowest closed-loop decay rate over the dampings) clipped to [3 periods, 60 s]."""
     if settle_s is None:
         rates = [-np.max(np.linalg.eigvals(lin.A(c)).real) for c in C]
         slow = max(min(rates), 1e-9)
-        settle = np.clip(3.0 / slow, 3.0 / F, 60.0)
-    else:
-        settle_s = float(settle_s)
-        if not (math.isfinite(settle_s) and settle_s >= 0):
-            raise ConfigError(f"settle_s must be >= 0 s, got {settle_s!r}")
-        settle = np.full(nf, settle_s)
+        return np.clip(3.0 / slow, 3.0 / F, 60.0)
+    settle_s = float(settle_s)
+    if not (math.isfinite(settle_s) and settle_s >= 0):
+        raise ConfigError(f"settle_s must be >= 0 s, got {settle_s!r}")
+    return np.full(F.size, settle_s)
+
+
+def _map_runs(config, params, lin, C, F, settle, amplitude, periods, dt, x0, variant,
+              substeps, progress, max_batch_mb):
+    """Simulate every (damping, frequency) of the map in batches of frequencies.
+
+    Returns (power (nd, nf) W, NaN where a run diverged; the LTI model's power; the number
+    of diverged runs).
+    """
+    plist = [fold_damping(params, c) for c in C]
+    nd, nf = C.size, F.size
     window = np.round(periods / F / dt).astype(int)
     need = np.ceil(settle / dt).astype(int) + window + 1
     eq = equilibrium(config, params, variant)
@@ -508,18 +506,18 @@ def power_map(config: str, params: ParamSet, dampings, frequencies, *, amplitude
         done += js.size
         if progress is not None:
             progress(done / nf, f"power map: {done}/{nf} frequencies")
+    return power, lin_power, diverged
+
+
+def _best_on_grid(C, power):
+    """Per frequency, the damping of the largest finite power on the grid and that power
+    (NaN where every run of the frequency diverged)."""
+    nf = power.shape[1]
     best_i = np.array([int(np.nanargmax(power[:, j])) if np.any(np.isfinite(power[:, j]))
                        else -1 for j in range(nf)])
     best_c = np.array([C[i] if i >= 0 else np.nan for i in best_i])
     best_p = np.array([power[i, j] if i >= 0 else np.nan for j, i in enumerate(best_i)])
-    opt = [_optimum(lin, f, amplitude, 1e3) for f in F]
-    return {"config": config, "variant": variant, "input": input, "amplitude": amplitude,
-            "dampings": C, "frequencies": F, "power_w": power, "linear_power_w": lin_power,
-            "best_damping": best_c, "best_power_w": best_p,
-            "linear_optimum": {"damping": np.array([o[0] for o in opt]),
-                               "power_w": np.array([o[1] for o in opt])},
-            "settle_s": settle, "periods": periods, "dt": float(dt), "x0": x0,
-            "diverged": diverged}
+    return best_c, best_p
 
 
 def _json_safe(x):

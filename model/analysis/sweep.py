@@ -165,111 +165,159 @@ def _step(freq, dt_max, limit):
     return 1.0 / (freq * m), m
 
 
+@dataclass
+class _SteadyRuns:
+    """Every amplitude of one frequency run to steady state (both models)."""
+
+    h: float  # step, s
+    m: int  # samples per period
+    period: float  # s
+    block_p: int  # periods per block
+    meas_p: int  # periods measured
+    last: dict  # variant -> (n_a, block samples, 4): the last block of each run
+    bad: np.ndarray  # (n_a,) a simulation was not finite
+    steady: np.ndarray  # (n_a,) bool
+    settle: np.ndarray  # (n_a,) s simulated before the measured periods (NaN: not stopped)
+    max_abs_rel: np.ndarray  # (n_a,) largest |theta_rel|, rad
+    max_abs_mag: np.ndarray  # (n_a,) largest |theta_mag|, rad
+    simulations: int = 0
+
+
 def _sweep_columns(cols, shared, cancel):
     """One task of a sweep: the frequencies ``freqs[cols]``, every amplitude (steady state
     of both models, then the metrics). Returns the columns' arrays, flags and run count."""
+    chans = MEASURED[shared["config"]]
+    freqs = shared["freqs"][cols]
+    na, nf = shared["amps"].size, freqs.size
+    part = {"rmse": {c: np.full((na, nf), np.nan) for c in chans},
+            "fit": {c: np.full((na, nf), np.nan) for c in chans},
+            "thd": {c: np.full((na, nf), np.nan) for c in chans},
+            "steady": np.zeros((na, nf), bool), "settle": np.full((na, nf), np.nan),
+            "flags": [], "simulations": 0}
+    for jf, f in enumerate(freqs):
+        check_cancel(cancel)
+        run = _steady_runs(shared, f)
+        part["simulations"] += run.simulations
+        part["steady"][:, jf] = run.steady
+        part["settle"][:, jf] = run.settle
+        _column_metrics(shared, f, run, part, jf)
+    return part
+
+
+def _steady_runs(shared, f) -> _SteadyRuns:
+    """Run every amplitude at frequency ``f`` (Hz) in blocks of whole periods until it is
+    periodic (or diverged, or ``max_time`` passed); see the module docstring."""
     config, params, amps, inp = (shared[k] for k in ("config", "params", "amps", "inp"))
     tol, max_time, dt_max, measure_s, shoot, limit = (
         shared[k] for k in ("tol", "max_time", "dt_max", "measure_s", "shoot", "limit"))
-    freqs = shared["freqs"][cols]
+    idx = [OUTPUTS.index(c) for c in MEASURED[config]]
+    na = amps.size
+    h, m = _step(f, dt_max, limit)
+    period = 1.0 / f
+    block_p = max(4, int(math.ceil(20.0 / period)))  # periods per block
+    meas_p = max(1, int(round(measure_s / period)))
+    x0 = _initial_states(config, params, f, amps, inp)
+    t_one = np.arange(block_p * m + 1) * h
+    u = np.sin(2 * math.pi * f * t_one)
+    run = _SteadyRuns(h, m, period, block_p, meas_p,
+                      {v: np.zeros((na, (block_p) * m, 4)) for v in ("nonlinear", "linear")},
+                      np.zeros(na, bool), np.zeros(na, bool), np.full(na, np.nan),
+                      np.zeros(na), np.zeros(na))
+    if shoot:
+        for variant in ("nonlinear", "linear"):
+            x0[variant], k = _shoot(config, params, variant, x0[variant], u[:m + 1], amps, h,
+                                    inp)
+            run.simulations += k
+    active = np.arange(na)
+    elapsed = 0.0
+    while active.size:
+        outs = _run_block(shared, u, h, x0, active, run)
+        elapsed += block_p * period
+        done = []
+        for k, a in enumerate(active):
+            if run.bad[a]:
+                done.append(k)
+            elif _is_periodic(outs, k, idx, m, tol):
+                run.steady[a] = True
+                done.append(k)
+            elif elapsed >= max_time:
+                done.append(k)
+        for k in done:
+            run.settle[active[k]] = elapsed - meas_p * period
+        active = np.delete(active, done)
+    return run
+
+
+def _run_block(shared, u, h, x0, active, run: _SteadyRuns) -> dict:
+    """Advance the ``active`` runs of both models by one block (in place: ``x0`` becomes
+    the block's last state, ``run`` records the block, divergence and extreme angles).
+    Returns variant -> the block's outputs (n_active, block samples + 1, 4)."""
+    config, params, amps, inp = (shared[k] for k in ("config", "params", "amps", "inp"))
+    U = amps[active, None] * u[None, :]
+    outs = {}
+    for variant in ("nonlinear", "linear"):
+        kw = {inp: U}
+        out, status = simulate_batch(config, params, dt=h, x0=x0[variant][active],
+                                     variant=variant, **kw)
+        run.simulations += active.size
+        outs[variant] = out
+        run.bad[active] |= status >= 0
+        x0[variant][active] = np.nan_to_num(out[:, -1, :])
+        run.last[variant][active] = out[:, :-1, :]
+    if config != "swing":
+        th = outs["nonlinear"][:, :, OUTPUTS.index("theta_rel")]
+        run.max_abs_rel[active] = np.maximum(run.max_abs_rel[active], np.nanmax(np.abs(th), 1))
+        mag = params["N_2"] * th - params["theta_s"]
+        run.max_abs_mag[active] = np.maximum(run.max_abs_mag[active], np.nanmax(np.abs(mag), 1))
+    return outs
+
+
+def _is_periodic(outs, k, idx, m, tol) -> bool:
+    """Run k's last period equals the one before it to ``tol`` (relative to its peak-to-peak
+    response) on every channel, in both models."""
+    for variant in ("nonlinear", "linear"):
+        y = outs[variant][k, :-1, :][:, idx]
+        p1, p2 = y[-2 * m:-m], y[-m:]
+        span = np.ptp(p2, axis=0)
+        rel = np.max(np.abs(p2 - p1), axis=0) / np.maximum(span, 1e-12)
+        if np.any(rel > tol):
+            return False
+    return True
+
+
+def _column_metrics(shared, f, run: _SteadyRuns, part: dict, jf: int) -> None:
+    """Flags, RMSE, fit and THD of column ``jf`` (frequency ``f``) over the last whole
+    measured periods of each run's last block, written into ``part``."""
+    config, amps = shared["config"], shared["amps"]
     chans = MEASURED[config]
     idx = [OUTPUTS.index(c) for c in chans]
-    na, nf = amps.size, freqs.size
-    rmse = {c: np.full((na, nf), np.nan) for c in chans}
-    fit = {c: np.full((na, nf), np.nan) for c in chans}
-    thd = {c: np.full((na, nf), np.nan) for c in chans}
-    steady = np.zeros((na, nf), bool)
-    settle = np.full((na, nf), np.nan)
-    flags = []
-    n_sims = 0
-    for jf, f in enumerate(freqs):
-        check_cancel(cancel)
-        h, m = _step(f, dt_max, limit)
-        period = 1.0 / f
-        block_p = max(4, int(math.ceil(20.0 / period)))  # periods per block
-        meas_p = max(1, int(round(measure_s / period)))
-        x0 = _initial_states(config, params, f, amps, inp)
-        t_one = np.arange(block_p * m + 1) * h
-        u = np.sin(2 * math.pi * f * t_one)
-        if shoot:
-            for variant in ("nonlinear", "linear"):
-                x0[variant], k = _shoot(config, params, variant, x0[variant], u[:m + 1],
-                                        amps, h, inp)
-                n_sims += k
-        active = np.arange(na)
-        elapsed = 0.0
-        last = {v: np.zeros((na, (block_p) * m, 4)) for v in ("nonlinear", "linear")}
-        bad = np.zeros(na, bool)
-        max_abs_rel = np.zeros(na)
-        max_abs_mag = np.zeros(na)
-        while active.size:
-            U = amps[active, None] * u[None, :]
-            outs = {}
-            for variant in ("nonlinear", "linear"):
-                kw = {inp: U}
-                out, status = simulate_batch(config, params, dt=h, x0=x0[variant][active],
-                                             variant=variant, **kw)
-                n_sims += active.size
-                outs[variant] = out
-                bad[active] |= status >= 0
-                x0[variant][active] = np.nan_to_num(out[:, -1, :])
-                last[variant][active] = out[:, :-1, :]
-            elapsed += block_p * period
-            nl = outs["nonlinear"]
-            if config != "swing":
-                th = nl[:, :, OUTPUTS.index("theta_rel")]
-                max_abs_rel[active] = np.maximum(max_abs_rel[active], np.nanmax(np.abs(th), 1))
-                mag = params["N_2"] * th - params["theta_s"]
-                max_abs_mag[active] = np.maximum(max_abs_mag[active],
-                                                 np.nanmax(np.abs(mag), 1))
-            done = []
-            for k, a in enumerate(active):
-                if bad[a]:
-                    done.append(k)
-                    continue
-                ok = True
-                for variant in ("nonlinear", "linear"):
-                    y = outs[variant][k, :-1, :][:, idx]
-                    p1, p2 = y[-2 * m:-m], y[-m:]
-                    span = np.ptp(p2, axis=0)
-                    rel = np.max(np.abs(p2 - p1), axis=0) / np.maximum(span, 1e-12)
-                    if np.any(rel > tol):
-                        ok = False
-                if ok:
-                    steady[a, jf] = True
-                    done.append(k)
-                elif elapsed >= max_time:
-                    done.append(k)
-            for k in done:
-                settle[active[k], jf] = elapsed - meas_p * period
-            active = np.delete(active, done)
-        # metrics over the last meas_p whole periods of the last block
-        n_meas = min(meas_p, block_p) * m
-        for a in range(na):
-            fl = []
-            if bad[a]:
-                fl.append("diverged")
-            if max_abs_rel[a] > _FLAG_ANGLE:
-                fl.append("fell")
-            if max_abs_mag[a] > _FLAG_ANGLE:
-                fl.append("spring")
-            if fl:
-                flags.append({"amplitude": float(amps[a]), "frequency": float(f), "flags": fl})
-            if bad[a] or "fell" in fl:  # no steady orbit to measure: metrics stay NaN
-                steady[a, jf] = False
-                continue
-            ynl = last["nonlinear"][a, -n_meas:, :]
-            ylin = last["linear"][a, -n_meas:, :]
-            p_meas = n_meas // m
-            for c, i in zip(chans, idx):
-                factor = DISPLAY_UNITS[c][1]
-                d = ynl[:, i] - ylin[:, i]
-                rmse[c][a, jf] = float(np.sqrt(np.mean(d**2))) * factor
-                den = np.linalg.norm(ynl[:, i] - ynl[:, i].mean())
-                fit[c][a, jf] = 100.0 * (1.0 - np.linalg.norm(d) / den) if den > 0 else np.nan
-                thd[c][a, jf] = thd_percent(ynl[:, i], p_meas)
-    return {"rmse": rmse, "fit": fit, "thd": thd, "steady": steady, "settle": settle,
-            "flags": flags, "simulations": n_sims}
+    m = run.m
+    n_meas = min(run.meas_p, run.block_p) * m
+    for a in range(amps.size):
+        fl = []
+        if run.bad[a]:
+            fl.append("diverged")
+        if run.max_abs_rel[a] > _FLAG_ANGLE:
+            fl.append("fell")
+        if run.max_abs_mag[a] > _FLAG_ANGLE:
+            fl.append("spring")
+        if fl:
+            part["flags"].append({"amplitude": float(amps[a]), "frequency": float(f),
+                                  "flags": fl})
+        if run.bad[a] or "fell" in fl:  # no steady orbit to measure: metrics stay NaN
+            part["steady"][a, jf] = False
+            continue
+        ynl = run.last["nonlinear"][a, -n_meas:, :]
+        ylin = run.last["linear"][a, -n_meas:, :]
+        p_meas = n_meas // m
+        for c, i in zip(chans, idx):
+            factor = DISPLAY_UNITS[c][1]
+            d = ynl[:, i] - ylin[:, i]
+            part["rmse"][c][a, jf] = float(np.sqrt(np.mean(d**2))) * factor
+            den = np.linalg.norm(ynl[:, i] - ynl[:, i].mean())
+            part["fit"][c][a, jf] = (100.0 * (1.0 - np.linalg.norm(d) / den) if den > 0
+                                     else np.nan)
+            part["thd"][c][a, jf] = thd_percent(ynl[:, i], p_meas)
 
 
 def sweep(config: str, params: ParamSet, amplitudes, frequencies, *, input: str | None = None,
@@ -281,7 +329,7 @@ def sweep(config: str, params: ParamSet, amplitudes, frequencies, *, input: str 
     """Sweep sine amplitude x frequency on ``input``; see the module docstring.
 
     The frequencies are independent: they run as tasks of ``chunk`` frequencies (all
-    amplitudes of each) on ``executor`` (:mod:`model.executor`; default local, in this
+    amplitudes of each) on ``executor`` (:mod:`model.runtime.executor`; default local, in this
     process). Every grid point's result is the same whatever the chunking or executor.
     """
     t_start = time.perf_counter()

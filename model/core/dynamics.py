@@ -5,10 +5,12 @@ State, for every configuration: (theta_1, theta_2, omega_1, omega_2), global ang
 - ``pendulum``: swing locked at theta_1 = 0, so theta_2 = theta_rel.
 - ``system``: both free.
 
-``p`` is the flat parameter vector of :mod:`model.layout`; ``kind, knots, coefs`` the
+``p`` is the flat parameter vector of :mod:`model.core.layout`; ``kind, knots, coefs`` the
 spring curve (0 = T_peak sin, 1 = PCHIP table as PPoly coefficients). Effect slots of the
 catalogue (SPEC section 10) act only in the ``nonlinear`` variant and vanish when zero.
-Every function returns (d theta_1, d theta_2, d omega_1, d omega_2).
+Every function returns (d theta_1, d theta_2, d omega_1, d omega_2), except
+:func:`pto_torque`, the generator torque of a power take-off law closed around the model
+(slots ``PTO_*``; the integrator calls it only when they are not zero).
 """
 
 from __future__ import annotations
@@ -20,10 +22,10 @@ from numba import njit
 from .trig import fsin, sincos
 
 from .layout import (B1, BREL, CQ_PD, CQ_SW, COG_A, COG_N, DELTA, DMU_PD, DMU_SW, G, J1, J2,
-                     K3, KAVG, KB, LX, LY, M1, M2, MU1, MU2, N1, N2, R2, RX, RY, THS, TPEAK,
-                     VS_PD, VS_SW, WC)
+                     K3, KAVG, KB, LX, LY, M1, M2, MU1, MU2, N1, N2, PTO_C, PTO_K, PTO_TH, R2,
+                     RX, RY, THS, TPEAK, VS_PD, VS_SW, WC)
 
-__all__ = ["rhs", "spring_curve", "spring_tau", "friction"]
+__all__ = ["rhs", "spring_curve", "spring_tau", "friction", "pto_torque"]
 
 SWING, PENDULUM, SYSTEM = 0, 1, 2
 NONLINEAR, LINEAR = 0, 1
@@ -170,6 +172,17 @@ def _system(nl, x1, x2, w1, w2, tau_sw, tau_gen, p, kind, knots, coefs):
     a1 = (m22 * q1 - m12 * q2) * inv_det
     a2 = (m11 * q2 - m12 * q1) * inv_det
     return w1, w2, a1, a2
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def pto_torque(u_gen, x1, x2, w1, w2, p):
+    """Generator torque (N m) of the PTO law closed around the model at state (x1, x2, w1, w2):
+
+        tau_gen = u_gen - c omega_rel - k_pto (theta_rel - theta_rel,eq)
+
+    with omega_rel = w2 - w1, theta_rel = x2 - x1 and ``u_gen`` the external (held) input.
+    """
+    return u_gen - p[PTO_C] * (w2 - w1) - p[PTO_K] * (x2 - x1 - p[PTO_TH])
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})

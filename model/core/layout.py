@@ -3,6 +3,9 @@
 One layout serves all configurations: the 1-DOF swing puts ``m_tot``/``J_tot`` in the
 ``m_1``/``J_1`` slots; slots a configuration does not use stay zero. Effect slots (SPEC
 section 10) are zero when the effect is absent, which makes the effect vanish exactly.
+The power take-off slots (:mod:`model.analysis.power`) are likewise zero unless a PTO law
+is closed around the model: the integrator then evaluates the generator torque
+tau_gen = u_gen - c omega_rel - k_pto (theta_rel - theta_rel,eq) at every RK stage.
 """
 
 from __future__ import annotations
@@ -13,8 +16,11 @@ J1, M1, LY, LX, RY, RX, B1, MU1, M2, J2, R2, BREL, MU2, KB, THS = range(15)
 N1, N2, TPEAK, G, WC, KAVG = range(15, 21)
 # unmodelled effects (SPEC section 10), zero = absent
 CQ_SW, CQ_PD, DMU_SW, VS_SW, DMU_PD, VS_PD, DELTA, K3, D_SW, D_GEN, COG_A, COG_N = range(21, 33)
+# power take-off feedback, zero = open loop: damping c (N m s/rad), stiffness k_pto (N m/rad),
+# the rest angle theta_rel,eq (rad) the stiffness acts about
+PTO_C, PTO_K, PTO_TH = range(33, 36)
 
-NP = 33
+NP = 36
 
 #: parameter name -> slot, per configuration
 SLOTS = {

@@ -5,7 +5,7 @@
   state, Coulomb terms dropped) from each input torque to each output, with the natural
   frequencies of :func:`model.modes` marked. Magnitudes are in dB re 1 rad/(N m) for the
   angle outputs and re 1 rad/s/(N m) for the velocity outputs; phases in deg, unwrapped.
-- :func:`power_figure`: the heatmap of a :func:`model.power.power_map` with contours, the
+- :func:`power_figure`: the heatmap of a :func:`model.analysis.power.power_map` with contours, the
   best damping on the grid and the linear-model optimal damping per frequency.
 - :func:`power_series_figure`: torque, pendulum velocity and absorbed power of one run.
 - :func:`write_figures_html`: one HTML file with plotly.js inlined (opens offline).
@@ -18,8 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.configs import CHANNEL_UNITS
 from ..sim.lti import frequency_response, modes
 from ..core.params import ParamSet
+from .page import Page
 
 __all__ = ["bode_data", "bode_figure", "power_figure", "power_series_figure",
            "write_figures_html", "DEFAULT_FREQUENCIES"]
@@ -27,8 +29,6 @@ __all__ = ["bode_data", "bode_figure", "power_figure", "power_series_figure",
 #: default frequency grid of a Bode plot: 400 log-spaced points over [0.05, 3] Hz
 DEFAULT_FREQUENCIES = np.logspace(np.log10(0.05), np.log10(3.0), 400)
 
-_UNIT = {"theta_swing": "rad/(N m)", "theta_rel": "rad/(N m)",
-         "omega_swing": "rad/s/(N m)", "omega_rel": "rad/s/(N m)"}
 _COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd")
 _TINY = 1e-300  # floor of |H| so that dB stays finite for an exactly zero response
 
@@ -44,12 +44,14 @@ def bode_data(config: str, params: ParamSet, frequencies=None) -> dict:
     H = fr["H"]
     responses = []
     for j, inp in enumerate(fr["inputs"]):
+        # output unit per input unit: rad/(N m), rad/s/(N m)
         for i, out in enumerate(fr["outputs"]):
             h = H[:, i, j]
             mag = np.abs(h)
             phase = np.where(mag > 0, np.angle(h), 0.0)
             responses.append({
-                "input": inp, "output": out, "unit": _UNIT[out],
+                "input": inp, "output": out,
+                "unit": f"{CHANNEL_UNITS[out]}/({CHANNEL_UNITS[inp]})",
                 "magnitude": mag.tolist(),
                 "magnitude_db": (20.0 * np.log10(np.maximum(mag, _TINY))).tolist(),
                 "phase_deg": np.rad2deg(np.unwrap(phase)).tolist()})
@@ -192,16 +194,10 @@ def power_series_figure(t, tau_swing, omega_rel, power_w, *, title: str = "", st
 
 def write_figures_html(path, figures, title: str, notes: list[str] | None = None) -> Path:
     """Write figures into one self-contained HTML file (plotly.js inlined once)."""
-    import plotly.io as pio
-
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
-             "</title><style>body{font-family:sans-serif;max-width:1200px;margin:auto;"
-             f"padding:1em}}</style></head><body><h1>{html.escape(title)}</h1>"]
+    page = Page(title)
+    page.add(f"<h1>{html.escape(title)}</h1>")
     for n in notes or []:
-        parts.append(f"<p>{html.escape(n)}</p>")
-    for i, fig in enumerate(figures):
-        parts.append(pio.to_html(fig, full_html=False, include_plotlyjs=i == 0))
-    parts.append("</body></html>")
-    path = Path(path)
-    path.write_text("\n".join(parts))
-    return path
+        page.add(f"<p>{html.escape(n)}</p>")
+    for fig in figures:
+        page.add(page.figure(fig))
+    return page.write(path)

@@ -7,14 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .result import _table_html
+from ..core.configs import CHANNEL_LABELS, CHANNEL_UNITS
+from .page import Page, table_html
 
 __all__ = ["write_gap_html"]
-
-_LABEL = {"theta_swing": "swing angle", "theta_rel": "pendulum angle",
-          "omega_swing": "swing velocity", "omega_rel": "pendulum velocity"}
-_UNIT = {"theta_swing": "rad", "theta_rel": "rad", "omega_swing": "rad/s", "omega_rel": "rad/s"}
-
 
 def _spectra_figure(res, name):
     import plotly.graph_objects as go
@@ -23,7 +19,8 @@ def _spectra_figure(res, name):
 
     tr, sim, floors = res.trials[name], res.baseline_sims[name], res.floors[name]
     chans = [c for c in floors]
-    fig = make_subplots(rows=1, cols=len(chans), subplot_titles=[_LABEL[c] for c in chans])
+    fig = make_subplots(rows=1, cols=len(chans),
+                        subplot_titles=[CHANNEL_LABELS[c] for c in chans])
     for j, ch in enumerate(chans, start=1):
         r = tr.get(ch) - sim.channel(ch)
         f, p = welch(r, fs=1.0 / tr.dt, nperseg=min(r.size, int(20.0 / tr.dt)))
@@ -35,7 +32,7 @@ def _spectra_figure(res, name):
         fig.add_trace(go.Scatter(x=ff[k2], y=fp[k2], name=f"noise floor {ch}",
                                  line={"color": "#7f7f7f", "dash": "dash"}), row=1, col=j)
         fig.update_xaxes(type="log", title_text="Hz", row=1, col=j)
-        fig.update_yaxes(type="log", title_text=f"({_UNIT[ch]})^2/Hz", row=1, col=j)
+        fig.update_yaxes(type="log", title_text=f"({CHANNEL_UNITS[ch]})^2/Hz", row=1, col=j)
     fig.update_layout(title=f"Residual spectrum of the baseline against the noise floor ({name})",
                       height=380)
     return fig
@@ -52,7 +49,7 @@ def _regime_figure(where):
         labels = [f"{r['variable']} {r['lo']:g}-{r['hi']:g}" if r.get("hi") is not None
                   else f"{r['variable']} > {r['lo']:g}" for r in sel]
         fig.add_trace(go.Bar(x=labels, y=[r["concentration"] or 0 for r in sel],
-                             name=_LABEL.get(ch, ch)))
+                             name=CHANNEL_LABELS.get(ch, ch)))
     fig.add_hline(y=1.0, line_dash="dot")
     fig.update_layout(title="Residual by motion regime: energy share / sample share",
                       barmode="group", height=400, yaxis_title="concentration")
@@ -88,7 +85,7 @@ def _trajectory_figure(res, name, window=(100.0, 140.0)):
     sel = (t >= t0) & (t <= t0 + window[1] - window[0])
     chans = list(res.floors[name])
     fig = make_subplots(rows=len(chans), cols=1, shared_xaxes=True,
-                        subplot_titles=[_LABEL[c] for c in chans])
+                        subplot_titles=[CHANNEL_LABELS[c] for c in chans])
     for i, ch in enumerate(chans, start=1):
         fig.add_trace(go.Scatter(x=t[sel], y=tr.get(ch)[sel], name="measured",
                                  line={"color": "black"}, showlegend=i == 1), row=i, col=1)
@@ -98,7 +95,7 @@ def _trajectory_figure(res, name, window=(100.0, 140.0)):
             fig.add_trace(go.Scatter(x=t[sel], y=aug.channel(ch)[sel], name="with the effect",
                                      line={"color": "#2ca02c", "dash": "dash"},
                                      showlegend=i == 1), row=i, col=1)
-        fig.update_yaxes(title_text=_UNIT[ch], row=i, col=1)
+        fig.update_yaxes(title_text=CHANNEL_UNITS[ch], row=i, col=1)
     fig.update_xaxes(title_text="t, s", row=len(chans), col=1)
     fig.update_layout(title=f"Validation trajectories before and after ({name})",
                       height=260 * len(chans))
@@ -107,41 +104,32 @@ def _trajectory_figure(res, name, window=(100.0, 140.0)):
 
 def write_gap_html(path, res) -> Path:
     """Write the gap report of a :class:`model.gap.GapResult`."""
-    import plotly.io as pio
-
     doc = res.document
     v, s = doc["verdict"], doc["shrink"]
     verdict = " + ".join(f"{e['effect']} at {e['location']}" for e in v["effects"]) or v["effect"]
     vname = next(k for k in res.trials if k.startswith("validation"))
-    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>ipwec gap diagnosis"
-             "</title><style>body{font-family:sans-serif;max-width:1150px;margin:auto;"
-             "padding:1em}table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px "
-             "solid #ccc;padding:3px 7px;font-size:13px;text-align:right}th{background:#eee}"
-             "</style></head><body>",
-             f"<h1>ipwec: sim-to-real gap of the {html.escape(doc['config'])} model</h1>",
+    page = Page("ipwec gap diagnosis")
+    page.add(f"<h1>ipwec: sim-to-real gap of the {html.escape(doc['config'])} model</h1>",
              f"<h2>Verdict: {html.escape(verdict)} (confidence {v['confidence']:.2f})</h2>",
              f"<p>Where: {html.escape(doc['where'].get('summary', ''))}</p>",
              f"<p>Baseline: {html.escape(doc['baseline']['source'])}. Gap closed on the "
-             f"validation trials: {s['closure_pct']:.1f} %.</p>"]
+             f"validation trials: {s['closure_pct']:.1f} %.</p>")
     rows = [{"channel": ch, "before": s["fit_before"][ch], "after": s["fit_after"][ch],
              "ceiling": s["fit_ceiling"][ch], "closed": s["closure_per_channel_pct"][ch]}
             for ch in s["fit_before"]]
-    parts.append("<h3>Validation fit % per channel</h3>" + _table_html(rows, [
+    page.add("<h3>Validation fit % per channel</h3>" + table_html(rows, [
         ("channel", "channel"), ("before", "baseline"), ("after", "with the effect"),
         ("ceiling", "noise-limited ceiling"), ("closed", "gap closed %")]))
     crow = [{"effect": c["effect"], "location": c["location"],
              "params": ", ".join(f"{k}={val:.4g}" for k, val in c["params"].items()),
              "dbic": c["screen_dbic"], "explained": 100 * c["screen_explained"],
              "score": None if c["score"] is None else 100 * c["score"]} for c in doc["candidates"]]
-    parts.append("<h3>Candidates (ranked)</h3>" + _table_html(crow, [
+    page.add("<h3>Candidates (ranked)</h3>" + table_html(crow, [
         ("effect", "effect"), ("location", "location"), ("params", "parameters"),
         ("dbic", "screen dBIC"), ("explained", "screen: % of residual"),
         ("score", "validation: % of gap closed")]))
     figs = [_spectra_figure(res, vname), _regime_figure(doc["where"]), _candidates_figure(doc),
             _trajectory_figure(res, vname)]
-    for i, fig in enumerate(figs):
-        parts.append(pio.to_html(fig, full_html=False, include_plotlyjs=i == 0))
-    parts.append("</body></html>")
-    path = Path(path)
-    path.write_text("\n".join(parts))
-    return path
+    for fig in figs:
+        page.add(page.figure(fig))
+    return page.write(path)

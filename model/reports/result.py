@@ -15,17 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.configs import MEASURED
+from ..core.configs import CHANNEL_LABELS, MEASURED
 from ..data.evaluate import score, simulate_trial
+from ..data.metrics import DISPLAY_UNITS
 from ..core.errors import SimulationDiverged
 from ..identification.fit import IdentifyResult
 from ..data.trials import Trial
+from .page import Page, table_html
 
 __all__ = ["fit_tables", "result_document", "write_html_report"]
-
-_LABEL = {"theta_swing": "swing angle", "theta_rel": "pendulum angle",
-          "omega_swing": "swing velocity", "omega_rel": "pendulum velocity"}
-
 
 def _trial_scores(config, params, trial: Trial, name: str):
     row = {"trial": name, "samples": trial.n}
@@ -104,22 +102,6 @@ def result_document(result: IdentifyResult, train: dict[str, Trial],
     return _clean(doc)
 
 
-def _table_html(rows: list[dict], cols: list[tuple[str, str]]) -> str:
-    head = "".join(f"<th>{html.escape(t)}</th>" for _, t in cols)
-    body = []
-    for r in rows:
-        cells = []
-        for key, _ in cols:
-            v = r.get(key)
-            if isinstance(v, float):
-                v = f"{v:.4g}"
-            elif isinstance(v, list):
-                v = "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
-            cells.append(f"<td>{html.escape('' if v is None else str(v))}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
-
-
 def _fit_rows(doc: dict) -> list[dict]:
     rows = []
     avg = doc["fit_average_train"]
@@ -127,7 +109,7 @@ def _fit_rows(doc: dict) -> list[dict]:
     val_r = doc["rmse"]["validation"][0] if doc["rmse"]["validation"] else {}
     for variant in ("nonlinear", "linear"):
         for ch, s in avg.get(variant, {}).items():
-            rows.append({"model": variant, "output": _LABEL[ch],
+            rows.append({"model": variant, "output": CHANNEL_LABELS[ch],
                          "fit_train_avg": s["fit_percent"],
                          "fit_validation": val.get(variant, {}).get(ch),
                          "rmse_train_avg": s["rmse"],
@@ -161,10 +143,10 @@ def _overlay_figure(config, params, trial: Trial, title: str, window=(100.0, 130
         k += 1
     for ch in chans:
         deg = np.rad2deg
-        unit = "deg" if ch.startswith("theta") else "deg/s"
+        unit = DISPLAY_UNITS[ch][0]
         fig.add_trace(go.Scatter(x=t[idx], y=deg(trial.get(ch)[idx]), name="measured",
-                                 line=dict(color="#1f77b4", width=1.5), showlegend=k == len(inputs) + 1),
-                      row=k, col=1)
+                                 line=dict(color="#1f77b4", width=1.5),
+                                 showlegend=k == len(inputs) + 1), row=k, col=1)
         fig.add_trace(go.Scatter(x=t[idx], y=deg(nl.channel(ch)[idx]), name="nonlinear",
                                  line=dict(color="#d62728", dash="dash", width=1.5),
                                  showlegend=k == len(inputs) + 1), row=k, col=1)
@@ -172,7 +154,7 @@ def _overlay_figure(config, params, trial: Trial, title: str, window=(100.0, 130
             fig.add_trace(go.Scatter(x=t[idx], y=deg(li.channel(ch)[idx]), name="linear",
                                      line=dict(color="#2ca02c", dash="dot", width=1),
                                      showlegend=k == len(inputs) + 1), row=k, col=1)
-        fig.update_yaxes(title_text=f"{_LABEL[ch]} [{unit}]", row=k, col=1)
+        fig.update_yaxes(title_text=f"{CHANNEL_LABELS[ch]} [{unit}]", row=k, col=1)
         k += 1
     fig.update_xaxes(title_text="time [s]", row=rows, col=1)
     fig.update_layout(title=title, height=180 * rows + 80, margin=dict(l=70, r=20, t=50, b=40))
@@ -185,45 +167,35 @@ def write_html_report(path, sections: list[dict]) -> Path:
     Each section: {"title", "doc" (result_document), "params", "config", "validation"
     (Trial), "note"}.
     """
-    import plotly.io as pio
-
-    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>ipwec identification "
-             "report</title><style>body{font-family:sans-serif;max-width:1100px;margin:auto;"
-             "padding:1em}table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px "
-             "solid #ccc;padding:3px 7px;font-size:13px;text-align:right}th{background:#eee}"
-             ".warn{color:#a15c00}</style></head><body><h1>ipwec: identification report</h1>"]
-    first = True
+    page = Page("ipwec identification report")
+    page.add("<h1>ipwec: identification report</h1>")
     for sec in sections:
         doc = sec["doc"]
-        parts.append(f"<h2>{html.escape(sec['title'])}</h2><p>{html.escape(sec.get('note', ''))}"
-                     f"</p><p>Method: {html.escape(doc['method'])}; {doc['iterations']} "
-                     f"iterations, {doc['simulations']} simulations, "
-                     f"{doc['elapsed_s']:.1f} s. {html.escape(doc['score_policy'])}.</p>")
-        parts.append("<h3>Parameters (Table A.1; SI units, theta_s in rad)</h3>")
-        parts.append(_table_html(doc["table"], [
+        page.add(f"<h2>{html.escape(sec['title'])}</h2><p>{html.escape(sec.get('note', ''))}"
+                 f"</p><p>Method: {html.escape(doc['method'])}; {doc['iterations']} "
+                 f"iterations, {doc['simulations']} simulations, "
+                 f"{doc['elapsed_s']:.1f} s. {html.escape(doc['score_policy'])}.</p>")
+        page.add("<h3>Parameters (Table A.1; SI units, theta_s in rad)</h3>")
+        page.add(table_html(doc["table"], [
             ("name", "parameter"), ("unit", "unit"), ("initial", "initial"), ("min", "min"),
             ("max", "max"), ("estimate", "estimate"), ("deviation_percent", "deviation %"),
             ("stderr", "std. error"), ("ci95", "95 % interval"),
             ("identifiable", "identifiable")]))
         if doc["combinations"]:
             rows = [{"name": k, **v} for k, v in doc["combinations"].items()]
-            parts.append("<h3>Identifiable combinations</h3>" + _table_html(rows, [
+            page.add("<h3>Identifiable combinations</h3>" + table_html(rows, [
                 ("name", "combination"), ("initial", "initial"), ("estimate", "estimate"),
                 ("stderr", "std. error"), ("identifiable", "identifiable"), ("note", "note")]))
         for w in doc["warnings"]:
-            parts.append(f"<p class='warn'>warning: {html.escape(w)}</p>")
-        parts.append("<h3>Fit % and RMSE (Tables A.2, A.3)</h3>" + _table_html(_fit_rows(doc), [
+            page.add(f"<p class='warn'>warning: {html.escape(w)}</p>")
+        page.add("<h3>Fit % and RMSE (Tables A.2, A.3)</h3>" + table_html(_fit_rows(doc), [
             ("model", "model"), ("output", "output"), ("fit_train_avg", "fit % train avg"),
             ("fit_validation", "fit % validation"), ("rmse_train_avg", "RMSE train avg"),
             ("rmse_validation", "RMSE validation"), ("unit", "unit")]))
         fig = _overlay_figure(sec["config"], sec["params"], sec["validation"],
                               f"{sec['title']}: validation trial, measured vs models")
-        parts.append(pio.to_html(fig, full_html=False, include_plotlyjs=first))
-        first = False
-    parts.append("</body></html>")
-    path = Path(path)
-    path.write_text("\n".join(parts))
-    return path
+        page.add(page.figure(fig))
+    return page.write(path)
 
 
 def dump_json(path, doc: dict) -> Path:

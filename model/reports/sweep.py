@@ -7,13 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.configs import CHANNEL_LABELS
 from ..data.metrics import DISPLAY_UNITS
+from .page import Page
 
 __all__ = ["sweep_figures", "write_sweep_html"]
-
-_LABEL = {"theta_swing": "swing angle", "theta_rel": "pendulum angle",
-          "omega_swing": "swing velocity", "omega_rel": "pendulum velocity"}
-
 
 def _heatmap(doc, values, title, unit, colorscale):
     import plotly.graph_objects as go
@@ -51,7 +49,7 @@ def sweep_figures(doc: dict) -> list:
     figs = []
     for ch in doc["info"]["channels"]:
         unit = DISPLAY_UNITS[ch][0]
-        name = _LABEL[ch]
+        name = CHANNEL_LABELS[ch]
         figs.append(_heatmap(doc, doc["rmse"][ch], f"RMSE nonlinear vs linear: {name} [{unit}]",
                              unit, "Viridis"))
         figs.append(_heatmap(doc, doc["thd"][ch], f"THD of the nonlinear model: {name} [%]",
@@ -63,28 +61,18 @@ def sweep_figures(doc: dict) -> list:
 
 def write_sweep_html(path, docs: list[dict]) -> Path:
     """Write the maps of one or more sweeps (one section per configuration)."""
-    import plotly.io as pio
-
-    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>ipwec sweep</title>"
-             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
-             ".grid{display:grid;grid-template-columns:1fr 1fr;gap:8px}</style></head><body>",
-             "<h1>ipwec: where the linear model can stand in for the nonlinear one</h1>"]
-    first = True
+    page = Page("ipwec sweep")
+    page.add("<h1>ipwec: where the linear model can stand in for the nonlinear one</h1>")
     for doc in docs:
         n_steady = sum(sum(row) for row in doc["steady"])
         n = len(doc["amplitudes"]) * len(doc["frequencies"])
-        parts.append(f"<h2>{html.escape(doc['config'])}: sine on {html.escape(doc['input'])}"
-                     f"</h2><p>{len(doc['amplitudes'])} amplitudes x "
-                     f"{len(doc['frequencies'])} frequencies; steady state reached at "
-                     f"{n_steady} of {n} points; {len(doc['flags'])} flagged points (x); "
-                     f"initial state: {html.escape(doc['info']['x0'])}; computed in "
-                     f"{doc['elapsed_s']:.1f} s.</p><div class='grid'>")
+        page.add(f"<h2>{html.escape(doc['config'])}: sine on {html.escape(doc['input'])}"
+                 f"</h2><p>{len(doc['amplitudes'])} amplitudes x "
+                 f"{len(doc['frequencies'])} frequencies; steady state reached at "
+                 f"{n_steady} of {n} points; {len(doc['flags'])} flagged points (x); "
+                 f"initial state: {html.escape(doc['info']['x0'])}; computed in "
+                 f"{doc['elapsed_s']:.1f} s.</p><div class='grid'>")
         for fig in sweep_figures(doc):
-            parts.append("<div>" + pio.to_html(fig, full_html=False, include_plotlyjs=first)
-                         + "</div>")
-            first = False
-        parts.append("</div>")
-    parts.append("</body></html>")
-    path = Path(path)
-    path.write_text("\n".join(parts))
-    return path
+            page.add("<div>" + page.figure(fig) + "</div>")
+        page.add("</div>")
+    return page.write(path)

@@ -3,7 +3,14 @@
 Sample k's input is held over [t_k, t_k+1); each interval is split into ``substeps`` RK4
 steps; states are written at the sample times. Outputs are the measured channels
 (theta_swing, theta_rel, omega_swing, omega_rel). Input delays (effect catalogue) are
-applied to the input arrays before integration (:func:`model.simulate.delayed_input`).
+applied to the input arrays before integration (:func:`model.sim.simulate.delayed_input`).
+
+A power take-off law closed around the model is part of the parameter vector, like the
+effects (slots ``PTO_C``, ``PTO_K``, ``PTO_TH`` of :mod:`model.core.layout`): when they
+are not zero, the generator torque is :func:`model.core.dynamics.pto_torque` of the stage
+state at every RK stage, the held ``u_gen`` being the external part. When they are zero
+(every ordinary simulation) the held input is used as it is, with the same operations as
+without the slots.
 
 Performance note: the right-hand side is inlined at one call site (the stage loop). A
 non-inlined call that passes arrays pays reference counting on every evaluation, which made
@@ -17,8 +24,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..core.dynamics import rhs
-from ..core.layout import NP
+from ..core.dynamics import pto_torque, rhs
+from ..core.layout import NP, PTO_C, PTO_K
 
 __all__ = ["integrate", "integrate_batch"]
 
@@ -31,7 +38,7 @@ def _as_tuple(p):
         p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15],
         p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23],
         p[24], p[25], p[26], p[27], p[28], p[29], p[30], p[31],
-        p[32],
+        p[32], p[33], p[34], p[35],
     )
 
 
@@ -45,6 +52,24 @@ def integrate(model, variant, p, kind, knots, coefs, u_sw, u_gen, dt, substeps, 
     # the parameters as a tuple of scalars: they stay in registers, whereas array loads
     # are repeated after every store to ``out`` (the compiler cannot rule out aliasing)
     q = _as_tuple(p)
+    if q[PTO_C] != 0.0 or q[PTO_K] != 0.0:  # a PTO law closed around the model
+        return _march(model, variant, p, q, kind, knots, coefs, u_sw, u_gen, dt, substeps, x0,
+                      out, True)
+    return _march(model, variant, p, q, kind, knots, coefs, u_sw, u_gen, dt, substeps, x0, out,
+                  False)
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _march(model, variant, p, q, kind, knots, coefs, u_sw, u_gen, dt, substeps, x0, out, closed):
+    """The RK4 stage loop of :func:`integrate` (``p`` the parameter array, ``q`` the same as
+    a tuple).
+
+    ``closed`` is a constant at each of the two call sites, so the open-loop copy compiles
+    exactly as if the PTO did not exist (the held generator input stays loop-invariant:
+    every ordinary simulation is bitwise what it was). The closed-loop copy reads the
+    parameters from the array, as the separate PTO integrator this replaces did: the
+    compiler then contracts the same multiply-adds, and PTO runs keep their last bits too.
+    """
     n = out.shape[0]
     h = dt / substeps
     x1, x2, w1, w2 = x0[0], x0[1], x0[2], x0[3]
@@ -69,8 +94,17 @@ def integrate(model, variant, p, kind, knots, coefs, u_sw, u_gen, dt, substeps, 
                     c = 0.5
                     wgt = 2.0
                 ch = c * h
-                da, db, dc, dd = rhs(model, variant, x1 + ch * da, x2 + ch * db, w1 + ch * dc,
-                                     w2 + ch * dd, us, ug, q, kind, knots, coefs)
+                y1 = x1 + ch * da
+                y2 = x2 + ch * db
+                v1 = w1 + ch * dc
+                v2 = w2 + ch * dd
+                if closed:
+                    tg = pto_torque(ug, y1, y2, v1, v2, q)
+                    da, db, dc, dd = rhs(model, variant, y1, y2, v1, v2, us, tg, p, kind,
+                                         knots, coefs)
+                else:
+                    da, db, dc, dd = rhs(model, variant, y1, y2, v1, v2, us, ug, q, kind,
+                                         knots, coefs)
                 sa += wgt * da
                 sb += wgt * db
                 sc += wgt * dc

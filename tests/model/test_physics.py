@@ -58,6 +58,34 @@ def test_fourth_order_convergence(config):
     assert np.all((slopes > 3.7) & (slopes < 4.4)), (errs, slopes)
 
 
+@pytest.mark.parametrize("config", ["pendulum", "system"])
+def test_fourth_order_convergence_with_the_pto_in_the_loop(config):
+    """The PTO law tau_gen = u - c omega_rel - k_pto (theta_rel - theta_rel,eq), evaluated at
+    every stage by the same integrator (its parameter slots), keeps the order of 4."""
+    from model.analysis.power import simulate_pto
+
+    p = _frictionless(config)
+    rng = np.random.default_rng(3)
+    n = 200
+    dt = 0.02
+    u = np.repeat(rng.normal(0, 2.0, n // 20), 20)
+    kw = dict(tau_gen=0.2 * u, dt=dt, x0=_displaced(config), k_pto=1.5)
+    if config == "system":
+        kw["tau_swing"] = u
+
+    def outputs(substeps):
+        return simulate_pto(config, p, 0.4, substeps=substeps, **kw).outputs
+
+    ref = outputs(64)
+    errs = [np.max(np.abs(outputs(s) - ref)) for s in (1, 2, 4)]
+    slopes = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((slopes > 3.7) & (slopes < 4.4)), (errs, slopes)
+    # the loop is closed: the run without the PTO is another trajectory
+    open_loop = simulate(config, p, substeps=64, tau_gen=kw["tau_gen"], dt=dt, x0=kw["x0"],
+                         **({"tau_swing": u} if config == "system" else {})).outputs
+    assert np.max(np.abs(open_loop - ref)) > 100 * errs[0]
+
+
 @pytest.mark.parametrize("config", CONFIGS)
 def test_rest_state_stays_at_rest(config):
     p = default_params(config)

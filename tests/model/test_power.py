@@ -9,7 +9,7 @@ import model
 from model.analysis import power
 from model.data import waves
 from model.reports.bode import bode_data, bode_figure, power_figure
-from model.cli.power import parse_grid
+from model.data.grids import parse_grid
 from model.core.errors import ConfigError, IpwecError
 
 
@@ -132,7 +132,7 @@ def test_pto_stiffness_closed_loop_matches_lti():
 
 
 # ---- absorbed power --------------------------------------------------------------------
-def test_absorbed_power_is_never_negative_and_zero_without_damping():
+def test_absorbed_power_is_the_damper_power_over_the_window():
     p = model.default_params("system")
     dt = 1e-3
     t = dt * np.arange(20_000)
@@ -142,18 +142,36 @@ def test_absorbed_power_is_never_negative_and_zero_without_damping():
     for name, tau in drives.items():
         for c in (0.0, 0.05, 0.5, 5.0):
             r = power.absorbed_power("system", p, c, tau_swing=tau, dt=dt, settle_s=5.0)
-            assert r["power_w"].min() >= 0.0, (name, c)
-            np.testing.assert_allclose(r["power_w"], p["N_1"] * c * r["result"].omega_rel ** 2)
+            w = r["result"].omega_rel
+            np.testing.assert_allclose(r["power_w"], p["N_1"] * c * w ** 2)
+            # the mean is over the samples from settle_s = 5 s on, and without k_pto the
+            # shaft power is the damper's
+            assert r["mean_power_w"] == pytest.approx(p["N_1"] * c * np.mean(w[5000:] ** 2))
+            assert r["mean_mechanical_power_w"] == pytest.approx(r["mean_power_w"])
             if c == 0.0:
                 assert not r["power_w"].any() and r["mean_power_w"] == 0.0
             elif name != "sine 0.3 Hz":
                 assert r["mean_power_w"] > 1e-6, (name, c)
             assert r["samples"] == 15_000 and r["settle_s"] == 5.0
-    # pendulum released from an angle: the damper takes power from the decay
-    pp = model.default_params("pendulum")
-    r = power.absorbed_power("pendulum", pp, 0.3, dt=dt, n=4000, x0=[0, 0.3, 0, 0],
-                             settle_s=0.0)
-    assert r["power_w"].min() >= 0 and r["mean_power_w"] > 1e-3
+
+
+@pytest.mark.parametrize("k_pto", [0.0, 2.0])
+def test_absorbed_energy_is_the_energy_the_rig_loses(k_pto):
+    """A frictionless pendulum released from an angle: the only loss is the damper, so the
+    absorbed energy (integral of P = N_1 c omega_rel^2) is the fall of the rig's mechanical
+    energy plus the PTO stiffness's stored energy N_1 k_pto (theta_rel - theta_rel,eq)^2 / 2."""
+    pp = _frictionless("pendulum").replace(b_rel=0.0, bounds={"b_rel": (0.0, 1.0)})
+    dt, c = 1e-3, 0.05
+    # k_pto = 0: the damper folded into b_rel; k_pto > 0: the closed-loop integrator
+    r = power.absorbed_power("pendulum", pp, c, dt=dt, n=6000, x0=[0, 0.3, 0, 0],
+                             settle_s=0.0, k_pto=k_pto)
+    res = r["result"]
+    e = model.total_energy("pendulum", pp, res.outputs)
+    th_eq = model.equilibrium("pendulum", pp)[1]
+    e = e + 0.5 * pp["N_1"] * k_pto * (res.theta_rel - th_eq) ** 2
+    absorbed = np.trapezoid(r["power_w"], res.t)
+    assert e[0] - e[-1] > 0.1  # J: the damper took a good part of the energy out
+    assert absorbed == pytest.approx(e[0] - e[-1], rel=1e-5)
 
 
 def test_absorbed_power_refuses_bad_requests():
@@ -196,7 +214,7 @@ def test_power_map_peaks_near_the_linear_optimum():
     C = np.linspace(0.0, 0.3, 13)  # step 0.025 N m s/rad, not aligned with the optimum
     m = power.power_map("system", p, C, [f, 1.02 * f], amplitude=0.2, periods=8, settle_s=25.0)
     assert m["power_w"].shape == (13, 2) and m["diverged"] == 0
-    assert np.all(m["power_w"][0] == 0) and np.all(m["power_w"] >= 0)
+    assert np.all(m["power_w"][0] == 0)
     step = C[1] - C[0]
     for j in range(2):
         col = m["power_w"][:, j]

@@ -69,7 +69,12 @@ def test_small_amplitude_off_resonance_is_linear_and_thd_grows_where_friction_ru
     pd = sweep("pendulum", model.default_params("pendulum"), [0.1, 0.4], [0.1, 1.4])
     # the slowest, smallest motion that still breaks friction away has the most distortion
     assert pd.thd["omega_rel"][0, 0] == np.nanmax(pd.thd["omega_rel"])
-    assert np.all(pd.thd["omega_rel"] >= 0)
+    # friction matters less at the larger amplitude, at either frequency; the fastest,
+    # largest motion is close to a pure sine
+    assert np.all(pd.thd["omega_rel"][1] < pd.thd["omega_rel"][0])
+    assert pd.thd["omega_rel"][1, 1] < 5.0
+    # the velocity weights harmonic k by k against the angle: its THD is the larger one
+    assert np.all(pd.thd["omega_rel"] > pd.thd["theta_rel"])
 
 
 def test_flags_a_pendulum_that_falls_over():
