@@ -23,7 +23,7 @@ import numpy as np
 import model
 from model.data.bench import bench_trials
 from model.core.configs import MEASURED
-from model.identification.fit import initial_params
+from model.core.params import initial_params
 from model.identification.residuals import ResidualProblem, default_weights
 from model.sim.simulate import simulate_batch
 

@@ -2,5 +2,6 @@
 uncertainty and identifiability warnings, batches of identifications as tasks."""
 
 from .fit import IdentifyResult, identify
+from .options import IdentifyOptions
 
-__all__ = ["identify", "IdentifyResult"]
+__all__ = ["identify", "IdentifyOptions", "IdentifyResult"]

@@ -8,10 +8,12 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["COMBINATIONS", "REFERENCE", "HIDDEN", "combination_values",
-           "correlation_matrix", "degenerate_pairs"]
+__all__ = ["COMBINATIONS", "REFERENCE", "HIDDEN", "Holds", "combination_values",
+           "correlation_matrix", "degenerate_pairs", "ridge_masses"]
 
 #: Structural parameter combinations: what the equations of each configuration depend on
 #: when the listed parameters are all free. name -> (function of values, members).
@@ -79,3 +81,33 @@ def degenerate_pairs(J: np.ndarray, names: list[str], limit: float = 0.99995):
         out.append((names[weak], names[strong], float(C[i, j])))
         keep.remove(weak)
     return out
+
+
+def ridge_masses(config: str, free) -> list[str]:
+    """The reference masses of ``config`` that are free together with a partner of their
+    structural ridge (a length that only appears multiplied by the mass)."""
+    held = []
+    for m in REFERENCE[config]:
+        partners = {n for _, mem in COMBINATIONS[config].values() if m in mem for n in mem}
+        if m in free and (partners - {m}) & set(free):
+            held.append(m)
+    return held
+
+
+@dataclass(frozen=True)
+class Holds:
+    """What an identification holds because the data cannot separate it.
+
+    ``free``: the parameters asked for, less ``auto`` (the weaker of each collinear pair
+    at the start: (held, partner, correlation)); ``ridge``: masses held while optimising
+    (they may be released for a last stage); ``optimised``: ``free`` less ``ridge``;
+    ``probe_simulations``: the runs the collinearity probe took."""
+
+    free: list[str]
+    auto: list[tuple[str, str, float]]
+    ridge: list[str]
+    probe_simulations: int
+
+    @property
+    def optimised(self) -> list[str]:
+        return [n for n in self.free if n not in self.ridge]

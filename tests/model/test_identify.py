@@ -1,12 +1,15 @@
 """Identification on emulated trials (the full-length protocol runs are marked slow)."""
 
+import dataclasses
 import json
+import pickle
 
 import numpy as np
 import pytest
 
 import model
 from model.data.bench import bench_trials
+from model.identification import IdentifyOptions
 from model.identification.fit import IdentificationCancelled, combination_values, identify
 from model.reports.result import result_document
 
@@ -79,7 +82,7 @@ def test_batch_means_keeps_the_cross_channel_terms():
     """Two channels carrying the same error: the batch sum is 2 g, so B = 4 g g^T."""
     from types import SimpleNamespace
 
-    from model.identification.fit import _batch_means
+    from model.identification.uncertainty import batch_means
 
     rng = np.random.default_rng(0)
     m, p = 200, 2
@@ -87,9 +90,9 @@ def test_batch_means_keeps_the_cross_channel_terms():
     J, r = np.vstack([Jc, Jc]), np.concatenate([rc, rc])
     problem = SimpleNamespace(groups=[{"ys": [("a", np.zeros(m)), ("b", np.zeros(m))]}])
     g = Jc.T @ rc
-    np.testing.assert_allclose(_batch_means(J, r, problem, chunk=m), 4 * np.outer(g, g))
+    np.testing.assert_allclose(batch_means(J, r, problem, chunk=m), 4 * np.outer(g, g))
     # two batches: their own terms plus half the lag-1 cross terms, both ways
-    B = _batch_means(J, r, problem, chunk=m // 2)
+    B = batch_means(J, r, problem, chunk=m // 2)
     g1, g2 = 2 * Jc[:100].T @ rc[:100], 2 * Jc[100:].T @ rc[100:]
     want = np.outer(g1, g1) + np.outer(g2, g2) + 0.5 * (np.outer(g1, g2) + np.outer(g2, g1))
     np.testing.assert_allclose(B, want)
@@ -100,7 +103,7 @@ def test_short_pendulum_identification_and_flags():
     truth = model.default_params("pendulum")
     trials = bench_trials("pendulum", truth, seed=5, duration=120.0)
     train = [trials[k] for k in ("train_1", "train_2", "train_3")]
-    res = identify("pendulum", train, free=["J_2", "b_rel", "mu_2", "m_2", "r_2"])
+    res = identify("pendulum", train, IdentifyOptions(free=["J_2", "b_rel", "mu_2", "m_2", "r_2"]))
     assert res.params["J_2"] == pytest.approx(truth["J_2"], rel=0.02)
     assert res.params["b_rel"] == pytest.approx(truth["b_rel"], rel=0.02)
     assert not res.identifiable["m_2"] and not res.identifiable["r_2"]
@@ -109,7 +112,12 @@ def test_short_pendulum_identification_and_flags():
         truth["m_2"] * truth["r_2"], rel=0.02)
     assert "segmented" in res.method and "full-length" in res.method
     rows = {r["name"]: r for r in res.table()}
-    assert rows["k_backlash"]["free"] is False and rows["J_2"]["stderr"] > 0
+    assert rows["k_backlash"]["free"] is False and rows["k_backlash"]["stderr"] is None
+    # the standard errors are the size of the real errors, not an order too small (here the
+    # errors are 2.0, 0.4 and 0.2 standard errors)
+    for n in ("J_2", "b_rel", "mu_2"):
+        row = rows[n]
+        assert row["identifiable"] and abs(row["estimate"] - truth[n]) < 4 * row["stderr"], n
 
 
 def test_cancel_stops_between_simulation_chunks(monkeypatch):
@@ -141,13 +149,40 @@ def test_diverging_model_gives_a_clear_error():
     trials = bench_trials("pendulum", seed=2, duration=20.0)
     init = model.initial_params("pendulum").replace(J_2=1e-5, bounds={"J_2": (1e-6, 1.0)})
     with pytest.raises(model.SimulationDiverged, match="diverges at the starting parameters"):
-        identify("pendulum", [trials["train_1"]], init=init, free=["J_2", "b_rel"])
+        identify("pendulum", [trials["train_1"]], IdentifyOptions(free=["J_2", "b_rel"]), init=init)
+
+
+def test_options_are_checked_once_frozen_and_travel_to_workers():
+    """Bad settings fail when the options are made, before any simulation; the options
+    cannot be changed afterwards (one identification's settings are one value), their
+    sequences are tuples, and they survive pickling (identify_many ships them to Dask)."""
+    for kw, msg in [(dict(method="fast"), "unknown method 'fast'"),
+                    (dict(moved_iterations=0), "moved_iterations must be a whole number"),
+                    (dict(moved_iterations=2.0), "moved_iterations must be a whole number"),
+                    (dict(segment_stride=0), "segment_stride must be a whole number"),
+                    (dict(free=["J_2"], fixed=["b_rel"]), "give free or fixed, not both"),
+                    (dict(weights={"omega_rel": -1.0}), "weight for 'omega_rel' must be >= 0"),
+                    (dict(weights={"omega_rel": float("nan")}), "must be >= 0")]:
+        with pytest.raises(model.ConfigError, match=msg):
+            IdentifyOptions(**kw)
+    opts = IdentifyOptions(free=["J_2", "b_rel"], weights={"omega_rel": 0.5})
+    assert opts.free == ("J_2", "b_rel") and opts.fixed is None
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        opts.max_iterations = 3
+    assert pickle.loads(pickle.dumps(opts)) == opts
+    assert opts != dataclasses.replace(opts, weights={"omega_rel": 0.25})
+    assert hash(opts) == hash(IdentifyOptions(free=("J_2", "b_rel"), weights={}))
+    trials = bench_trials("pendulum", seed=2, duration=10.0)
+    with pytest.raises(model.ConfigError, match="'theta_swing': not a measured channel"):
+        identify("pendulum", [trials["train_1"]], IdentifyOptions(weights={"theta_swing": 1.0}))
+    with pytest.raises(TypeError, match="IdentifyOptions"):
+        identify("pendulum", [trials["train_1"]], {"free": ["J_2"]})
 
 
 def test_bad_requests():
     trials = bench_trials("swing", seed=2, duration=10.0)
     with pytest.raises(model.ParameterError, match="unknown free parameter 'm_9'"):
-        identify("swing", [trials["train_1"]], free=["m_9"])
+        identify("swing", [trials["train_1"]], IdentifyOptions(free=["m_9"]))
     with pytest.raises(model.ConfigError, match="no theta_rel"):
         identify("pendulum", [trials["train_1"]])
 
@@ -241,8 +276,8 @@ def test_a_mass_move_is_kept_only_if_it_lowers_the_cost(monkeypatch, worse):
         return sol
 
     monkeypatch.setattr(scipy.optimize, "least_squares", spy)
-    res = identify("pendulum", train, init=init, max_iterations=15, refine_iterations=2,
-                   moved_iterations=3)
+    res = identify("pendulum", train, IdentifyOptions(max_iterations=15, refine_iterations=2,
+                                                      moved_iterations=3), init=init)
     moved = [st for st in res.stages if "masses moved" in st["stage"]]
     assert moved, [st["stage"] for st in res.stages]
     full = next(st for st in res.stages if st["stage"] == "full")
@@ -268,22 +303,24 @@ def test_a_paying_move_cut_off_at_its_probe_cap_is_finished():
     diagnosis called a plain quadratic drag 'unexplained'). A probe that barely moves the
     cost is not continued."""
     train, init = _bound_pushing_start()
-    res = identify("pendulum", train, init=init, max_iterations=15, refine_iterations=2,
-                   moved_iterations=2)
+    res = identify("pendulum", train, IdentifyOptions(max_iterations=15, refine_iterations=2,
+                                                      moved_iterations=2), init=init)
     names = [st["stage"] for st in res.stages]
     i = names.index("segmented, masses moved")
     probe, rest = res.stages[i], res.stages[i + 1]
     assert probe["iterations"] == 2 and "rejected" not in probe["status"], names
     assert probe["cost"] < 0.5 * res.stages[0]["cost"]
     assert rest["stage"] == "segmented, masses moved, continued", names
-    assert 1 <= rest["iterations"] <= 13
-    assert rest["cost"] <= probe["cost"]
+    # it converged within the rest of the stage's budget (15 - 2), and finishing the move
+    # paid: the probe's fit was still far from the minimum
+    assert rest["iterations"] < 13 and "termination condition" in rest["status"], rest
+    assert rest["cost"] < 0.1 * probe["cost"]
     full = next(st for st in res.stages if st["stage"] == "full")
     assert full["cost"] < 0.01 * res.stages[0]["cost"]
     assert "held masses moved" in res.method
     # one iteration lowers the cost by 0.001 % here: no continuation, the probe's fit kept
-    res1 = identify("pendulum", train, init=init, max_iterations=15, refine_iterations=2,
-                    moved_iterations=1)
+    res1 = identify("pendulum", train, IdentifyOptions(max_iterations=15, refine_iterations=2,
+                                                       moved_iterations=1), init=init)
     names1 = [st["stage"] for st in res1.stages]
     assert "segmented, masses moved" in names1
     assert not any("continued" in n for n in names1), names1
@@ -295,9 +332,10 @@ def test_a_capped_last_stage_is_differentiated_again_only_for_the_uncertainty():
     (final_jacobian=False, the gap diagnosis) the estimates are the same, the sizes of
     the uncertainty are NaN and a warning says why."""
     train, init = _bound_pushing_start()
-    kw = dict(init=init, max_iterations=15, refine_iterations=2, moved_iterations=2)
-    full = identify("pendulum", train, **kw)
-    quick = identify("pendulum", train, final_jacobian=False, **kw)
+    opts = IdentifyOptions(max_iterations=15, refine_iterations=2, moved_iterations=2)
+    full = identify("pendulum", train, opts, init=init)
+    quick = identify("pendulum", train, dataclasses.replace(opts, final_jacobian=False),
+                     init=init)
     assert full.stages[-1]["iterations"] == 2 and "maximum" in full.stages[-1]["status"]
     assert quick.params.to_dict() == full.params.to_dict()
     assert [st["cost"] for st in quick.stages] == [st["cost"] for st in full.stages]
