@@ -79,7 +79,7 @@ class Store:
 
     # ---- trials ----------------------------------------------------------------------
     def add_trial(self, trial, name: str) -> dict:
-        """Store a validated model.trials.Trial; returns its record."""
+        """Store a validated model.data.trials.Trial; returns its record."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -121,7 +121,7 @@ class Store:
         return self._trial_rec(row)
 
     def load_trial(self, tid: str):
-        """The stored trial as a model.trials.Trial, checksum verified."""
+        """The stored trial as a model.data.trials.Trial, checksum verified."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 

@@ -6,7 +6,7 @@ sample. Known columns are ``t``, ``tau_swing``, ``tau_gen``, ``theta_swing``, ``
 (``theta_rel[deg]``). Other headers are read through an explicit mapping
 (role -> ``"column"``, ``"column[unit]"`` or ``{"column": ..., "unit": ...}``).
 
-Every refusal is a :class:`~model.errors.TrialError` whose message names the column and
+Every refusal is a :class:`~model.core.errors.TrialError` whose message names the column and
 row (data rows count from 1; the file line is given too) and suggests the fix.
 """
 

@@ -43,7 +43,7 @@ class SimulationResult:
 
     @property
     def outputs(self) -> np.ndarray:
-        """(n, 4) array of the four output channels in :data:`model.configs.OUTPUTS` order."""
+        """(n, 4) array of the four output channels in :data:`model.core.configs.OUTPUTS` order."""
         return np.column_stack([getattr(self, c) for c in OUTPUTS])
 
     def channel(self, name: str) -> np.ndarray:

@@ -218,7 +218,7 @@ def test_the_jacobian_reuses_the_evaluation_at_its_point_and_nothing_else():
 
 
 def test_solve_skips_only_the_jacobian_the_optimiser_never_uses():
-    """model.residuals.solve ends at the same point as least_squares with every Jacobian,
+    """model.identification.residuals.solve ends at the same point as least_squares with every Jacobian,
     one Jacobian (a simulation per parameter) cheaper."""
     from scipy.optimize import least_squares
 

@@ -11,7 +11,7 @@ from model import read_trial
 from model.cli.main import main
 from model.cli.simulate import DEFAULT_RMS
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def test_signal_then_simulate_round_trip(tmp_path, capsys):

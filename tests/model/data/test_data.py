@@ -4,7 +4,7 @@ import pytest
 
 import model
 
-DATA = Path(__file__).resolve().parents[2] / "data" / "params"
+DATA = Path(__file__).resolve().parents[3] / "data" / "params"
 
 
 @pytest.mark.parametrize("config", model.CONFIGS)
