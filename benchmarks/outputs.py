@@ -22,12 +22,12 @@ import model
 
 
 def _identify(config: str) -> dict:
-    try:
+    try:  # the layout before issue 18 first: an editable install finds new modules anywhere
+        from model.bench import bench_trials
+        from model.identify import identify
+    except ImportError:
+        from model.data.bench import bench_trials
         from model.identification import identify
-        from model.data.bench import bench_trials
-    except ImportError:  # the layout before issue 18
-        from model.data.bench import bench_trials
-        from model.identification.fit import identify
     trials = bench_trials(config, model.default_params(config), seed=7)
     res = identify(config, [trials[k] for k in ("train_1", "train_2", "train_3")])
     return {"params": dict(zip(res.params.names, map(float, res.params.values))),

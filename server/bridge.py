@@ -177,7 +177,7 @@ def _trials(store, ids, what):
 def _identify(req, store, progress, cancel, ex):
     from model.identification.batch import identify_many
     from model.identification.options import IdentifyOptions
-    from model.reports.result import result_document
+    from model.reports.identify import result_document
 
     config = req["config"]
     batch = req.get("train_sets")

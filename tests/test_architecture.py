@@ -10,7 +10,11 @@ names. The rules, from the README's layout:
 - ``model`` never imports ``server`` nor a web package; no module of ``model`` imports the
   ``model`` facade (``model/__init__.py``, which re-exports the public API for users).
 - The CLI and the reports are leaves: nothing else in ``model`` imports them.
-- No import cycle among the modules of ``model`` and ``server``.
+- The server calls the model through one thin layer, ``server.bridge``: other server modules
+  import from ``model`` only its errors, its constants and the trial type the store keeps
+  (``SERVER_MAY_IMPORT``); ``server.cli`` extends the model's command line.
+- No import cycle among the modules of ``model`` and ``server`` (a package's ``__init__``
+  counts as a module: a submodule importing its own package's facade is a cycle).
 """
 
 from __future__ import annotations
@@ -26,6 +30,9 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYERS = ["model.cli", "model.reports", ("model.gap", "model.analysis"),
           "model.identification", "model.data", "model.sim", "model.runtime", "model.core"]
 WEB = ("server", "fastapi", "uvicorn", "starlette", "viser", "pydantic")
+#: what server modules other than the bridge may import from model
+SERVER_MAY_IMPORT = ("model.core.errors", "model.core.configs", "model.data.trials")
+SERVER_MODEL_LAYER = ("server.bridge", "server.cli")
 
 
 def _modules() -> dict[str, Path]:
@@ -133,10 +140,16 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 def _graph() -> dict[str, set[str]]:
-    graph = {m: imports_of(m, p) for m, p in MODULES.items()}
-    # a package's __init__ re-exporting its own submodules is not a dependency of theirs
-    return {m: {d for d in deps if not (d.startswith(m + ".") and m != "model")}
-            if MODULES[m].name == "__init__.py" else deps for m, deps in graph.items()}
+    return {m: imports_of(m, p) for m, p in MODULES.items()}
+
+
+def server_violations(graph: dict[str, set[str]]) -> list[str]:
+    """Server modules other than the model layer that import more of model than allowed."""
+    return [f"{mod} imports {dep}: go through server.bridge"
+            for mod, deps in sorted(graph.items())
+            if mod.startswith("server") and mod not in SERVER_MODEL_LAYER
+            for dep in sorted(deps)
+            if (dep == "model" or dep.startswith("model.")) and dep not in SERVER_MAY_IMPORT]
 
 
 def test_every_model_module_is_in_a_layer():
@@ -147,6 +160,11 @@ def test_every_model_module_is_in_a_layer():
 def test_model_imports_only_downwards_and_never_the_server():
     bad = violations(_graph())
     assert not bad, "import contract broken:\n  " + "\n  ".join(bad)
+
+
+def test_the_server_reaches_the_model_through_the_bridge():
+    bad = server_violations(_graph())
+    assert not bad, "\n  ".join(["server imports around the bridge:", *bad])
 
 
 def test_no_import_cycles():
@@ -178,6 +196,31 @@ def test_the_contract_catches_a_violating_import(src, expect):
     else:
         graph["model.sim.simulate"].update(a.name for a in node.names)
     assert any(expect in v for v in violations(graph))
+
+
+def test_imports_are_read_from_source_in_every_form(tmp_path):
+    """Relative, aliased, package-level and lazy (in-function) imports are all resolved."""
+    src = tmp_path / "fake.py"
+    src.write_text("import numpy as np\n"
+                   "from . import integrate\n"
+                   "from ..core import layout as L\n"
+                   "import model.data.trials as tr\n"
+                   "def later():\n"
+                   "    from ..gap.diagnosis import diagnose\n"
+                   "    from .. import default_params\n")
+    deps = imports_of("model.sim.fake", src)
+    assert {"numpy", "model.sim.integrate", "model.core.layout", "model.data.trials",
+            "model.gap.diagnosis", "model"} <= deps
+    bad = violations({"model.sim.fake": deps})
+    assert any("model.gap.diagnosis, a layer above" in v for v in bad)
+    assert any("facade" in v for v in bad)
+
+
+def test_a_server_module_importing_the_model_directly_is_caught():
+    graph = {"server.routes.trials": {"model.core.configs", "model.data.trials"},
+             "server.jobs": {"model.identification.fit"}, "server.bridge": {"model.gap"}}
+    assert server_violations(graph) == [
+        "server.jobs imports model.identification.fit: go through server.bridge"]
 
 
 def test_the_cycle_finder_finds_a_cycle():

@@ -27,8 +27,8 @@ exactly in another way: in closed loop (:func:`simulate_pto`) the one compiled R
 
     tau_gen = tau_gen,ext - c omega_rel - k_pto (theta_rel - theta_rel,eq)
 
-at every RK stage, the PTO gains being slots of the parameter vector as the effects are
-(:func:`pto_vector`), with the same step and the same zero-order hold of the external
+at every RK stage (:class:`model.sim.simulate.PTOLaw`: the PTO gains are slots of the
+parameter vector, as the effects are), with the same step and the same zero-order hold of the external
 inputs as :func:`model.simulate`. With k_pto = 0 it agrees with the folded simulation to
 rounding (the tests check this). In the LTI model the PTO is
 state feedback: A_cl = A - B_gen (c C_omega_rel + k_pto C_theta_rel) (:func:`pto_lti`).
@@ -64,17 +64,14 @@ import math
 
 import numpy as np
 
-from ..core import layout as L
-from ..core.configs import OUTPUTS, check_config, check_variant, config_code, variant_code
-from ..core.errors import ConfigError, SimulationDiverged
+from ..core.configs import OUTPUTS, check_config, check_variant
+from ..core.errors import ConfigError
 from ..sim.lti import LTIModel, lti
 from ..core.params import ParamSet
-from ..sim.simulate import (SimulationResult, _resolve_x0, delayed_input, simulate, simulate_batch,
-                       stability_step)
-from ..sim.equilibrium import equilibrium, to_global
-from ..sim.integrate import integrate
+from ..sim.simulate import PTOLaw, SimulationResult, simulate, simulate_batch
+from ..sim.equilibrium import equilibrium
 
-__all__ = ["fold_damping", "pto_lti", "pto_vector", "simulate_pto", "absorbed_power",
+__all__ = ["fold_damping", "pto_lti", "simulate_pto", "absorbed_power",
            "linear_power", "optimal_damping_linear", "power_map", "map_document"]
 
 _NO_GENERATOR = ("config 'swing' has no generator (the pendulum is locked to the swing): "
@@ -142,18 +139,6 @@ def pto_lti(config: str, params: ParamSet, c: float, k_pto: float = 0.0) -> LTIM
 
 
 # ---- closed-loop integration (PTO stiffness) -------------------------------------------
-def pto_vector(params: ParamSet, c: float, k_pto: float, theta_rel_eq: float) -> np.ndarray:
-    """The parameter vector of ``params`` with the PTO law closed around it (slots
-    ``PTO_C``, ``PTO_K``, ``PTO_TH`` of :mod:`model.core.layout`, as the effects are): the
-    compiled integrator then evaluates tau_gen = u_gen - c omega_rel - k_pto (theta_rel -
-    theta_rel_eq) at every RK stage (:func:`model.core.dynamics.pto_torque`)."""
-    vec = params.vector()
-    vec[L.PTO_C] = c
-    vec[L.PTO_K] = k_pto
-    vec[L.PTO_TH] = theta_rel_eq
-    return vec
-
-
 def _inputs(config, tau_swing, tau_gen, n):
     if config == "pendulum" and tau_swing is not None:
         raise ConfigError("config 'pendulum' has no tau_swing input (the swing is locked); "
@@ -199,42 +184,11 @@ def simulate_pto(config: str, params: ParamSet, c: float, *, k_pto: float = 0.0,
 
 def _simulate_closed_loop(config, params, c, k_pto, tau_swing, tau_gen, dt, x0, variant,
                           substeps, n) -> SimulationResult:
-    """:func:`simulate_pto`'s closed loop: the one compiled RK4 with the PTO slots set."""
-    if not (np.isfinite(dt) and dt > 0):
-        raise ConfigError(f"dt must be a positive number of seconds, got {dt!r}")
-    if int(substeps) != substeps or substeps < 1:
-        raise ConfigError(f"substeps must be a positive integer, got {substeps!r}")
-    h_max = stability_step(config, params)
-    if variant == "nonlinear" and dt / substeps > h_max:
-        import warnings
-
-        warnings.warn(f"step {dt / substeps:g} s exceeds the Coulomb-term stability limit "
-                      f"{h_max:.3g} s; use substeps >= {int(np.ceil(dt / h_max))}",
-                      RuntimeWarning, stacklevel=3)
-    zeros = np.zeros(n)
-    u_sw = zeros if tau_swing is None else np.ascontiguousarray(np.ravel(tau_swing), float)
-    u_gen = zeros if tau_gen is None else np.ascontiguousarray(np.ravel(tau_gen), float)
-    if not (np.all(np.isfinite(u_sw)) and np.all(np.isfinite(u_gen))):
-        raise ConfigError("the input torques must be finite")
+    """:func:`simulate_pto`'s closed loop: simulate() with the PTO law about the rest angle."""
     th_ref = float(equilibrium(config, params, variant)[1])
-    vec = pto_vector(params, c, k_pto, th_ref)
-    if variant == "nonlinear":
-        u_sw = delayed_input(u_sw, vec[L.D_SW], dt)
-        u_gen = delayed_input(u_gen, vec[L.D_GEN], dt)
-    x0m = _resolve_x0(config, params, variant, x0)
-    xg = np.ascontiguousarray(to_global(config, x0m))
-    kind, knots, coefs = params.spring.compiled()
-    out = np.empty((n, 4))
-    status = integrate(config_code(config), variant_code(variant), vec, kind, knots, coefs,
-                       u_sw, u_gen, float(dt), int(substeps), xg, out)
-    t = dt * np.arange(n)
-    if status >= 0:
-        raise SimulationDiverged(
-            f"{config} ({variant}) simulation with the PTO diverged at t = {t[status]:.4g} s",
-            t=float(t[status]), index=int(status))
-    return SimulationResult(config, variant, t, out[:, 0], out[:, 1], out[:, 2], out[:, 3],
-                            x0m, float(dt), int(substeps),
-                            {"pto": {"damping": c, "k_pto": k_pto, "theta_rel_eq": th_ref}})
+    return simulate(config, params, tau_swing=tau_swing, tau_gen=tau_gen, dt=dt, x0=x0,
+                    variant=variant, substeps=substeps, n=n,
+                    pto=PTOLaw(c, k_pto, th_ref))
 
 
 def _settle_index(n: int, dt: float, settle_s) -> tuple[int, float]:

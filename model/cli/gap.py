@@ -16,7 +16,7 @@ __all__ = ["add_gap_commands"]
 def _cmd_gap(args) -> int:
     from ..gap.diagnosis import diagnose
     from ..reports.gap import write_gap_html
-    from ..reports.result import dump_json
+    from ..reports.page import dump_json
 
     train = read_trials(args.train, args.config)
     validate = read_trials(args.validate, args.config)

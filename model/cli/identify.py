@@ -15,7 +15,8 @@ def _cmd_identify(args) -> int:
     from ..core.params import initial_params
     from ..identification.batch import identify_many
     from ..identification.options import IdentifyOptions
-    from ..reports.result import dump_json, result_document
+    from ..reports.identify import result_document
+    from ..reports.page import dump_json
 
     init = (initial_params(args.config) if args.params is None
             else load_params(args.config, args.params))

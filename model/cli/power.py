@@ -27,7 +27,7 @@ __all__ = ["add_power_commands"]
 
 def _cmd_bode(args) -> int:
     from ..reports.bode import bode_data, bode_figure, write_figures_html
-    from ..reports.result import dump_json
+    from ..reports.page import dump_json
 
     fmin = positive(args.fmin, "--fmin")
     fmax = positive(args.fmax, "--fmax")
@@ -95,7 +95,7 @@ def _check_power_form(args) -> None:
 
 
 def _cmd_power(args) -> int:
-    from ..reports.result import dump_json
+    from ..reports.page import dump_json
 
     _check_power_config(args.config)
     _check_power_form(args)

@@ -18,7 +18,7 @@ MAX_POINTS = 10_000
 
 
 def _cmd_sweep(args) -> int:
-    from ..reports.result import dump_json
+    from ..reports.page import dump_json
     from ..analysis.sweep import DEFAULT_GRID, DEFAULT_INPUT, sweep
     from ..reports.sweep import write_sweep_html
 

@@ -265,7 +265,7 @@ class ParamSet:
         return k_avg(self.spring, self.values["T_peak"])
 
     def vector(self) -> np.ndarray:
-        """Flat parameter vector in the compiled core's layout (:mod:`model.layout`)."""
+        """Flat parameter vector in the compiled core's layout (:mod:`model.core.layout`)."""
         p = np.zeros(layout.NP)
         for name, slot in layout.SLOTS[self.config].items():
             p[slot] = self.values[name]

@@ -5,7 +5,7 @@ dependency chain, so the latency of library calls adds up. These kernels reduce 
 argument by pi/2 (two-part Cody-Waite constants, exact for |n| < 2^20) and evaluate the
 Taylor series to degree 17/18 on |r| <= pi/4, whose truncation error (< 3e-18) is below
 double rounding; the result agrees with ``math.sin``/``math.cos`` to about one ulp
-(checked in tests/model/test_trig.py). Beyond |x| = 1e5 they call the library.
+(checked in tests/model/core/test_trig.py). Beyond |x| = 1e5 they call the library.
 """
 
 from __future__ import annotations

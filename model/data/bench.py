@@ -1,6 +1,6 @@
 """Bench emulator: synthetic trials that behave like the rig (issue 3).
 
-Truth = the ``nonlinear`` model with any catalogue effects (:mod:`model.effects`), driven
+Truth = the ``nonlinear`` model with any catalogue effects (:mod:`model.core.effects`), driven
 by the actuators' true torques; a sensor model turns it into what the bench records at
 1 kHz:
 

@@ -14,9 +14,10 @@ opens with no internet) and referred to by the later ones.
 from __future__ import annotations
 
 import html
+import json
 from pathlib import Path
 
-__all__ = ["Page", "table_html", "WIDTH_PX"]
+__all__ = ["Page", "table_html", "WIDTH_PX", "dump_json"]
 
 #: the width of every report's body, px
 WIDTH_PX = 1200
@@ -81,3 +82,10 @@ class Page:
         path = Path(path)
         path.write_text(self.html())
         return path
+
+
+def dump_json(path, doc: dict) -> Path:
+    """Write ``doc`` as indented JSON to ``path``; returns the path."""
+    path = Path(path)
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+    return path

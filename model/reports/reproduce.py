@@ -20,7 +20,8 @@ from pathlib import Path
 from ..data.bench import bench_trials
 from ..identification.fit import identify
 from ..core.params import initial_params
-from .result import dump_json, result_document, write_html_report
+from .identify import result_document, write_html_report
+from .page import dump_json
 
 __all__ = ["reproduce", "seed_system"]
 

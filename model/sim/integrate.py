@@ -6,11 +6,11 @@ steps; states are written at the sample times. Outputs are the measured channels
 applied to the input arrays before integration (:func:`model.sim.simulate.delayed_input`).
 
 A power take-off law closed around the model is part of the parameter vector, like the
-effects (slots ``PTO_C``, ``PTO_K``, ``PTO_TH`` of :mod:`model.core.layout`): when they
-are not zero, the generator torque is :func:`model.core.dynamics.pto_torque` of the stage
-state at every RK stage, the held ``u_gen`` being the external part. When they are zero
-(every ordinary simulation) the held input is used as it is, with the same operations as
-without the slots.
+effects (slots ``PTO_C``, ``PTO_K``, ``PTO_TH`` of :mod:`model.core.layout`):
+:func:`integrate_closed_loop` evaluates the generator torque as
+:func:`model.core.dynamics.pto_torque` of the stage state at every RK stage, the held
+``u_gen`` being the external part. :func:`integrate` (every ordinary simulation) never reads
+the slots and uses the held input as it is. Both run the one stage loop, :func:`_stage_loop`.
 
 Performance note: the right-hand side is inlined at one call site (the stage loop). A
 non-inlined call that passes arrays pays reference counting on every evaluation, which made
@@ -25,9 +25,9 @@ import numpy as np
 from numba import njit, prange
 
 from ..core.dynamics import pto_torque, rhs
-from ..core.layout import NP, PTO_C, PTO_K
+from ..core.layout import NP
 
-__all__ = ["integrate", "integrate_batch"]
+__all__ = ["integrate", "integrate_closed_loop", "integrate_batch"]
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
@@ -47,83 +47,108 @@ def integrate(model, variant, p, kind, knots, coefs, u_sw, u_gen, dt, substeps, 
     """Integrate one run of configuration code ``model`` and variant code ``variant``.
 
     Writes ``out[n, 4]`` (measured layout); returns -1, or the first non-finite sample
-    (rows from there are NaN).
+    (rows from there are NaN). The PTO slots of ``p`` are not read: see
+    :func:`integrate_closed_loop`.
     """
     # the parameters as a tuple of scalars: they stay in registers, whereas array loads
     # are repeated after every store to ``out`` (the compiler cannot rule out aliasing)
     q = _as_tuple(p)
-    if q[PTO_C] != 0.0 or q[PTO_K] != 0.0:  # a PTO law closed around the model
-        return _march(model, variant, p, q, kind, knots, coefs, u_sw, u_gen, dt, substeps, x0,
-                      out, True)
-    return _march(model, variant, p, q, kind, knots, coefs, u_sw, u_gen, dt, substeps, x0, out,
-                  False)
+    return _march_open(model, variant, p, q, kind, knots, coefs, u_sw, u_gen, dt, substeps, x0,
+                       out)
 
 
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def _march(model, variant, p, q, kind, knots, coefs, u_sw, u_gen, dt, substeps, x0, out, closed):
-    """The RK4 stage loop of :func:`integrate` (``p`` the parameter array, ``q`` the same as
-    a tuple).
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def integrate_closed_loop(model, variant, p, kind, knots, coefs, u_sw, u_gen, dt, substeps, x0,
+                          out):
+    """:func:`integrate` with the PTO law of ``p``'s slots closed around the model.
 
-    ``closed`` is a constant at each of the two call sites, so the open-loop copy compiles
-    exactly as if the PTO did not exist (the held generator input stays loop-invariant:
-    every ordinary simulation is bitwise what it was). The closed-loop copy reads the
-    parameters from the array, as the separate PTO integrator this replaces did: the
-    compiler then contracts the same multiply-adds, and PTO runs keep their last bits too.
+    A separate entry (the same stage loop) so that ordinary simulations never compile the
+    closed-loop copy: each copy inlines the whole right-hand side, and compiling both into
+    one entry made the first run's compilation four times longer.
     """
-    n = out.shape[0]
-    h = dt / substeps
-    x1, x2, w1, w2 = x0[0], x0[1], x0[2], x0[3]
-    out[0, 0] = x1
-    out[0, 1] = x2 - x1
-    out[0, 2] = w1
-    out[0, 3] = w2 - w1
-    for k in range(n - 1):
-        us = u_sw[k]
-        ug = u_gen[k]
-        for s in range(substeps):
-            da = db = dc = dd = 0.0
-            sa = sb = sc = sd = 0.0
-            for stage in range(4):
-                if stage == 0:
-                    c = 0.0
-                    wgt = 1.0
-                elif stage == 3:
-                    c = 1.0
-                    wgt = 1.0
-                else:
-                    c = 0.5
-                    wgt = 2.0
-                ch = c * h
-                y1 = x1 + ch * da
-                y2 = x2 + ch * db
-                v1 = w1 + ch * dc
-                v2 = w2 + ch * dd
-                if closed:
-                    tg = pto_torque(ug, y1, y2, v1, v2, q)
-                    da, db, dc, dd = rhs(model, variant, y1, y2, v1, v2, us, tg, p, kind,
-                                         knots, coefs)
-                else:
-                    da, db, dc, dd = rhs(model, variant, y1, y2, v1, v2, us, ug, q, kind,
-                                         knots, coefs)
-                sa += wgt * da
-                sb += wgt * db
-                sc += wgt * dc
-                sd += wgt * dd
-            h6 = h / 6.0
-            x1 += h6 * sa
-            x2 += h6 * sb
-            w1 += h6 * sc
-            w2 += h6 * sd
-        if not math.isfinite(x1 + x2 + w1 + w2):  # NaN and inf propagate through the sum
-            for j in range(k + 1, n):
-                for c in range(4):
-                    out[j, c] = np.nan
-            return k + 1
-        out[k + 1, 0] = x1
-        out[k + 1, 1] = x2 - x1
-        out[k + 1, 2] = w1
-        out[k + 1, 3] = w2 - w1
-    return -1
+    q = _as_tuple(p)
+    return _march_closed(model, variant, p, q, kind, knots, coefs, u_sw, u_gen, dt, substeps,
+                         x0, out)
+
+
+def _stage_loop(closed: bool):
+    """The one RK4 stage loop, built open-loop (``closed`` False) or with the PTO law closed.
+
+    ``closed`` is a closure constant, which the compiler freezes and prunes on: the open-loop
+    copy compiles only the open branch (as a loop argument, both branches were compiled into
+    every entry, which doubled the first run's compilation).
+    """
+
+    @njit(inline="always", error_model="numpy", fastmath={"contract"})
+    def march(model, variant, p, q, kind, knots, coefs, u_sw, u_gen, dt, substeps, x0, out):
+        """The RK4 stage loop of :func:`integrate` (``p`` the parameter array, ``q`` the same as
+        a tuple).
+
+        The open-loop copy compiles exactly as if the PTO did not exist (the held generator input stays loop-invariant:
+        every ordinary simulation is bitwise what it was). The closed-loop copy reads the
+        parameters from the array, as the separate PTO integrator this replaces did: the
+        compiler then contracts the same multiply-adds, and PTO runs keep their last bits too.
+        """
+        n = out.shape[0]
+        h = dt / substeps
+        x1, x2, w1, w2 = x0[0], x0[1], x0[2], x0[3]
+        out[0, 0] = x1
+        out[0, 1] = x2 - x1
+        out[0, 2] = w1
+        out[0, 3] = w2 - w1
+        for k in range(n - 1):
+            us = u_sw[k]
+            ug = u_gen[k]
+            for s in range(substeps):
+                da = db = dc = dd = 0.0
+                sa = sb = sc = sd = 0.0
+                for stage in range(4):
+                    if stage == 0:
+                        c = 0.0
+                        wgt = 1.0
+                    elif stage == 3:
+                        c = 1.0
+                        wgt = 1.0
+                    else:
+                        c = 0.5
+                        wgt = 2.0
+                    ch = c * h
+                    y1 = x1 + ch * da
+                    y2 = x2 + ch * db
+                    v1 = w1 + ch * dc
+                    v2 = w2 + ch * dd
+                    if closed:
+                        tg = pto_torque(ug, y1, y2, v1, v2, q)
+                        da, db, dc, dd = rhs(model, variant, y1, y2, v1, v2, us, tg, p, kind,
+                                             knots, coefs)
+                    else:
+                        da, db, dc, dd = rhs(model, variant, y1, y2, v1, v2, us, ug, q, kind,
+                                             knots, coefs)
+                    sa += wgt * da
+                    sb += wgt * db
+                    sc += wgt * dc
+                    sd += wgt * dd
+                h6 = h / 6.0
+                x1 += h6 * sa
+                x2 += h6 * sb
+                w1 += h6 * sc
+                w2 += h6 * sd
+            if not math.isfinite(x1 + x2 + w1 + w2):  # NaN and inf propagate through the sum
+                for j in range(k + 1, n):
+                    for c in range(4):
+                        out[j, c] = np.nan
+                return k + 1
+            out[k + 1, 0] = x1
+            out[k + 1, 1] = x2 - x1
+            out[k + 1, 2] = w1
+            out[k + 1, 3] = w2 - w1
+        return -1
+
+    return march
+
+
+_march_open = _stage_loop(False)
+_march_closed = _stage_loop(True)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract"})

@@ -2,7 +2,7 @@
 
 Inputs are sampled torques (N m) held over each sample interval; outputs are the measured
 channels in SI. Integration is fixed-step RK4 with ``substeps`` steps per sample interval
-(SPEC section 5); the compiled core lives in :mod:`model.integrate`.
+(SPEC section 5); the compiled core lives in :mod:`model.sim.integrate`.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from ..core import layout as L
 from ..core.configs import MEASURED, OUTPUTS, check_config, check_variant, config_code, variant_code
 from .equilibrium import equilibrium, to_global
 from ..core.errors import ConfigError, SimulationDiverged, TrialError
-from .integrate import integrate, integrate_batch
+from .integrate import integrate, integrate_batch, integrate_closed_loop
 from ..core.params import ParamSet
 
-__all__ = ["SimulationResult", "simulate", "simulate_batch", "stability_step", "delayed_input"]
+__all__ = ["SimulationResult", "PTOLaw", "simulate", "simulate_batch", "stability_step", "delayed_input"]
 
 
 @dataclass(frozen=True)
@@ -119,17 +119,70 @@ def stability_step(config: str, params: ParamSet) -> float:
     return np.inf if rate == 0 else 2.78 / rate
 
 
+@dataclass(frozen=True)
+class PTOLaw:
+    """A generator torque law closed around the model (SPEC section 9's PTO as a damper).
+
+    tau_gen = u_gen - damping * omega_rel - stiffness * (theta_rel - theta_rel_eq), with
+    ``damping`` in N m s/rad, ``stiffness`` in N m/rad and ``theta_rel_eq`` in rad; ``u_gen``
+    is the external generator torque of the run.
+    """
+
+    damping: float
+    stiffness: float = 0.0
+    theta_rel_eq: float = 0.0
+
+    def info(self) -> dict:
+        return {"pto": {"damping": self.damping, "k_pto": self.stiffness,
+                        "theta_rel_eq": self.theta_rel_eq}}
+
+
 def simulate(config: str, params: ParamSet, *, tau_swing=None, tau_gen=None, dt: float,
              x0=None, variant: str = "nonlinear", substeps: int = 1, n: int | None = None,
-             t0: float = 0.0) -> SimulationResult:
+             t0: float = 0.0, pto: PTOLaw | None = None) -> SimulationResult:
     """Simulate ``config`` driven by sampled input torques (N m), sample interval ``dt`` (s).
 
     ``x0``: None (the variant's zero-input equilibrium), 4 values in measured layout
     (theta_swing, theta_rel, omega_swing, omega_rel; rad, rad/s), the configuration's own
     channels, or a dict by channel name. Absent inputs are zero; ``n`` sets the length when
-    no input is given. Raises :class:`SimulationDiverged` on a non-finite state,
-    :class:`ConfigError`, :class:`ParameterError` or :class:`TrialError` on bad arguments.
+    no input is given. ``pto``: a :class:`PTOLaw` evaluated at every RK stage (the closed
+    loop of :func:`model.sim.integrate.integrate_closed_loop`). Raises
+    :class:`SimulationDiverged` on a non-finite state, :class:`ConfigError`,
+    :class:`ParameterError` or :class:`TrialError` on bad arguments.
     """
+    n, u_sw, u_gen = _check_run(config, params, variant, dt, substeps, n, tau_swing, tau_gen)
+    h = dt / substeps
+    h_max = stability_step(config, params)
+    if variant == "nonlinear" and h > h_max:
+        warnings.warn(
+            f"step {h:g} s exceeds the Coulomb-term stability limit {h_max:.3g} s; "
+            f"use substeps >= {int(np.ceil(dt / h_max))}", RuntimeWarning, stacklevel=2)
+    x0m = _resolve_x0(config, params, variant, x0)
+    xg = np.ascontiguousarray(to_global(config, x0m))
+    kind, knots, coefs = params.spring.compiled()
+    vec = params.vector()
+    if pto is not None:
+        vec[L.PTO_C], vec[L.PTO_K], vec[L.PTO_TH] = pto.damping, pto.stiffness, pto.theta_rel_eq
+    if variant == "nonlinear":
+        u_sw = delayed_input(u_sw, vec[L.D_SW], dt)
+        u_gen = delayed_input(u_gen, vec[L.D_GEN], dt)
+    out = np.empty((n, 4))
+    run = integrate if pto is None else integrate_closed_loop
+    status = run(config_code(config), variant_code(variant), vec, kind,
+                 knots, coefs, u_sw, u_gen, float(dt), int(substeps), xg, out)
+    t = t0 + dt * np.arange(n)
+    if status >= 0:
+        raise SimulationDiverged(
+            f"{config} ({variant}) simulation{'' if pto is None else ' with the PTO'} diverged "
+            f"at t = {t[status]:.4g} s (sample {status}): the state became non-finite; check "
+            f"parameters, input scale, or use more substeps", t=float(t[status]),
+            index=int(status))
+    return SimulationResult(config, variant, t, out[:, 0], out[:, 1], out[:, 2], out[:, 3],
+                            x0m, float(dt), int(substeps), {} if pto is None else pto.info())
+
+
+def _check_run(config, params, variant, dt, substeps, n, tau_swing, tau_gen):
+    """simulate()'s arguments checked: (n, tau_swing, tau_gen) as arrays, zeros if absent."""
     check_config(config)
     check_variant(variant)
     if not isinstance(params, ParamSet):
@@ -153,32 +206,7 @@ def simulate(config: str, params: ParamSet, *, tau_swing=None, tau_gen=None, dt:
     u_sw = _as_input("tau_swing", tau_swing, n)
     u_gen = _as_input("tau_gen", tau_gen, n)
     zeros = np.zeros(n)
-    u_sw = zeros if u_sw is None else u_sw
-    u_gen = zeros if u_gen is None else u_gen
-    h = dt / substeps
-    h_max = stability_step(config, params)
-    if variant == "nonlinear" and h > h_max:
-        warnings.warn(
-            f"step {h:g} s exceeds the Coulomb-term stability limit {h_max:.3g} s; "
-            f"use substeps >= {int(np.ceil(dt / h_max))}", RuntimeWarning, stacklevel=2)
-    x0m = _resolve_x0(config, params, variant, x0)
-    xg = np.ascontiguousarray(to_global(config, x0m))
-    kind, knots, coefs = params.spring.compiled()
-    vec = params.vector()
-    if variant == "nonlinear":
-        u_sw = delayed_input(u_sw, vec[L.D_SW], dt)
-        u_gen = delayed_input(u_gen, vec[L.D_GEN], dt)
-    out = np.empty((n, 4))
-    status = integrate(config_code(config), variant_code(variant), vec, kind,
-                       knots, coefs, u_sw, u_gen, float(dt), int(substeps), xg, out)
-    t = t0 + dt * np.arange(n)
-    if status >= 0:
-        raise SimulationDiverged(
-            f"{config} ({variant}) simulation diverged at t = {t[status]:.4g} s (sample "
-            f"{status}): the state became non-finite; check parameters, input scale, or "
-            f"use more substeps", t=float(t[status]), index=int(status))
-    return SimulationResult(config, variant, t, out[:, 0], out[:, 1], out[:, 2], out[:, 3],
-                            x0m, float(dt), int(substeps))
+    return n, zeros if u_sw is None else u_sw, zeros if u_gen is None else u_gen
 
 
 def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: float, x0=None,

@@ -4,16 +4,10 @@ from fastapi.testclient import TestClient
 
 from model.core import configs as c
 from server.app import create_app
-from server.settings import Settings
 
 
-def _settings(path, **kw):
-    return Settings(**{"data_dir": str(path), "load_samples": False, "workers": 1,
-                       "view3d": False, **kw})
-
-
-def test_configs_lists_the_model_constants_in_order(tmp_path):
-    with TestClient(create_app(_settings(tmp_path), start_jobs=False)) as client:
+def test_configs_lists_the_model_constants_in_order(tmp_path, make_settings):
+    with TestClient(create_app(make_settings(tmp_path), start_jobs=False)) as client:
         r = client.get("/api/configs")
     assert r.status_code == 200
     body = r.json()
@@ -33,8 +27,8 @@ def test_configs_lists_the_model_constants_in_order(tmp_path):
                               "tau_gen": {"label": "generator torque", "unit": "N m"}}
 
 
-def test_configs_is_guarded_by_the_token_like_every_api_route(tmp_path):
-    with TestClient(create_app(_settings(tmp_path, api_token="s3cret"),
+def test_configs_is_guarded_by_the_token_like_every_api_route(tmp_path, make_settings):
+    with TestClient(create_app(make_settings(tmp_path, api_token="s3cret"),
                                start_jobs=False)) as client:
         assert client.get("/api/configs").status_code == 401
         r = client.get("/api/configs", headers={"Authorization": "Bearer s3cret"})

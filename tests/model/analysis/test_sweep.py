@@ -1,4 +1,4 @@
-"""Metric sweeps (model.sweep): the map agrees with direct runs; steady state is real."""
+"""Metric sweeps (model.analysis.sweep): the map agrees with direct runs; steady state is real."""
 
 import json
 import math

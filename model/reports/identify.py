@@ -9,7 +9,6 @@ the report).
 from __future__ import annotations
 
 import html
-import json
 import math
 from pathlib import Path
 
@@ -196,9 +195,3 @@ def write_html_report(path, sections: list[dict]) -> Path:
                               f"{sec['title']}: validation trial, measured vs models")
         page.add(page.figure(fig))
     return page.write(path)
-
-
-def dump_json(path, doc: dict) -> Path:
-    path = Path(path)
-    path.write_text(json.dumps(doc, indent=2) + "\n")
-    return path
