@@ -73,7 +73,7 @@ def run(config: str, duration: float, repeat: int) -> None:
     w = default_weights(train, list(MEASURED[config]))
     p0 = initial_params(config)
     prob = ResidualProblem(config, p0, ["J_2" if "J_2" in p0.names else "J_tot"], train, w,
-                           None, 20, 0.0, None, None, "bench")
+                           segment_s=None, decimate=20, label="bench")
     names = [n for n in p0.names if p0[n] != 0][:13]
     print(f"{config}: 3 trials x {duration:g} s, {numba.get_num_threads()} cores")
     for n_sets in (1, len(names)):

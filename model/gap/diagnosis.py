@@ -9,7 +9,8 @@ training trials with :func:`model.identification.fit.identify`), and returns a
   window, against the noise floor (:mod:`model.gap.where`, :mod:`model.gap.floor`);
 - ``candidates``: every catalogue effect at every location of the configuration, screened
   against the training residual (:mod:`model.gap.screen`), the leaders re-identified on the
-  training trials and scored on the validation trials (:mod:`model.gap.verdict`);
+  training trials (:mod:`model.gap.refit`) and scored on the validation trials
+  (:mod:`model.gap.verdict`);
 - ``verdict``: the effect (or effects) the data demand, ``none`` when the baseline is within
   the noise, or ``unexplained`` when a significant gap remains that no effect closes;
 - ``shrink``: validation fit per channel before, after and at the noise-limited ceiling,
@@ -39,8 +40,9 @@ from ..identification.options import IdentifyOptions
 from ..identification.residuals import ResidualProblem, default_weights, filtered_inputs
 from ..runtime.cancel import check_cancel
 from ..runtime.executor import LocalExecutor
+from .refit import RefitData, RefitJob, refit, refit_options
 from .rules import GapRules
-from .screen import JOINT_PARAMS, Candidate, candidate_list, refit, screen
+from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
 from .verdict import (Scored, candidate_rows, closure, effect_verdict, energies, fits,
                       no_gap_verdict, normalised, second_accepted, share_of_the_rest,
                       shrink_entry, unexplained_verdict)
@@ -97,26 +99,44 @@ class Residuals:
 
 
 @dataclass(frozen=True)
-class RefitData:
-    """What every candidate re-identification needs (shipped once to the executor)."""
+class Screened:
+    """The screen of the catalogue: what the refits need, and the candidates ranked."""
 
-    config: str
-    baseline: ParamSet
-    base_free: list[str]
-    train: list[Trial]  # the training trials, inputs filtered as identification does
-    weights: dict
-    refit_iterations: int  # segmented-stage cap (GapRules.refit_iterations)
+    data: RefitData
+    candidates: list[Candidate]
 
 
 @dataclass(frozen=True)
-class RefitJob:
-    """One re-identification: these effects from ``start`` (default the baseline)."""
+class Refined:
+    """The re-identified candidates after the leader's refinement, and its trail entry."""
 
-    effects: list
-    label: str
-    start: ParamSet | None = None
-    segmented: bool = True  # a segmented stage first (``refit_iterations``)
-    full_iterations: int = 0  # full-length iterations, every baseline parameter free if > 0
+    evaluated: dict  # Key -> Scored
+    step: dict
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The effects chosen so far (keys in order) and the model with them (None: none)."""
+
+    chosen: list[Key]
+    best: Scored | None
+
+
+@dataclass(frozen=True)
+class SecondLook:
+    """The selection after looking for a second effect, and its trail entry (None when
+    the second screen found no candidate)."""
+
+    selection: Selection
+    step: dict | None
+
+
+@dataclass(frozen=True)
+class Polished:
+    """The baseline refined on full-length simulations and its residuals."""
+
+    base: Baseline
+    gap: Residuals
 
 
 @dataclass(frozen=True)
@@ -159,29 +179,34 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
                   cancel, executor or LocalExecutor())
         gap = _where(run, base.params)
     with _timed(timings, "screen_s"):
-        data, screened = _screen_catalogue(run, base, train)
+        screened = _screen_catalogue(run, base, train)
+    data = screened.data
     with _timed(timings, "refit_s"):
-        evaluated = _reidentify_leaders(run, data, gap, screened)
+        evaluated = _reidentify_leaders(run, data, gap, screened.candidates)
     if _accepted_leader(run.rules, _ranked(evaluated)):
         with _timed(timings, "refine_s"):
-            evaluated, step = _refine_leader(run, data, gap, evaluated)
-        trail.append(step)
+            refined = _refine_leader(run, data, gap, evaluated)
+        evaluated = refined.evaluated
+        trail.append(refined.step)
     ranked = _ranked(evaluated)
-    chosen, best = _first_effect(run.rules, ranked)
-    if best is not None and best.closure < rules.second_below and gap.significant:
+    sel = _first_effect(run.rules, ranked)
+    if sel.best is not None and sel.best.closure < rules.second_below and gap.significant:
         with _timed(timings, "second_s"):
-            chosen, best, step = _second_effect(run, data, gap, chosen, best)
-        trail += [step] if step else []
-    if best is not None and best.closure < rules.accept_closure:
-        chosen, best = [], None
-    if not chosen and _needs_polish(rules, base, gap):
+            look = _second_effect(run, data, gap, sel)
+        sel = look.selection
+        trail += [look.step] if look.step else []
+    if sel.best is not None and sel.best.closure < rules.accept_closure:
+        sel = Selection([], None)
+    if not sel.chosen and _needs_polish(rules, base, gap):
         with _timed(timings, "baseline_refine_s"):
-            base, gap = _polish_baseline(run, base, train)
-    verdict = _verdict(rules, chosen, best, ranked, gap)
+            polished = _polish_baseline(run, base, train)
+        base, gap = polished.base, polished.gap
+    verdict = _verdict(rules, sel, ranked, gap)
     timings["total_s"] = time.perf_counter() - t_start
     report(1.0, "done")
-    doc = _document(run, base, gap, best, candidate_rows(screened, evaluated), verdict,
-                    trail, timings)
+    best = sel.best
+    doc = _document(run, base, gap, best, candidate_rows(screened.candidates, evaluated),
+                    verdict, trail, timings)
     return GapResult(doc, run.trials.named, gap.sims, best.sims if best else {}, gap.floors)
 
 
@@ -264,31 +289,24 @@ def _where(run: Run, params: ParamSet) -> Residuals:
 
 
 def _screen_problem(run: Run, data: RefitData, params: ParamSet, label: str):
-    """The segmented residual problem a screen linearises around ``params``: every other
-    segment, as the baseline's segmented stages (plenty for a signature's size and its
-    spread, half the simulations)."""
-    return ResidualProblem(run.config, params, data.base_free, data.train, data.weights,
-                           10.0, 20, 0.0, None, run.cancel, label, stride=2)
+    """The segmented residual problem a screen linearises around ``params``, with the
+    refits' settings (every ``SEGMENT_STRIDE``-th segment) and no regularisation rows."""
+    return ResidualProblem.from_options(run.config, params, data.base_free, data.train,
+                                        data.weights, data.options, regularised=False,
+                                        cancel=run.cancel, label=label)
 
 
-def _screen_catalogue(run: Run, base: Baseline, train) -> tuple[RefitData, list[Candidate]]:
-    """Screen every candidate against the baseline's training residual."""
+def _screen_catalogue(run: Run, base: Baseline, train) -> Screened:
+    """Screen every candidate against the baseline's training residual (the training
+    torques filtered as identification filters them)."""
     run.report(0.5, "screening the effect catalogue")
-    ftrain = [filtered_inputs(t, 20.0) for t in train]
+    options = refit_options(run.rules)
+    ftrain = [filtered_inputs(t, options.input_filter_hz) for t in train]
     w = default_weights(ftrain, [c for c in MEASURED[run.config]
                                  if any(t.has(c) for t in ftrain)])
-    data = RefitData(run.config, base.params, base.free, ftrain, w, run.rules.refit_iterations)
+    data = RefitData(run.config, base.params, base.free, ftrain, w, options)
     screened = screen(_screen_problem(run, data, base.params, "screen"), base.params, run.pairs)
-    return data, screened
-
-
-def _refit_task(job: RefitJob, data: RefitData, cancel):
-    """One candidate re-identification (a task of :mod:`model.runtime.executor`)."""
-    return refit(data.config, job.start or data.baseline, job.effects, data.base_free,
-                 data.train, data.weights, cancel=cancel, label=job.label, stride=2,
-                 all_free=job.full_iterations > 0,
-                 iterations=data.refit_iterations if job.segmented else 0,
-                 full_iterations=job.full_iterations)
+    return Screened(data, screened)
 
 
 def _evaluate(run: Run, data: RefitData, gap: Residuals, jobs: list[RefitJob],
@@ -297,17 +315,18 @@ def _evaluate(run: Run, data: RefitData, gap: Residuals, jobs: list[RefitJob],
     each on the validation trials against the baseline's gap."""
     run.report(0.55, message)
     fitted = run.executor.map(
-        _refit_task, jobs, shared=data, label="gap refits", cancel=run.cancel,
+        refit, jobs, shared=data, label="gap refits", cancel=run.cancel,
         progress=lambda f, m: run.report(0.55 + 0.3 * f, f"{message}: {m}"))
     vtrials, channels = run.trials.validation, run.trials.channels
     e0, f0 = gap.energy, gap.floor
     out = []
-    for p, info in fitted:
+    for result in fitted:
+        p = result.params
         vs = {k: simulate_trial(vtrials[k], run.config, p) for k in vtrials}
         e = energies(vtrials, vs, {k: gap.floors[k] for k in vtrials}, channels)
         fit, _ = fits(e)
         e1 = normalised(e)[0]
-        out.append(Scored(p, info, fit, closure(e0, e1, f0),
+        out.append(Scored(p, result, fit, closure(e0, e1, f0),
                           (e0 - e1) / f0 if f0 > 0 else 0.0, vs))
     return out
 
@@ -344,7 +363,7 @@ def _effects_at(params: ParamSet, key: Key) -> list:
 
 
 def _refine_leader(run: Run, data: RefitData, gap: Residuals,
-                   evaluated: dict[Key, Scored]) -> tuple[dict[Key, Scored], dict]:
+                   evaluated: dict[Key, Scored]) -> Refined:
     """Refine the leader on full-length simulations (as identification does after its
     segmented stage), every baseline parameter free; it replaces the segmented estimate
     if it closes at least as much. Returns the candidates and the trail entry."""
@@ -359,30 +378,29 @@ def _refine_leader(run: Run, data: RefitData, gap: Residuals,
             "closure_after": round(float(polished.closure), 4)}
     if polished.closure >= lead.closure:
         evaluated = {**evaluated, key: polished}
-    return evaluated, step
+    return Refined(evaluated, step)
 
 
-def _first_effect(rules: GapRules, ranked) -> tuple[list[Key], Scored | None]:
+def _first_effect(rules: GapRules, ranked) -> Selection:
     """Greedy forward selection, first step: the best single effect, if it gains enough."""
     if not _accepted_leader(rules, ranked):
-        return [], None
+        return Selection([], None)
     key, best = ranked[0]
-    return [key], best
+    return Selection([key], best)
 
 
-def _second_effect(run: Run, data: RefitData, gap: Residuals, chosen: list[Key],
-                   best: Scored) -> tuple[list[Key], Scored, dict | None]:
+def _second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection) -> SecondLook:
     """Screen again with the first effect in the model; re-identify both from the refined
     first effect and the screen's estimate of the second (straight to full length, every
     baseline parameter free); keep the pair if :func:`second_accepted`. Returns the
-    chosen keys, the best model and the trail entry (None when no second candidate)."""
-    rules, (key,) = run.rules, chosen
+    selection and the trail entry (None when no second candidate)."""
+    rules, (key,), best = run.rules, first.chosen, first.best
     run.report(0.9, "looking for a second effect")
     p1 = best.params
     second = [c for c in screen(_screen_problem(run, data, p1, "screen 2"), p1, run.pairs)
               if c.sign_ok and c.dbic > rules.screen_dbic and c.key != key]
     if not second:
-        return chosen, best, None
+        return SecondLook(first, None)
     c2 = max(second, key=lambda c: c.explained)
     job = RefitJob(_effects_at(p1, key) + [c2.as_effect()], "refit two effects", start=p1,
                    segmented=False, full_iterations=rules.second_iterations)
@@ -392,8 +410,8 @@ def _second_effect(run: Run, data: RefitData, gap: Residuals, chosen: list[Key],
             "closure_both": round(float(both.closure), 4),
             "share_of_the_rest": round(share_of_the_rest(best.closure, both.closure), 4)}
     if second_accepted(best, both, rules):
-        return [key, c2.key], both, step
-    return chosen, best, step
+        return SecondLook(Selection([key, c2.key], both), step)
+    return SecondLook(first, step)
 
 
 def _needs_polish(rules: GapRules, base: Baseline, gap: Residuals) -> bool:
@@ -403,7 +421,7 @@ def _needs_polish(rules: GapRules, base: Baseline, gap: Residuals) -> bool:
             and rules.polish_iterations > 0)
 
 
-def _polish_baseline(run: Run, base: Baseline, train) -> tuple[Baseline, Residuals]:
+def _polish_baseline(run: Run, base: Baseline, train) -> Polished:
     """Refine the identified baseline on full-length simulations and redo "where"."""
     run.report(0.93, "refining the baseline before calling the gap unexplained")
     options = IdentifyOptions(method="full", max_iterations=run.rules.polish_iterations,
@@ -412,13 +430,13 @@ def _polish_baseline(run: Run, base: Baseline, train) -> tuple[Baseline, Residua
     gap = _where(run, res.params)
     info = {**base.info, "method": base.info["method"] + " + refined on full-length "
             "simulations (no catalogue effect closed the gap)", "warnings": res.warnings}
-    return Baseline(res.params, base.free, info), gap
+    return Polished(Baseline(res.params, base.free, info), gap)
 
 
-def _verdict(rules: GapRules, chosen, best, ranked, gap: Residuals) -> dict:
+def _verdict(rules: GapRules, sel: Selection, ranked, gap: Residuals) -> dict:
     """The chosen effects, ``none`` without a significant gap, else ``unexplained``."""
-    if chosen:
-        return effect_verdict(chosen, best, ranked)
+    if sel.chosen:
+        return effect_verdict(sel.chosen, sel.best, ranked)
     if not gap.significant:
         return no_gap_verdict(gap.where, gap.energy, gap.floor, rules)
     return unexplained_verdict(ranked)

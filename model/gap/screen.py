@@ -13,8 +13,9 @@ residual that remains (batch means over the simulation segments), so coloured re
 do not inflate it. The information criterion is
 dBIC = LM - k ln(number of segments).
 
-The leading candidates are then re-identified: the effect's parameters together with the
-baseline parameters of the joint it acts on, the rest of the baseline held.
+The leading candidates are then re-identified (:mod:`model.gap.refit`): the effect's
+parameters together with the baseline parameters of the joint it acts on (``JOINT_PARAMS``),
+the rest of the baseline held.
 """
 
 from __future__ import annotations
@@ -24,11 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.effects import CATALOGUE, Effect, locations_in, qualified
+from ..core.effects import CATALOGUE, Effect, locations_in
 from ..core.params import ParamSet
-from ..identification.residuals import ResidualProblem, solve
+from ..identification.residuals import ResidualProblem
 
-__all__ = ["Candidate", "SCREEN", "candidate_list", "screen", "refit", "JOINT_PARAMS"]
+__all__ = ["Candidate", "SCREEN", "candidate_list", "screen", "JOINT_PARAMS"]
 
 #: per effect: the amplitude parameter, its signature step, and grids for shape parameters
 SCREEN = {
@@ -153,38 +154,3 @@ def screen(problem: ResidualProblem, baseline: ParamSet, pairs) -> list[Candidat
             best[cand.key] = cand
     return sorted(best.values(), key=lambda c: (-c.dbic, -c.lm))
 
-
-def refit(config, baseline: ParamSet, effects: list[Effect], base_free, trials, weights, *,
-          segment_s=10.0, decimate=20, stride=1, iterations=12, full_iterations=5,
-          all_free=False, cancel=None, progress=None,
-          label="refit") -> tuple[ParamSet, dict]:
-    """Re-identify ``effects`` (all their parameters) with the baseline parameters of the
-    joints they act on (``all_free``: all of ``base_free`` in the full-length stage);
-    returns (params, info).
-
-    As identification does: a segmented stage (from measured states, robust), then a
-    full-length stage, which is what pins damping and friction levels down.
-    """
-    have = {(e.name, e.location) for e in baseline.effects}
-    current = baseline.replace(effects=[*baseline.effects,
-                                        *[e for e in effects if (e.name, e.location) not in have]])
-    free = []
-    for e in effects:  # shape parameters too: the screen's grid value is only a start
-        free += [qualified(e.name, e.location, p) for p in e.params]
-        free += [n for n in JOINT_PARAMS[e.location] if n in base_free and n not in free]
-    # the full-length stage may free every baseline parameter (a final refinement)
-    free_full = free + [n for n in base_free if n not in free] if all_free else free
-    info = {"free": free_full, "iterations": 0, "simulations": 0, "stages": []}
-    for seg, iters, strd, names in ((segment_s, iterations, stride, free),
-                                    (None, full_iterations, 1, free_full)):
-        if iters <= 0:
-            continue
-        problem = ResidualProblem(config, current, names, list(trials), weights, seg,
-                                  decimate, 1e-8, progress, cancel, label, stride=strd)
-        sol = solve(problem, iters, ftol=1e-6)
-        current = problem.params_at(sol.x)
-        info["iterations"] += int(sol.nfev)
-        info["simulations"] += problem.simulations
-        info["stages"].append({"stage": "segmented" if seg else "full",
-                               "iterations": int(sol.nfev), "status": sol.message})
-    return current, info

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 from ..core.params import ParamSet
+from .refit import RefitResult
 from .rules import GapRules
 
 __all__ = ["Scored", "energies", "fits", "normalised", "closure", "none_confidence",
@@ -29,7 +30,7 @@ class Scored:
     """A re-identified model scored on the validation trials."""
 
     params: ParamSet
-    info: dict  # the refit's free parameters, iterations, simulations and stages
+    refit: RefitResult  # the re-identification that gave ``params``
     fit: dict  # channel -> validation fit %
     closure: float  # share of the validation gap closed (1: down to the floor)
     gain: float  # drop of the validation residual energy, in floor energies
@@ -161,7 +162,7 @@ def candidate_rows(screened, evaluated: dict[Key, Scored]) -> list[dict]:
             d["params"] = dict(_effect_of(ev.params, c.key).params)
             d["validation_fit"] = ev.fit
             d["score"] = ev.closure
-            d["refit"] = {k: v for k, v in ev.info.items()}
+            d["refit"] = ev.refit.to_dict()
         else:
             d["validation_fit"] = None
             d["score"] = None

@@ -133,16 +133,25 @@ class StagePlan:
     iterations: int
 
 
-@dataclass
+@dataclass(frozen=True)
 class StageOutcome:
     """Where a stage ended: the estimate, the least-squares solution (``sol.x`` scaled,
     ``sol.jac_skipped``: its last Jacobian was not recomputed), the problem it solved and
-    the record reported in :attr:`IdentifyResult.stages` (a move's rejection amends it)."""
+    the record reported in :attr:`IdentifyResult.stages`."""
 
     params: ParamSet
     sol: object
     problem: ResidualProblem
     record: dict
+
+
+@dataclass(frozen=True)
+class MassMoves:
+    """What moving the held masses gave (:func:`_move_masses`): the fit ``kept`` and the
+    records of the reruns, in order (a rejected rerun's record says so)."""
+
+    kept: StageOutcome
+    records: tuple[dict, ...]
 
 
 @dataclass(frozen=True)
@@ -254,9 +263,9 @@ def _holds(setup: FitSetup) -> Holds:
     config, opts, free = setup.config, setup.options, setup.free
     auto, probe_sims = [], 0
     if opts.free is None and len(free) > 1:
-        probe = ResidualProblem(config, setup.init, free, list(setup.train), setup.weights,
-                                opts.segment_s, opts.decimate * 5, 0.0, None, setup.cancel,
-                                "probe", stride=4)
+        probe = ResidualProblem.from_options(
+            config, setup.init, free, list(setup.train), setup.weights, opts, stride=4,
+            decimate_factor=5, regularised=False, cancel=setup.cancel, label="probe")
         Jp = probe.jac(probe.z_init)
         keep = [i for i, n in enumerate(free) if n not in REFERENCE[config]]
         auto = degenerate_pairs(Jp[:, keep], [free[i] for i in keep])
@@ -285,10 +294,10 @@ def _run_stage(setup: FitSetup, plan: StagePlan, names, start: ParamSet) -> Stag
     uncertainty differentiates the last stage again when it needs it. Raises
     SimulationDiverged if the first stage's model diverges at its start."""
     opts, seg = setup.options, plan.segment_s
-    problem = ResidualProblem(setup.config, start, names, list(setup.train), setup.weights,
-                              seg, opts.decimate, opts.regularisation, setup.progress,
-                              setup.cancel, plan.label,
-                              stride=opts.segment_stride if seg is not None else 1)
+    problem = ResidualProblem.from_options(
+        setup.config, start, names, list(setup.train), setup.weights, opts,
+        full_length=seg is None, progress=setup.progress, cancel=setup.cancel,
+        label=plan.label)
     r0 = problem.fun(problem.z_init)
     if plan.index == 0 and np.any(np.abs(r0) >= 1e3 - 1e-9):
         raise SimulationDiverged(
@@ -322,7 +331,9 @@ def _fit_stages(setup: FitSetup, holds: Holds) -> FitOutcome:
         out = _run_stage(setup, step, holds.optimised, current)
         records.append(out.record)
         if step.index == 0 and holds.ridge:
-            out = _move_masses(setup, holds, step, out, records)
+            moves = _move_masses(setup, holds, step, out)
+            out = moves.kept
+            records.extend(moves.records)
         current = out.params
     if holds.ridge and _lengths_at_bound(setup.config, holds.optimised, out):
         opts = setup.options
@@ -342,8 +353,8 @@ def _lengths_at_bound(config: str, names, out: StageOutcome) -> list[str]:
             if n in HIDDEN[config] and min(z - l, h - z) < 1e-6 * max(1.0, abs(z))]
 
 
-def _move_masses(setup: FitSetup, holds: Holds, step: StagePlan, out: StageOutcome,
-                 records: list[dict]) -> StageOutcome:
+def _move_masses(setup: FitSetup, holds: Holds, step: StagePlan,
+                 out: StageOutcome) -> MassMoves:
     """A held mass pushed a length onto its bound: move the mass so that the length returns
     to mid-range with the product kept, and fit again from there (up to three times).
 
@@ -352,10 +363,11 @@ def _move_masses(setup: FitSetup, holds: Holds, step: StagePlan, out: StageOutco
     weights) is undone and moving stops; one that lowered the cost by more than
     ``MOVE_PAYS`` but was cut off at that cap is finished (swing cases 14, 23: the cost
     falls 95 %; swing input-delay case 2: 46 %); one that barely lowers it (system case 6:
-    0.1 %) is not worth the iterations and keeps the probe's fit. Appends each rerun's
-    record to ``records``; returns the fit kept."""
+    0.1 %) is not worth the iterations and keeps the probe's fit. Returns the fit kept
+    and each rerun's record."""
     config, opt_free = setup.config, holds.optimised
     moved_its, iters = setup.options.moved_iterations, step.iterations
+    records: list[dict] = []
     for _ in range(MOVE_TRIES):
         hit = _lengths_at_bound(config, opt_free, out)
         if not hit:
@@ -367,18 +379,19 @@ def _move_masses(setup: FitSetup, holds: Holds, step: StagePlan, out: StageOutco
         out = _run_stage(setup, replace(step, label=f"{step.label}, masses moved",
                                         iterations=moved_its or iters),
                          opt_free, before.params.replace(**moved))
-        records.append(out.record)
         if out.sol.cost > before.sol.cost:
-            out.record["status"] += "; rejected: the cost rose, the fit before it is kept"
-            out.record["rejected"] = True
-            return before
+            rejected = {**out.record, "status": out.record["status"]
+                        + "; rejected: the cost rose, the fit before it is kept",
+                        "rejected": True}
+            return MassMoves(before, (*records, rejected))
+        records.append(out.record)
         if (out.sol.status == 0 and moved_its and moved_its < iters
                 and out.sol.cost < (1.0 - MOVE_PAYS) * before.sol.cost):
             out = _run_stage(setup, replace(step, label=f"{step.label}, masses moved, "
                                             f"continued", iterations=iters - moved_its),
                              opt_free, out.params)
             records.append(out.record)
-    return out
+    return MassMoves(out, tuple(records))
 
 
 def _moved_values(config: str, current: ParamSet, hit, ridge_held, opt_free) -> dict:
@@ -426,9 +439,11 @@ def _uncertainty(setup: FitSetup, holds: Holds, fit: FitOutcome) -> Assessment:
     considered = [a for a, _, _ in holds.auto] + ([] if fit.released else holds.ridge)
     cov, cov_combo = c.cov, c.cov
     if considered and computed:
-        hp = ResidualProblem(setup.config, out.params, considered, list(setup.train),
-                             setup.weights, fit.records[-1]["segment_s"], opts.decimate, 0.0,
-                             None, setup.cancel, "consider")
+        # the last stage's segment length, every segment (stride 1), no regularisation rows
+        hp = ResidualProblem.from_options(
+            setup.config, out.params, considered, list(setup.train), setup.weights, opts,
+            full_length=fit.records[-1]["segment_s"] is None, stride=1, regularised=False,
+            cancel=setup.cancel, label="consider")
         Jh = hp.jac(hp.z_init)[:c.n_data]  # columns per unit of scaled held parameter
         sims += hp.simulations
         cov, cov_combo = with_consider(c, Jh, considered, holds.ridge)

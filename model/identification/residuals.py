@@ -19,8 +19,8 @@ from ..core.errors import ConfigError, IdentificationCancelled
 from ..core.params import ParamSet
 from ..sim.simulate import simulate_batch
 from ..data.trials import Trial
-
 from ..runtime.cancel import check_cancel
+from .options import IdentifyOptions
 
 __all__ = ["ResidualProblem", "solve", "filtered_inputs", "default_weights", "check_cancel"]
 
@@ -46,18 +46,28 @@ def _segments(trial: Trial, config: str, seg_n: int, decim: int, channels):
 
 
 class ResidualProblem:
-    """Scaled residuals of one stage (segmented or full length)."""
+    """Scaled residuals of one stage (segmented or full length).
 
-    def __init__(self, config, base: ParamSet, free, trials, weights, seg_s, decim,
-                 reg, progress, cancel, stage_label, stride=1):
+    ``free``: the parameters varied (in ``base``'s units, scaled by their start values);
+    ``weights``: channel -> factor on its residual (1/RMS by default, :func:`default_weights`).
+    ``segment_s``: segment length (s; None: one full-length run per trial), each segment
+    started from the measured state at its start; ``decimate``: every k-th sample enters;
+    ``regularisation``: weight of the rows pulling the scaled parameters to their start
+    (0: none); ``stride``: every k-th segment is used. :meth:`from_options` takes these
+    from an :class:`IdentifyOptions` (where their defaults live).
+    """
+
+    def __init__(self, config: str, base: ParamSet, free, trials, weights, *,
+                 segment_s: float | None, decimate: int, regularisation: float = 0.0,
+                 stride: int = 1, progress=None, cancel=None, label: str = "stage"):
         self.config = config
         self.base = base
         self.free = list(free)
         self.trials = trials
-        self.reg = reg
+        self.reg = regularisation
         self.progress = progress
         self.cancel = cancel
-        self.label = stage_label
+        self.label = label
         self.simulations = 0
         self.evaluations = 0
         self.channels = [c for c in MEASURED[config]]
@@ -69,23 +79,23 @@ class ResidualProblem:
         self.groups = []
         self.blocks = []  # residual block sizes, per trial and channel, in order
         for ti, tr in enumerate(trials):
-            seg_n = tr.n if seg_s is None else max(int(round(seg_s / dt)), 10)
+            seg_n = tr.n if segment_s is None else max(int(round(segment_s / dt)), 10)
             seg_n = min(seg_n, tr.n)
-            X0, starts = _segments(tr, config, seg_n, decim, self.channels)
+            X0, starts = _segments(tr, config, seg_n, decimate, self.channels)
             X0, starts = X0[::stride], starts[::stride]
             ys, ws = [], []
             for ch in self.channels:
                 if not tr.has(ch):
                     continue
                 y = tr.columns[ch]
-                ys.append((ch, np.stack([y[s:s + seg_n][::decim] for s in starts])))
+                ys.append((ch, np.stack([y[s:s + seg_n][::decimate] for s in starts])))
                 self.blocks.append(ys[-1][1].size)
                 ws.append(weights[ch])
             U_sw = np.stack([tr.get("tau_swing")[s:s + seg_n] for s in starts])
             U_gen = np.stack([tr.get("tau_gen")[s:s + seg_n] for s in starts])
             self.groups.append({"trial": ti, "X0": X0, "U_sw": U_sw, "U_gen": U_gen,
                                 "ys": ys, "ws": ws, "seg_n": seg_n})
-        self.decim = decim
+        self.decim = decimate
         self.n_runs = sum(g["X0"].shape[0] for g in self.groups)
         # scaling: parameters in units of their initial magnitude (or bound width)
         self.scale = np.array([abs(base[n]) if base[n] != 0 else
@@ -98,6 +108,25 @@ class ResidualProblem:
         self.n_res = None
         self._last = None  # (z, residuals) of the last evaluation
         self._stacked = None  # the groups stacked by segment length (see _batches)
+
+    @classmethod
+    def from_options(cls, config: str, base: ParamSet, free, trials, weights,
+                     options: IdentifyOptions, *, full_length: bool = False,
+                     stride: int | None = None, decimate_factor: int = 1,
+                     regularised: bool = True, progress=None, cancel=None,
+                     label: str = "stage") -> "ResidualProblem":
+        """The problem of one stage run with ``options``' settings: segments of
+        ``options.segment_s`` (one full-length run per trial if ``full_length``), every
+        ``options.decimate * decimate_factor``-th sample, ``options.regularisation`` (0
+        unless ``regularised``), every ``stride``-th segment (default
+        ``options.segment_stride`` for segments, 1 at full length)."""
+        if stride is None:
+            stride = 1 if full_length else options.segment_stride
+        return cls(config, base, free, trials, weights,
+                   segment_s=None if full_length else options.segment_s,
+                   decimate=options.decimate * decimate_factor,
+                   regularisation=options.regularisation if regularised else 0.0,
+                   stride=stride, progress=progress, cancel=cancel, label=label)
 
     def params_at(self, z) -> ParamSet:
         vals = {n: float(v) for n, v in zip(self.free, z * self.scale)}

@@ -74,8 +74,8 @@ def test_screen_ranks_the_hidden_effect_first(drag_case):
     base, _, trials = drag_case
     train = [filtered_inputs(t, 20.0) for t in _split(trials)[0]]
     w = default_weights(train, ["theta_rel", "omega_rel"])
-    prob = ResidualProblem("pendulum", base, ["J_2", "b_rel", "mu_2"], train, w, 10.0, 20,
-                           0.0, None, None, "screen")
+    prob = ResidualProblem("pendulum", base, ["J_2", "b_rel", "mu_2"], train, w,
+                           segment_s=10.0, decimate=20, label="screen")
     ranked = screen(prob, base, candidate_list("pendulum"))
     top = max(ranked, key=lambda c: c.explained)
     assert top.key == ("quadratic_drag", "pendulum")
@@ -252,3 +252,25 @@ def test_a_second_effect_is_judged_on_the_gap_the_first_leaves():
     assert second_accepted(one, S(closure=0.92, gain=3.6), lenient)
     with pytest.raises(dataclasses.FrozenInstanceError):
         rules.second_closure = 0.4
+
+
+def test_a_refit_frees_the_effect_and_its_joint_and_adds_the_effect_once():
+    """The parameters a refit frees: every parameter of the effect (shape ones too) and the
+    baseline's fitted parameters of the joint it acts on; with no stage to run, the start
+    with the effect added (once, even if the start has it) comes back unchanged."""
+    from model.gap.refit import RefitData, RefitJob, RefitResult, refit
+    from model.identification.options import IdentifyOptions
+
+    base = model.default_params("pendulum")
+    eff = Effect("stribeck_friction", "pendulum", {"d_mu": 0.02, "v_s": 0.1})
+    data = RefitData("pendulum", base, ["J_2", "b_rel", "J_1"], [], {},
+                     IdentifyOptions(max_iterations=0))
+    res = refit(RefitJob([eff], "test"), data)
+    assert isinstance(res, RefitResult) and res.stages == () and res.simulations == 0
+    assert res.free == ("stribeck_friction:pendulum:d_mu", "stribeck_friction:pendulum:v_s",
+                        "J_2", "b_rel")  # J_1 is the swing's
+    assert [(e.name, e.location) for e in res.params.effects] == [(eff.name, eff.location)]
+    again = refit(RefitJob([eff], "test", start=res.params), data)
+    assert len(again.params.effects) == 1
+    assert again.to_dict() == {"free": list(res.free), "iterations": 0, "simulations": 0,
+                               "stages": []}

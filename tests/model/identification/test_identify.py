@@ -11,7 +11,7 @@ import model
 from model.data.bench import bench_trials
 from model.identification import IdentifyOptions
 from model.identification.fit import IdentificationCancelled, combination_values, identify
-from model.reports.result import result_document
+from model.reports.identify import result_document
 
 EXPECTED_HIDDEN = {"swing": {"m_tot", "L_y", "L_x"}, "pendulum": {"m_2", "r_2"},
                    "system": {"m_1", "J_1", "L_y", "L_x", "r_y", "r_x", "m_2", "r_2"}}
@@ -196,8 +196,8 @@ def test_the_jacobian_reuses_the_evaluation_at_its_point_and_nothing_else():
     p = model.default_params("pendulum")
     tr = bench_trials("pendulum", p, seed=4, duration=30.0)["train_1"]
     w = default_weights([tr], ["theta_rel", "omega_rel"])
-    prob = ResidualProblem("pendulum", p, ["J_2", "b_rel"], [tr], w, 10.0, 20, 0.0, None,
-                           None, "test")
+    prob = ResidualProblem("pendulum", p, ["J_2", "b_rel"], [tr], w, segment_s=10.0,
+                           decimate=20, label="test")
     z = prob.z_init.copy()
     r0 = prob.fun(z)
     n = prob.simulations
@@ -230,8 +230,8 @@ def test_solve_skips_only_the_jacobian_the_optimiser_never_uses():
     w = default_weights([tr], ["theta_rel", "omega_rel"])
 
     def problem():
-        return ResidualProblem("pendulum", p, ["J_2", "b_rel", "mu_2"], [tr], w, 10.0, 20,
-                               0.0, None, None, "test")
+        return ResidualProblem("pendulum", p, ["J_2", "b_rel", "mu_2"], [tr], w,
+                               segment_s=10.0, decimate=20, label="test")
 
     for nfev in (1, 3):
         ref_prob, prob = problem(), problem()

@@ -21,8 +21,8 @@ def test_runs_batched_across_trials_each_get_their_own_trial(seg_s):
     short = bench_trials("pendulum", p, seed=5, duration=20.0)["train_1"]
     trials = [long["train_1"], short, long["train_2"]]  # two lengths, interleaved
     w = default_weights(trials, ["theta_rel", "omega_rel"])
-    prob = ResidualProblem("pendulum", p, ["J_2", "b_rel"], trials, w, seg_s, 20, 0.0, None,
-                           None, "test")
+    prob = ResidualProblem("pendulum", p, ["J_2", "b_rel"], trials, w, segment_s=seg_s,
+                           decimate=20, label="test")
     psets = [p, p.replace(b_rel=p["b_rel"] * 1.5), p.replace(J_2=p["J_2"] * 0.9)]
     got = prob.residuals_for(psets)
     assert len(prob._batches()) == (2 if seg_s is None else 1)
@@ -49,7 +49,8 @@ def test_batch_calls_keep_every_core_busy(seg_n, n_jobs):
     p = model.default_params("system")
     tr = bench_trials("system", p, seed=3, duration=5.0)["train_1"]
     w = default_weights([tr], list(MEASURED["system"]))
-    prob = ResidualProblem("system", p, ["J_2"], [tr], w, None, 20, 0.0, None, None, "test")
+    prob = ResidualProblem("system", p, ["J_2"], [tr], w, segment_s=None, decimate=20,
+                           label="test")
     cores = numba.get_num_threads()
     chunk = prob._chunk(seg_n, n_jobs)
     calls = -(-n_jobs // chunk)
@@ -58,3 +59,29 @@ def test_batch_calls_keep_every_core_busy(seg_n, n_jobs):
     assert chunk % cores == 0
     assert calls <= -(-n_jobs // second)
     assert n_jobs - (calls - 1) * chunk > chunk - 2 * cores or calls == 1
+
+
+def test_a_problem_from_options_takes_its_settings_from_them():
+    """Segment length, decimation, stride and regularisation come from the options (their
+    defaults live there only); a full-length problem is one run per trial, every sample
+    decimated the same way, and ``regularised=False`` drops the regularisation rows."""
+    from model.identification.options import IdentifyOptions
+
+    p = model.default_params("pendulum")
+    tr = bench_trials("pendulum", p, seed=3, duration=30.0)["train_1"]
+    w = default_weights([tr], ["theta_rel", "omega_rel"])
+    opts = IdentifyOptions(segment_s=5.0, decimate=10, segment_stride=2, regularisation=1e-4)
+    seg = ResidualProblem.from_options("pendulum", p, ["J_2"], [tr], w, opts, label="s")
+    n_seg = tr.n // int(round(5.0 / tr.dt))
+    assert seg.groups[0]["seg_n"] == int(round(5.0 / tr.dt))
+    assert seg.n_runs == -(-n_seg // 2) and seg.decim == 10 and seg.reg == 1e-4
+    full = ResidualProblem.from_options("pendulum", p, ["J_2"], [tr], w, opts,
+                                        full_length=True, decimate_factor=3,
+                                        regularised=False)
+    assert full.n_runs == 1 and full.groups[0]["seg_n"] == tr.n
+    assert full.decim == 30 and full.reg == 0.0
+    default = ResidualProblem.from_options("pendulum", p, ["J_2"], [tr], w,
+                                           IdentifyOptions())
+    assert default.reg == IdentifyOptions().regularisation
+    with pytest.raises(TypeError):
+        ResidualProblem("pendulum", p, ["J_2"], [tr], w, 10.0, 20)  # settings by name only

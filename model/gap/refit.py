@@ -1,0 +1,136 @@
+"""Re-identification of candidate effects: a small staged identification for the gap.
+
+:func:`refit` re-identifies a :class:`RefitJob`'s effects (all their parameters) together
+with the baseline parameters of the joints they act on, the rest of the baseline held, on
+the training trials of a :class:`RefitData`. As identification does: a segmented stage
+(from measured states, robust), then a full-length stage, which is what pins damping and
+friction levels down. The identification settings (segment length, decimation,
+regularisation, segment stride, the segmented stage's cap) are an
+:class:`~model.identification.options.IdentifyOptions` (:func:`refit_options`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from ..core.effects import qualified
+from ..core.params import ParamSet
+from ..data.trials import Trial
+from ..identification.options import IdentifyOptions
+from ..identification.residuals import ResidualProblem, solve
+from .rules import GapRules
+from .screen import JOINT_PARAMS
+
+__all__ = ["RefitData", "RefitJob", "RefitStage", "RefitResult", "refit", "refit_options",
+           "SEGMENT_STRIDE", "FTOL"]
+
+#: the screen and the refits use every k-th segment in their segmented stages (plenty for a
+#: signature's size and its spread, or a candidate's ranking; half the simulations)
+SEGMENT_STRIDE = 2
+#: relative cost change at which a refit stage stops (scipy's ``ftol``)
+FTOL = 1e-6
+
+
+def refit_options(rules: GapRules) -> IdentifyOptions:
+    """The identification settings of the screen and the refits: the defaults, every
+    ``SEGMENT_STRIDE``-th segment, the segmented stage capped at ``rules.refit_iterations``
+    evaluations."""
+    return IdentifyOptions(max_iterations=rules.refit_iterations,
+                           segment_stride=SEGMENT_STRIDE)
+
+
+@dataclass(frozen=True)
+class RefitData:
+    """What every candidate re-identification needs (shipped once to the executor)."""
+
+    config: str
+    baseline: ParamSet
+    base_free: list[str]  # the baseline's fitted parameters
+    train: list[Trial]  # the training trials, inputs filtered as identification does
+    weights: dict  # channel -> residual weight (1/RMS over ``train``)
+    options: IdentifyOptions  # the settings (:func:`refit_options`)
+
+
+@dataclass(frozen=True)
+class RefitJob:
+    """One re-identification: these effects from ``start`` (default the baseline)."""
+
+    effects: list
+    label: str
+    start: ParamSet | None = None
+    segmented: bool = True  # a segmented stage first (``options.max_iterations``)
+    full_iterations: int = 0  # full-length iterations, every baseline parameter free if > 0
+
+
+@dataclass(frozen=True)
+class RefitStage:
+    """One stage of a refit: ``segmented`` or ``full``, its evaluations, scipy's message."""
+
+    stage: str
+    iterations: int
+    status: str
+
+    def to_dict(self) -> dict:
+        return {"stage": self.stage, "iterations": self.iterations, "status": self.status}
+
+
+@dataclass(frozen=True)
+class RefitResult:
+    """A refit's estimate, the parameters it freed (those of the last stage), its
+    evaluations and simulations over all stages, and the stages run."""
+
+    params: ParamSet
+    free: tuple[str, ...]
+    iterations: int
+    simulations: int
+    stages: tuple[RefitStage, ...]
+
+    def to_dict(self) -> dict:
+        """The report's ``refit`` entry of a candidate (without the parameters)."""
+        return {"free": list(self.free), "iterations": self.iterations,
+                "simulations": self.simulations,
+                "stages": [st.to_dict() for st in self.stages]}
+
+
+def _free_names(effects, base_free, all_free: bool) -> tuple[list[str], list[str]]:
+    """The parameters of the segmented and of the full-length stage: every parameter of
+    the effects (shape parameters too: the screen's grid value is only a start) and the
+    baseline parameters of their joints; at full length every baseline one if ``all_free``
+    (a final refinement)."""
+    free = []
+    for e in effects:
+        free += [qualified(e.name, e.location, p) for p in e.params]
+        free += [n for n in JOINT_PARAMS[e.location] if n in base_free and n not in free]
+    free_full = free + [n for n in base_free if n not in free] if all_free else free
+    return free, free_full
+
+
+def refit(job: RefitJob, data: RefitData,
+          cancel: Callable[[], bool] | None = None) -> RefitResult:
+    """Re-identify ``job.effects`` on ``data.train`` from ``job.start`` (default the
+    baseline; an effect it lacks is added): a segmented stage (if ``job.segmented``, capped
+    at ``data.options.max_iterations``), then ``job.full_iterations`` full-length ones
+    with every baseline parameter free. The signature of a task of
+    :mod:`model.runtime.executor` (``cancel()`` True: IdentificationCancelled)."""
+    start = job.start or data.baseline
+    have = {(e.name, e.location) for e in start.effects}
+    current = start.replace(effects=[*start.effects, *[e for e in job.effects
+                                                       if (e.name, e.location) not in have]])
+    free, free_full = _free_names(job.effects, data.base_free, job.full_iterations > 0)
+    plan = (("segmented", data.options.max_iterations if job.segmented else 0, free),
+            ("full", job.full_iterations, free_full))
+    iterations = simulations = 0
+    stages = []
+    for stage, iters, names in plan:
+        if iters <= 0:
+            continue
+        problem = ResidualProblem.from_options(
+            data.config, current, names, list(data.train), data.weights, data.options,
+            full_length=stage == "full", cancel=cancel, label=job.label)
+        sol = solve(problem, iters, ftol=FTOL)
+        current = problem.params_at(sol.x)
+        iterations += int(sol.nfev)
+        simulations += problem.simulations
+        stages.append(RefitStage(stage, int(sol.nfev), sol.message))
+    return RefitResult(current, tuple(free_full), iterations, simulations, tuple(stages))
