@@ -22,7 +22,7 @@ from ..data.trials import Trial
 from ..runtime.cancel import check_cancel
 from .options import IdentifyOptions
 
-__all__ = ["ResidualProblem", "solve", "filtered_inputs", "default_weights", "check_cancel"]
+__all__ = ["ResidualProblem", "solve", "filtered_inputs", "default_weights"]
 
 
 def _segments(trial: Trial, config: str, seg_n: int, decim: int, channels):
