@@ -30,15 +30,15 @@ def _identify(config: str) -> dict:
         from model.identification import identify
     trials = bench_trials(config, model.default_params(config), seed=7)
     res = identify(config, [trials[k] for k in ("train_1", "train_2", "train_3")])
-    return {"params": dict(zip(res.params.names, map(float, res.params.values))),
+    return {"params": {n: float(res.params[n]) for n in res.params.names},
             "stderr": {k: float(v) for k, v in res.stderr.items()},
             "iterations": res.iterations, "simulations": res.simulations,
             "warnings": list(res.warnings)}
 
 
 def _sweep(config: str, n: int = 20) -> dict:
-    try:
-        from model.analysis.sweep import DEFAULT_GRID, DEFAULT_INPUT, sweep
+    try:  # the layout before issue 18 first
+        from model.sweep import DEFAULT_GRID, DEFAULT_INPUT, sweep
     except ImportError:
         from model.analysis.sweep import DEFAULT_GRID, DEFAULT_INPUT, sweep
     inp = DEFAULT_INPUT[config]
