@@ -11,6 +11,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from model.core.configs import CONFIGS, VARIANTS
+
 __all__ = [
     "Config", "Variant", "Grid",
     "SimulateRequest", "IdentifyRequest", "SweepRequest", "GapRequest", "PowerRequest",
@@ -19,8 +21,8 @@ __all__ = [
     "SceneShown",
 ]
 
-Config = Literal["swing", "pendulum", "system"]
-Variant = Literal["nonlinear", "linear"]
+Config = Literal[CONFIGS]
+Variant = Literal[VARIANTS]
 #: a list of numbers, or {"lo", "hi", "n"} for numpy.linspace(lo, hi, n)
 Grid = list[float] | dict[str, float]
 

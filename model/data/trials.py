@@ -24,7 +24,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.csv as pa_csv
 
-from ..core.configs import INPUTS, MEASURED, OUTPUTS, check_config
+from ..core.configs import CONFIGS, INPUTS, MEASURED, OUTPUTS, check_config
 from ..core.errors import TrialError
 
 __all__ = ["Trial", "read_trial", "write_trial", "ROLES", "UNITS", "trial_from_arrays"]
@@ -247,7 +247,7 @@ def _trial_config(file_config: str | None, config: str | None) -> str | None:
 
     Raises TrialError if the file names an unknown configuration or another one than asked.
     """
-    if file_config is not None and file_config not in ("swing", "pendulum", "system"):
+    if file_config is not None and file_config not in CONFIGS:
         raise TrialError(f"metadata 'config: {file_config}' is not one of swing, pendulum, "
                          "system", column="config")
     if config is not None and file_config is not None and file_config != config:
