@@ -154,9 +154,8 @@ def test_cancel_stops_the_running_dask_tasks(dask_ex):
 
 
 def test_a_submission_that_fails_halfway_stops_the_tasks_already_running(dask_ex):
-    def wait_for_cancel(item, shared, cancel):  # a minute of work unless cancelled
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 60 and not cancel():
+    def wait_for_cancel(item, shared, cancel):  # works until it is cancelled, never ends else
+        while not cancel():
             time.sleep(0.1)
         return item
 
@@ -167,8 +166,10 @@ def test_a_submission_that_fails_halfway_stops_the_tasks_already_running(dask_ex
 
     with pytest.raises(TypeError, match="Unsendable|cannot be pickled"):
         dask_ex.map(wait_for_cancel, [1, 2, Unsendable()], label="halfway")
+    # the tasks end only through the cancel event: idle at all means they were stopped (the
+    # bound only keeps a broken executor from hanging the test)
     with Client(dask_ex.address, set_as_default=False) as c:
-        assert _seconds_until_idle(c, 20.0) is not None
+        assert _seconds_until_idle(c, 600.0) is not None
 
 
 def test_a_killed_worker_is_retried_and_the_job_completes(cluster, short_sets):
