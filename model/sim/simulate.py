@@ -223,49 +223,9 @@ def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: flo
     """
     check_config(config)
     check_variant(variant)
-    plist = [params] if isinstance(params, ParamSet) else list(params)
-    if not plist:
-        raise ConfigError("simulate_batch needs at least one parameter set")
-    for ps in plist:
-        if not isinstance(ps, ParamSet) or ps.config != config:
-            raise ConfigError(f"every parameter set must be a ParamSet for {config!r}")
-    if any(ps.spring != plist[0].spring for ps in plist):
-        raise ConfigError("all runs of one batch must share the spring curve")
-
-    def as2d(name, u):
-        if u is None:
-            return None
-        a = np.asarray(u, dtype=float)
-        a = a[None, :] if a.ndim == 1 else a
-        if a.ndim != 2:
-            raise TrialError(f"{name} must be (r, n) or (n,)", column=name)
-        if not np.all(np.isfinite(a)):
-            raise TrialError(f"{name} has non-finite values", column=name)
-        return np.ascontiguousarray(a)
-
-    U_sw, U_gen = as2d("tau_swing", tau_swing), as2d("tau_gen", tau_gen)
-    shapes = [u.shape for u in (U_sw, U_gen) if u is not None]
-    if shapes:
-        if any(s != shapes[0] for s in shapes):
-            raise TrialError(f"tau_swing and tau_gen shapes differ: {shapes}")
-        r, n = shapes[0]
-    elif n is None:
-        raise ConfigError("give at least one input or the number of samples n")
-    else:
-        r = 1
-    U_sw = np.zeros((r, n)) if U_sw is None else U_sw
-    U_gen = np.zeros((r, n)) if U_gen is None else U_gen
-    m = len(plist) if len(plist) > 1 else (r if input_index is None else len(input_index))
-    if len(plist) == 1 and m > 1:
-        plist = plist * m
-    if input_index is None:
-        idx = np.arange(m) if r == m else np.zeros(m, dtype=np.int64)
-        if r not in (1, m):
-            raise ConfigError(f"{r} input sets for {m} runs: give input_index")
-    else:
-        idx = np.asarray(input_index, dtype=np.int64)
-        if idx.shape != (m,) or idx.min() < 0 or idx.max() >= r:
-            raise ConfigError(f"input_index must be {m} indices in [0, {r})")
+    plist = _batch_params(config, params)
+    U_sw, U_gen, r, n = _batch_inputs(tau_swing, tau_gen, n)
+    plist, m, idx = _batch_runs(plist, r, input_index)
     P = np.ascontiguousarray(np.stack([ps.vector() for ps in plist]))
     delays = P[:, [L.D_SW, L.D_GEN]]
     if variant == "nonlinear" and np.any(delays != 0):  # each run gets its own shifted inputs
@@ -291,3 +251,61 @@ def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: flo
         raise SimulationDiverged(f"run {i} of the batch diverged at sample {status[i]}",
                                  t=float(status[i] * dt), index=int(status[i]))
     return out, status
+
+
+def _batch_params(config: str, params) -> list:
+    """simulate_batch's parameter sets: a list of ParamSets of ``config``, one spring."""
+    plist = [params] if isinstance(params, ParamSet) else list(params)
+    if not plist:
+        raise ConfigError("simulate_batch needs at least one parameter set")
+    for ps in plist:
+        if not isinstance(ps, ParamSet) or ps.config != config:
+            raise ConfigError(f"every parameter set must be a ParamSet for {config!r}")
+    if any(ps.spring != plist[0].spring for ps in plist):
+        raise ConfigError("all runs of one batch must share the spring curve")
+    return plist
+
+
+def _as_input_rows(name: str, u) -> np.ndarray | None:
+    if u is None:
+        return None
+    a = np.asarray(u, dtype=float)
+    a = a[None, :] if a.ndim == 1 else a
+    if a.ndim != 2:
+        raise TrialError(f"{name} must be (r, n) or (n,)", column=name)
+    if not np.all(np.isfinite(a)):
+        raise TrialError(f"{name} has non-finite values", column=name)
+    return np.ascontiguousarray(a)
+
+
+def _batch_inputs(tau_swing, tau_gen, n):
+    """simulate_batch's inputs as (r, n) arrays (zeros if absent), with r and n."""
+    U_sw, U_gen = _as_input_rows("tau_swing", tau_swing), _as_input_rows("tau_gen", tau_gen)
+    shapes = [u.shape for u in (U_sw, U_gen) if u is not None]
+    if shapes:
+        if any(s != shapes[0] for s in shapes):
+            raise TrialError(f"tau_swing and tau_gen shapes differ: {shapes}")
+        r, n = shapes[0]
+    elif n is None:
+        raise ConfigError("give at least one input or the number of samples n")
+    else:
+        r = 1
+    U_sw = np.zeros((r, n)) if U_sw is None else U_sw
+    U_gen = np.zeros((r, n)) if U_gen is None else U_gen
+    return U_sw, U_gen, r, n
+
+
+def _batch_runs(plist: list, r: int, input_index):
+    """(parameter set per run, number of runs m, input row per run) of simulate_batch."""
+    m = len(plist) if len(plist) > 1 else (r if input_index is None else len(input_index))
+    if len(plist) == 1 and m > 1:
+        plist = plist * m
+    if input_index is None:
+        idx = np.arange(m) if r == m else np.zeros(m, dtype=np.int64)
+        if r not in (1, m):
+            raise ConfigError(f"{r} input sets for {m} runs: give input_index")
+    else:
+        idx = np.asarray(input_index, dtype=np.int64)
+        if idx.shape != (m,) or idx.min() < 0 or idx.max() >= r:
+            raise ConfigError(f"input_index must be {m} indices in [0, {r})")
+    return plist, m, idx
