@@ -3,7 +3,8 @@
 // subscribe with on(). Data flows one way: api.js -> store.js -> panels.
 //
 // Events (on(name, fn), fn gets the detail):
-//   "constants"    the configurations, variants, channels and inputs (GET /api/configs)
+//   "constants"    the configurations, variants, channels, inputs and column units
+//                  (GET /api/configs)
 //   "trials"       the stored trials were refetched (detail: the list)
 //   "job"          one job record changed (detail: the record, without its result)
 //   "job-done"     a followed job reached its end (detail: the final record)
@@ -14,7 +15,8 @@
 
 import { api, describeError, TERMINAL, watchJob } from "./api.js";
 
-const EMPTY_CONSTANTS = Object.freeze({ configs: {}, variants: [], channels: {}, inputs: {} });
+const EMPTY_CONSTANTS = Object.freeze({ configs: {}, variants: [], channels: {}, inputs: {},
+  units: {} });
 
 const data = {
   constants: EMPTY_CONSTANTS,  // GET /api/configs, frozen
@@ -94,6 +96,11 @@ export function angleChannels() {
 /** {label, unit} of an output channel or input column (unit in SI), or null. */
 export function channelMeta(name) {
   return data.constants.channels[name] || data.constants.inputs[name] || null;
+}
+
+/** The unit suffixes a trial column of this SI unit may carry (what the server reads). */
+export function unitsFor(siUnit) {
+  return [...(data.constants.units[siUnit] || [])];
 }
 
 // ---- trials and parameters ------------------------------------------------------------------

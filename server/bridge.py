@@ -16,6 +16,7 @@ import model
 from model.core import configs
 from model.core.errors import ConfigError, ParameterError
 from model.core.params import ParamSet, default_params, param_specs
+from model.data import trials
 from model.data.grids import parse_grid
 
 __all__ = ["configs_info", "params_info", "make_params", "grid", "read_trial", "check_effects",
@@ -34,7 +35,22 @@ def configs_info() -> dict:
             "channels": {ch: {"label": c.CHANNEL_LABELS[ch], "unit": c.CHANNEL_UNITS[ch]}
                          for ch in c.OUTPUTS},
             "inputs": {k: {"label": v, "unit": c.CHANNEL_UNITS[k]}
-                       for k, v in c.INPUT_LABELS.items()}}
+                       for k, v in c.INPUT_LABELS.items()},
+            "units": column_units()}
+
+
+def column_units() -> dict:
+    """The unit suffixes a trial column may carry, by the SI unit of its quantity: the first
+    spelling of each distinct factor (``Nm`` and ``N*m`` are read too, but not offered)."""
+    out = {}
+    for quantity, table in trials.UNITS.items():
+        names, seen = [], set()
+        for name, factor in table.items():
+            if factor not in seen:
+                seen.add(factor)
+                names.append(name)
+        out[trials.SI_UNIT[quantity]] = names
+    return out
 
 
 def params_info(config: str) -> dict:

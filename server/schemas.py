@@ -123,6 +123,7 @@ class ConfigsInfo(BaseModel):
     variants: list[str]
     channels: dict[str, ChannelInfo]
     inputs: dict[str, ChannelInfo]
+    units: dict[str, list[str]]
 
 
 class TrialPublic(_Public):

@@ -5,24 +5,17 @@ import { api } from "../api.js";
 import { clearError, showError } from "../errors.js";
 import { channelTitle, overlayFigure, plot, purge } from "../plots.js";
 import { channelMeta, channelNames, configNames, inputNames, on, refreshTrials, trialById,
-  trials } from "../store.js";
+  trials, unitsFor } from "../store.js";
 import { el, field, fmt, replace, select, table } from "../ui.js";
-
-/** The units a mapped column may be in, by the SI unit of its role (what the server reads). */
-const UNIT_CHOICES = {
-  s: ["s", "ms", "us", "min"],
-  rad: ["rad", "deg", "mrad", "rev"],
-  "rad/s": ["rad/s", "deg/s", "rpm", "rev/s", "mrad/s"],
-  "N m": ["N m", "mN m", "N mm", "kN m"],
-};
 
 /** The columns a trial file can have: time, the inputs, the output channels. */
 function roles() {
   return ["t", ...inputNames(), ...channelNames()];
 }
 
+/** The units a mapped column of this role may be in (from the API). */
 function unitChoices(role) {
-  return UNIT_CHOICES[role === "t" ? "s" : channelMeta(role)?.unit] || [];
+  return unitsFor(role === "t" ? "s" : channelMeta(role)?.unit);
 }
 
 let els = {};
