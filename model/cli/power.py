@@ -76,22 +76,21 @@ def _check_power_config(config: str) -> None:
 def _check_power_form(args) -> None:
     """The options of one form only: the power map or the --waves record."""
     if args.waves is not None:
-        extra = [_opt(o) for o in _MAP_OPTS if getattr(args, o) is not None]
-        if extra:
-            raise IpwecError(f"power: {', '.join(extra)} belong(s) to the power-map form; "
-                             f"the --waves form takes --hs --tp --duration --damping")
-        missing = [_opt(o) for o in _WAVE_OPTS if getattr(args, o) is None]
-        if missing:
-            raise IpwecError(f"power --waves {args.waves}: {', '.join(missing)} required")
-        return
-    extra = [_opt(o) for o in _WAVE_OPTS if getattr(args, o) is not None]
+        own, other = _WAVE_OPTS, _MAP_OPTS
+        foreign = ("the power-map form; the --waves form takes --hs --tp --duration "
+                   "--damping")
+        missing = f"power --waves {args.waves}: {{}} required"
+    else:
+        own, other = _MAP_OPTS, _WAVE_OPTS
+        foreign = ("the --waves form; a power map takes --dampings --frequencies "
+                   "--amplitude")
+        missing = "power: {} required for a power map (or use --waves jonswap|pm ...)"
+    extra = [_opt(o) for o in other if getattr(args, o) is not None]
     if extra:
-        raise IpwecError(f"power: {', '.join(extra)} belong(s) to the --waves form; "
-                         f"a power map takes --dampings --frequencies --amplitude")
-    missing = [_opt(o) for o in _MAP_OPTS if getattr(args, o) is None]
-    if missing:
-        raise IpwecError(f"power: {', '.join(missing)} required for a power map "
-                         f"(or use --waves jonswap|pm ...)")
+        raise IpwecError(f"power: {', '.join(extra)} belong(s) to {foreign}")
+    absent = [_opt(o) for o in own if getattr(args, o) is None]
+    if absent:
+        raise IpwecError(missing.format(", ".join(absent)))
 
 
 def _cmd_power(args) -> int:
