@@ -90,6 +90,45 @@ function clearResult() {
   replace(els.results, el("p", { class: "muted" }, "No diagnosis yet."));
 }
 
+function shrinkSection(shrink, channels) {
+  const ev = Object.fromEntries((shrink.evidence || []).map((r) => [r.channel, r]));
+  return el("div", {},
+    el("h3", {}, "Per-channel evidence and how far the gap shrinks (validation)"),
+    el("p", { class: "small", id: "gap-evidence", "data-testid": "gap-evidence" },
+      "Each channel is weighed by its own noise floor. Evidence carried by: ",
+      el("strong", {}, shrink.evidence_channel ? channelInfo(shrink.evidence_channel).label
+        : "no channel")),
+    el("div", { class: "table-wrap" }, table([
+      { key: "channel", label: "output" },
+      { key: "ratio", label: "residual / floor", format: (x) => fmt(x, 3) },
+      { key: "share", label: "share of gap, %", format: (x) => fmt(x, 3) },
+      { key: "before", label: "fit before" },
+      { key: "after", label: "fit after" },
+      { key: "ceiling", label: "noise ceiling" },
+      { key: "closure", label: "its gap closed, %", format: (x) => fmt(x, 3) },
+    ], channels.map((ch) => ({ channel: channelInfo(ch).label, ratio: ev[ch]?.ratio_to_floor,
+      share: ev[ch] ? 100 * ev[ch].share_of_gap : null, before: shrink.fit_before[ch],
+      after: shrink.fit_after?.[ch], ceiling: shrink.fit_ceiling?.[ch],
+      closure: shrink.closure_per_channel_pct?.[ch] })), { id: "gap-shrink" })),
+    el("p", {}, `Share of the noise-weighted gap closed: ${fmt(shrink.closure_pct, 3)} %; gap `,
+      shrink.gap_significant ? "significant" : "not significant",
+      shrink.residual_to_floor != null ? ` (residual / noise floor ${fmt(shrink.residual_to_floor, 3)})` : ""));
+}
+
+function stabilitySection(st) {
+  if (!st || !(st.rows || []).length) return null;
+  return el("div", {},
+    el("h3", {}, "Parameter stability within each trial"),
+    el("p", { class: "small" }, st.summary || ""),
+    el("div", { class: "table-wrap" }, table([
+      { key: "trial", label: "trial" },
+      { key: "param", label: "parameter" },
+      { key: "change_pct", label: "change over the trial, %", format: (x) => fmt(x, 3) },
+      { key: "p_value", label: "p-value", format: (x) => fmt(x, 2) },
+      { key: "drifts", label: "drifts", format: (x) => (x ? "yes" : "no") },
+    ], st.rows, { id: "gap-stability", "data-testid": "gap-stability" })));
+}
+
 async function showResult(result, job) {
   const v = result.verdict || {};
   const where = result.where || {};
@@ -113,19 +152,9 @@ async function showResult(result, job) {
     (result.baseline?.warnings || []).length ? el("details", {}, el("summary", {},
       "baseline identification warnings"), el("ul", { class: "small" },
       result.baseline.warnings.map((w) => el("li", {}, w)))) : null,
-    el("h3", {}, "How far the gap shrinks (validation fit %)"),
-    el("div", { class: "table-wrap" }, table([
-      { key: "channel", label: "output" },
-      { key: "before", label: "before" },
-      { key: "after", label: "after" },
-      { key: "ceiling", label: "noise ceiling" },
-      { key: "closure", label: "closed, %", format: (x) => fmt(x, 3) },
-    ], channels.map((ch) => ({ channel: channelInfo(ch).label, before: shrink.fit_before[ch],
-      after: shrink.fit_after?.[ch], ceiling: shrink.fit_ceiling?.[ch],
-      closure: shrink.closure_per_channel_pct?.[ch] })), { id: "gap-shrink" })),
-    el("p", {}, `Share of the gap closed: ${fmt(shrink.closure_pct, 3)} %; gap `,
-      shrink.gap_significant ? "significant" : "not significant",
-      shrink.residual_to_floor != null ? ` (residual / noise floor ${fmt(shrink.residual_to_floor, 3)})` : ""),
+    el("p", { id: "gap-decided", "data-testid": "gap-decided" }, "Decided by: ",
+      v.decided_by || "free-run simulation of the validation trials"),
+    shrinkSection(shrink, channels),
     el("h3", {}, "Candidate effects, ranked"),
     el("div", { class: "table-wrap" }, table([
       { key: "rank", label: "#" },
@@ -133,10 +162,13 @@ async function showResult(result, job) {
       { key: "location", label: "location" },
       { key: "params", label: "parameters", format: paramsText },
       { key: "screen_dbic", label: "screen ΔBIC", format: (x) => fmt(x, 3) },
-      { key: "score", label: "score (closure)", format: (x) => fmt(x, 3) },
+      { key: "score", label: "closure, free run", format: (x) => fmt(x, 3) },
+      { key: "short_score", label: "closure, short runs", format: (x) => fmt(x, 3) },
+      { key: "aliased_share", label: "absorbed by baseline", format: (x) => fmt(x, 2) },
       { key: "validation_fit", label: "validation fit", format: fitText },
     ], (result.candidates || []).map((c, i) => ({ ...c, rank: i + 1 })),
     { id: "gap-candidates", "data-testid": "gap-candidates" })),
+    stabilitySection(where.stability),
     el("h3", {}, "Where the residual is"), bands, regimes,
     el("button", { type: "button", class: "secondary", onclick: () => download(
       `gap-${job.id}.json`, JSON.stringify(result, null, 1)) }, "Download JSON"));

@@ -4,14 +4,23 @@ The same names serve the bench emulator (to put an effect into synthetic data) a
 diagnosis (to name the effect behind a residual). Each effect acts only in the
 ``nonlinear`` variant, through slots of the parameter vector that are zero when absent.
 
-| effect              | location           | parameters                |
-|---------------------|--------------------|---------------------------|
-| quadratic_drag      | swing, pendulum    | c_q  N m s^2/rad^2        |
-| stribeck_friction   | swing, pendulum    | d_mu N m, v_s rad/s       |
-| backlash            | pendulum           | delta rad                 |
-| spring_stiffness    | pendulum           | k_3  N m/rad^3            |
-| input_delay         | tau_swing, tau_gen | d s                       |
-| cogging_torque      | pendulum           | A N m, n per rev          |
+| effect              | location           | parameters                | side   |
+|---------------------|--------------------|---------------------------|--------|
+| quadratic_drag      | swing, pendulum    | c_q  N m s^2/rad^2        | rig    |
+| stribeck_friction   | swing, pendulum    | d_mu N m, v_s rad/s       | rig    |
+| backlash            | pendulum           | delta rad                 | rig    |
+| spring_stiffness    | pendulum           | k_3  N m/rad^3            | rig    |
+| input_delay         | tau_swing, tau_gen | d s                       | rig    |
+| cogging_torque      | pendulum           | A N m, n per rev          | rig    |
+| input_gain          | tau_swing, tau_gen | g (dimensionless, > -1)   | sensor |
+| angle_offset        | swing, pendulum    | theta_0 rad               | sensor |
+
+Rig-side effects change the equations of motion (the compiled core reads their slots).
+Sensor-side effects (:func:`is_sensor`) leave the rig as modelled and change what the data
+say about it: the torque column reads (1 + g) x the applied torque, so the model is driven
+by column / (1 + g); the joint's angle column reads the true angle + theta_0, so the
+model's output angle is shifted by theta_0. They are applied around the integrator by
+:mod:`model.sim.simulate`; the compiled core never reads their slots.
 """
 
 from __future__ import annotations
@@ -24,8 +33,8 @@ from typing import Mapping
 from . import layout as L
 from .errors import ParameterError
 
-__all__ = ["Effect", "CATALOGUE", "parse_effect", "effect_slots", "locations_in",
-           "qualified", "split_qualified"]
+__all__ = ["Effect", "EffectSpec", "CATALOGUE", "parse_effect", "effect_slots", "locations_in",
+           "qualified", "split_qualified", "is_sensor"]
 
 
 @dataclass(frozen=True)
@@ -37,10 +46,15 @@ class EffectSpec:
     description: str
     #: per location, the vector slot of each parameter
     slots: Mapping[str, tuple[int, ...]]
-    #: physical limits: lower bound of each parameter (inclusive unless "positive")
-    positive: tuple[bool, ...]
+    #: physical limits per parameter: True > 0, False >= 0, None signed (any finite value,
+    #: unless ``above`` sets a limit)
+    positive: tuple[bool | None, ...]
     #: the range a diagnosis searches for each parameter (SI)
     search: tuple[tuple[float, float], ...] = ()
+    #: sensor-side (SPEC section 10, second table): the rig is as modelled, the data are not
+    sensor: bool = False
+    #: per parameter, a strict lower limit (value must be > it) or None; () for none
+    above: tuple[float | None, ...] = ()
 
 
 CATALOGUE: dict[str, EffectSpec] = {
@@ -69,6 +83,16 @@ CATALOGUE: dict[str, EffectSpec] = {
         "cogging_torque", ("pendulum",), ("A", "n"), ("N m", "per rev"),
         "joint torque -A sin(n theta_rel)", {"pendulum": (L.COG_A, L.COG_N)}, (False, True),
         ((0.0, 5.0), (5.0, 60.0))),
+    "input_gain": EffectSpec(
+        "input_gain", ("tau_swing", "tau_gen"), ("g",), ("1",),
+        "that torque column reads (1 + g) x the applied torque",
+        {"tau_swing": (L.G_SW,), "tau_gen": (L.G_GEN,)}, (None,), ((-0.5, 0.5),),
+        sensor=True, above=(-1.0,)),
+    "angle_offset": EffectSpec(
+        "angle_offset", ("swing", "pendulum"), ("theta_0",), ("rad",),
+        "that joint's angle column reads the true angle + theta_0",
+        {"swing": (L.TH0_SW,), "pendulum": (L.TH0_PD,)}, (None,), ((-0.2, 0.2),),
+        sensor=True),
 }
 
 #: which locations exist in which configuration
@@ -77,6 +101,22 @@ _CONFIG_LOCATIONS = {
     "pendulum": ("pendulum", "tau_gen"),
     "system": ("swing", "pendulum", "tau_swing", "tau_gen"),
 }
+
+
+def _checked_value(spec: EffectSpec, i: int, v) -> float:
+    """Parameter ``i`` of effect ``spec`` as a float, or :class:`ParameterError` naming it."""
+    p, pos = spec.params[i], spec.positive[i]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ParameterError(f"effect {spec.name}: {p} must be a finite number", p)
+    v = float(v)
+    if pos is True and not v > 0:
+        raise ParameterError(f"effect {spec.name}: {p} must be > 0, got {v:g}", p)
+    if pos is False and v < 0:
+        raise ParameterError(f"effect {spec.name}: {p} must be >= 0, got {v:g}", p)
+    floor = spec.above[i] if spec.above else None
+    if floor is not None and not v > floor:
+        raise ParameterError(f"effect {spec.name}: {p} must be > {floor:g}, got {v:g}", p)
+    return v
 
 
 @dataclass(frozen=True)
@@ -104,17 +144,7 @@ class Effect:
         missing = [p for p in spec.params if p not in vals]
         if missing:
             raise ParameterError(f"effect {self.name} needs {', '.join(missing)}", missing[0])
-        clean = {}
-        for p, pos in zip(spec.params, spec.positive):
-            v = vals[p]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ParameterError(f"effect {self.name}: {p} must be a finite number", p)
-            v = float(v)
-            if pos is True and not v > 0:
-                raise ParameterError(f"effect {self.name}: {p} must be > 0, got {v:g}", p)
-            if pos is False and v < 0:
-                raise ParameterError(f"effect {self.name}: {p} must be >= 0, got {v:g}", p)
-            clean[p] = v
+        clean = {p: _checked_value(spec, i, vals[p]) for i, p in enumerate(spec.params)}
         object.__setattr__(self, "params", MappingProxyType(clean))
 
     def check_config(self, config: str) -> None:
@@ -190,3 +220,12 @@ def effect_slots(effect: Effect) -> dict[str, int]:
     """Parameter name -> vector slot, for effect parameters to be estimated."""
     spec = CATALOGUE[effect.name]
     return dict(zip(spec.params, spec.slots[effect.location]))
+
+
+def is_sensor(name: str) -> bool:
+    """Whether catalogue effect ``name`` is sensor-side (changes the data, not the rig)."""
+    spec = CATALOGUE.get(name)
+    if spec is None:
+        raise ParameterError(f"unknown effect {name!r}; the catalogue has "
+                             f"{', '.join(CATALOGUE)}", "effect")
+    return spec.sensor

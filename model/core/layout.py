@@ -6,6 +6,8 @@ section 10) are zero when the effect is absent, which makes the effect vanish ex
 The power take-off slots (:mod:`model.analysis.power`) are likewise zero unless a PTO law
 is closed around the model: the integrator then evaluates the generator torque
 tau_gen = u_gen - c omega_rel - k_pto (theta_rel - theta_rel,eq) at every RK stage.
+The sensor-side slots (``G_*``, ``TH0_*``) come last and are read only by the Python around
+the integrator: the measured torque is divided by 1 + g, the output angle shifted by theta_0.
 """
 
 from __future__ import annotations
@@ -19,8 +21,16 @@ CQ_SW, CQ_PD, DMU_SW, VS_SW, DMU_PD, VS_PD, DELTA, K3, D_SW, D_GEN, COG_A, COG_N
 # power take-off feedback, zero = open loop: damping c (N m s/rad), stiffness k_pto (N m/rad),
 # the rest angle theta_rel,eq (rad) the stiffness acts about
 PTO_C, PTO_K, PTO_TH = range(33, 36)
+# sensor-side effects (SPEC section 10), zero = absent: input gains g of the torque columns
+# (tau_swing, tau_gen) and encoder zero offsets theta_0 (swing, pendulum angle). They are
+# applied in Python around the integrator (model.sim.simulate), never read by the compiled
+# core, which knows the slots below NP_CORE only (numba freezes these constants into its
+# cache, keyed on the source of the file that compiles them: never renumber a slot).
+G_SW, G_GEN, TH0_SW, TH0_PD = range(36, 40)
 
-NP = 36
+NP = 40
+#: the slots the compiled core (model.core.dynamics, model.sim.integrate) reads
+NP_CORE = 36
 
 #: parameter name -> slot, per configuration
 SLOTS = {

@@ -1,8 +1,8 @@
 """Bench emulator: synthetic trials that behave like the rig (issue 3).
 
-Truth = the ``nonlinear`` model with any catalogue effects (:mod:`model.core.effects`), driven
-by the actuators' true torques; a sensor model turns it into what the bench records at
-1 kHz:
+Truth = the ``nonlinear`` model with any rig-side catalogue effects
+(:mod:`model.core.effects`), driven by the actuators' true torques; a sensor model turns it
+into what the bench records at 1 kHz:
 
 - angles: encoder quantisation, 18 bit per revolution on the pendulum angle, 25 bit on the
   swing;
@@ -12,6 +12,15 @@ by the actuators' true torques; a sensor model turns it into what the bench reco
 - torques: the input columns are what the transducers measured (true torque plus
   transducer noise: 0.02 N m RMS on the +-200 N m swing transducer, 0.005 N m on the
   +-50 N m generator one), not the true torque.
+
+Each noise can be scaled per channel (``SensorModel.noise_scale``, :meth:`SensorModel.scaled`):
+the encoder quantum of an angle, the velocity sigma of a velocity, the transducer noise of a
+torque (0 turns it off).
+
+Sensor-side effects of the truth (SPEC section 10: ``input_gain``, ``angle_offset``) are not
+simulated as model corrections: the rig is simulated as modelled (those effects removed) and
+they act on the columns, as on the bench: a torque column reads (1 + g) x the true torque plus
+its noise, an angle column reads quantise(true angle + theta_0).
 
 Trials follow the paper's protocol (SPEC section 7): ``swing`` four pink multisines (two
 signals plus copies scaled 5:4 and 3:4), ``pendulum`` four filtered-noise records of zero
@@ -23,31 +32,41 @@ for validation.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+import math
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
-from ..core.configs import INPUTS, OUTPUTS, check_config
+from ..core.configs import INPUTS, MEASURED, OUTPUTS, check_config
+from ..core.effects import is_sensor
 from ..core.errors import ConfigError
 from ..core.params import ParamSet, default_params
 from .signals import filtered_noise, pink_multisine
-from ..sim.simulate import simulate
-from ..sim.equilibrium import equilibrium
+from ..sim.simulate import sensor_gains, sensor_offsets, simulate
 from .trials import Trial, trial_from_arrays, write_trial
 
-__all__ = ["SensorModel", "emulate", "protocol_inputs", "bench_trials", "write_bench",
-           "TRIAL_NAMES", "DEFAULT_RMS"]
+__all__ = ["SensorModel", "emulate", "rig_truth", "protocol_inputs", "bench_trials",
+           "write_bench", "TRIAL_NAMES", "DEFAULT_RMS", "NOISE_CHANNELS"]
 
 TRIAL_NAMES = ("train_1", "train_2", "train_3", "validation")
 #: RMS of the input torques (N m) of the protocol's unscaled signals
 DEFAULT_RMS = {"tau_swing": 2.0, "tau_gen": 0.4}
 _SPRING_LIMIT = np.deg2rad(45.0)
+#: the channels and input columns whose noise a SensorModel can scale
+NOISE_CHANNELS = OUTPUTS + ("tau_swing", "tau_gen")
 
 
 @dataclass(frozen=True)
 class SensorModel:
-    """The bench's sensors. Angles quantised, velocities and torques noisy (SI)."""
+    """The bench's sensors. Angles quantised, velocities and torques noisy (SI).
+
+    ``noise_scale``: (channel or input column, factor) pairs (a mapping is accepted and
+    stored sorted, so the model stays hashable); the factor multiplies that channel's
+    noise: the encoder quantum of theta_swing/theta_rel, the velocity sigma of
+    omega_swing/omega_rel, the transducer noise of tau_swing/tau_gen. Unlisted: 1.
+    """
 
     rate_hz: float = 1000.0
     bits_rel: int = 18
@@ -57,18 +76,69 @@ class SensorModel:
     velocity_floor: float = 2e-4  # rad/s RMS, drive electronics
     torque_noise_swing: float = 0.02  # N m RMS
     torque_noise_gen: float = 0.005  # N m RMS
+    noise_scale: tuple[tuple[str, float], ...] = ()
+
+    def __post_init__(self):
+        items = self.noise_scale.items() if isinstance(self.noise_scale, Mapping) else \
+            self.noise_scale
+        clean = {}
+        for name, factor in items:
+            if name not in NOISE_CHANNELS:
+                raise ConfigError(f"noise_scale: unknown channel {name!r}; expected one of "
+                                  f"{', '.join(NOISE_CHANNELS)}")
+            if isinstance(factor, bool) or not isinstance(factor, (int, float, np.number)) \
+                    or not (math.isfinite(factor) and factor >= 0):
+                raise ConfigError(f"noise_scale of {name} must be a finite number >= 0, "
+                                  f"got {factor!r}")
+            clean[name] = float(factor)
+        object.__setattr__(self, "noise_scale", tuple(sorted(clean.items())))
+
+    def scale(self, channel: str) -> float:
+        """The factor on ``channel``'s noise (1 unless ``noise_scale`` sets it)."""
+        return dict(self.noise_scale).get(channel, 1.0)
+
+    def scaled(self, **factors: float) -> "SensorModel":
+        """A new model with these channels' noise multiplied by the factors (on top of any
+        factor already set), e.g. ``scaled(theta_rel=0.5, tau_gen=0.0)``."""
+        merged = dict(self.noise_scale)
+        for name, factor in factors.items():
+            if name not in NOISE_CHANNELS:
+                raise ConfigError(f"scaled: unknown channel {name!r}; expected one of "
+                                  f"{', '.join(NOISE_CHANNELS)}")
+            merged[name] = merged.get(name, 1.0) * factor
+        return replace(self, noise_scale=tuple(merged.items()))
 
     def velocity_sigma(self, channel: str, n_1: float = 3.0) -> float:
+        """RMS noise (rad/s) of velocity ``channel`` (one-sample differencing of the drive
+        encoder, with the electronic floor), times its noise scale."""
         dt = 1.0 / self.rate_hz
         if channel == "omega_rel":
             q = 2 * np.pi / 2**self.drive_bits_rel / n_1
         else:
             q = 2 * np.pi / 2**self.drive_bits_swing
-        return float(np.hypot(q / (dt * np.sqrt(12.0)), self.velocity_floor))
+        sigma = float(np.hypot(q / (dt * np.sqrt(12.0)), self.velocity_floor))
+        return sigma * self.scale(channel)
 
     def quantum(self, channel: str) -> float:
+        """Encoder count (rad) of angle ``channel``, times its noise scale (0: unquantised)."""
         bits = self.bits_rel if channel == "theta_rel" else self.bits_swing
-        return 2 * np.pi / 2**bits
+        return 2 * np.pi / 2**bits * self.scale(channel)
+
+    def torque_sigma(self, role: str) -> float:
+        """RMS transducer noise (N m) of input column ``role``, times its noise scale."""
+        base = self.torque_noise_swing if role == "tau_swing" else self.torque_noise_gen
+        return base * self.scale(role)
+
+    def to_dict(self) -> dict:
+        """JSON form (truth.json): the fields, ``noise_scale`` as {channel: factor}."""
+        return {**asdict(self), "noise_scale": dict(self.noise_scale)}
+
+
+def rig_truth(truth: ParamSet) -> ParamSet:
+    """The truth as the rig is: its sensor-side effects (input gains, angle offsets)
+    removed, since they act on the data, not on the motion."""
+    rig = [e for e in truth.effects if not is_sensor(e.name)]
+    return truth if len(rig) == len(truth.effects) else truth.replace(effects=rig)
 
 
 def emulate(config: str, truth: ParamSet, *, tau_swing=None, tau_gen=None, seed: int = 0,
@@ -76,35 +146,42 @@ def emulate(config: str, truth: ParamSet, *, tau_swing=None, tau_gen=None, seed:
     """One bench trial: simulate the truth and pass it through the sensors.
 
     ``tau_swing``/``tau_gen`` are the actuators' true torques (N m) at the sensor rate.
-    Starts from the zero-input equilibrium unless ``x0`` is given.
+    Starts from the zero-input equilibrium unless ``x0`` (the true state, measured layout)
+    is given. Sensor-side effects of ``truth`` act on the columns only (module docstring).
     """
     check_config(config)
     dt = 1.0 / sensor.rate_hz
-    res = simulate(config, truth, tau_swing=tau_swing, tau_gen=tau_gen, dt=dt,
-                   x0=x0 if x0 is not None else equilibrium(config, truth), variant="nonlinear")
+    res = simulate(config, rig_truth(truth), tau_swing=tau_swing, tau_gen=tau_gen, dt=dt,
+                   x0=x0, variant="nonlinear")
+    vec = truth.vector()
+    gains = dict(zip(("tau_swing", "tau_gen"), sensor_gains(vec, "nonlinear")))
+    offsets = sensor_offsets(config, vec, "nonlinear")
     rng = np.random.default_rng(seed)
     cols = {}
-    for role, u, sigma in (("tau_swing", tau_swing, sensor.torque_noise_swing),
-                           ("tau_gen", tau_gen, sensor.torque_noise_gen)):
+    for role, u in (("tau_swing", tau_swing), ("tau_gen", tau_gen)):
         if role in INPUTS[config]:
             u = np.zeros(res.t.size) if u is None else np.asarray(u, float)
-            cols[role] = u + rng.normal(0.0, sigma, u.size)
-    for ch in OUTPUTS:
-        if (ch.endswith("_rel") and config == "swing") or (
-                ch.endswith("_swing") and config == "pendulum"):
-            continue
-        y = res.channel(ch)
-        if ch.startswith("theta"):
-            q = sensor.quantum(ch)
-            cols[ch] = np.round(y / q) * q
-        else:
-            cols[ch] = y + rng.normal(0.0, sensor.velocity_sigma(ch, truth["N_1"]), y.size)
+            noise = rng.normal(0.0, sensor.torque_sigma(role), u.size)
+            cols[role] = (1.0 + gains[role]) * u + noise
+    for j, ch in enumerate(OUTPUTS):
+        if ch in MEASURED[config]:
+            cols[ch] = _read(ch, res.channel(ch) + offsets[j], sensor, rng, truth["N_1"])
     meta = {"config": config, "source": "ipwec bench emulator", **(metadata or {})}
     return trial_from_arrays(res.t, cols, config=config, metadata=meta)
 
 
+def _read(ch: str, y: np.ndarray, sensor: SensorModel, rng, n_1: float) -> np.ndarray:
+    """What the sensor of output channel ``ch`` records of the signal ``y`` it sees."""
+    if ch.startswith("theta"):
+        q = sensor.quantum(ch)
+        return y.copy() if q == 0 else np.round(y / q) * q
+    return y + rng.normal(0.0, sensor.velocity_sigma(ch, n_1), y.size)
+
+
 def _spring_scale(config, truth, tau_gen, tau_swing=None, target=np.deg2rad(40.0)):
-    """Gain that keeps |theta_mag| below ``target`` for this generator torque."""
+    """Gain that keeps |theta_mag| below ``target`` for this generator torque (true
+    torque, true angle: the rig without the truth's sensor-side effects)."""
+    truth = rig_truth(truth)
     gain = 1.0
     for _ in range(3):
         r = simulate(config, truth, tau_gen=gain * tau_gen, tau_swing=tau_swing, dt=1e-3)
@@ -179,7 +256,7 @@ def write_bench(out_dir, config: str, truth: ParamSet | None = None, *, seed: in
     out.mkdir(parents=True, exist_ok=True)
     paths = {name: write_trial(out / f"{name}.csv", tr) for name, tr in trials.items()}
     truth_doc = {"config": config, "seed": seed, "params": truth.to_dict(),
-                 "effects": [e.to_dict() for e in truth.effects], "sensor": asdict(sensor)}
+                 "effects": [e.to_dict() for e in truth.effects], "sensor": sensor.to_dict()}
     (out / "truth.json").write_text(json.dumps(truth_doc, indent=2) + "\n")
     paths["truth"] = out / "truth.json"
     return paths

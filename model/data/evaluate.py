@@ -9,7 +9,7 @@ from ..sim.equilibrium import equilibrium
 from ..core.errors import ConfigError
 from .metrics import DISPLAY_UNITS, fit_percent, rmse
 from ..core.params import ParamSet
-from ..sim.simulate import SimulationResult, simulate
+from ..sim.simulate import SimulationResult, sensor_offsets, simulate
 from .trials import Trial
 
 __all__ = ["X0_POLICIES", "initial_state", "simulate_trial", "score"]
@@ -22,7 +22,9 @@ def initial_state(trial: Trial, config: str, params: ParamSet, policy: str = "fi
     """(x0 in measured layout, policy actually used).
 
     ``first-sample``: the trial's first measured angles, velocities where measured else
-    zero; a trial without measured angles falls back to the zero-input equilibrium.
+    zero; a trial without measured angles falls back to the zero-input equilibrium, given
+    as the encoders would read it (plus any ``angle_offset``: the simulator takes a given
+    x0 as measured).
     """
     if policy not in X0_POLICIES:
         raise ConfigError(f"unknown x0 policy {policy!r}; expected {', '.join(X0_POLICIES)}")
@@ -30,7 +32,8 @@ def initial_state(trial: Trial, config: str, params: ParamSet, policy: str = "fi
         x0 = Trial(trial.t, trial.columns, config=config).measured_state0()
         if x0 is not None:
             return x0, "first-sample"
-    return equilibrium(config, params, variant), "equilibrium"
+    eq = equilibrium(config, params, variant)
+    return eq + sensor_offsets(config, params.vector(), variant), "equilibrium"
 
 
 def simulate_trial(trial: Trial, config: str, params: ParamSet, *, variant: str = "nonlinear",

@@ -6,7 +6,9 @@ training trials with :func:`model.identification.fit.identify`), and returns a
 :class:`GapResult` whose ``document`` is a JSON-ready report:
 
 - ``where``: the baseline residual split by channel, frequency band, motion regime and time
-  window, against the noise floor (:mod:`model.gap.where`, :mod:`model.gap.floor`);
+  window, against the noise floor (:mod:`model.gap.where`, :mod:`model.gap.floor`), and
+  the stability test of the joints' dissipative parameters per time window
+  (``where.stability``, :mod:`model.gap.stability`);
 - ``candidates``: every catalogue effect at every location of the configuration, screened
   against the training residual (:mod:`model.gap.screen`), the leaders re-identified on the
   training trials (:mod:`model.gap.refit`) and scored on the validation trials
@@ -27,8 +29,10 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Callable, Sequence
+
+import numpy as np
 
 from ..core.configs import MEASURED, check_config
 from ..core.errors import ConfigError
@@ -43,10 +47,12 @@ from ..runtime.executor import LocalExecutor
 from .refit import RefitData, RefitJob, refit, refit_options
 from .rules import GapRules
 from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
-from .verdict import (Scored, candidate_rows, closure, effect_verdict, energies, fits,
-                      no_gap_verdict, normalised, second_accepted, share_of_the_rest,
+from .verdict import (Scored, candidate_rows, channel_closures, closure, effect_verdict, energies, fits,
+                      no_gap_verdict, weighted, second_accepted, share_of_the_rest,
                       shrink_entry, unexplained_verdict)
 from .floor import noise_floor
+from .prediction import SEGMENT_S, ShortSims
+from .stability import stability_test
 from .where import describe, where_splits
 
 __all__ = ["diagnose", "GapResult", "GapRules"]
@@ -93,8 +99,12 @@ class Residuals:
     where: dict  # the report's "where" entry
     fit_before: dict  # channel -> validation fit %
     fit_ceiling: dict  # channel -> noise-limited validation fit %
-    energy: float  # validation residual energy, summed over channels relative to signal
-    floor: float  # the floor's, likewise
+    channel_energy: dict  # channel -> (residual, floor, signal) energy on validation
+    energy: float  # validation residual energy, each channel in floors, summed
+    floor: float  # the floor's, likewise (the number of channels)
+    short: ShortSims  # short simulations from measured states over the validation trials
+    short_energy: dict  # channel -> (residual, floor, signal) of the baseline's
+    dof: dict  # channel -> effective dof of its validation energy (the Where test's)
     significant: bool  # the validation gap counts (where significant, energy > gap_ratio floors)
 
 
@@ -179,33 +189,37 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
                   cancel, executor or LocalExecutor())
         gap = _where(run, base.params)
     with _timed(timings, "screen_s"):
-        screened = _screen_catalogue(run, base, train)
+        screened = _screen_catalogue(run, base, gap, train)
     data = screened.data
     with _timed(timings, "refit_s"):
         evaluated = _reidentify_leaders(run, data, gap, screened.candidates)
-    if _accepted_leader(run.rules, _ranked(evaluated)):
+    by = _deciding_score(rules, evaluated)
+    if _accepted_leader(run.rules, _ranked(evaluated, by), by):
         with _timed(timings, "refine_s"):
-            refined = _refine_leader(run, data, gap, evaluated)
+            refined = _refine_leader(run, data, gap, evaluated, by)
         evaluated = refined.evaluated
         trail.append(refined.step)
-    ranked = _ranked(evaluated)
-    sel = _first_effect(run.rules, ranked)
-    if sel.best is not None and sel.best.closure < rules.second_below and gap.significant:
+        by = _deciding_score(rules, evaluated)
+    ranked = _ranked(evaluated, by)
+    sel = _first_effect(run.rules, ranked, by)
+    if (sel.best is not None and by == "free_run" and sel.best.closure < rules.second_below
+            and gap.significant):
         with _timed(timings, "second_s"):
             look = _second_effect(run, data, gap, sel)
         sel = look.selection
         trail += [look.step] if look.step else []
-    if sel.best is not None and sel.best.closure < rules.accept_closure:
+    if sel.best is not None and (sel.best.score(by) < rules.accept_closure
+                                 or not gap.significant):
         sel = Selection([], None)
     if not sel.chosen and _needs_polish(rules, base, gap):
         with _timed(timings, "baseline_refine_s"):
             polished = _polish_baseline(run, base, train)
         base, gap = polished.base, polished.gap
-    verdict = _verdict(rules, sel, ranked, gap)
+    verdict = {**_verdict(rules, sel, ranked, gap, by), "decided_by": _decided_label(by)}
     timings["total_s"] = time.perf_counter() - t_start
     report(1.0, "done")
     best = sel.best
-    doc = _document(run, base, gap, best, candidate_rows(screened.candidates, evaluated),
+    doc = _document(run, base, gap, best, candidate_rows(screened.candidates, evaluated, by),
                     verdict, trail, timings)
     return GapResult(doc, run.trials.named, gap.sims, best.sims if best else {}, gap.floors)
 
@@ -280,31 +294,56 @@ def _where(run: Run, params: ParamSet) -> Residuals:
     where = where_splits(config, named, sims, floors, role_of=run.trials.role_of,
                          params=params)
     where["summary"] = describe(where)
+    where["stability"] = stability_test(config, named, params, role_of=run.trials.role_of,
+                                        cancel=run.cancel)
     e = energies(vtrials, {k: sims[k] for k in vtrials}, {k: floors[k] for k in vtrials},
                  run.trials.channels)
     before, ceiling = fits(e)
-    e0, f = normalised(e)
+    e0, f = weighted(e)
     significant = bool(where["significant"]) and e0 > run.rules.gap_ratio * f
-    return Residuals(sims, floors, where, before, ceiling, e0, f, significant)
+    short = ShortSims(config, list(vtrials.values()), params, seed=run.seed)
+    return Residuals(sims, floors, where, before, ceiling, e, e0, f, short,
+                     short.energies([params])[0], _channel_dof(where), significant)
+
+
+def _channel_dof(where) -> dict:
+    """Channel -> effective dof of its validation residual energy, from the threshold of
+    the Where test of that channel (1 + 5 sqrt(2 / nu))."""
+    return {r["channel"]: 50.0 / (r["threshold"] - 1.0) ** 2 for r in where["channels"]
+            if r["role"] == "validation" and (r.get("threshold") or 0.0) > 1.0}
 
 
 def _screen_problem(run: Run, data: RefitData, params: ParamSet, label: str):
     """The segmented residual problem a screen linearises around ``params``, with the
-    refits' settings (every ``SEGMENT_STRIDE``-th segment) and no regularisation rows."""
+    refits' settings (every ``SEGMENT_STRIDE``-th segment), no regularisation rows and
+    each channel weighed by its own noise (``data.screen_weights``)."""
+    weights = data.screen_weights or data.weights
     return ResidualProblem.from_options(run.config, params, data.base_free, data.train,
-                                        data.weights, data.options, regularised=False,
+                                        weights, data.options, regularised=False,
                                         cancel=run.cancel, label=label)
 
 
-def _screen_catalogue(run: Run, base: Baseline, train) -> Screened:
+def _noise_weights(run: Run, gap: Residuals, channels) -> dict:
+    """Channel -> 1 / (RMS of its noise floor over the training trials)."""
+    out = {}
+    for ch in channels:
+        v = [gap.floors[k][ch]["variance"] for k, role in run.trials.role_of.items()
+             if role == "train" and ch in gap.floors[k]]
+        out[ch] = 1.0 / float(np.sqrt(np.mean(v))) if v and np.mean(v) > 0 else 0.0
+    return out
+
+
+def _screen_catalogue(run: Run, base: Baseline, gap: Residuals, train) -> Screened:
     """Screen every candidate against the baseline's training residual (the training
-    torques filtered as identification filters them)."""
+    torques filtered as identification filters them), each channel weighed by its noise;
+    the refits keep identification's weights (the baseline's objective)."""
     run.report(0.5, "screening the effect catalogue")
     options = refit_options(run.rules)
     ftrain = [filtered_inputs(t, options.input_filter_hz) for t in train]
-    w = default_weights(ftrain, [c for c in MEASURED[run.config]
-                                 if any(t.has(c) for t in ftrain)])
-    data = RefitData(run.config, base.params, base.free, ftrain, w, options)
+    chans = [c for c in MEASURED[run.config] if any(t.has(c) for t in ftrain)]
+    data = RefitData(run.config, base.params, base.free, ftrain,
+                     default_weights(ftrain, chans), options,
+                     screen_weights=_noise_weights(run, gap, chans))
     screened = screen(_screen_problem(run, data, base.params, "screen"), base.params, run.pairs)
     return Screened(data, screened)
 
@@ -319,15 +358,19 @@ def _evaluate(run: Run, data: RefitData, gap: Residuals, jobs: list[RefitJob],
         progress=lambda f, m: run.report(0.55 + 0.3 * f, f"{message}: {m}"))
     vtrials, channels = run.trials.validation, run.trials.channels
     e0, f0 = gap.energy, gap.floor
+    s0, sf = weighted(gap.short_energy)
+    shorts = gap.short.energies([r.params for r in fitted])
     out = []
-    for result in fitted:
+    for result, short in zip(fitted, shorts):
         p = result.params
         vs = {k: simulate_trial(vtrials[k], run.config, p) for k in vtrials}
         e = energies(vtrials, vs, {k: gap.floors[k] for k in vtrials}, channels)
         fit, _ = fits(e)
-        e1 = normalised(e)[0]
-        out.append(Scored(p, result, fit, closure(e0, e1, f0),
-                          (e0 - e1) / f0 if f0 > 0 else 0.0, vs))
+        e1, s1 = weighted(e)[0], weighted(short)[0]
+        out.append(Scored(p, result, fit, e, closure(e0, e1, f0),
+                          (e0 - e1) / f0 if f0 > 0 else 0.0, vs, short,
+                          closure(s0, s1, sf), (s0 - s1) / sf if sf > 0 else 0.0,
+                          channel_closures(gap.channel_energy, e)))
     return out
 
 
@@ -341,21 +384,41 @@ def _reidentify_leaders(run: Run, data: RefitData, gap: Residuals,
     leaders = [c for c in leaders if c.explained >= rules.refit_share * leaders[0].explained]
     if not leaders:
         return {}
-    results = _evaluate(run, data, gap, [RefitJob([c.as_effect()], f"refit {c.effect}")
+    results = _evaluate(run, data, gap, [RefitJob([c.as_effect()], f"refit {c.effect}",
+                                                  profile=True)
                                          for c in leaders],
                         "re-identifying " + ", ".join(f"{c.effect} at {c.location}"
                                                       for c in leaders))
     return {c.key: r for c, r in zip(leaders, results)}
 
 
-def _ranked(evaluated: dict[Key, Scored]) -> list[tuple[Key, Scored]]:
-    """The re-identified candidates by closure, best first."""
-    return sorted(evaluated.items(), key=lambda kv: -kv[1].closure)
+def _ranked(evaluated: dict[Key, Scored], by: str = "free_run") -> list[tuple[Key, Scored]]:
+    """The re-identified candidates by the deciding closure, best first."""
+    return sorted(evaluated.items(), key=lambda kv: -kv[1].score(by))
 
 
-def _accepted_leader(rules: GapRules, ranked) -> bool:
+def _accepted_leader(rules: GapRules, ranked, by: str = "free_run") -> bool:
     """Whether the best candidate lowers the validation energy enough to be pursued."""
-    return bool(ranked) and ranked[0][1].gain >= rules.accept_gain
+    return bool(ranked) and ranked[0][1].gain_by(by) >= rules.accept_gain
+
+
+def _deciding_score(rules: GapRules, evaluated: dict[Key, Scored]) -> str:
+    """``free_run`` (the paper's validation: each trial simulated from its start), unless
+    no candidate passes on it and one does on short simulations from measured states
+    (``short``): free-run output error can hang on small errors of the start or the
+    effect's shape, where the short simulations still measure the model."""
+    def passes(s, by):
+        return s.score(by) >= rules.accept_closure and s.gain_by(by) >= rules.accept_gain
+
+    if any(passes(s, "free_run") for s in evaluated.values()):
+        return "free_run"
+    return "short" if any(passes(s, "short") for s in evaluated.values()) else "free_run"
+
+
+def _decided_label(by: str) -> str:
+    return ("free-run simulation of the validation trials" if by == "free_run" else
+            f"short simulations ({SEGMENT_S:g} s) from measured states over the validation "
+            "trials: no candidate passed on free-run simulation")
 
 
 def _effects_at(params: ParamSet, key: Key) -> list:
@@ -363,27 +426,30 @@ def _effects_at(params: ParamSet, key: Key) -> list:
 
 
 def _refine_leader(run: Run, data: RefitData, gap: Residuals,
-                   evaluated: dict[Key, Scored]) -> Refined:
+                   evaluated: dict[Key, Scored], by: str = "free_run") -> Refined:
     """Refine the leader on full-length simulations (as identification does after its
     segmented stage), every baseline parameter free; it replaces the segmented estimate
     if it closes at least as much. Returns the candidates and the trail entry."""
-    key, lead = _ranked(evaluated)[0]
+    key, lead = _ranked(evaluated, by)[0]
     run.report(0.85, f"refining {key[0]} at {key[1]} on full-length simulations")
     job = RefitJob(_effects_at(lead.params, key), "refine", start=lead.params,
                    segmented=False, full_iterations=run.rules.refine_iterations)
     polished = _evaluate(run, data, gap, [job], "refine")[0]
     step = {"step": "refine the leader on full-length simulations",
             "candidate": f"{key[0]}@{key[1]}",
-            "closure_before": round(float(lead.closure), 4),
-            "closure_after": round(float(polished.closure), 4)}
-    if polished.closure >= lead.closure:
-        evaluated = {**evaluated, key: polished}
+            "score": by,
+            "closure_before": round(float(lead.score(by)), 4),
+            "closure_after": round(float(polished.score(by)), 4)}
+    if polished.score(by) >= lead.score(by):
+        # the record keeps the global profile the leader's refit started from
+        kept = replace(polished.refit, profile=lead.refit.profile)
+        evaluated = {**evaluated, key: replace(polished, refit=kept)}
     return Refined(evaluated, step)
 
 
-def _first_effect(rules: GapRules, ranked) -> Selection:
+def _first_effect(rules: GapRules, ranked, by: str = "free_run") -> Selection:
     """Greedy forward selection, first step: the best single effect, if it gains enough."""
-    if not _accepted_leader(rules, ranked):
+    if not _accepted_leader(rules, ranked, by):
         return Selection([], None)
     key, best = ranked[0]
     return Selection([key], best)
@@ -433,19 +499,20 @@ def _polish_baseline(run: Run, base: Baseline, train) -> Polished:
     return Polished(Baseline(res.params, base.free, info), gap)
 
 
-def _verdict(rules: GapRules, sel: Selection, ranked, gap: Residuals) -> dict:
+def _verdict(rules: GapRules, sel: Selection, ranked, gap: Residuals, by: str) -> dict:
     """The chosen effects, ``none`` without a significant gap, else ``unexplained``."""
     if sel.chosen:
-        return effect_verdict(sel.chosen, sel.best, ranked)
+        return effect_verdict(sel.chosen, sel.best, ranked, by, gap.dof)
     if not gap.significant:
         return no_gap_verdict(gap.where, gap.energy, gap.floor, rules)
-    return unexplained_verdict(ranked)
+    return unexplained_verdict(ranked, by)
 
 
 def _document(run: Run, base: Baseline, gap: Residuals, best: Scored | None, candidates,
               verdict, trail, timings) -> dict:
     """The JSON-ready report (keys in the order the report pages and the API expect)."""
     fit_after = best.fit if best else dict(gap.fit_before)
+    after = best.energy if best else gap.channel_energy
     return {
         "config": run.config,
         "baseline": {**base.info, "params": base.params.to_dict()},
@@ -454,7 +521,8 @@ def _document(run: Run, base: Baseline, gap: Residuals, best: Scored | None, can
         "candidates": candidates,
         "verdict": verdict,
         "shrink": shrink_entry(gap.fit_before, fit_after, gap.fit_ceiling,
-                               run.trials.channels, gap.significant, gap.energy, gap.floor),
+                               run.trials.channels, gap.significant, gap.channel_energy,
+                               after),
         "decision": asdict(run.rules),
         "trail": trail,
         "timings": {k: round(v, 2) for k, v in timings.items()},

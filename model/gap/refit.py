@@ -20,6 +20,7 @@ from ..data.trials import Trial
 from ..identification.options import IdentifyOptions
 from ..identification.residuals import ResidualProblem, solve
 from .rules import GapRules
+from .profile import profile_start
 from .screen import JOINT_PARAMS
 
 __all__ = ["RefitData", "RefitJob", "RefitStage", "RefitResult", "refit", "refit_options",
@@ -48,8 +49,11 @@ class RefitData:
     baseline: ParamSet
     base_free: list[str]  # the baseline's fitted parameters
     train: list[Trial]  # the training trials, inputs filtered as identification does
-    weights: dict  # channel -> residual weight (1/RMS over ``train``)
+    weights: dict  # channel -> residual weight (1/RMS over ``train``, as identification's)
     options: IdentifyOptions  # the settings (:func:`refit_options`)
+    #: channel -> residual weight of the screens: 1/(noise floor RMS), so that the screen
+    #: weighs each channel by its own noise (None: ``weights``)
+    screen_weights: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -61,6 +65,8 @@ class RefitJob:
     start: ParamSet | None = None
     segmented: bool = True  # a segmented stage first (``options.max_iterations``)
     full_iterations: int = 0  # full-length iterations, every baseline parameter free if > 0
+    #: a global profile of each effect's parameters first (:mod:`model.gap.profile`)
+    profile: bool = False
 
 
 @dataclass(frozen=True)
@@ -85,12 +91,14 @@ class RefitResult:
     iterations: int
     simulations: int
     stages: tuple[RefitStage, ...]
+    profile: tuple = ()  # the profile's record per effect (:func:`profile_start`)
 
     def to_dict(self) -> dict:
         """The report's ``refit`` entry of a candidate (without the parameters)."""
         return {"free": list(self.free), "iterations": self.iterations,
                 "simulations": self.simulations,
-                "stages": [st.to_dict() for st in self.stages]}
+                "stages": [st.to_dict() for st in self.stages],
+                "profile": list(self.profile)}
 
 
 def _free_names(effects, base_free, all_free: bool) -> tuple[list[str], list[str]]:
@@ -118,9 +126,18 @@ def refit(job: RefitJob, data: RefitData,
     current = start.replace(effects=[*start.effects, *[e for e in job.effects
                                                        if (e.name, e.location) not in have]])
     free, free_full = _free_names(job.effects, data.base_free, job.full_iterations > 0)
+    records, simulations = [], 0
+    for effect in (job.effects if job.profile else ()):
+        joint = [n for n in JOINT_PARAMS[effect.location] if n in data.base_free]
+        problem = ResidualProblem.from_options(data.config, current, joint, list(data.train),
+                                               data.weights, data.options, regularised=False,
+                                               cancel=cancel, label=job.label + " profile")
+        current, rec = profile_start(problem, current, effect, joint)
+        records.append({"effect": effect.name, "location": effect.location, **rec})
+        simulations += problem.simulations
     plan = (("segmented", data.options.max_iterations if job.segmented else 0, free),
             ("full", job.full_iterations, free_full))
-    iterations = simulations = 0
+    iterations = 0
     stages = []
     for stage, iters, names in plan:
         if iters <= 0:
@@ -133,4 +150,5 @@ def refit(job: RefitJob, data: RefitData,
         iterations += int(sol.nfev)
         simulations += problem.simulations
         stages.append(RefitStage(stage, int(sol.nfev), sol.message))
-    return RefitResult(current, tuple(free_full), iterations, simulations, tuple(stages))
+    return RefitResult(current, tuple(free_full), iterations, simulations, tuple(stages),
+                       tuple(records))

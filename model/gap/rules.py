@@ -5,10 +5,13 @@
 ``rules=dataclasses.replace(GapRules(), accept_closure=0.6)``; nothing is patched.
 
 Shares and closures are fractions (0-1) of the validation gap, the residual energy above
-the noise floor summed over channels (each relative to its signal energy); a gain is the
-drop of that energy in units of the floor's energy; dBIC is the screen's information
-criterion (:mod:`model.gap.screen`). Iterations count Jacobian evaluations of the
-least-squares solver (its ``max_nfev``).
+the noise floor with each channel weighed by its own noise (each channel's energy in
+units of its floor's, summed: :func:`model.gap.verdict.weighted`); a gain is the drop of
+that sum per channel, in floors; dBIC is the screen's information criterion
+(:mod:`model.gap.screen`). Each closure is measured twice, on free-run simulations of the
+validation trials and on short simulations from measured states
+(:mod:`model.gap.prediction`); the free run decides unless no candidate passes on it.
+Iterations count Jacobian evaluations of the least-squares solver (its ``max_nfev``).
 """
 
 from __future__ import annotations
@@ -49,8 +52,9 @@ class GapRules:
     #: significant and the residual energy exceeds the floor by this factor (the floor
     #: itself is an estimate, good to 10-20 %)
     gap_ratio: float = 1.25
-    #: an effect is accepted when it closes at least this share of the validation gap and
-    #: lowers the validation residual energy by at least this share of the floor's energy
+    #: an effect is accepted when the gap is significant and it closes at least this share
+    #: of it and lowers the validation residual energy by at least this many floors per
+    #: channel (on the deciding score)
     accept_closure: float = 0.5
     accept_gain: float = 0.1
     #: a second effect is accepted when it closes at least this share of the gap the first

@@ -13,6 +13,13 @@ residual that remains (batch means over the simulation segments), so coloured re
 do not inflate it. The information criterion is
 dBIC = LM - k ln(number of segments).
 
+Each candidate also carries how far the baseline could mimic it, from the same data:
+``aliased_share`` = 1 - |s_perp|^2/|s|^2, the share of the raw signature s its parameters'
+sensitivities absorb (near 1: the effect is nearly one of the baseline's parameters), and
+``aliased_with``, the free parameter whose sensitivity is most nearly parallel to s.
+:data:`ALIAS_NOTES` states, per sensor-side effect, what the equations say about it.
+Signed parameters (k_3, g, theta_0) keep their sign in the screen estimate.
+
 The leading candidates are then re-identified (:mod:`model.gap.refit`): the effect's
 parameters together with the baseline parameters of the joint it acts on (``JOINT_PARAMS``),
 the rest of the baseline held.
@@ -29,7 +36,7 @@ from ..core.effects import CATALOGUE, Effect, locations_in
 from ..core.params import ParamSet
 from ..identification.residuals import ResidualProblem
 
-__all__ = ["Candidate", "SCREEN", "candidate_list", "screen", "JOINT_PARAMS"]
+__all__ = ["Candidate", "SCREEN", "candidate_list", "screen", "JOINT_PARAMS", "ALIAS_NOTES"]
 
 #: per effect: the amplitude parameter, its signature step, and grids for shape parameters
 SCREEN = {
@@ -39,6 +46,8 @@ SCREEN = {
     "spring_stiffness": ("k_3", 0.5, {}),
     "input_delay": ("d", 0.004, {}),
     "cogging_torque": ("A", 0.01, {"n": tuple(float(n) for n in range(6, 37, 2))}),
+    "input_gain": ("g", 0.02, {}),
+    "angle_offset": ("theta_0", 0.002, {}),
 }
 
 #: the baseline parameters re-fitted with an effect, by the joint the effect acts on
@@ -47,6 +56,41 @@ JOINT_PARAMS = {
     "tau_gen": ("J_2", "r_2", "b_rel", "mu_2", "theta_s", "k_backlash"),
     "swing": ("J_1", "J_tot", "L_y", "b_1", "mu_1"),
     "tau_swing": ("J_1", "J_tot", "L_y", "b_1", "mu_1"),
+}
+
+#: how far each sensor-side effect (SPEC section 10) can be told apart from the baseline's
+#: own parameters, from the equations of model.core.dynamics (checked by simulation)
+ALIAS_NOTES = {
+    ("angle_offset", "pendulum"): (
+        "An encoder offset on the pendulum angle acts on the spring exactly as theta_s does "
+        "(theta_mag = N_2 theta_rel - theta_s sees theta_s + N_2 theta_0) and on the gravity "
+        "torque m_2 g r_2 sin(theta_2) as the near-constant torque -m_2 g r_2 theta_0 "
+        "cos(theta_2), so a shift of theta_s reproduces it except through the nonlinearity of "
+        "the gravity torque and of the spring curve at large angles (in system also through the "
+        "coupling terms m12 and h, where it rotates the pin vector (L_y - r_y, r_x)): nearly "
+        "the same as theta_s."),
+    ("angle_offset", "swing"): (
+        "An encoder offset on the swing angle rotates the swing's centre-of-mass vector "
+        "(L_y, L_x) by theta_0 in its gravity torque, exactly, so in swing it cannot be told "
+        "apart when L_y and L_x are both fitted (an identified baseline fits L_x; a given "
+        "baseline's free set and JOINT_PARAMS hold it, and the offset is then, to first "
+        "order, the change L_x -> L_x + L_y theta_0 of the rest angle that the baseline cannot "
+        "make), while in system the pendulum's gravity m_2 g r_2 sin(theta_1 + theta_rel) "
+        "also sees it."),
+    ("input_gain", "tau_swing"): (
+        "An input gain on the swing torque is in swing exactly a common scale 1 + g of J_tot, "
+        "b_1, mu_1 and the gravity torque (m_tot L_y, m_tot L_x), so it is structurally "
+        "unidentifiable when J_tot, L_y, L_x, b_1 and mu_1 are all fitted (m_tot only enters "
+        "through those products) and is told apart only by what the identification holds "
+        "(L_x outside an identified baseline), and in system also by the unscaled generator "
+        "torque, the fixed spring curve and the masses held on the ridges."),
+    ("input_gain", "tau_gen"): (
+        "An input gain on the generator torque is in pendulum a common scale 1 + g of J_2, "
+        "b_rel, mu_2, the gravity torque (m_2 r_2, with r_2 fitted) and the spring torque, so "
+        "it is told apart only by what the identification holds fixed: the spring curve "
+        "(T_peak, a rig constant; k_backlash in series with the much softer spring barely "
+        "changes k_eq; m_2 only enters through m_2 r_2), and in system also by the unscaled "
+        "swing torque and the masses held on the ridges."),
 }
 
 
@@ -59,6 +103,12 @@ class Candidate:
     dbic: float
     explained: float  # share of the baseline's residual energy the signature removes
     sign_ok: bool
+    #: share of the raw signature's energy the baseline's own parameter sensitivities can
+    #: absorb, 1 - |s_perp|^2 / |s|^2 (1: the effect is aliased with the baseline)
+    aliased_share: float = float("nan")
+    #: the baseline free parameter whose sensitivity is most nearly parallel to the raw
+    #: signature (largest |cosine|), None with no free parameters
+    aliased_with: str | None = None
 
     @property
     def key(self) -> tuple[str, str]:
@@ -71,7 +121,8 @@ class Candidate:
         return {"effect": self.effect, "location": self.location,
                 "params": {k: float(v) for k, v in self.params.items()},
                 "screen_lm": float(self.lm), "screen_dbic": float(self.dbic),
-                "screen_explained": float(self.explained), "sign_ok": bool(self.sign_ok)}
+                "screen_explained": float(self.explained), "sign_ok": bool(self.sign_ok),
+                "aliased_share": float(self.aliased_share), "aliased_with": self.aliased_with}
 
 
 def candidate_list(config: str, only: list[str] | None = None) -> list[tuple[str, str]]:
@@ -106,51 +157,91 @@ def _signature_sets(baseline: ParamSet, pairs):
     return rows
 
 
+@dataclass(frozen=True)
+class _Linearised:
+    """The baseline's residual linearised for the screen: its data rows only."""
+
+    r0: np.ndarray  # the baseline's residual
+    J: np.ndarray  # its sensitivities to the problem's free parameters
+    names: tuple[str, ...]  # those parameters
+    Q: np.ndarray  # orthonormal basis of the column space of J
+    r_perp: np.ndarray  # r0 with what the free parameters can absorb taken out
+    seg: np.ndarray  # segment number of each residual entry
+    n_seg: int
+
+    @classmethod
+    def of(cls, problem: ResidualProblem) -> "_Linearised":
+        z0 = problem.z_init
+        J = problem.jac(z0)
+        r0 = problem.fun(z0)
+        n_data = r0.size - (z0.size if problem.reg > 0 else 0)
+        J, r0 = J[:n_data], r0[:n_data]
+        seg = problem.segment_index()
+        Q, _ = np.linalg.qr(J / np.maximum(np.linalg.norm(J, axis=0), 1e-300))
+        return cls(r0, J, tuple(problem.free), Q, r0 - Q @ (Q.T @ r0), seg,
+                   int(seg.max()) + 1)
+
+    def project_out(self, s: np.ndarray) -> np.ndarray:
+        return s - self.Q @ (self.Q.T @ s)
+
+    def aliasing(self, s_raw: np.ndarray, s_perp: np.ndarray) -> tuple[float, str | None]:
+        """(aliased_share, aliased_with) of a raw signature: the share of its energy the
+        free parameters' sensitivities absorb, and the free parameter whose
+        (column-normalised) sensitivity has the largest |cosine| with it."""
+        raw = float(s_raw @ s_raw)
+        if not raw > 0:
+            return float("nan"), None
+        share = min(max(1.0 - float(s_perp @ s_perp) / raw, 0.0), 1.0)
+        norms = np.linalg.norm(self.J, axis=0)
+        if not self.names or not np.any(norms > 0):
+            return share, None
+        cos = np.abs(self.J.T @ s_raw) / np.where(norms > 0, norms, np.inf) / math.sqrt(raw)
+        return share, self.names[int(np.argmax(cos))]
+
+
 def screen(problem: ResidualProblem, baseline: ParamSet, pairs) -> list[Candidate]:
     """Score every (effect, location) in ``pairs`` against the baseline residual.
 
     ``problem`` is a segmented residual problem whose free parameters are the baseline's
     fitted ones (their sensitivities are projected out of each signature).
     """
-    z0 = problem.z_init
-    J = problem.jac(z0)
-    r0 = problem.fun(z0)
-    n_data = r0.size - (z0.size if problem.reg > 0 else 0)
-    J, r0 = J[:n_data], r0[:n_data]
-    seg = problem.segment_index()
-    n_seg = int(seg.max()) + 1
-    Q, _ = np.linalg.qr(J / np.maximum(np.linalg.norm(J, axis=0), 1e-300))
-    r_perp = r0 - Q @ (Q.T @ r0)
-    rss0 = float(r_perp @ r_perp)
+    lin = _Linearised.of(problem)
     rows = _signature_sets(baseline, pairs)
     sims = problem.residuals_for([p for *_, p in rows]) if rows else []
     best: dict[tuple[str, str], Candidate] = {}
     for (name, loc, combo, _), rs in zip(rows, sims):
-        amp, h, _ = SCREEN[name]
-        s = (rs - r0) / h
-        s = s - Q @ (Q.T @ s)
-        ss = float(s @ s)
-        if not ss > 0 or not np.all(np.isfinite(s)):
+        cand = _candidate(lin, name, loc, combo, rs)
+        if cand is None:
             continue
-        g = float(s @ r_perp)
-        coef = -g / ss  # r(c) ~ r0 + c s is smallest at c = -g/ss
-        # robust Wald statistic: the variance of coef from the per-segment scores of the
-        # residual left once the signature is fitted (batch means over the segments)
-        e_seg = np.bincount(seg, weights=s * (r_perp + coef * s), minlength=n_seg)
-        var = float(e_seg @ e_seg) / ss**2
-        lm = coef * coef / var if var > 0 else 0.0
-        lower = CATALOGUE[name].search[CATALOGUE[name].params.index(amp)][0]
-        sign_ok = coef > lower
-        k = 1 + len(combo)
-        dbic = (lm if sign_ok else 0.0) - k * math.log(max(n_seg, 2))
-        lo, hi = CATALOGUE[name].search[CATALOGUE[name].params.index(amp)]
-        est = min(max(coef, lo if lo > 0 else 0.0), hi)
-        if not sign_ok:
-            est = h
-        cand = Candidate(name, loc, {amp: float(est), **combo}, float(lm), float(dbic),
-                         float(g * g / ss / rss0) if rss0 > 0 else 0.0, bool(sign_ok))
         old = best.get(cand.key)
         if old is None or (cand.dbic, cand.lm) > (old.dbic, old.lm):
             best[cand.key] = cand
     return sorted(best.values(), key=lambda c: (-c.dbic, -c.lm))
 
+
+def _candidate(lin: _Linearised, name: str, loc: str, combo: dict,
+               rs: np.ndarray) -> Candidate | None:
+    """The screen's score of one signature (residual ``rs`` at the signature step), or None
+    when the baseline's parameters absorb it entirely (or it is not finite)."""
+    amp, h, _ = SCREEN[name]
+    s_raw = (rs - lin.r0) / h
+    s = lin.project_out(s_raw)
+    ss = float(s @ s)
+    if not ss > 0 or not np.all(np.isfinite(s)):
+        return None
+    g = float(s @ lin.r_perp)
+    coef = -g / ss  # r(c) ~ r0 + c s is smallest at c = -g/ss
+    # robust Wald statistic: the variance of coef from the per-segment scores of the
+    # residual left once the signature is fitted (batch means over the segments)
+    e_seg = np.bincount(lin.seg, weights=s * (lin.r_perp + coef * s), minlength=lin.n_seg)
+    var = float(e_seg @ e_seg) / ss**2
+    lm = coef * coef / var if var > 0 else 0.0
+    lo, hi = CATALOGUE[name].search[CATALOGUE[name].params.index(amp)]
+    sign_ok = coef > lo
+    dbic = (lm if sign_ok else 0.0) - (1 + len(combo)) * math.log(max(lin.n_seg, 2))
+    est = min(max(coef, lo), hi) if sign_ok else h  # signed parameters keep their sign
+    rss0 = float(lin.r_perp @ lin.r_perp)
+    share, partner = lin.aliasing(s_raw, s)
+    return Candidate(name, loc, {amp: float(est), **combo}, float(lm), float(dbic),
+                     float(g * g / ss / rss0) if rss0 > 0 else 0.0, bool(sign_ok),
+                     share, partner)

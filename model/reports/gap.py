@@ -102,6 +102,58 @@ def _trajectory_figure(res, name, window=(100.0, 140.0)):
     return fig
 
 
+def _pct(x):
+    return None if x is None else 100.0 * x
+
+
+def _fit_section(s) -> str:
+    """Validation fit per channel and each channel's share of the noise-weighted gap."""
+    share = {r["channel"]: r for r in s.get("evidence", [])}
+    rows = [{"channel": ch, "before": s["fit_before"][ch], "after": s["fit_after"][ch],
+             "ceiling": s["fit_ceiling"][ch], "closed": s["closure_per_channel_pct"][ch],
+             "ratio": share.get(ch, {}).get("ratio_to_floor"),
+             "share": _pct(share.get(ch, {}).get("share_of_gap"))} for ch in s["fit_before"]]
+    return ("<h3>Per-channel evidence and validation fit %</h3>"
+            f"<p>Each channel is weighed by its own noise floor: "
+            f"{html.escape(s.get('weighting', ''))}. The evidence is carried by "
+            f"<b>{html.escape(str(s.get('evidence_channel') or 'no channel'))}</b>.</p>"
+            + table_html(rows, [("channel", "channel"), ("ratio", "residual / floor"),
+                                ("share", "share of the gap %"), ("before", "fit: baseline"),
+                                ("after", "fit: with the effect"),
+                                ("ceiling", "fit: noise-limited ceiling"),
+                                ("closed", "this channel's gap closed %")]))
+
+
+def _candidates_section(doc) -> str:
+    crow = [{"effect": c["effect"], "location": c["location"],
+             "params": ", ".join(f"{k}={val:.4g}" for k, val in c["params"].items()),
+             "dbic": c["screen_dbic"], "explained": _pct(c["screen_explained"]),
+             "aliased": _pct(c.get("aliased_share")), "alias": c.get("aliased_with") or "",
+             "score": _pct(c["score"]), "short": _pct(c.get("short_score"))}
+            for c in doc["candidates"]]
+    return ("<h3>Candidates (ranked by the deciding score)</h3>" + table_html(crow, [
+        ("effect", "effect"), ("location", "location"), ("params", "parameters"),
+        ("dbic", "screen dBIC"), ("explained", "screen: % of residual"),
+        ("aliased", "signature the baseline absorbs %"), ("alias", "most like"),
+        ("score", "free run: % of gap closed"),
+        ("short", "short simulations: % of gap closed")]))
+
+
+def _stability_section(where) -> str:
+    st = where.get("stability")
+    if not st:
+        return ""
+    rows = [{"trial": r["trial"], "param": r["param"], "baseline": r["baseline"],
+             "change": r["change_pct"], "p": r["p_value"],
+             "drifts": "drifts" if r["drifts"] else ""} for r in st["rows"]]
+    return ("<h3>Parameter stability within each trial</h3>"
+            f"<p>{html.escape(st['method'])} {html.escape(st['summary'])}</p>"
+            + table_html(rows, [("trial", "trial"), ("param", "parameter"),
+                                ("baseline", "baseline value"),
+                                ("change", "change over the trial %"), ("p", "p-value"),
+                                ("drifts", f"at level {st['level']:.2g}")]))
+
+
 def write_gap_html(path, res) -> Path:
     """Write the gap report of a :class:`model.gap.GapResult`."""
     doc = res.document
@@ -111,23 +163,11 @@ def write_gap_html(path, res) -> Path:
     page = Page("ipwec gap diagnosis")
     page.add(f"<h1>ipwec: sim-to-real gap of the {html.escape(doc['config'])} model</h1>",
              f"<h2>Verdict: {html.escape(verdict)} (confidence {v['confidence']:.2f})</h2>",
+             f"<p>Decided by: {html.escape(v.get('decided_by', 'free-run simulation'))}.</p>",
              f"<p>Where: {html.escape(doc['where'].get('summary', ''))}</p>",
              f"<p>Baseline: {html.escape(doc['baseline']['source'])}. Gap closed on the "
              f"validation trials: {s['closure_pct']:.1f} %.</p>")
-    rows = [{"channel": ch, "before": s["fit_before"][ch], "after": s["fit_after"][ch],
-             "ceiling": s["fit_ceiling"][ch], "closed": s["closure_per_channel_pct"][ch]}
-            for ch in s["fit_before"]]
-    page.add("<h3>Validation fit % per channel</h3>" + table_html(rows, [
-        ("channel", "channel"), ("before", "baseline"), ("after", "with the effect"),
-        ("ceiling", "noise-limited ceiling"), ("closed", "gap closed %")]))
-    crow = [{"effect": c["effect"], "location": c["location"],
-             "params": ", ".join(f"{k}={val:.4g}" for k, val in c["params"].items()),
-             "dbic": c["screen_dbic"], "explained": 100 * c["screen_explained"],
-             "score": None if c["score"] is None else 100 * c["score"]} for c in doc["candidates"]]
-    page.add("<h3>Candidates (ranked)</h3>" + table_html(crow, [
-        ("effect", "effect"), ("location", "location"), ("params", "parameters"),
-        ("dbic", "screen dBIC"), ("explained", "screen: % of residual"),
-        ("score", "validation: % of gap closed")]))
+    page.add(_fit_section(s), _candidates_section(doc), _stability_section(doc["where"]))
     figs = [_spectra_figure(res, vname), _regime_figure(doc["where"]), _candidates_figure(doc),
             _trajectory_figure(res, vname)]
     for fig in figs:

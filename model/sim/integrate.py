@@ -25,14 +25,18 @@ import numpy as np
 from numba import njit, prange
 
 from ..core.dynamics import pto_torque, rhs
-from ..core.layout import NP
+from ..core.layout import NP_CORE
 
 __all__ = ["integrate", "integrate_closed_loop", "integrate_batch"]
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
 def _as_tuple(p):
-    assert p.shape[0] == NP
+    # the compiled core reads the first NP_CORE slots; slots after them (sensor-side
+    # effects) are applied around the integrator. numba caches this constant with the
+    # code and refreshes the cache only when this file changes, so the check is on the
+    # core slots, which never move, not on the vector's full length.
+    assert p.shape[0] >= NP_CORE
     return (
         p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7],
         p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15],

@@ -3,6 +3,15 @@
 Inputs are sampled torques (N m) held over each sample interval; outputs are the measured
 channels in SI. Integration is fixed-step RK4 with ``substeps`` steps per sample interval
 (SPEC section 5); the compiled core lives in :mod:`model.sim.integrate`.
+
+Effects that act on the data rather than the rig (SPEC section 10's sensor-side entries,
+``nonlinear`` variant only, as input delays) are applied here, around the integrator:
+- ``input_gain`` (g): the input column reads (1 + g) x the applied torque, so the model is
+  driven by column / (1 + g) (after any input delay);
+- ``angle_offset`` (theta_0): the joint's angle column reads the true angle + theta_0, so a
+  given x0 (measured layout: measured coordinates, e.g. a trial's first sample) has theta_0
+  subtracted before integration and the output angles have it added. x0 = None starts from
+  the model's own equilibrium, which is in true coordinates already.
 """
 
 from __future__ import annotations
@@ -19,14 +28,17 @@ from ..core.errors import ConfigError, SimulationDiverged, TrialError
 from .integrate import integrate, integrate_batch, integrate_closed_loop
 from ..core.params import ParamSet
 
-__all__ = ["SimulationResult", "PTOLaw", "simulate", "simulate_batch", "stability_step", "delayed_input"]
+__all__ = ["SimulationResult", "PTOLaw", "simulate", "simulate_batch", "stability_step",
+           "delayed_input", "sensor_offsets", "sensor_gains"]
 
 
 @dataclass(frozen=True)
 class SimulationResult:
     """Trajectories of one run; all arrays have the length of ``t`` (SI units).
 
-    Channels a configuration does not have are identically zero.
+    Channels a configuration does not have are identically zero. ``x0`` is the start in
+    measured layout, as given (or the equilibrium, seen through any angle offsets), so it
+    equals the first row of :attr:`outputs`.
     """
 
     config: str
@@ -103,6 +115,41 @@ def delayed_input(u: np.ndarray, d: float, dt: float) -> np.ndarray:
     return np.ascontiguousarray((1.0 - f) * a + f * b)
 
 
+def sensor_gains(vec: np.ndarray, variant: str) -> tuple[float, float]:
+    """(g_swing, g_gen): the input gains of a parameter vector (0 in the linear variant)."""
+    if variant != "nonlinear":
+        return 0.0, 0.0
+    return float(vec[L.G_SW]), float(vec[L.G_GEN])
+
+
+def sensor_offsets(config: str, vec: np.ndarray, variant: str) -> np.ndarray:
+    """The angle offsets theta_0 as a measured-layout row (rad): what the columns read minus
+    the true state. Zero in the linear variant and for joints ``config`` does not have."""
+    off = np.zeros(4)
+    if variant == "nonlinear":
+        chans = MEASURED[config]
+        if "theta_swing" in chans:
+            off[0] = vec[L.TH0_SW]
+        if "theta_rel" in chans:
+            off[1] = vec[L.TH0_PD]
+    return off
+
+
+def _model_inputs(u_sw, u_gen, vec, dt, variant):
+    """The torques the model is driven by: the columns delayed, then divided by 1 + g
+    (nonlinear variant only; the linear one takes the columns as they are)."""
+    if variant != "nonlinear":
+        return u_sw, u_gen
+    g_sw, g_gen = sensor_gains(vec, variant)
+    u_sw = delayed_input(u_sw, vec[L.D_SW], dt)
+    u_gen = delayed_input(u_gen, vec[L.D_GEN], dt)
+    if g_sw != 0:
+        u_sw = np.ascontiguousarray(u_sw / (1.0 + g_sw))
+    if g_gen != 0:
+        u_gen = np.ascontiguousarray(u_gen / (1.0 + g_gen))
+    return u_sw, u_gen
+
+
 def stability_step(config: str, params: ParamSet) -> float:
     """Largest RK4 step (s) that keeps the regularised Coulomb term stable.
 
@@ -144,28 +191,25 @@ def simulate(config: str, params: ParamSet, *, tau_swing=None, tau_gen=None, dt:
 
     ``x0``: None (the variant's zero-input equilibrium), 4 values in measured layout
     (theta_swing, theta_rel, omega_swing, omega_rel; rad, rad/s), the configuration's own
-    channels, or a dict by channel name. Absent inputs are zero; ``n`` sets the length when
-    no input is given. ``pto``: a :class:`PTOLaw` evaluated at every RK stage (the closed
-    loop of :func:`model.sim.integrate.integrate_closed_loop`). Raises
+    channels, or a dict by channel name; a given x0 is in measured coordinates (what the
+    columns read: any ``angle_offset`` is taken off it). Absent inputs are zero; ``n`` sets
+    the length when no input is given. ``pto``: a :class:`PTOLaw` evaluated at every RK
+    stage (the closed loop of :func:`model.sim.integrate.integrate_closed_loop`). Raises
     :class:`SimulationDiverged` on a non-finite state, :class:`ConfigError`,
     :class:`ParameterError` or :class:`TrialError` on bad arguments.
     """
     n, u_sw, u_gen = _check_run(config, params, variant, dt, substeps, n, tau_swing, tau_gen)
-    h = dt / substeps
-    h_max = stability_step(config, params)
-    if variant == "nonlinear" and h > h_max:
-        warnings.warn(
-            f"step {h:g} s exceeds the Coulomb-term stability limit {h_max:.3g} s; "
-            f"use substeps >= {int(np.ceil(dt / h_max))}", RuntimeWarning, stacklevel=2)
-    x0m = _resolve_x0(config, params, variant, x0)
-    xg = np.ascontiguousarray(to_global(config, x0m))
-    kind, knots, coefs = params.spring.compiled()
+    _warn_step(config, params, variant, dt / substeps, dt)
     vec = params.vector()
+    off = sensor_offsets(config, vec, variant)
+    x0m = _resolve_x0(config, params, variant, x0)
+    # the equilibrium is in true coordinates; a given x0 is what the encoders read
+    x_true, x_read = (x0m, x0m + off) if x0 is None else (x0m - off, x0m)
+    xg = np.ascontiguousarray(to_global(config, x_true))
+    kind, knots, coefs = params.spring.compiled()
     if pto is not None:
         vec[L.PTO_C], vec[L.PTO_K], vec[L.PTO_TH] = pto.damping, pto.stiffness, pto.theta_rel_eq
-    if variant == "nonlinear":
-        u_sw = delayed_input(u_sw, vec[L.D_SW], dt)
-        u_gen = delayed_input(u_gen, vec[L.D_GEN], dt)
+    u_sw, u_gen = _model_inputs(u_sw, u_gen, vec, dt, variant)
     out = np.empty((n, 4))
     run = integrate if pto is None else integrate_closed_loop
     status = run(config_code(config), variant_code(variant), vec, kind,
@@ -177,8 +221,19 @@ def simulate(config: str, params: ParamSet, *, tau_swing=None, tau_gen=None, dt:
             f"at t = {t[status]:.4g} s (sample {status}): the state became non-finite; check "
             f"parameters, input scale, or use more substeps", t=float(t[status]),
             index=int(status))
+    if off.any():
+        out += off  # what the encoders read
     return SimulationResult(config, variant, t, out[:, 0], out[:, 1], out[:, 2], out[:, 3],
-                            x0m, float(dt), int(substeps), {} if pto is None else pto.info())
+                            x_read, float(dt), int(substeps), {} if pto is None else pto.info())
+
+
+def _warn_step(config: str, params: ParamSet, variant: str, h: float, dt: float) -> None:
+    """Warn when the RK4 step ``h`` exceeds the Coulomb-term stability limit (nonlinear)."""
+    h_max = stability_step(config, params)
+    if variant == "nonlinear" and h > h_max:
+        warnings.warn(
+            f"step {h:g} s exceeds the Coulomb-term stability limit {h_max:.3g} s; "
+            f"use substeps >= {int(np.ceil(dt / h_max))}", RuntimeWarning, stacklevel=3)
 
 
 def _check_run(config, params, variant, dt, substeps, n, tau_swing, tau_gen):
@@ -217,9 +272,10 @@ def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: flo
     ``params``: one ParamSet or a sequence of m. ``tau_swing``/``tau_gen``: (r, n) arrays
     of r input sets (or (n,) for one). ``input_index``: length-m row of input set per run
     (default: run i uses set i, or set 0 when r == 1). ``x0``: None (equilibrium of each
-    run's parameters) or an (m, 4) measured-layout array. Returns ``(outputs, status)``:
-    outputs (m, n, 4) in OUTPUTS order and status (m,) with -1 for a finite run, else the
-    first non-finite sample (that run's rows are NaN from there).
+    run's parameters) or an (m, 4) measured-layout array (measured coordinates, as in
+    :func:`simulate`; each run's angle offsets and input gains are its own). Returns
+    ``(outputs, status)``: outputs (m, n, 4) in OUTPUTS order and status (m,) with -1 for a
+    finite run, else the first non-finite sample (that run's rows are NaN from there).
     """
     check_config(config)
     check_variant(variant)
@@ -227,30 +283,47 @@ def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: flo
     U_sw, U_gen, r, n = _batch_inputs(tau_swing, tau_gen, n)
     plist, m, idx = _batch_runs(plist, r, input_index)
     P = np.ascontiguousarray(np.stack([ps.vector() for ps in plist]))
-    delays = P[:, [L.D_SW, L.D_GEN]]
-    if variant == "nonlinear" and np.any(delays != 0):  # each run gets its own shifted inputs
-        U_sw = np.stack([delayed_input(U_sw[j], d, dt) for j, d in zip(idx, delays[:, 0])])
-        U_gen = np.stack([delayed_input(U_gen[j], d, dt) for j, d in zip(idx, delays[:, 1])])
-        idx = np.arange(m)
-    if x0 is None:
-        X0m = np.stack([equilibrium(config, ps, variant) for ps in plist])
-    else:
-        X0m = np.asarray(x0, dtype=float)
-        if X0m.shape == (4,):
-            X0m = np.tile(X0m, (m, 1))
-        if X0m.shape != (m, 4):
-            raise ConfigError(f"x0 must be (m, 4) = ({m}, 4), got {X0m.shape}")
-    X0 = np.ascontiguousarray(to_global(config, X0m))
+    U_sw, U_gen, idx = _batch_model_inputs(U_sw, U_gen, P, idx, dt, variant)
+    off = np.stack([sensor_offsets(config, row, variant) for row in P])
+    X0 = np.ascontiguousarray(to_global(config, _batch_x0(config, plist, variant, x0, off)))
     kind, knots, coefs = plist[0].spring.compiled()
     out = np.empty((m, n, 4))
     status = np.empty(m, dtype=np.int64)
     integrate_batch(config_code(config), variant_code(variant), P, kind, knots, coefs, U_sw,
                     U_gen, np.ascontiguousarray(idx), float(dt), int(substeps), X0, out, status)
+    if off.any():
+        out += off[:, None, :]  # what the encoders read
     if raise_on_diverge and (status >= 0).any():
         i = int(np.argmax(status >= 0))
         raise SimulationDiverged(f"run {i} of the batch diverged at sample {status[i]}",
                                  t=float(status[i] * dt), index=int(status[i]))
     return out, status
+
+
+def _batch_x0(config: str, plist: list, variant: str, x0, off: np.ndarray) -> np.ndarray:
+    """simulate_batch's start states (m, 4), measured layout in true coordinates: each run's
+    equilibrium (x0 None), or the given measured x0 with each run's angle offsets off."""
+    m = len(plist)
+    if x0 is None:
+        return np.stack([equilibrium(config, ps, variant) for ps in plist])
+    X0m = np.asarray(x0, dtype=float)
+    if X0m.shape == (4,):
+        X0m = np.tile(X0m, (m, 1))
+    if X0m.shape != (m, 4):
+        raise ConfigError(f"x0 must be (m, 4) = ({m}, 4), got {X0m.shape}")
+    return X0m - off
+
+
+def _batch_model_inputs(U_sw, U_gen, P, idx, dt, variant):
+    """simulate_batch's input rows as the model sees them, with the input row per run: the
+    shared rows when no run has an input delay or gain, else one row per run (each run's
+    own delay and gain, nonlinear variant only)."""
+    sens = P[:, [L.D_SW, L.D_GEN, L.G_SW, L.G_GEN]]
+    if variant != "nonlinear" or not np.any(sens != 0):
+        return U_sw, U_gen, idx
+    rows = [_model_inputs(U_sw[j], U_gen[j], p, dt, variant) for j, p in zip(idx, P)]
+    return (np.ascontiguousarray(np.stack([a for a, _ in rows])),
+            np.ascontiguousarray(np.stack([b for _, b in rows])), np.arange(len(rows)))
 
 
 def _batch_params(config: str, params) -> list:

@@ -1,0 +1,98 @@
+"""A prediction score that stays meaningful when free-run simulation is sensitive.
+
+The paper scores a model by the fit of a free-run simulation of each validation trial. A
+lightly damped mode (the swing's) or a motion that can settle on either side of a dead zone
+(a wide backlash) makes free-run output error hang on small errors of the start or of the
+effect's shape: a model that is right can score worse than one that is wrong. The score
+here is the one identification's segmented stage minimises: each validation trial cut into
+``SEGMENT_S`` segments, each simulated from the measured state at its start, and the
+residual energy per channel against that residual's own noise floor.
+
+The floor of a short simulation is not the free-run one: what a right model leaves is the
+sensor noise of each sample plus its response to the noise of the measured start state and
+of the measured torques over one segment. :class:`ShortSims` simulates that response with
+``DRAWS`` draws of white noise at each column's own level (read off the column above 50 Hz,
+as :func:`model.gap.floor.white_level` does), so each channel is weighed by its own noise
+here too (:func:`model.gap.verdict.weighted`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.configs import MEASURED, OUTPUTS
+from ..identification.residuals import ResidualProblem
+from ..sim.simulate import simulate_batch
+from .floor import white_level
+
+__all__ = ["ShortSims", "SEGMENT_S", "DRAWS"]
+
+SEGMENT_S = 10.0  # s, as identification's segments
+DECIMATE = 10  # every k-th sample of a segment enters the score
+DRAWS = 4  # noise draws of the floor
+
+
+class ShortSims:
+    """Short simulations from measured states over the validation trials of one case."""
+
+    def __init__(self, config: str, trials: list, baseline, *, seed: int = 0):
+        self.config = config
+        self.channels = [c for c in MEASURED[config] if any(t.has(c) for t in trials)]
+        self.problem = ResidualProblem(config, baseline, [], list(trials),
+                                       {c: 1.0 for c in MEASURED[config]},
+                                       segment_s=SEGMENT_S, decimate=DECIMATE)
+        self._chan = np.concatenate([np.full(y.size, ch, dtype=object)
+                                     for g in self.problem.groups for ch, y in g["ys"]])
+        self._signal = self._signal_energy()
+        self._floor = self._floor_energy(baseline, np.random.default_rng(seed))
+
+    def _signal_energy(self) -> dict:
+        out = {c: 0.0 for c in self.channels}
+        for g in self.problem.groups:
+            for ch, y in g["ys"]:
+                out[ch] += float(((y - y.mean()) ** 2).sum())
+        return out
+
+    def _levels(self, trial) -> dict:
+        """White noise sigma of every column of ``trial`` (outputs and inputs)."""
+        return {c: float(np.sqrt(white_level(trial.get(c), trial.dt) / (2.0 * trial.dt)))
+                for c in (*OUTPUTS, "tau_swing", "tau_gen") if trial.has(c)}
+
+    def _floor_energy(self, params, rng) -> dict:
+        """Per channel: the expected residual energy of a right model (see the module)."""
+        out = {c: 0.0 for c in self.channels}
+        for g in self.problem.groups:
+            tr = self.problem.trials[g["trial"]]
+            sd = self._levels(tr)
+            clean = self._run(tr, params, g["X0"], g["U_sw"], g["U_gen"])
+            resp = {ch: 0.0 for ch, _ in g["ys"]}
+            for _ in range(DRAWS):
+                X0 = g["X0"] + np.column_stack([rng.normal(0.0, sd.get(c, 0.0), len(g["X0"]))
+                                                for c in OUTPUTS])
+                noisy = self._run(tr, params, X0,
+                                  g["U_sw"] + rng.normal(0.0, sd.get("tau_swing", 0.0),
+                                                         g["U_sw"].shape),
+                                  g["U_gen"] + rng.normal(0.0, sd.get("tau_gen", 0.0),
+                                                          g["U_gen"].shape))
+                for ch in resp:
+                    d = noisy[:, :, OUTPUTS.index(ch)] - clean[:, :, OUTPUTS.index(ch)]
+                    d = d[np.all(np.isfinite(d), axis=1)]
+                    if d.size:
+                        resp[ch] += float((d ** 2).sum()) * len(g["X0"]) / d.shape[0] / DRAWS
+            for ch, y in g["ys"]:
+                out[ch] += resp[ch] + sd.get(ch, 0.0) ** 2 * y.size
+        return out
+
+    def _run(self, trial, params, X0, U_sw, U_gen):
+        sims, _ = simulate_batch(self.config, params, dt=trial.dt, x0=X0, tau_swing=U_sw,
+                                 tau_gen=U_gen)
+        return sims[:, ::DECIMATE]
+
+    def energies(self, psets) -> list[dict]:
+        """Per parameter set: channel -> (residual, floor, signal) energy, the layout of
+        :func:`model.gap.verdict.energies`."""
+        out = []
+        for r in self.problem.residuals_for(list(psets)):
+            e = {c: float((r[self._chan == c] ** 2).sum()) for c in self.channels}
+            out.append({c: (e[c], self._floor[c], self._signal[c]) for c in self.channels})
+        return out

@@ -1,0 +1,73 @@
+"""The four ways the gap diagnosis failed on data it was not made with (issue 19).
+
+Each case is emulated with a sensor unlike the default bench's (its own noise levels per
+channel), 300 s trials and the paper's excitations, and diagnosed from scratch (baseline
+identified on the training trials). The seeds (9190001...) were fixed before the diagnosis
+was ever run on them and were not changed after.
+"""
+
+import pytest
+
+import model
+from model.core.effects import Effect
+from model.data.bench import SensorModel, bench_trials
+from model.gap.diagnosis import diagnose
+
+pytestmark = pytest.mark.slow
+
+DURATION = 300.0
+
+
+def _diagnose(config, effects, seed, sensor):
+    truth = model.default_params(config).replace(effects=effects)
+    trials = bench_trials(config, truth, seed=seed, duration=DURATION, sensor=sensor)
+    train = [trials[k] for k in ("train_1", "train_2", "train_3")]
+    return diagnose(config, train, [trials["validation"]], seed=seed).document
+
+
+def _found(doc):
+    return [(e["effect"], e["location"]) for e in doc["verdict"]["effects"]]
+
+
+def test_drag_in_the_angles_is_not_hidden_by_noisy_velocities():
+    """System, quadratic drag on the pendulum joint, velocity channels four times noisier
+    than the bench's: the angle channels carry the evidence and the verdict names it."""
+    sensor = SensorModel().scaled(omega_swing=4.0, omega_rel=4.0)
+    doc = _diagnose("system", [Effect("quadratic_drag", "pendulum", {"c_q": 0.12})],
+                    9190001, sensor)
+    assert _found(doc)[:1] == [("quadratic_drag", "pendulum")], doc["verdict"]
+    assert doc["shrink"]["evidence_channel"] in ("theta_swing", "theta_rel")
+    assert doc["shrink"]["closure_pct"] > 80
+
+
+def test_a_wide_backlash_is_found_and_sized():
+    """A backlash at the top of the realistic range, the pendulum resting on either side of
+    the dead zone: found, and its width re-identified near the truth."""
+    doc = _diagnose("pendulum", [Effect("backlash", "pendulum", {"delta": 0.03})], 9190002,
+                    SensorModel().scaled(omega_rel=2.0, tau_gen=0.5))
+    assert _found(doc)[:1] == [("backlash", "pendulum")], doc["verdict"]
+    delta = doc["verdict"]["effects"][0]["params"]["delta"]
+    assert delta == pytest.approx(0.03, rel=0.25)
+
+
+def test_stribeck_on_the_swing_closes_most_of_the_gap():
+    """Stribeck friction on the swing: named, and most of the gap closed on the score that
+    decided (the report says which)."""
+    mu = model.default_params("swing")["mu_1"]
+    doc = _diagnose("swing", [Effect("stribeck_friction", "swing",
+                                     {"d_mu": 1.2 * mu, "v_s": 0.05})], 9190003,
+                    SensorModel().scaled(omega_swing=0.5, tau_swing=2.0))
+    assert _found(doc)[:1] == [("stribeck_friction", "swing")], doc["verdict"]
+    lead = doc["candidates"][0]
+    decided = doc["verdict"]["decided_by"]
+    score = lead["score"] if decided.startswith("free-run") else lead["short_score"]
+    assert score > 0.8, (decided, lead["score"], lead["short_score"])
+
+
+def test_a_torque_calibration_error_is_a_sensor_effect_not_a_spring():
+    """A 6 % calibration error of the generator-torque transducer: named input_gain at
+    tau_gen with about the right gain, not a stiffer spring."""
+    doc = _diagnose("pendulum", [Effect("input_gain", "tau_gen", {"g": 0.06})], 9190004,
+                    SensorModel().scaled(theta_rel=2.0, omega_rel=0.5))
+    assert _found(doc)[:1] == [("input_gain", "tau_gen")], doc["verdict"]
+    assert doc["verdict"]["effects"][0]["params"]["g"] == pytest.approx(0.06, abs=0.02)

@@ -1,0 +1,129 @@
+"""Sensor-side effects in the simulator (SPEC section 10): input gains divide the input
+columns, angle offsets shift the output angles and a given (measured) x0."""
+
+import numpy as np
+import pytest
+
+import model
+from model import default_params, equilibrium, simulate
+from model.core.configs import MEASURED, OUTPUTS
+from model.core.effects import Effect
+from model.sim.simulate import simulate_batch
+
+DT = 1e-3
+
+
+def _inputs(config, seconds=8.0):
+    _, u = model.pink_multisine(rms=1.0, seed=5, period=seconds, periods=1.0)
+    return {"swing": {"tau_swing": 2 * u}, "pendulum": {"tau_gen": 0.4 * u},
+            "system": {"tau_swing": 2 * u, "tau_gen": 0.2 * u[::-1].copy()}}[config]
+
+
+def _sensor_sets(config):
+    """Runs with different gains and offsets (and one without), for one batch."""
+    p = default_params(config)
+    gain = "tau_gen" if config == "pendulum" else "tau_swing"
+    joint = "pendulum" if config == "pendulum" else "swing"
+    sets = [p,
+            p.replace(effects=[Effect("input_gain", gain, {"g": 0.05})]),
+            p.replace(effects=[Effect("angle_offset", joint, {"theta_0": 0.01})]),
+            p.replace(effects=[Effect("input_gain", gain, {"g": -0.03}),
+                               Effect("angle_offset", joint, {"theta_0": -0.02}),
+                               Effect("input_delay", gain, {"d": 0.0025})])]
+    if config == "system":
+        sets.append(p.replace(effects=[Effect("input_gain", "tau_gen", {"g": 0.08}),
+                                       Effect("angle_offset", "pendulum", {"theta_0": 0.015}),
+                                       Effect("angle_offset", "swing", {"theta_0": 0.005})]))
+    return sets
+
+
+def test_input_gain_drives_the_model_with_column_over_one_plus_g():
+    p = default_params("pendulum")
+    u = _inputs("pendulum")["tau_gen"]
+    pe = p.replace(effects=[Effect("input_gain", "tau_gen", {"g": 0.06})])
+    a = simulate("pendulum", pe, tau_gen=u, dt=DT)
+    b = simulate("pendulum", p, tau_gen=u / 1.06, dt=DT)
+    np.testing.assert_allclose(a.outputs, b.outputs, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("config, joint, col", [("swing", "swing", 0),
+                                                ("pendulum", "pendulum", 1),
+                                                ("system", "pendulum", 1),
+                                                ("system", "swing", 0)])
+def test_angle_offset_shifts_the_outputs_and_a_given_x0(config, joint, col):
+    p = default_params(config)
+    th0 = 0.013
+    pe = p.replace(effects=[Effect("angle_offset", joint, {"theta_0": th0})])
+    u = _inputs(config)
+    shift = np.zeros(4)
+    shift[col] = th0
+    # x0 None: the model's own rest state (true coordinates), seen through the encoder
+    a, b = simulate(config, pe, dt=DT, **u), simulate(config, p, dt=DT, **u)
+    np.testing.assert_allclose(a.outputs, b.outputs + shift, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(a.x0, equilibrium(config, p) + shift, rtol=0, atol=1e-15)
+    # a given x0 is what the encoders read: the true start is x0 - theta_0
+    kick = np.array([0.02, 0.05, 0.0, 0.1])
+    x0 = equilibrium(config, p) + [k if ch in MEASURED[config] else 0.0
+                                   for k, ch in zip(kick, OUTPUTS)]
+    a = simulate(config, pe, dt=DT, x0=x0, **u)
+    b = simulate(config, p, dt=DT, x0=x0 - shift, **u)
+    np.testing.assert_allclose(a.outputs, b.outputs + shift, rtol=0, atol=1e-13)
+    assert np.array_equal(a.x0, x0)  # the result keeps x0 as given
+    np.testing.assert_allclose(a.outputs[0], x0, rtol=0, atol=1e-15)
+    # the velocities are not offset
+    np.testing.assert_array_equal(a.outputs[:, 2:], b.outputs[:, 2:])
+
+
+@pytest.mark.parametrize("config", model.CONFIGS)
+def test_batch_agrees_with_single_runs(config):
+    sets = _sensor_sets(config)
+    u = _inputs(config)
+    eq = equilibrium(config, sets[0])
+    X0 = np.stack([eq + np.array([0.01 * i, 0.02 * i, 0.0, -0.05 * i])
+                   for i in range(len(sets))])
+    out, status = simulate_batch(config, sets, dt=DT, x0=X0, **u)
+    assert (status == -1).all()
+    out0, _ = simulate_batch(config, sets, dt=DT, **u)
+    for i, ps in enumerate(sets):
+        one = simulate(config, ps, dt=DT, x0=X0[i], **u).outputs
+        np.testing.assert_allclose(out[i], one, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out0[i], simulate(config, ps, dt=DT, **u).outputs,
+                                   rtol=0, atol=1e-12)
+    # the runs really differ: each has its own gain and offset
+    assert min(np.max(np.abs(out0[i] - out0[0])) for i in range(1, len(sets))) > 1e-4
+
+
+def test_batch_with_shared_input_rows_and_an_input_index():
+    sets = _sensor_sets("pendulum")
+    u = _inputs("pendulum")["tau_gen"]
+    U = np.stack([u, 0.5 * u])
+    out, _ = simulate_batch("pendulum", sets, tau_gen=U, dt=DT, input_index=[1, 0, 1, 0])
+    for i, (ps, j) in enumerate(zip(sets, [1, 0, 1, 0])):
+        np.testing.assert_allclose(out[i], simulate("pendulum", ps, tau_gen=U[j], dt=DT).outputs,
+                                   rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("config", model.CONFIGS)
+def test_linear_variant_ignores_sensor_effects(config):
+    sets = _sensor_sets(config)
+    u = _inputs(config)
+    x0 = equilibrium(config, sets[0], "linear") + np.array([0.01, 0.02, 0.0, 0.0])
+    ref = simulate(config, sets[0], dt=DT, x0=x0, variant="linear", **u).outputs
+    for ps in sets[1:]:
+        r = simulate(config, ps, dt=DT, x0=x0, variant="linear", **u)
+        np.testing.assert_array_equal(r.outputs, ref)
+    out, _ = simulate_batch(config, sets, dt=DT, x0=np.tile(x0, (len(sets), 1)),
+                            variant="linear", **u)
+    for o in out:
+        np.testing.assert_allclose(o, ref, rtol=0, atol=1e-12)
+
+
+def test_runs_without_sensor_effects_are_unchanged_bitwise():
+    # an effect-free run takes exactly the path it took before the sensor effects existed
+    p = default_params("system")
+    u = _inputs("system")
+    a = simulate("system", p, dt=DT, **u)
+    x0 = equilibrium("system", p)
+    b = simulate("system", p, dt=DT, x0=x0, **u)
+    np.testing.assert_array_equal(a.outputs, b.outputs)
+    assert np.array_equal(b.x0, x0)
