@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import json
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
-from ..core.errors import IpwecError
+from ..core.errors import ConfigError, IpwecError
 from .common import (add_config_arg, add_scheduler_arg, executor_from_args, load_params,
                      progress_printer, read_trials)
 
@@ -56,18 +57,109 @@ def _cmd_gap(args) -> int:
 def _cmd_gap_benchmark(args) -> int:
     from ..gap.benchmark import format_benchmark, run_benchmark
 
-    if args.cases < 1:
+    if args.matrix and args.detection:
+        raise IpwecError("--matrix and --detection are separate runs; give one of them")
+    if args.workers < 1:
+        raise IpwecError(f"--workers must be at least 1, got {args.workers}")
+    if args.reps is not None and not args.detection:
+        raise IpwecError("--reps is an option of --detection")
+    if args.json and not args.matrix:
+        raise IpwecError("--json is an option of --matrix")
+    if args.save_limits and not args.detection:
+        raise IpwecError("--save-limits is an option of --detection")
+    if args.workers != 1 and not (args.matrix or args.detection):
+        raise IpwecError("--workers is an option of --matrix and --detection")
+    if args.matrix:
+        return _matrix(args)
+    if args.detection:
+        return _detection(args)
+    cases = 40 if args.cases is None else args.cases
+    if cases < 1:
         raise IpwecError("--cases must be at least 1")
     configs = [args.config] if args.config else ["pendulum", "system", "swing"]
     results = []
     for cfg in configs:
-        print(f"gap-benchmark {cfg}: {args.cases} hidden cases, seed {args.seed}", flush=True)
-        res = run_benchmark(cfg, args.cases, args.seed, duration=args.duration,
+        print(f"gap-benchmark {cfg}: {cases} hidden cases, seed {args.seed}", flush=True)
+        res = run_benchmark(cfg, cases, args.seed, duration=args.duration,
                             progress=lambda line: print("  " + line, flush=True))
         print(format_benchmark(res), flush=True)
         results.append(res)
     if args.out:
         Path(args.out).write_text(json.dumps(results, indent=1) + "\n")
+    return 0
+
+
+def _check_out(path: str | None) -> None:
+    if path and not Path(path).resolve().parent.is_dir():
+        raise IpwecError(f"--out: folder {Path(path).parent} does not exist")
+
+
+@contextmanager
+def _out_named():
+    """A resumed --out file of another design is refused as an --out error."""
+    try:
+        yield
+    except ConfigError as exc:
+        if "another design" in str(exc):
+            raise IpwecError(f"--out: {exc}") from None
+        raise
+
+
+def _detection_line(r) -> None:
+    print(f"  {r['effect']}@{r['location']} x{r['factor']:g} rep {r['rep']}: "
+          f"{'found' if r['found'] else 'missed'} ({'+'.join(r['verdict'])}, "
+          f"{r['elapsed_s']:.1f} s)" + (f" error: {r['error']}" if r.get("error") else ""),
+          file=sys.stderr, flush=True)
+
+
+def _matrix(args) -> int:
+    from ..gap.matrix import format_matrix, run_matrix
+
+    cases = 60 if args.cases is None else args.cases
+    if cases < 1:
+        raise IpwecError(f"--cases must be at least 1, got {cases}")
+    for opt, val in (("--config", args.config), ("--duration", args.duration)):
+        if val is not None:
+            raise IpwecError(f"{opt} is not an option of --matrix (the matrix varies it)")
+    _check_out(args.out)
+    print(f"gap matrix: {cases} cases, seed {args.seed}, {args.workers} worker(s)"
+          + (f", rows -> {args.out} (resumes)" if args.out else ""), file=sys.stderr,
+          flush=True)
+
+    def show(r):
+        print(f"  case {r['case']:4d} {r['config']:8s} {r['effect']:28s} -> "
+              f"{'+'.join(r['verdict']):28s} {r['elapsed_s']:6.1f} s"
+              + (f"  error: {r['error']}" if r.get("error") else ""), file=sys.stderr,
+              flush=True)
+
+    with _out_named():
+        res = run_matrix(cases, args.seed, workers=args.workers, progress=show, out=args.out)
+    print(json.dumps(res["summary"], indent=1) if args.json else format_matrix(res["summary"]))
+    return 0
+
+
+def _detection(args) -> int:
+    from ..gap.detection import detection_power, format_detection, save_limits
+
+    if args.cases is not None or args.duration is not None:
+        raise IpwecError("--cases and --duration are not options of --detection (it runs "
+                         "--reps cases per ladder level at the paper's protocol)")
+    reps = 10 if args.reps is None else args.reps
+    if reps < 1:
+        raise IpwecError(f"--reps must be at least 1, got {reps}")
+    _check_out(args.out)
+    configs = [args.config] if args.config else ["pendulum", "system", "swing"]
+    for cfg in configs:
+        out = args.out if len(configs) == 1 or not args.out else \
+            str(Path(args.out).with_suffix("")) + f".{cfg}.jsonl"
+        print(f"detection power {cfg}: {reps} case(s) per level, {args.workers} worker(s)"
+              + (f", rows -> {out} (resumes)" if out else ""), file=sys.stderr, flush=True)
+        with _out_named():
+            res = detection_power(cfg, reps=reps, seed=args.seed, workers=args.workers, out=out,
+                                  progress=_detection_line)
+        print(format_detection(res), flush=True)
+        if args.save_limits:
+            print(f"limits -> {save_limits(res)}", file=sys.stderr)
     return 0
 
 
@@ -90,10 +182,28 @@ def add_gap_commands(sub) -> None:
     add_scheduler_arg(g)
     g.set_defaults(func=_cmd_gap)
 
-    b = sub.add_parser("gap-benchmark", help="blinded self-check of the gap diagnosis")
-    b.add_argument("--cases", type=int, default=40)
+    b = sub.add_parser(
+        "gap-benchmark", help="blinded self-check of the gap diagnosis",
+        description="Hidden cases from the bench emulator, diagnosed blind. Default: the "
+        "paper's protocol per configuration. --matrix: a stratified design over "
+        "configuration, sensor noise, trial length, excitation, level, sample rate and "
+        "effect magnitude. --detection: the smallest magnitude of each effect found 9 "
+        "times in 10. --out of --matrix/--detection is a JSON-lines file that a rerun "
+        "with the same options resumes.")
+    b.add_argument("--cases", type=int, help="hidden cases (default 40; --matrix: 60)")
     b.add_argument("--seed", type=int, default=1)
     add_config_arg(b, required=False, help="default: pendulum, system, swing")
     b.add_argument("--duration", type=float, help="shorter trials for a quick look, s")
-    b.add_argument("--out", help="write every case and the summary as JSON")
+    b.add_argument("--out", help="write every case and the summary as JSON (--matrix, "
+                   "--detection: one JSON line per finished case; resumes)")
+    b.add_argument("--matrix", action="store_true", help="run the stratified matrix")
+    b.add_argument("--detection", action="store_true",
+                   help="measure the detection limit of every effect")
+    b.add_argument("--reps", type=int, help="--detection: cases per ladder level (default 10)")
+    b.add_argument("--workers", type=int, default=1,
+                   help="--matrix/--detection: worker processes, whole cases each")
+    b.add_argument("--json", action="store_true", help="--matrix: print the summary as JSON")
+    b.add_argument("--save-limits", action="store_true",
+                   help="--detection: merge the limits into benchmarks/detection_limits.json, "
+                   "which --matrix reads")
     b.set_defaults(func=_cmd_gap_benchmark)

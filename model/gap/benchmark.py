@@ -5,25 +5,45 @@ times U(0.92, 1.08), inside its bounds), then no effect, one effect or two effec
 catalogue at a random location with a realistic magnitude (:data:`MAGNITUDES`), emulates the
 protocol's trials, and runs :func:`model.gap.diagnose` on them without telling it anything.
 The case mix is one no-effect case in four, one two-effect case in eight, the rest single.
+
+:func:`run_jobs` runs independent cases (whole cases per worker process), appending each
+finished row to a JSON-lines file so that a long run survives interruption and resumes;
+the matrix and the detection ladder use it.
+
+:func:`draw_case` draws from the rig-side entries of :data:`MAGNITUDES` by default (the
+pool the recorded benchmarks used: the same seed gives the same case); ``pool`` widens it
+to the sensor-side entries (:data:`ALL_KEYS`), ``effect`` fixes the effect, ``magnitude``
+multiplies every size parameter (not the shape parameters, :data:`SHAPE_PARAMS`) and
+``spread=False`` puts the size parameters at the lower end of their range (times
+``magnitude``) instead of drawing them inside it, for the matrix and the detection ladder
+(:mod:`model.gap.matrix`, :mod:`model.gap.detection`). Every signed catalogue parameter
+(``positive`` entry None) gets a random sign.
 """
 
 from __future__ import annotations
 
+import json
+import multiprocessing
 import time
 from collections import Counter
-from typing import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Callable, Sequence
 
 import numpy as np
 
 from ..data.bench import bench_trials
 from ..core.effects import CATALOGUE, Effect, locations_in
+from ..core.errors import ConfigError
 from .diagnosis import diagnose
 from ..core.params import default_params, param_specs
 
-__all__ = ["MAGNITUDES", "draw_case", "run_benchmark", "format_benchmark"]
+__all__ = ["MAGNITUDES", "RIG_KEYS", "ALL_KEYS", "SHAPE_PARAMS", "draw_case", "size_range",
+           "run_benchmark", "format_benchmark", "run_jobs", "read_rows"]
 
-#: realistic ranges (SI) of each effect's parameters, drawn log-uniform (sign drawn for k_3);
-#: "mu" scales a Stribeck excess by that joint's Coulomb level
+#: realistic ranges (SI) of each effect's parameters, drawn log-uniform (a random sign for
+#: every signed catalogue parameter); "mu" scales a Stribeck excess by that joint's Coulomb
+#: level
 MAGNITUDES = {
     ("quadratic_drag", "pendulum"): {"c_q": (0.05, 0.3)},
     ("quadratic_drag", "swing"): {"c_q": (0.15, 0.8)},
@@ -34,31 +54,61 @@ MAGNITUDES = {
     ("input_delay", "tau_swing"): {"d": (0.008, 0.04)},
     ("input_delay", "tau_gen"): {"d": (0.008, 0.04)},
     ("cogging_torque", "pendulum"): {"A": (0.03, 0.15), "n": "even 6-24"},
+    ("input_gain", "tau_swing"): {"g": (0.02, 0.08)},
+    ("input_gain", "tau_gen"): {"g": (0.02, 0.08)},
+    ("angle_offset", "swing"): {"theta_0": (0.005, 0.03)},
+    ("angle_offset", "pendulum"): {"theta_0": (0.005, 0.03)},
 }
+#: parameters that set an effect's shape, not its size: ``magnitude`` leaves them alone
+SHAPE_PARAMS = frozenset({"v_s", "n"})
+_SENSOR_SIDE = frozenset({"input_gain", "angle_offset"})
+#: draw_case's default pool: the rig-side entries, the pool of the recorded benchmarks
+RIG_KEYS = tuple(k for k in MAGNITUDES if k[0] not in _SENSOR_SIDE)
+#: every entry, the sensor-side ones included
+ALL_KEYS = tuple(MAGNITUDES)
 
 _MU = {"pendulum": "mu_2", "swing": "mu_1"}
 _STRUCTURAL = {"m_1", "m_2", "m_tot", "L_y", "L_x", "r_y", "r_x", "r_2", "theta_s"}
 
 
-def _draw_effect(rng, config, key, truth):
+def _signed(name: str, param: str) -> bool:
+    """Whether the catalogue leaves this parameter's sign free (``positive`` entry None)."""
+    spec = CATALOGUE[name]
+    return spec.positive[spec.params.index(param)] is None
+
+
+def size_range(key) -> tuple[float, float]:
+    """(lower, upper) end of the range of the effect's size parameter (its first
+    non-shape parameter; a Stribeck excess in units of that joint's Coulomb level)."""
+    for p, spec in MAGNITUDES[tuple(key)].items():
+        if p not in SHAPE_PARAMS:
+            return (spec[1], spec[2]) if spec[0] == "mu" else (spec[0], spec[1])
+    raise KeyError(f"{key} has no size parameter")
+
+
+def _draw_effect(rng, config, key, truth, magnitude=1.0, spread=True):
     name, loc = key
     params = {}
     for p, spec in MAGNITUDES[key].items():
+        size = p not in SHAPE_PARAMS
         if spec == "even 6-24":
             params[p] = float(2 * rng.integers(3, 13))
         elif spec[0] == "mu":
             mu_name = _MU[loc] if _MU[loc] in truth.values else "mu_1"
-            params[p] = float(truth[mu_name] * rng.uniform(spec[1], spec[2]))
+            share = rng.uniform(spec[1], spec[2]) if spread else spec[1]
+            params[p] = float(truth[mu_name] * share) * (magnitude if size else 1.0)
         else:
-            params[p] = float(np.exp(rng.uniform(np.log(spec[0]), np.log(spec[1]))))
-            if name == "spring_stiffness" and rng.random() < 0.5:
-                params[p] = -params[p]
+            v = float(np.exp(rng.uniform(np.log(spec[0]), np.log(spec[1]))))
+            if size:
+                v = (v if spread else float(spec[0])) * magnitude
+            if _signed(name, p) and rng.random() < 0.5:
+                v = -v
+            params[p] = v
     return Effect(name, loc, params)
 
 
-def draw_case(config: str, seed: int, kind: str | None = None) -> dict:
-    """One hidden case: {"truth": ParamSet, "effects": [Effect], "kind", "seed"}."""
-    rng = np.random.default_rng(seed)
+def _perturbed_truth(rng, config):
+    """The defaults with each estimable physical parameter x U(0.92, 1.08), in bounds."""
     base = default_params(config)
     specs = {s.name: s for s in param_specs(config)}
     changes = {}
@@ -67,21 +117,49 @@ def draw_case(config: str, seed: int, kind: str | None = None) -> dict:
             continue
         lo, hi = base.bounds[n]
         changes[n] = float(min(max(base[n] * rng.uniform(0.92, 1.08), lo), hi))
-    truth = base.replace(**changes)
+    return base.replace(**changes)
+
+
+def draw_case(config: str, seed: int, kind: str | None = None, *, magnitude: float = 1.0,
+              spread: bool = True, effect: tuple[str, str] | None = None,
+              pool=None) -> dict:
+    """One hidden case: {"truth": ParamSet, "effects": [Effect], "kind", "seed",
+    "magnitude"}.
+
+    ``kind``: none/single/two (default drawn); ``effect``: the (effect, location) of the
+    (first) effect (default drawn from ``pool``, default :data:`RIG_KEYS`); ``magnitude``
+    multiplies each size parameter; ``spread=False``: size parameters at the lower end of
+    their range (times ``magnitude``) rather than drawn log-uniform inside it.
+    """
+    if not (np.isfinite(magnitude) and magnitude > 0):
+        raise ConfigError(f"magnitude must be a positive factor, got {magnitude!r}")
+    if effect is not None and tuple(effect) not in MAGNITUDES:
+        raise ConfigError(f"no magnitude range for effect {effect!r}; known: "
+                          + ", ".join(f"{a}@{b}" for a, b in MAGNITUDES))
+    if effect is not None and kind == "none":
+        raise ConfigError("a 'none' case cannot have an effect")
+    rng = np.random.default_rng(seed)
+    truth = _perturbed_truth(rng, config)
+    if kind is None and effect is not None:
+        kind = "single"
     if kind is None:
         u = rng.random()
         kind = "none" if u < 0.25 else ("two" if u < 0.375 else "single")
     locs = set(locations_in(config))
-    keys = [k for k in MAGNITUDES if k[1] in locs and k[0] in CATALOGUE]
+    keys = [k for k in (RIG_KEYS if pool is None else pool)
+            if k[1] in locs and k[0] in CATALOGUE]
     effects = []
     if kind != "none":
-        first = keys[rng.integers(len(keys))]
-        effects.append(_draw_effect(rng, config, first, truth))
+        first = tuple(effect) if effect is not None else keys[rng.integers(len(keys))]
+        if first[1] not in locs:
+            raise ConfigError(f"{first[0]} at {first[1]} does not exist in config {config!r}")
+        effects.append(_draw_effect(rng, config, first, truth, magnitude, spread))
         if kind == "two":
             rest = [k for k in keys if k != first]
-            effects.append(_draw_effect(rng, config, rest[rng.integers(len(rest))], truth))
+            effects.append(_draw_effect(rng, config, rest[rng.integers(len(rest))], truth,
+                                        magnitude, spread))
     return {"truth": truth.replace(effects=effects), "effects": effects, "kind": kind,
-            "seed": seed}
+            "seed": seed, "magnitude": magnitude}
 
 
 def run_benchmark(config: str, cases: int, seed: int, *, duration: float | None = None,
@@ -198,3 +276,65 @@ def format_benchmark(result: dict) -> str:
         if s["median_time_s"] is not None else "time per case: n/a",
     ]
     return "\n".join(lines)
+
+
+def read_rows(path) -> list[dict]:
+    """The rows of a JSON-lines file ([] if it does not exist; a torn last line, left by
+    an interrupted run, is ignored)."""
+    p = Path(path)
+    if not p.exists():
+        return []
+    rows = []
+    for line in p.read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return rows
+
+
+def run_jobs(jobs: Sequence, runner: Callable, *, key: Callable, design: dict,
+             workers: int = 1, progress: Callable[[dict], None] | None = None,
+             out=None) -> list[dict]:
+    """Run ``runner(job)`` -> row for every job, in worker processes when ``workers`` > 1.
+
+    ``key(job)`` is the job's id (the row's ``"id"``); ``design`` (JSON-ready) is written
+    into every row and must match the rows already in ``out``, whose jobs are skipped (a
+    resumed run). Each finished row is appended to ``out`` at once. Returns the rows in
+    job order, those read back from ``out`` included.
+    """
+    if int(workers) != workers or workers < 1:
+        raise ConfigError(f"workers must be a positive integer, got {workers!r}")
+    done = {}
+    for r in read_rows(out) if out is not None else []:
+        if r.get("design") != design:
+            raise ConfigError(f"{out} holds rows of another design ({r.get('design')}, this "
+                              f"run is {design}); resume with the same options or use a new "
+                              f"output file")
+        done[r["id"]] = r
+    todo = [j for j in jobs if key(j) not in done]
+    sink = open(out, "a") if out is not None else None
+
+    def finish(job, row):
+        row = {"id": key(job), "design": design, **row}
+        done[row["id"]] = row
+        if sink is not None:
+            sink.write(json.dumps(row) + "\n")
+            sink.flush()
+        if progress is not None:
+            progress(row)
+
+    try:
+        if workers == 1 or len(todo) <= 1:
+            for job in todo:
+                finish(job, runner(job))
+        else:
+            ctx = multiprocessing.get_context("spawn")  # no forked numba/BLAS threads
+            with ProcessPoolExecutor(max_workers=int(workers), mp_context=ctx) as pool:
+                futures = {pool.submit(runner, job): job for job in todo}
+                for f in as_completed(futures):
+                    finish(futures[f], f.result())
+    finally:
+        if sink is not None:
+            sink.close()
+    return [done[key(j)] for j in jobs if key(j) in done]
