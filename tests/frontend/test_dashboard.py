@@ -306,6 +306,11 @@ def test_gap_diagnosis(server, stored, watched):
     _wait_job(page, "gap")
     assert "Verdict" in page.inner_text("#gap-verdict")
     assert page.locator("#gap-candidates tbody tr").count() >= 1
+    # the per-channel evidence, the score that decided and the stability test (issue 19)
+    assert "Evidence carried by" in page.inner_text("#gap-evidence")
+    assert page.locator("#gap-shrink tbody tr").count() == 2  # theta_rel, omega_rel
+    assert "Decided by:" in page.inner_text("#gap-decided")
+    assert page.locator("#gap-stability tbody tr").count() >= 2  # b_rel and mu_2 per trial
     page.wait_for_function("document.getElementById('gap-regimes').data?.length > 0")
     assert any(t["type"] == "bar" and t["n"] > 3 for t in _plot_data(page, "gap-bands"))
 

@@ -114,6 +114,40 @@ def test_diagnosis_names_the_effect_and_closes_the_gap(drag_result, tmp_path):
     out = write_gap_html(tmp_path / "gap.html", drag_result)
     text = out.read_text()
     assert "quadratic_drag" in text and "plotly" in text and "noise floor" in text
+    # per-channel evidence, the deciding score and the stability test are in the report
+    assert f"carried by <b>{s['evidence_channel']}</b>" in text
+    assert "Decided by: free-run simulation" in text
+    assert "Parameter stability within each trial" in text and "b_rel" in text
+
+
+def test_each_channel_is_weighed_by_its_own_noise(drag_result):
+    """The noise-weighted sum: a channel's share of the gap is its excess over its own
+    floor, and the closure is that of the sum of channel energies in floors."""
+    s = drag_result.document["shrink"]
+    ev = {r["channel"]: r for r in s["evidence"]}
+    excess = {c: max(r["ratio_to_floor"] - 1.0, 0.0) for c, r in ev.items()}
+    for c, r in ev.items():
+        assert r["share_of_gap"] == pytest.approx(excess[c] / sum(excess.values()))
+    assert s["residual_to_floor"] == pytest.approx(
+        sum(r["ratio_to_floor"] for r in ev.values()) / len(ev))
+    assert s["evidence_channel"] == max(excess, key=excess.get)
+    # each channel's own closure is reported, and a channel's closure cannot exceed 1 by
+    # more than its noise allows
+    for c, v in s["closure_per_channel_pct"].items():
+        assert v is None or v < 110
+
+
+def test_verdict_weights_do_not_let_a_noisy_channel_hide_a_gap():
+    """Unit check of the statistic: one channel 7 floors above, three noisy channels at
+    their floors; the signal-relative sum would hide it (ratio 1.1), the weighted one not."""
+    from model.gap.verdict import weighted
+    energy = {"theta_rel": (7.0, 1.0, 2500.0), "theta_swing": (1.0, 1.0, 2500.0),
+              "omega_rel": (40.0, 40.0, 1000.0), "omega_swing": (40.0, 40.0, 1000.0)}
+    e, f = weighted(energy)
+    assert (e, f) == (10.0, 4.0) and e / f > GapRules().gap_ratio
+    signal_relative = (sum(v[0] / v[2] for v in energy.values())
+                       / sum(v[1] / v[2] for v in energy.values()))
+    assert signal_relative < GapRules().gap_ratio
 
 
 def test_no_gap_gives_none():
