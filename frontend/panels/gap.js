@@ -154,6 +154,7 @@ async function showResult(result, job) {
       result.baseline.warnings.map((w) => el("li", {}, w)))) : null,
     el("p", { id: "gap-decided", "data-testid": "gap-decided" }, "Decided by: ",
       v.decided_by || "free-run simulation of the validation trials"),
+    v.note ? el("p", { class: "warnings", id: "gap-note" }, `Note: ${v.note}.`) : null,
     shrinkSection(shrink, channels),
     el("h3", {}, "Candidate effects, ranked"),
     el("div", { class: "table-wrap" }, table([

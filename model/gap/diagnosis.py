@@ -300,7 +300,13 @@ def _where(run: Run, params: ParamSet) -> Residuals:
                  run.trials.channels)
     before, ceiling = fits(e)
     e0, f = weighted(e)
-    significant = bool(where["significant"]) and e0 > run.rules.gap_ratio * f
+    # a gap the training trials do not show (they fit within their noise) is the
+    # baseline's extrapolation from data that do not determine it, not a missing effect
+    # (the rig is the same in every trial): it does not count
+    in_training = any(r["significant"] for r in where["channels"] if r["role"] == "train")
+    where["gap_in_training"] = in_training
+    significant = (bool(where["significant"]) and in_training
+                   and e0 > run.rules.gap_ratio * f)
     short = ShortSims(config, list(vtrials.values()), params, seed=run.seed)
     return Residuals(sims, floors, where, before, ceiling, e, e0, f, short,
                      short.energies([params])[0], _channel_dof(where), significant)

@@ -162,7 +162,7 @@ class _Linearised:
     """The baseline's residual linearised for the screen: its data rows only."""
 
     r0: np.ndarray  # the baseline's residual
-    J: np.ndarray  # its sensitivities to the problem's free parameters
+    J: np.ndarray  # its sensitivities to the free parameters not at a bound
     names: tuple[str, ...]  # those parameters
     Q: np.ndarray  # orthonormal basis of the column space of J
     r_perp: np.ndarray  # r0 with what the free parameters can absorb taken out
@@ -177,9 +177,15 @@ class _Linearised:
         n_data = r0.size - (z0.size if problem.reg > 0 else 0)
         J, r0 = J[:n_data], r0[:n_data]
         seg = problem.segment_index()
+        # a parameter the baseline left at a bound cannot move further to absorb a
+        # signature (its residual is not orthogonal to it): it is not projected out
+        lo, hi = problem.bounds
+        tol = 1e-6 * np.where(np.isfinite(hi - lo), hi - lo, np.maximum(np.abs(z0), 1.0))
+        free = ~((z0 <= lo + tol) | (z0 >= hi - tol))
+        names = tuple(n for n, f in zip(problem.free, free) if f)
+        J = J[:, free]
         Q, _ = np.linalg.qr(J / np.maximum(np.linalg.norm(J, axis=0), 1e-300))
-        return cls(r0, J, tuple(problem.free), Q, r0 - Q @ (Q.T @ r0), seg,
-                   int(seg.max()) + 1)
+        return cls(r0, J, names, Q, r0 - Q @ (Q.T @ r0), seg, int(seg.max()) + 1)
 
     def project_out(self, s: np.ndarray) -> np.ndarray:
         return s - self.Q @ (self.Q.T @ s)

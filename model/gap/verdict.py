@@ -181,7 +181,18 @@ def effect_verdict(chosen: list[Key], best: Scored, ranked: list[tuple[Key, Scor
 
 
 def no_gap_verdict(where, e0, f, rules: GapRules) -> dict:
-    """The verdict ``none``: the baseline is within the noise."""
+    """The verdict ``none``: the baseline is within the noise; or the validation trials
+    miss where the training trials fit within theirs (``note`` says so; the confidence is
+    then the training trials' margin)."""
+    if where["significant"] and not where.get("gap_in_training", True):
+        rows = {"channels": [{**r, "role": "validation"} for r in where["channels"]
+                             if r["role"] == "train"]}
+        return {"effect": "none", "location": None, "effects": [],
+                "confidence": none_confidence(rows, 0.0, 0.0, rules),
+                "note": "the validation trials miss but the training trials fit within "
+                        "their noise: the training data do not determine the baseline well "
+                        "enough to predict the validation trials (excite more, or "
+                        "validate on a trial like the training ones); no effect is implied"}
     return {"effect": "none", "location": None, "effects": [],
             "confidence": none_confidence(where, e0, f, rules)}
 

@@ -164,6 +164,7 @@ def write_gap_html(path, res) -> Path:
     page.add(f"<h1>ipwec: sim-to-real gap of the {html.escape(doc['config'])} model</h1>",
              f"<h2>Verdict: {html.escape(verdict)} (confidence {v['confidence']:.2f})</h2>",
              f"<p>Decided by: {html.escape(v.get('decided_by', 'free-run simulation'))}.</p>",
+             f"<p><b>Note:</b> {html.escape(v['note'])}.</p>" if v.get("note") else "",
              f"<p>Where: {html.escape(doc['where'].get('summary', ''))}</p>",
              f"<p>Baseline: {html.escape(doc['baseline']['source'])}. Gap closed on the "
              f"validation trials: {s['closure_pct']:.1f} %.</p>")
