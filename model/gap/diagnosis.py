@@ -193,24 +193,8 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     data = screened.data
     with _timed(timings, "refit_s"):
         evaluated = _reidentify_leaders(run, data, gap, screened.candidates)
-    by = _deciding_score(rules, evaluated)
-    if _accepted_leader(run.rules, _ranked(evaluated, by), by):
-        with _timed(timings, "refine_s"):
-            refined = _refine_leader(run, data, gap, evaluated, by)
-        evaluated = refined.evaluated
-        trail.append(refined.step)
-        by = _deciding_score(rules, evaluated)
-    ranked = _ranked(evaluated, by)
-    sel = _first_effect(run.rules, ranked, by)
-    if (sel.best is not None and by == "free_run" and sel.best.closure < rules.second_below
-            and gap.significant):
-        with _timed(timings, "second_s"):
-            look = _second_effect(run, data, gap, sel)
-        sel = look.selection
-        trail += [look.step] if look.step else []
-    if sel.best is not None and (sel.best.score(by) < rules.accept_closure
-                                 or not gap.significant):
-        sel = Selection([], None)
+    chosen = _choose(run, data, gap, evaluated, trail, timings)
+    evaluated, by, ranked, sel = chosen.evaluated, chosen.by, chosen.ranked, chosen.selection
     if not sel.chosen and _needs_polish(rules, base, gap):
         with _timed(timings, "baseline_refine_s"):
             polished = _polish_baseline(run, base, train)
@@ -225,6 +209,43 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
 
 
 # -- the stages ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Choice:
+    """The re-identified candidates after refinement, the score that decides, the ranking
+    by it and the effects chosen."""
+
+    evaluated: dict
+    by: str
+    ranked: list
+    selection: Selection
+
+
+def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: list,
+            timings: dict) -> Choice:
+    """Refine the leader, pick the deciding score, select the first effect and look for a
+    second; accept only on a significant gap (appends to ``trail`` and ``timings``)."""
+    rules = run.rules
+    by = _deciding_score(rules, evaluated)
+    if _accepted_leader(rules, _ranked(evaluated, by), by):
+        with _timed(timings, "refine_s"):
+            refined = _refine_leader(run, data, gap, evaluated, by)
+        evaluated = refined.evaluated
+        trail.append(refined.step)
+        by = _deciding_score(rules, evaluated)
+    ranked = _ranked(evaluated, by)
+    sel = _first_effect(rules, ranked, by)
+    if (sel.best is not None and by == "free_run" and sel.best.closure < rules.second_below
+            and gap.significant):
+        with _timed(timings, "second_s"):
+            look = _second_effect(run, data, gap, sel)
+        sel = look.selection
+        trail += [look.step] if look.step else []
+    if sel.best is not None and (sel.best.score(by) < rules.accept_closure
+                                 or not gap.significant):
+        sel = Selection([], None)
+    return Choice(evaluated, by, ranked, sel)
+
+
 
 
 def _check_request(config, train, validation, effects) -> list[Key]:

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from ..core.params import ParamSet
 from .refit import RefitResult
 from .rules import GapRules
+from .screen import ALIAS_NOTES
 
 __all__ = ["Scored", "log_odds", "energies", "fits", "weighted", "closure", "evidence",
            "channel_closures", "none_confidence",
@@ -244,6 +245,7 @@ def candidate_rows(screened, evaluated: dict[Key, Scored], by: str = "free_run")
                                                if c.key in evaluated else 0.0),
                                              -c.dbic)):
         d = c.to_dict()
+        d["identifiability"] = ALIAS_NOTES.get(c.key)
         ev = evaluated.get(c.key)
         if ev is not None:
             d["params"] = dict(_effect_of(ev.params, c.key).params)

@@ -131,7 +131,12 @@ def _candidates_section(doc) -> str:
              "aliased": _pct(c.get("aliased_share")), "alias": c.get("aliased_with") or "",
              "score": _pct(c["score"]), "short": _pct(c.get("short_score"))}
             for c in doc["candidates"]]
-    return ("<h3>Candidates (ranked by the deciding score)</h3>" + table_html(crow, [
+    notes = "".join(f"<li><b>{html.escape(c['effect'])} at {html.escape(c['location'])}"
+                    f"</b>: {html.escape(c['identifiability'])}</li>"
+                    for c in doc["candidates"] if c.get("identifiability"))
+    return ("<h3>Candidates (ranked by the deciding score)</h3>"
+            + (f"<p>Identifiability of the sensor-side entries:</p><ul>{notes}</ul>"
+               if notes else "") + table_html(crow, [
         ("effect", "effect"), ("location", "location"), ("params", "parameters"),
         ("dbic", "screen dBIC"), ("explained", "screen: % of residual"),
         ("aliased", "signature the baseline absorbs %"), ("alias", "most like"),
