@@ -67,6 +67,8 @@ def _cmd_gap_benchmark(args) -> int:
         raise IpwecError("--json is an option of --matrix")
     if args.save_limits and not args.detection:
         raise IpwecError("--save-limits is an option of --detection")
+    if args.predict and not args.detection:
+        raise IpwecError("--predict is an option of --detection")
     if args.workers != 1 and not (args.matrix or args.detection):
         raise IpwecError("--workers is an option of --matrix and --detection")
     if args.matrix:
@@ -138,12 +140,38 @@ def _matrix(args) -> int:
     return 0
 
 
+def _predict(args) -> int:
+    """``--detection --predict``: the predicted limits, verified with --reps cases of two
+    effects per configuration when --reps is given."""
+    from ..gap.detection import format_predicted, predict_limits, verify_limits
+
+    for opt, val in (("--out", args.out), ("--save-limits", args.save_limits)):
+        if val:
+            raise IpwecError(f"{opt} is not an option of --predict (a prediction is not a "
+                             "measured limit)")
+    if args.reps is not None and args.reps < 1:
+        raise IpwecError(f"--reps must be at least 1, got {args.reps}")
+    configs = [args.config] if args.config else ["pendulum", "system", "swing"]
+    preds, vers = [], {}
+    for cfg in configs:
+        print(f"predicting the detection limits of {cfg} (one no-effect case)",
+              file=sys.stderr, flush=True)
+        preds.append(predict_limits(cfg, seed=args.seed))
+        if args.reps:
+            vers[cfg] = verify_limits(cfg, preds[-1], reps=args.reps, workers=args.workers,
+                                      progress=_detection_line)
+    print(format_predicted(preds, vers), flush=True)
+    return 0
+
+
 def _detection(args) -> int:
     from ..gap.detection import detection_power, format_detection, save_limits
 
     if args.cases is not None or args.duration is not None:
         raise IpwecError("--cases and --duration are not options of --detection (it runs "
                          "--reps cases per ladder level at the paper's protocol)")
+    if args.predict:
+        return _predict(args)
     reps = 10 if args.reps is None else args.reps
     if reps < 1:
         raise IpwecError(f"--reps must be at least 1, got {reps}")
@@ -199,7 +227,12 @@ def add_gap_commands(sub) -> None:
     b.add_argument("--matrix", action="store_true", help="run the stratified matrix")
     b.add_argument("--detection", action="store_true",
                    help="measure the detection limit of every effect")
-    b.add_argument("--reps", type=int, help="--detection: cases per ladder level (default 10)")
+    b.add_argument("--reps", type=int, help="--detection: cases per ladder level (default 10; "
+                   "with --predict: cases per verified effect, default none)")
+    b.add_argument("--predict", action="store_true",
+                   help="--detection: predict each limit from the screen of one no-effect "
+                   "case (minutes, not hours); --reps N verifies two effects per "
+                   "configuration with N real diagnoses at the predicted limit")
     b.add_argument("--workers", type=int, default=1,
                    help="--matrix/--detection: worker processes, whole cases each")
     b.add_argument("--json", action="store_true", help="--matrix: print the summary as JSON")

@@ -217,10 +217,19 @@ def run_case(case: MatrixCase, limits: dict | None = None) -> dict:
 def _scored(rep: dict, case: MatrixCase) -> dict:
     v = rep["verdict"]
     found = [(e["effect"], e["location"]) for e in v["effects"]]
+    s = rep["shrink"]
     return {"verdict": [f"{a}@{b}" for a, b in found] or [v["effect"]],
-            "confidence": v["confidence"], "closure_pct": rep["shrink"]["closure_pct"],
+            "confidence": v["confidence"], "closure_pct": s["closure_pct"],
             "top1_location": bool(case.effect and found and found[0] == tuple(case.effect)),
-            "none_ok": case.effect is None and v["effect"] == "none"}
+            "none_ok": case.effect is None and v["effect"] == "none",
+            # whether the data demanded an effect at all: a baseline without it fitting
+            # within the noise (train and validation) means no method could name it
+            "gap_significant": bool(s["gap_significant"]),
+            "residual_to_floor": s["residual_to_floor"],
+            "evidence_channel": s.get("evidence_channel"), "decided_by": v.get("decided_by"),
+            "rival": v.get("rival"),
+            "leader": next((f"{c['effect']}@{c['location']}" for c in rep["candidates"]
+                            if c.get("score") is not None), None)}
 
 
 def run_matrix(cases: int, seed: int, *, workers: int = 1,
@@ -268,8 +277,19 @@ def _stats(rows) -> dict:
     below = [r for r in eff if not r["above_limit"]]
     none = [r for r in rows if r["effect"] == "none"]
     closures = [r["closure_pct"] for r in eff if r.get("closure_pct") is not None]
+    demanded = [r for r in above if r.get("gap_significant")]
+    missed = [r for r in above if not r["top1_location"]]
     return {"cases": len(rows), "effects_above": len(above),
             "top1_above": _frac([r["top1_location"] for r in above], above),
+            # of the effects above the limit, those whose data demanded an effect (the
+            # baseline without it left a significant gap), and how the misses went
+            "demanded_above": len(demanded),
+            "top1_demanded": _frac([r["top1_location"] for r in demanded], demanded),
+            "missed_within_noise": sum(r.get("gap_significant") is False for r in missed),
+            "missed_unexplained": sum(r.get("verdict") == ["unexplained"] for r in missed),
+            "missed_other_effect": sum(r.get("gap_significant") is True
+                                       and r.get("verdict") not in (["unexplained"], ["none"])
+                                       for r in missed),
             "effects_below": len(below),
             "top1_below": _frac([r["top1_location"] for r in below], below),
             "none_cases": len(none),
@@ -326,6 +346,10 @@ def format_matrix(summary: dict) -> str:
              f"top-1 (effect and location) on effects above the limit: {_pct(o['top1_above'])}"
              f" of {o['effects_above']}; below it: {_pct(o['top1_below'])} of "
              f"{o['effects_below']}",
+             f"  of those whose data demanded an effect (significant gap without it): "
+             f"{_pct(o['top1_demanded'])} of {o['demanded_above']}; misses: "
+             f"{o['missed_within_noise']} within the noise, {o['missed_unexplained']} "
+             f"unexplained, {o['missed_other_effect']} another effect named",
              f"false alarms on no-effect cases: {_pct(o['false_alarm_rate'])} of "
              f"{o['none_cases']}; median closure on effect cases: "
              + ("n/a" if o["median_closure_pct"] is None else f"{o['median_closure_pct']:.1f} %")]

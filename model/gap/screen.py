@@ -109,6 +109,10 @@ class Candidate:
     #: the baseline free parameter whose sensitivity is most nearly parallel to the raw
     #: signature (largest |cosine|), None with no free parameters
     aliased_with: str | None = None
+    #: the unclipped least-squares size along the signature (``params`` holds it clipped to
+    #: the search range) and its robust standard deviation sqrt(V(c)), so LM = (coef/sd)^2
+    coef: float = float("nan")
+    sd: float = float("nan")
 
     @property
     def key(self) -> tuple[str, str]:
@@ -205,11 +209,14 @@ class _Linearised:
         return share, self.names[int(np.argmax(cos))]
 
 
-def screen(problem: ResidualProblem, baseline: ParamSet, pairs) -> list[Candidate]:
+def screen(problem: ResidualProblem, baseline: ParamSet, pairs, *,
+           every_row: bool = False) -> list[Candidate]:
     """Score every (effect, location) in ``pairs`` against the baseline residual.
 
     ``problem`` is a segmented residual problem whose free parameters are the baseline's
     fitted ones (their sensitivities are projected out of each signature).
+    ``every_row``: return one candidate per signature (per grid value of the shape
+    parameters, in the grid's order) instead of the best one per (effect, location).
     """
     lin = _Linearised.of(problem)
     rows = _signature_sets(baseline, pairs)
@@ -219,9 +226,14 @@ def screen(problem: ResidualProblem, baseline: ParamSet, pairs) -> list[Candidat
         cand = _candidate(lin, name, loc, combo, rs)
         if cand is None:
             continue
+        if every_row:
+            best[(name, loc, *combo.items())] = cand
+            continue
         old = best.get(cand.key)
         if old is None or (cand.dbic, cand.lm) > (old.dbic, old.lm):
             best[cand.key] = cand
+    if every_row:
+        return list(best.values())
     return sorted(best.values(), key=lambda c: (-c.dbic, -c.lm))
 
 
@@ -250,4 +262,4 @@ def _candidate(lin: _Linearised, name: str, loc: str, combo: dict,
     share, partner = lin.aliasing(s_raw, s)
     return Candidate(name, loc, {amp: float(est), **combo}, float(lm), float(dbic),
                      float(g * g / ss / rss0) if rss0 > 0 else 0.0, bool(sign_ok),
-                     share, partner)
+                     share, partner, float(coef), math.sqrt(var) if var > 0 else 0.0)

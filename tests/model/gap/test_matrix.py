@@ -206,3 +206,21 @@ def test_one_real_case_end_to_end():
     assert row["verdict"][0] == "quadratic_drag@pendulum" and row["top1_location"]
     assert row["closure_pct"] > 50 and row["elapsed_s"] > 0
     json.dumps(row)  # a JSON line
+
+
+def test_misses_above_the_limit_are_told_apart():
+    """A miss whose data did not demand an effect (the baseline without it fit within the
+    noise) is counted apart from a wrong effect and from 'unexplained'."""
+    rows = [_row("pendulum", "input_gain@tau_gen", top1=True),
+            _row("pendulum", "input_gain@tau_gen"), _row("pendulum", "backlash@pendulum"),
+            _row("pendulum", "backlash@pendulum")]
+    for r, sig, verdict in zip(rows, (True, False, True, True),
+                               (["input_gain@tau_gen"], ["none"], ["unexplained"],
+                                ["spring_stiffness@pendulum"])):
+        r.update(gap_significant=sig, verdict=verdict)
+    o = M.summarise_matrix(rows)["overall"]
+    assert o["top1_above"] == 0.25 and (o["demanded_above"], o["top1_demanded"]) == (3, 1 / 3)
+    assert (o["missed_within_noise"], o["missed_unexplained"],
+            o["missed_other_effect"]) == (1, 1, 1)
+    assert "1 within the noise, 1 unexplained, 1 another effect named" in M.format_matrix(
+        M.summarise_matrix(rows))
