@@ -1,0 +1,167 @@
+"""Predicted detection limits of the gap diagnosis, checked by a few real diagnoses.
+
+Run: python benchmarks/detection.py [--verify-reps 5] [--configs swing,pendulum,system]
+[--verify-configs swing,pendulum] [--verify-keys 2] [--seed 1] [--replot]
+
+Per configuration, :func:`model.gap.detection.predict_limits` screens one no-effect case at
+the paper's protocol and turns each candidate's screen sd into the size the screen finds 9
+times in 10 (a noncentral chi-square power calculation; the screen's limit, so the whole
+diagnosis can only do worse); :func:`model.gap.detection.verify_limits` then diagnoses
+``--verify-reps`` hidden cases of ``--verify-keys`` effects per configuration at their
+predicted limit. Prints the table and the time taken, writes
+``benchmarks/results/detection-predicted.json`` and the figure ``docs/detection.png``
+(plotly, rendered by Debian's chromium through playwright).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from model.gap.detection import PREDICTION_NOTE, format_predicted, predict_limits, verify_limits
+
+ROOT = Path(__file__).resolve().parents[1]
+JSON_OUT = ROOT / "benchmarks" / "results" / "detection-predicted.json"
+PNG_OUT = ROOT / "docs" / "detection.png"
+COLOURS = {"swing": "#1f77b4", "pendulum": "#d62728", "system": "#2ca02c"}
+CONFIGS = ("swing", "pendulum", "system")
+
+
+def figure(predictions: list[dict], verifications: dict):
+    """The plotly figure: per effect/location and config, the predicted limit as a factor
+    of the lower end of its realistic range (log x), over the range [1, upper/lower] drawn
+    as a bar; verified points carry their found share."""
+    import plotly.graph_objects as go
+
+    rows = [(p["config"], label, lim) for p in predictions for label, lim in p["limits"].items()]
+    finite = [lim["factor"] for *_, lim in rows if lim["factor"] is not None]
+    x_lo = min([0.5, *finite]) / 2
+    x_hi = max([lim["range"][1] for *_, lim in rows] + finite) * 2
+    fig = go.Figure()
+    names = [f"{label} ({cfg})" for cfg, label, _ in rows]
+    fig.add_trace(go.Bar(y=names, x=[lim["range"][1] - 1 for *_, lim in rows], base=1.0,
+                         orientation="h", marker_color="rgba(120,120,120,0.25)",
+                         name="realistic range", width=0.55, hoverinfo="skip"))
+    for cfg in dict.fromkeys(c for c, *_ in rows):
+        sub = [(n, lim, label) for n, (c, label, lim) in zip(names, rows) if c == cfg]
+        ver = (verifications.get(cfg) or {}).get("verified", {})
+        xs = [lim["factor"] if lim["factor"] is not None else x_hi / 1.5 for _, lim, _ in sub]
+        text = [" ".join(t for t in (
+            f"{ver[label]['found']}/{ver[label]['reps']} found" if label in ver else "",
+            "beyond the search range" if lim.get("beyond_search") else "",
+            "not seen by the screen" if lim["factor"] is None else "") if t)
+            for _, lim, label in sub]
+        fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name=cfg,
+                                 marker=dict(color=COLOURS.get(cfg), size=11)))
+        fig.add_trace(go.Scatter(
+            x=xs, y=[n for n, *_ in sub], mode="markers+text", name=cfg, text=text,
+            showlegend=False,
+            textposition=["middle left" if x > lim["range"][1] else "middle right"
+                          for x, (_, lim, _) in zip(xs, sub)],
+            textfont=dict(size=11, color=COLOURS.get(cfg)),
+            marker=dict(color=COLOURS.get(cfg), size=11, line=dict(width=1, color="white"),
+                        symbol=["diamond" if label in ver else "circle"
+                                for _, _, label in sub])))
+    fig.add_vline(x=1.0, line=dict(color="grey", dash="dot", width=1))
+    fig.update_layout(
+        title="Predicted 90 % detection limits of the gap screen at the paper's data budget"
+              "<br><sup>factor x the lower end of the realistic range (grey bar: the range); "
+              "diamonds: verified by real diagnoses at that factor</sup>",
+        xaxis=dict(type="log", range=[math.log10(x_lo), math.log10(x_hi)],
+                   title="predicted limit / lower end of the realistic range"),
+        yaxis=dict(autorange="reversed", automargin=True), barmode="overlay",
+        width=1100, height=160 + 26 * len(rows), template="plotly_white",
+        legend=dict(orientation="h", x=1.0, xanchor="right", y=1.0, yanchor="bottom"),
+        margin=dict(l=10, r=30, t=90, b=50))
+    return fig
+
+
+def write_png(fig, path: Path) -> Path:
+    """Render the figure in chromium (playwright) and screenshot it to ``path``."""
+    import plotly.io as pio
+    from playwright.sync_api import sync_playwright
+
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        raise RuntimeError("chromium is not installed (apt-get install -y chromium)")
+    html = pio.to_html(fig, include_plotlyjs=True, full_html=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, headless=True,
+                                    args=["--no-sandbox"])
+        try:
+            page = browser.new_page(viewport={"width": int(fig.layout.width) + 20,
+                                              "height": int(fig.layout.height) + 20})
+            page.set_content(html, wait_until="load")
+            page.wait_for_selector(".main-svg", timeout=30_000)
+            page.locator(".plotly-graph-div").screenshot(path=str(path))
+        finally:
+            browser.close()
+    return path
+
+
+def _list(text: str) -> list[str]:
+    out = [c.strip() for c in text.split(",") if c.strip()]
+    bad = [c for c in out if c not in CONFIGS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"unknown config {bad[0]!r}; use {', '.join(CONFIGS)}")
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--configs", type=_list, default=list(CONFIGS))
+    ap.add_argument("--verify-configs", type=_list, default=None,
+                    help="configs whose predictions are verified (default: --configs)")
+    ap.add_argument("--verify-reps", type=int, default=5, help="0: no verification")
+    ap.add_argument("--verify-keys", type=int, default=2, help="effects verified per config")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--replot", action="store_true",
+                    help="only redraw the figure from the JSON a previous run wrote")
+    args = ap.parse_args()
+    if args.replot:
+        doc = json.loads(JSON_OUT.read_text())
+        png = write_png(figure(list(doc["predictions"].values()), doc["verifications"]),
+                        PNG_OUT)
+        print(f"-> {png.relative_to(ROOT)}")
+        return
+    vconfigs = args.configs if args.verify_configs is None else args.verify_configs
+    preds, vers, timing = [], {}, {}
+    for cfg in args.configs:
+        t0 = time.perf_counter()
+        preds.append(predict_limits(cfg, seed=args.seed))
+        timing[f"predict {cfg}"] = time.perf_counter() - t0
+        print(f"predicted {cfg}: {timing[f'predict {cfg}']:.1f} s", file=sys.stderr, flush=True)
+    for p in preds:
+        if args.verify_reps < 1 or p["config"] not in vconfigs:
+            continue
+        t0 = time.perf_counter()
+        vers[p["config"]] = verify_limits(p["config"], p, n_keys=args.verify_keys,
+                                          reps=args.verify_reps, seed=7, progress=_show)
+        timing[f"verify {p['config']}"] = time.perf_counter() - t0
+    print(format_predicted(preds, vers))
+    print(f"note: {PREDICTION_NOTE}")
+    print("timings: " + ", ".join(f"{k} {v:.1f} s" for k, v in timing.items()))
+    JSON_OUT.parent.mkdir(parents=True, exist_ok=True)
+    JSON_OUT.write_text(json.dumps({"note": PREDICTION_NOTE, "timings_s": timing,
+                                    "predictions": {p["config"]: p for p in preds},
+                                    "verifications": vers}, indent=1) + "\n")
+    png = write_png(figure(preds, vers), PNG_OUT)
+    print(f"-> {JSON_OUT.relative_to(ROOT)}, {png.relative_to(ROOT)}")
+
+
+def _show(row: dict) -> None:
+    print(f"  verify {row['config']} {row['effect']}@{row['location']} x{row['factor']:.3g} "
+          f"rep {row['rep']}: {'found' if row['found'] else 'missed'} "
+          f"({'+'.join(row['verdict'])}, {row['elapsed_s']:.1f} s)"
+          + (f" error: {row['error']}" if row.get("error") else ""), file=sys.stderr,
+          flush=True)
+
+
+if __name__ == "__main__":
+    main()
