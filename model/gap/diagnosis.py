@@ -47,7 +47,7 @@ from ..runtime.executor import LocalExecutor
 from .refit import RefitData, RefitJob, refit, refit_options
 from .rules import GapRules
 from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
-from .verdict import (Scored, candidate_rows, channel_closures, closure, effect_verdict, energies, fits,
+from .verdict import (Scored, candidate_rows, channel_closures, closure, log_odds, effect_verdict, energies, fits,
                       no_gap_verdict, weighted, second_accepted, share_of_the_rest,
                       shrink_entry, unexplained_verdict)
 from .floor import noise_floor
@@ -121,7 +121,7 @@ class Refined:
     """The re-identified candidates after the leader's refinement, and its trail entry."""
 
     evaluated: dict  # Key -> Scored
-    step: dict
+    step: list  # the trail entries, the leader's first
 
 
 @dataclass(frozen=True)
@@ -230,7 +230,7 @@ def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: l
         with _timed(timings, "refine_s"):
             refined = _refine_leader(run, data, gap, evaluated, by)
         evaluated = refined.evaluated
-        trail.append(refined.step)
+        trail.extend(refined.step)
         by = _deciding_score(rules, evaluated)
     ranked = _ranked(evaluated, by)
     sel = _first_effect(rules, ranked, by)
@@ -452,26 +452,41 @@ def _effects_at(params: ParamSet, key: Key) -> list:
     return [e for e in params.effects if (e.name, e.location) == key]
 
 
+def _contenders(run: Run, gap: Residuals, evaluated: dict[Key, Scored], by: str) -> list:
+    """The leader and the candidates the validation data cannot yet rank below it (log-odds
+    under ``rules.contender_log_odds``), at most ``rules.refine_contenders`` in all: each
+    is refined, so the leader's refinement does not decide a near tie by itself."""
+    ranked = _ranked(evaluated, by)
+    lead = ranked[0][1]
+    energy = (lambda sc: sc.energy) if by == "free_run" else (lambda sc: sc.short_energy)
+    close = [(k, v) for k, v in ranked[1:] if v.gain_by(by) >= run.rules.accept_gain
+             and log_odds(energy(lead), energy(v), gap.dof) < run.rules.contender_log_odds]
+    return ranked[:1] + close[:max(run.rules.refine_contenders - 1, 0)]
+
+
 def _refine_leader(run: Run, data: RefitData, gap: Residuals,
                    evaluated: dict[Key, Scored], by: str = "free_run") -> Refined:
-    """Refine the leader on full-length simulations (as identification does after its
-    segmented stage), every baseline parameter free; it replaces the segmented estimate
-    if it closes at least as much. Returns the candidates and the trail entry."""
-    key, lead = _ranked(evaluated, by)[0]
-    run.report(0.85, f"refining {key[0]} at {key[1]} on full-length simulations")
-    job = RefitJob(_effects_at(lead.params, key), "refine", start=lead.params,
-                   segmented=False, full_iterations=run.rules.refine_iterations)
-    polished = _evaluate(run, data, gap, [job], "refine")[0]
-    step = {"step": "refine the leader on full-length simulations",
-            "candidate": f"{key[0]}@{key[1]}",
-            "score": by,
-            "closure_before": round(float(lead.score(by)), 4),
-            "closure_after": round(float(polished.score(by)), 4)}
-    if polished.score(by) >= lead.score(by):
-        # the record keeps the global profile the leader's refit started from
-        kept = replace(polished.refit, profile=lead.refit.profile)
-        evaluated = {**evaluated, key: replace(polished, refit=kept)}
-    return Refined(evaluated, step)
+    """Refine the leader, and any close contender (:func:`_contenders`), on full-length
+    simulations (as identification does after its segmented stage), every baseline
+    parameter free; each replaces its segmented estimate if it closes at least as much.
+    Returns the candidates and the trail entries (the leader's first)."""
+    pairs = _contenders(run, gap, evaluated, by)
+    run.report(0.85, "refining " + ", ".join(f"{k[0]} at {k[1]}" for k, _ in pairs)
+               + " on full-length simulations")
+    jobs = [RefitJob(_effects_at(v.params, k), "refine", start=v.params, segmented=False,
+                     full_iterations=run.rules.refine_iterations) for k, v in pairs]
+    steps = []
+    for (key, lead), polished in zip(pairs, _evaluate(run, data, gap, jobs, "refine")):
+        steps.append({"step": "refine the leader on full-length simulations" if not steps
+                      else "refine a close contender on full-length simulations",
+                      "candidate": f"{key[0]}@{key[1]}", "score": by,
+                      "closure_before": round(float(lead.score(by)), 4),
+                      "closure_after": round(float(polished.score(by)), 4)})
+        if polished.score(by) >= lead.score(by):
+            # the record keeps the global profile the leader's refit started from
+            kept = replace(polished.refit, profile=lead.refit.profile)
+            evaluated = {**evaluated, key: replace(polished, refit=kept)}
+    return Refined(evaluated, steps)
 
 
 def _first_effect(rules: GapRules, ranked, by: str = "free_run") -> Selection:

@@ -42,6 +42,11 @@ class GapRules:
     refit_iterations: int = 8
     #: full-length iterations of the leader's refinement (all baseline parameters free)
     refine_iterations: int = 4
+    #: a candidate the validation data prefer the leader to by less than this log-odds
+    #: (ln 100) is refined too, so a near tie is decided on equal footing; at most this
+    #: many candidates are refined in all
+    contender_log_odds: float = 4.6
+    refine_contenders: int = 2
     #: iterations of the full-length refinement of a baseline no effect explains (0: none)
     polish_iterations: int = 8
     #: full-length iterations of the two-effect refit (it starts from the refined leader)
