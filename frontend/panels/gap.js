@@ -116,17 +116,21 @@ function shrinkSection(shrink, channels) {
 }
 
 function stabilitySection(st) {
-  if (!st || !(st.rows || []).length) return null;
-  return el("div", {},
+  if (!st) return null;
+  const rows = st.rows || [];
+  const skipped = st.skipped || [];
+  return el("div", { id: "gap-stability-section", "data-testid": "gap-stability-section" },
     el("h3", {}, "Parameter stability within each trial"),
     el("p", { class: "small" }, st.summary || ""),
-    el("div", { class: "table-wrap" }, table([
+    rows.length ? el("div", { class: "table-wrap" }, table([
       { key: "trial", label: "trial" },
       { key: "param", label: "parameter" },
       { key: "change_pct", label: "change over the trial, %", format: (x) => fmt(x, 3) },
       { key: "p_value", label: "p-value", format: (x) => fmt(x, 2) },
       { key: "drifts", label: "drifts", format: (x) => (x ? "yes" : "no") },
-    ], st.rows, { id: "gap-stability", "data-testid": "gap-stability" })));
+    ], rows, { id: "gap-stability", "data-testid": "gap-stability" })) : null,
+    skipped.length ? el("ul", { class: "small muted" }, skipped.map((r) => el("li", {},
+      `${r.param} on ${r.trial}: ${r.reason}`))) : null);
 }
 
 async function showResult(result, job) {

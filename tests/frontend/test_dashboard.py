@@ -310,7 +310,9 @@ def test_gap_diagnosis(server, stored, watched):
     assert "Evidence carried by" in page.inner_text("#gap-evidence")
     assert page.locator("#gap-shrink tbody tr").count() == 2  # theta_rel, omega_rel
     assert "Decided by:" in page.inner_text("#gap-decided")
-    assert page.locator("#gap-stability tbody tr").count() >= 2  # b_rel and mu_2 per trial
+    # 40 s trials are too short for the stability test's windows: it says so per trial
+    stability = page.inner_text("#gap-stability-section")
+    assert "Parameter stability" in stability and "too short" in stability
     page.wait_for_function("document.getElementById('gap-regimes').data?.length > 0")
     assert any(t["type"] == "bar" and t["n"] > 3 for t in _plot_data(page, "gap-bands"))
 
