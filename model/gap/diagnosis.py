@@ -27,6 +27,7 @@ explains, verdict and document.
 
 from __future__ import annotations
 
+import math
 import time
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, replace
@@ -199,7 +200,8 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         with _timed(timings, "baseline_refine_s"):
             polished = _polish_baseline(run, base, train)
         base, gap = polished.base, polished.gap
-    verdict = {**_verdict(rules, sel, ranked, gap, by), "decided_by": _decided_label(by)}
+    verdict = {**_verdict(rules, sel, ranked, gap, by), "decided_by": _decided_label(by),
+               "matched_test": chosen.matched}
     timings["total_s"] = time.perf_counter() - t_start
     report(1.0, "done")
     best = sel.best
@@ -218,6 +220,7 @@ class Choice:
     by: str
     ranked: list
     selection: Selection
+    matched: dict  # the held-out likelihood-ratio test of the best candidate (see _matched)
 
 
 def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: list,
@@ -240,10 +243,37 @@ def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: l
             look = _second_effect(run, data, gap, sel)
         sel = look.selection
         trail += [look.step] if look.step else []
-    if sel.best is not None and (sel.best.score(by) < rules.accept_closure
-                                 or not gap.significant):
+    matched = _matched(rules, gap, ranked)
+    if sel.best is not None and not _closes(rules, gap, sel.best, by, matched):
         sel = Selection([], None)
-    return Choice(evaluated, by, ranked, sel)
+    return Choice(evaluated, by, ranked, sel, matched)
+
+
+def _matched(rules: GapRules, gap: Residuals, ranked) -> dict:
+    """The held-out likelihood-ratio test of the best re-identified candidate against the
+    baseline on the validation trials (:func:`model.gap.verdict.log_odds`), a test aimed
+    at that alternative and so far more powerful than the energy test of the gap; its
+    threshold ``rules.matched_log_odds`` + ln(candidates) (Bonferroni over the
+    candidates). Off (``significant`` False) unless ``rules.matched_log_odds`` is set."""
+    if not ranked:
+        return {"log_odds": None, "threshold": None, "significant": False}
+    best = ranked[0][1]
+    lo = log_odds(best.energy, gap.channel_energy, gap.dof)
+    if rules.matched_log_odds is None:
+        return {"log_odds": lo, "threshold": None, "significant": False}
+    thr = rules.matched_log_odds + math.log(len(ranked))
+    return {"log_odds": lo, "threshold": thr, "significant": bool(lo > thr)}
+
+
+def _closes(rules: GapRules, gap: Residuals, best: Scored, by: str, matched: dict) -> bool:
+    """Whether the chosen model is accepted: on a significant gap, when it closes
+    ``accept_closure`` of it; on a gap only the matched test finds (too small for the
+    closure to mean much), when it brings the residual within the gap test's margin."""
+    if gap.significant:
+        return best.score(by) >= rules.accept_closure
+    if matched["significant"]:
+        return weighted(best.energy)[0] <= rules.gap_ratio * gap.floor
+    return False
 
 
 
@@ -544,7 +574,8 @@ def _polish_baseline(run: Run, base: Baseline, train) -> Polished:
 def _verdict(rules: GapRules, sel: Selection, ranked, gap: Residuals, by: str) -> dict:
     """The chosen effects, ``none`` without a significant gap, else ``unexplained``."""
     if sel.chosen:
-        return effect_verdict(sel.chosen, sel.best, ranked, by, gap.dof)
+        return effect_verdict(sel.chosen, sel.best, ranked, by, gap.dof,
+                              small_gap=not gap.significant)
     if not gap.significant:
         return no_gap_verdict(gap.where, gap.energy, gap.floor, rules)
     return unexplained_verdict(ranked, by)

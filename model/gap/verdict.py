@@ -161,12 +161,15 @@ def log_odds(best: dict, rival: dict, dof: dict) -> float:
 
 
 def effect_verdict(chosen: list[Key], best: Scored, ranked: list[tuple[Key, Scored]],
-                   by: str = "free_run", dof: dict | None = None) -> dict:
+                   by: str = "free_run", dof: dict | None = None,
+                   small_gap: bool = False) -> dict:
     """The verdict naming the chosen effects. Its confidence is the deciding closure
     (``by``) times how surely the data prefer it to the best model without it: 2 p - 1,
     p = 1 / (1 + exp(-L)) with L the :func:`log_odds` of the two on the deciding score
-    (1 with no rival; 0 when the data cannot tell them apart)."""
-    top = best.score(by)
+    (1 with no rival; 0 when the data cannot tell them apart). ``small_gap``: the gap is
+    too small for its closure to mean much (only the matched test found it); the model
+    reaching the noise counts as closing it."""
+    top = 1.0 if small_gap else best.score(by)
     rival = next((v for k, v in ranked if k not in chosen), None)
     sure = 1.0
     if rival is not None:
