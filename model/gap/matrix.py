@@ -228,6 +228,8 @@ def _scored(rep: dict, case: MatrixCase) -> dict:
             "residual_to_floor": s["residual_to_floor"],
             "evidence_channel": s.get("evidence_channel"), "decided_by": v.get("decided_by"),
             "rival": v.get("rival"),
+            "matched_log_odds": (v.get("matched_test") or {}).get("log_odds"),
+            "matched_significant": bool((v.get("matched_test") or {}).get("significant")),
             "leader": next((f"{c['effect']}@{c['location']}" for c in rep["candidates"]
                             if c.get("score") is not None), None)}
 
@@ -270,6 +272,14 @@ def _frac(hits, of) -> float | None:
     return float(sum(hits) / len(of)) if of else None
 
 
+def _demanded(row) -> bool | None:
+    """Whether the case's data demanded an effect: the energy test of the gap or the
+    held-out likelihood-ratio test found one (None: not recorded)."""
+    if row.get("gap_significant") is None:
+        return None
+    return bool(row["gap_significant"] or row.get("matched_significant"))
+
+
 def _stats(rows) -> dict:
     """The headline numbers of a group of rows."""
     eff = [r for r in rows if r["effect"] != "none"]
@@ -277,7 +287,7 @@ def _stats(rows) -> dict:
     below = [r for r in eff if not r["above_limit"]]
     none = [r for r in rows if r["effect"] == "none"]
     closures = [r["closure_pct"] for r in eff if r.get("closure_pct") is not None]
-    demanded = [r for r in above if r.get("gap_significant")]
+    demanded = [r for r in above if _demanded(r)]
     missed = [r for r in above if not r["top1_location"]]
     return {"cases": len(rows), "effects_above": len(above),
             "top1_above": _frac([r["top1_location"] for r in above], above),
@@ -285,9 +295,9 @@ def _stats(rows) -> dict:
             # baseline without it left a significant gap), and how the misses went
             "demanded_above": len(demanded),
             "top1_demanded": _frac([r["top1_location"] for r in demanded], demanded),
-            "missed_within_noise": sum(r.get("gap_significant") is False for r in missed),
+            "missed_within_noise": sum(_demanded(r) is False for r in missed),
             "missed_unexplained": sum(r.get("verdict") == ["unexplained"] for r in missed),
-            "missed_other_effect": sum(r.get("gap_significant") is True
+            "missed_other_effect": sum(_demanded(r) is True
                                        and r.get("verdict") not in (["unexplained"], ["none"])
                                        for r in missed),
             "effects_below": len(below),

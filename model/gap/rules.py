@@ -63,9 +63,10 @@ class GapRules:
     accept_closure: float = 0.5
     accept_gain: float = 0.1
     #: a gap the energy test misses also counts when the best candidate's held-out
-    #: log-likelihood ratio against the baseline exceeds this + ln(candidates); None: off
-    #: (the energy test alone decides; the ratio is still reported)
-    matched_log_odds: float | None = None
+    #: log-likelihood ratio against the baseline exceeds this + ln(candidates) (ln 1000:
+    #: odds of a thousand to one, per candidate); None: off (the energy test alone
+    #: decides; the ratio is still reported)
+    matched_log_odds: float | None = 6.9
     #: a second effect is accepted when it closes at least this share of the gap the first
     #: leaves (a share, not an absolute closure: after a first effect that closes 85 %, no
     #: second could add an absolute 0.15)
