@@ -40,7 +40,7 @@ from typing import Callable
 import numpy as np
 
 from ..core.configs import CONFIGS, INPUTS, MEASURED
-from ..core.errors import ConfigError
+from ..core.errors import ConfigError, SimulationDiverged
 from ..data.bench import NOISE_CHANNELS, SensorModel, emulate
 from ..data.excitation import protocol_set
 from .benchmark import ALL_KEYS, draw_case, run_jobs, size_range
@@ -196,11 +196,12 @@ def run_case(case: MatrixCase, limits: dict | None = None) -> dict:
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        stage = "emulation"
         try:
             drawn = draw_case(case.config, case.seed, case.kind, magnitude=case.magnitude or 1.0,
                               spread=False, effect=case.effect, pool=ALL_KEYS)
             trials, levels = _emulated(case, drawn["truth"])
-            t1 = time.perf_counter()
+            stage, t1 = "diagnosis", time.perf_counter()
             rep = diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
                            [trials["validation"]], seed=case.case).document
             row.update(levels, **_scored(rep, case), truth=[e.label for e in drawn["effects"]],
@@ -208,7 +209,9 @@ def run_case(case: MatrixCase, limits: dict | None = None) -> dict:
         except Exception as exc:  # a long run records a failed case and goes on
             row.update(truth=None, verdict=["error"], confidence=None, top1_location=False,
                        none_ok=False, closure_pct=None, diagnose_s=None,
-                       error=f"{type(exc).__name__}: {exc}")
+                       error=f"{type(exc).__name__}: {exc}", failed_in=stage,
+                       # a truth that diverges is a rig that falls over: no trial to diagnose
+                       invalid=stage == "emulation" and isinstance(exc, SimulationDiverged))
     row["warnings"] = sorted({str(w.message)[:160] for w in caught})[:5]
     row["elapsed_s"] = time.perf_counter() - t0
     return row
@@ -281,7 +284,10 @@ def _demanded(row) -> bool | None:
 
 
 def _stats(rows) -> dict:
-    """The headline numbers of a group of rows."""
+    """The headline numbers of a group of rows (cases whose truth diverged, ``invalid``,
+    are counted apart and left out of the rest)."""
+    invalid = [r for r in rows if r.get("invalid")]
+    rows = [r for r in rows if not r.get("invalid")]
     eff = [r for r in rows if r["effect"] != "none"]
     above = [r for r in eff if r["above_limit"]]
     below = [r for r in eff if not r["above_limit"]]
@@ -305,7 +311,8 @@ def _stats(rows) -> dict:
             "none_cases": len(none),
             "false_alarm_rate": _frac([not r["none_ok"] for r in none], none),
             "median_closure_pct": float(np.median(closures)) if closures else None,
-            "errors": sum(r.get("error") is not None for r in rows)}
+            "errors": sum(r.get("error") is not None for r in rows),
+            "invalid_truth": len(invalid)}
 
 
 def _bin_labels(edges) -> list[str]:
@@ -347,7 +354,8 @@ def format_matrix(summary: dict) -> str:
     """The printed form: the overall numbers, then one table per stratum."""
     o = summary["overall"]
     src = summary["limit_sources"]
-    lines = [f"gap matrix: {o['cases']} cases, {o['errors']} failed",
+    lines = [f"gap matrix: {o['cases']} cases, {o['errors']} failed, {o['invalid_truth']} left "
+             f"out (the emulated truth diverged: a rig that falls over)",
              "detection limit: " + (
                  "measured (benchmarks/detection_limits.json)" if src == ["measured"] else
                  "the lower end of MAGNITUDES (no measured limit; run gap-benchmark "

@@ -224,3 +224,13 @@ def test_misses_above_the_limit_are_told_apart():
             o["missed_other_effect"]) == (1, 1, 1)
     assert "1 within the noise, 1 unexplained, 1 another effect named" in M.format_matrix(
         M.summarise_matrix(rows))
+
+
+def test_a_truth_that_diverges_is_left_out_and_counted():
+    rows = [_row("system", "spring_stiffness@pendulum", top1=True),
+            _row("system", "spring_stiffness@pendulum", error="SimulationDiverged: x")]
+    rows[1].update(invalid=True, verdict=["error"])
+    o = M.summarise_matrix(rows)["overall"]
+    assert (o["cases"], o["effects_above"], o["top1_above"]) == (1, 1, 1.0)
+    assert (o["invalid_truth"], o["errors"]) == (1, 0)
+    assert "1 left out" in M.format_matrix(M.summarise_matrix(rows))
