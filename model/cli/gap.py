@@ -36,17 +36,25 @@ def _cmd_gap(args) -> int:
     dump_json(args.out, doc)
     v, s = doc["verdict"], doc["shrink"]
     label = " + ".join(f"{e['effect']} at {e['location']}" for e in v["effects"]) or v["effect"]
-    print(f"verdict: {label} (confidence {v['confidence']:.2f})")
+    print(f"verdict: {label} (confidence {v['confidence']:.2f}; decided by "
+          f"{v.get('decided_by', 'free-run simulation')})")
+    if v.get("note"):
+        print(f"note: {v['note']}")
     print(f"where: {doc['where'].get('summary', '')}")
+    print(f"evidence carried by: {s.get('evidence_channel') or 'no channel'}; stability: "
+          f"{doc['where'].get('stability', {}).get('summary', 'n/a')}")
     for c in doc["candidates"][:5]:
         sc = ("screened only" if c["score"] is None
               else f"closes {100 * c['score']:.1f} % of the gap")
         pars = ", ".join(f"{k}={val:.4g}" for k, val in c["params"].items())
         print(f"  {c['effect']:18s} {c['location']:9s} dBIC {c['screen_dbic']:9.1f}  {sc}"
               f"  ({pars})")
+    ratio = s.get("residual_to_floor_per_channel", {})
     for ch in s["fit_before"]:
+        r = ratio.get(ch)
         print(f"  validation {ch:12s} fit {s['fit_before'][ch]:7.3f} % -> "
-              f"{s['fit_after'][ch]:7.3f} % (ceiling {s['fit_ceiling'][ch]:7.3f} %)")
+              f"{s['fit_after'][ch]:7.3f} % (ceiling {s['fit_ceiling'][ch]:7.3f} %)"
+              + ("" if r is None else f"; residual {r:.3g} x its floor"))
     print(f"gap closed: {s['closure_pct']:.1f} %; {doc['timings']['total_s']:.1f} s -> {args.out}")
     if args.html:
         write_gap_html(args.html, res)

@@ -194,6 +194,8 @@ def test_gap_cli_writes_report(drag_case, tmp_path, capsys):
     assert doc["verdict"]["effect"] == "quadratic_drag"
     out = capsys.readouterr().out
     assert "verdict: quadratic_drag at pendulum" in out and "gap closed" in out
+    assert "decided by free-run simulation" in out and "evidence carried by: " in out
+    assert "x its floor" in out
     assert (tmp_path / "r.html").stat().st_size > 100_000
     rc = main(["gap", "--config", "pendulum", "--train", paths[0], "--validate", paths[2],
                "--effects", "wobble", "--out", str(tmp_path / "x.json")])
