@@ -106,6 +106,7 @@ class Residuals:
     short: ShortSims  # short simulations from measured states over the validation trials
     short_energy: dict  # channel -> (residual, floor, signal) of the baseline's
     dof: dict  # channel -> effective dof of its validation energy (the Where test's)
+    gap_channels: list  # the validation channels whose gap is significant
     significant: bool  # the validation gap counts (where significant, energy > gap_ratio floors)
 
 
@@ -254,7 +255,7 @@ def _matched(rules: GapRules, gap: Residuals, ranked) -> dict:
     baseline on the validation trials (:func:`model.gap.verdict.log_odds`), a test aimed
     at that alternative and so far more powerful than the energy test of the gap; its
     threshold ``rules.matched_log_odds`` + ln(candidates) (Bonferroni over the
-    candidates). Off (``significant`` False) unless ``rules.matched_log_odds`` is set."""
+    candidates); ``rules.matched_log_odds`` None turns it off (reported, never decides)."""
     if not ranked:
         return {"log_odds": None, "threshold": None, "significant": False}
     best = ranked[0][1]
@@ -262,7 +263,10 @@ def _matched(rules: GapRules, gap: Residuals, ranked) -> dict:
     if rules.matched_log_odds is None:
         return {"log_odds": lo, "threshold": None, "significant": False}
     thr = rules.matched_log_odds + math.log(len(ranked))
-    return {"log_odds": lo, "threshold": thr, "significant": bool(lo > thr)}
+    # a gap only the validation trials show implies no effect (see _where), whatever test
+    validation_only = gap.where["significant"] and not gap.where["gap_in_training"]
+    return {"log_odds": lo, "threshold": thr,
+            "significant": bool(lo > thr) and not validation_only}
 
 
 def _closes(rules: GapRules, gap: Residuals, best: Scored, by: str, matched: dict) -> bool:
@@ -356,11 +360,15 @@ def _where(run: Run, params: ParamSet) -> Residuals:
     # (the rig is the same in every trial): it does not count
     in_training = any(r["significant"] for r in where["channels"] if r["role"] == "train")
     where["gap_in_training"] = in_training
-    significant = (bool(where["significant"]) and in_training
-                   and e0 > run.rules.gap_ratio * f)
+    # per channel: a validation channel significant in Where and above gap_ratio floors
+    # (a mean over channels would let the others' noise dilute it)
+    gap_channels = [r["channel"] for r in where["channels"] if r["role"] == "validation"
+                    and r["significant"] and (r["ratio_to_floor"] or 0.0) > run.rules.gap_ratio]
+    significant = bool(gap_channels) and in_training
     short = ShortSims(config, list(vtrials.values()), params, seed=run.seed)
     return Residuals(sims, floors, where, before, ceiling, e, e0, f, short,
-                     short.energies([params])[0], _channel_dof(where), significant)
+                     short.energies([params])[0], _channel_dof(where), gap_channels,
+                     significant)
 
 
 def _channel_dof(where) -> dict:
@@ -488,9 +496,9 @@ def _contenders(run: Run, gap: Residuals, evaluated: dict[Key, Scored], by: str)
     is refined, so the leader's refinement does not decide a near tie by itself."""
     ranked = _ranked(evaluated, by)
     lead = ranked[0][1]
-    energy = (lambda sc: sc.energy) if by == "free_run" else (lambda sc: sc.short_energy)
     close = [(k, v) for k, v in ranked[1:] if v.gain_by(by) >= run.rules.accept_gain
-             and log_odds(energy(lead), energy(v), gap.dof) < run.rules.contender_log_odds]
+             and log_odds(lead.energy_by(by), v.energy_by(by), gap.dof)
+             < run.rules.contender_log_odds]
     return ranked[:1] + close[:max(run.rules.refine_contenders - 1, 0)]
 
 
@@ -574,8 +582,9 @@ def _polish_baseline(run: Run, base: Baseline, train) -> Polished:
 def _verdict(rules: GapRules, sel: Selection, ranked, gap: Residuals, by: str) -> dict:
     """The chosen effects, ``none`` without a significant gap, else ``unexplained``."""
     if sel.chosen:
+        base = gap.channel_energy if by == "free_run" else gap.short_energy
         return effect_verdict(sel.chosen, sel.best, ranked, by, gap.dof,
-                              small_gap=not gap.significant)
+                              small_gap=not gap.significant, baseline_energy=base)
     if not gap.significant:
         return no_gap_verdict(gap.where, gap.energy, gap.floor, rules)
     return unexplained_verdict(ranked, by)
@@ -595,7 +604,7 @@ def _document(run: Run, base: Baseline, gap: Residuals, best: Scored | None, can
         "verdict": verdict,
         "shrink": shrink_entry(gap.fit_before, fit_after, gap.fit_ceiling,
                                run.trials.channels, gap.significant, gap.channel_energy,
-                               after),
+                               after, gap.gap_channels),
         "decision": asdict(run.rules),
         "trail": trail,
         "timings": {k: round(v, 2) for k, v in timings.items()},

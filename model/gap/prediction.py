@@ -33,36 +33,49 @@ DRAWS = 4  # noise draws of the floor
 
 
 class ShortSims:
-    """Short simulations from measured states over the validation trials of one case."""
+    """Short simulations from measured states over the validation trials of one case
+    (trials at different sample rates are cut and simulated rate by rate)."""
 
     def __init__(self, config: str, trials: list, baseline, *, seed: int = 0):
         self.config = config
         self.channels = [c for c in MEASURED[config] if any(t.has(c) for t in trials)]
-        self.problem = ResidualProblem(config, baseline, [], list(trials),
-                                       {c: 1.0 for c in MEASURED[config]},
-                                       segment_s=SEGMENT_S, decimate=DECIMATE)
-        self._chan = np.concatenate([np.full(y.size, ch, dtype=object)
-                                     for g in self.problem.groups for ch, y in g["ys"]])
+        by_rate: dict = {}
+        for t in trials:
+            by_rate.setdefault(round(t.dt, 12), []).append(t)
+        self.problems = [ResidualProblem(config, baseline, [], group,
+                                         {c: 1.0 for c in MEASURED[config]},
+                                         segment_s=SEGMENT_S, decimate=DECIMATE)
+                         for group in by_rate.values()]
+        self._chan = [np.concatenate([np.full(y.size, ch, dtype=object)
+                                      for g in pr.groups for ch, y in g["ys"]])
+                      for pr in self.problems]
         self._signal = self._signal_energy()
         self._floor = self._floor_energy(baseline, np.random.default_rng(seed))
 
     def _signal_energy(self) -> dict:
         out = {c: 0.0 for c in self.channels}
-        for g in self.problem.groups:
-            for ch, y in g["ys"]:
-                out[ch] += float(((y - y.mean()) ** 2).sum())
+        for pr in self.problems:
+            for g in pr.groups:
+                for ch, y in g["ys"]:
+                    out[ch] += float(((y - y.mean()) ** 2).sum())
         return out
 
     def _levels(self, trial) -> dict:
-        """White noise sigma of every column of ``trial`` (outputs and inputs)."""
-        return {c: float(np.sqrt(white_level(trial.get(c), trial.dt) / (2.0 * trial.dt)))
-                for c in (*OUTPUTS, "tau_swing", "tau_gen") if trial.has(c)}
+        """White noise sigma of every column of ``trial`` (outputs and inputs); a start
+        velocity the trial does not measure is the angle differenced over one sample,
+        whose noise is sqrt(2) sigma_angle / dt."""
+        sd = {c: float(np.sqrt(white_level(trial.get(c), trial.dt) / (2.0 * trial.dt)))
+              for c in (*OUTPUTS, "tau_swing", "tau_gen") if trial.has(c)}
+        for ang, vel in (("theta_swing", "omega_swing"), ("theta_rel", "omega_rel")):
+            if ang in sd and vel not in sd:
+                sd[vel] = float(np.sqrt(2.0) * sd[ang] / trial.dt)
+        return sd
 
     def _floor_energy(self, params, rng) -> dict:
         """Per channel: the expected residual energy of a right model (see the module)."""
         out = {c: 0.0 for c in self.channels}
-        for g in self.problem.groups:
-            tr = self.problem.trials[g["trial"]]
+        for pr, g in ((pr, g) for pr in self.problems for g in pr.groups):
+            tr = pr.trials[g["trial"]]
             sd = self._levels(tr)
             clean = self._run(tr, params, g["X0"], g["U_sw"], g["U_gen"])
             resp = {ch: 0.0 for ch, _ in g["ys"]}
@@ -80,7 +93,8 @@ class ShortSims:
                     if d.size:
                         resp[ch] += float((d ** 2).sum()) * len(g["X0"]) / d.shape[0] / DRAWS
             for ch, y in g["ys"]:
-                out[ch] += resp[ch] + sd.get(ch, 0.0) ** 2 * y.size
+                # a segment's first sample is its measured start: no residual there
+                out[ch] += resp[ch] + sd.get(ch, 0.0) ** 2 * (y.size - y.shape[0])
         return out
 
     def _run(self, trial, params, X0, U_sw, U_gen):
@@ -91,8 +105,10 @@ class ShortSims:
     def energies(self, psets) -> list[dict]:
         """Per parameter set: channel -> (residual, floor, signal) energy, the layout of
         :func:`model.gap.verdict.energies`."""
-        out = []
-        for r in self.problem.residuals_for(list(psets)):
-            e = {c: float((r[self._chan == c] ** 2).sum()) for c in self.channels}
-            out.append({c: (e[c], self._floor[c], self._signal[c]) for c in self.channels})
-        return out
+        e = [{c: 0.0 for c in self.channels} for _ in psets]
+        for pr, chan in zip(self.problems, self._chan):
+            for k, r in enumerate(pr.residuals_for(list(psets))):
+                for c in self.channels:
+                    e[k][c] += float((r[chan == c] ** 2).sum())
+        return [{c: (ek[c], self._floor[c], self._signal[c]) for c in self.channels}
+                for ek in e]

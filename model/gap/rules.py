@@ -53,9 +53,9 @@ class GapRules:
     second_iterations: int = 3
     #: a second effect is looked for when the first closes less than this share
     second_below: float = 0.9
-    #: the validation gap counts as significant when the Where analysis finds a channel
-    #: significant and the residual energy exceeds the floor by this factor (the floor
-    #: itself is an estimate, good to 10-20 %)
+    #: the validation gap counts as significant when a validation channel is significant
+    #: in the Where analysis, its residual energy exceeds its floor's by this factor (the
+    #: floor itself is an estimate, good to 10-20 %), and the training trials show a gap
     gap_ratio: float = 1.25
     #: an effect is accepted when the gap is significant and it closes at least this share
     #: of it and lowers the validation residual energy by at least this many floors per

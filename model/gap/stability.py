@@ -18,9 +18,9 @@ make the estimate look more precise than it is.
 
 The trend of one parameter is the weighted least-squares line (weights 1/stderr^2) through
 the window estimates against the window centre as a fraction of the trial (0..1): its slope
-is the change over the whole trial, its standard error the WLS one with the scale estimated
-from the scatter about the line, and t = slope/stderr is referred to a t distribution with
-(windows - 2) degrees of freedom (two-sided). A parameter drifts when p is below
+is the change over the whole trial, its standard error the WLS one from the windows' own
+standard errors (inflated by the scatter about the line when that is larger), and
+z = slope/stderr is referred to the normal distribution (two-sided). A parameter drifts when p is below
 0.01 / (number of (trial, parameter) tests), a Bonferroni bound on the chance that any
 constant parameter is called drifting.
 """
@@ -93,7 +93,14 @@ def _physical(problem: ResidualProblem, z: np.ndarray) -> np.ndarray:
 
 
 def _trend(t: np.ndarray, y: np.ndarray, se: np.ndarray) -> dict | None:
-    """WLS slope of y on t (weights 1/se^2), its stderr, t and two-sided p (t, W-2 dof)."""
+    """WLS slope of y on t (weights 1/se^2), its stderr, z and two-sided p.
+
+    The windows' standard errors are known (the robust sandwich of each window), so the
+    slope's stderr is sqrt(1 / sum w (t - tb)^2), inflated by the scatter about the line
+    when that is larger than they say (the factor max(1, chi^2 / (W - 2)), so an
+    underestimated stderr cannot make a constant parameter drift), and the reference is
+    the normal distribution: with 4 windows a t test on the scatter alone has 2 degrees
+    of freedom and, after the Bonferroni bound, almost no power."""
     from scipy import stats
 
     ok = np.isfinite(t) & np.isfinite(y) & np.isfinite(se) & (se > 0)
@@ -107,11 +114,11 @@ def _trend(t: np.ndarray, y: np.ndarray, se: np.ndarray) -> dict | None:
         return None
     slope = float(w @ ((t - tb) * (y - yb))) / sxx
     res = y - yb - slope * (t - tb)
-    s2 = float(w @ res**2) / dof
+    s2 = max(1.0, float(w @ res**2) / dof)
     sse = math.sqrt(s2 / sxx)
     if sse > 0:
         tstat = slope / sse
-        p = float(2.0 * stats.t.sf(abs(tstat), dof))
+        p = float(2.0 * stats.norm.sf(abs(tstat)))
     else:  # the estimates lie exactly on a line
         tstat, p = (math.inf if slope else 0.0), (0.0 if slope else 1.0)
     return {"slope": slope, "stderr": sse, "t": tstat, "p": p}
@@ -131,10 +138,13 @@ def _trial_windows(config, params, free, trial, weights, options, windows, cance
                                            label="stability")
     seg = problem.segment_index()
     n_seg = int(seg.max()) + 1
-    n_win = min(windows, n_seg // 2)
+    # a window's robust covariance sums per-segment scores that add up to zero: it needs
+    # more segments than parameters to be of full rank
+    per = max(2, len(free) + 2)
+    n_win = min(windows, n_seg // per)
     if n_win < 3:
         return (f"{n_seg} segment(s) of {options.segment_s:g} s: too short for 3 windows "
-                f"of 2 segments")
+                f"of {per} segments")
     z0 = problem.z_init
     J, r = problem.jac(z0), problem.fun(z0)
     ok = np.isfinite(r) & np.all(np.isfinite(J), axis=1)
@@ -211,7 +221,8 @@ def _method(params, windows, options, n_tests) -> str:
             f"step from the baseline on the segmented output-error residual "
             f"({options.segment_s:g} s segments, batch-means standard errors over them), the "
             f"trend the weighted least-squares slope against time as a fraction of the trial, "
-            f"tested two-sided with a t distribution on windows - 2 degrees of freedom at "
+            f"its standard error from the windows' own (inflated by the scatter about the "
+            f"line when larger), tested two-sided against the normal distribution at "
             f"{FAMILY_LEVEL:g} Bonferroni-corrected over the {n_tests} (trial, parameter) "
             f"tests")
 

@@ -58,6 +58,10 @@ class Scored:
     def gain_by(self, by: str) -> float:
         return self.gain if by == "free_run" else self.short_gain
 
+    def energy_by(self, by: str) -> dict:
+        """The per-channel validation energies of that score."""
+        return self.energy if by == "free_run" else self.short_energy
+
 
 def energies(trials, sims, floors, channels) -> dict:
     """Per channel: (residual energy, floor energy, signal energy) summed over the trials."""
@@ -120,15 +124,20 @@ def closure(e0, e1, f) -> float:
 
 
 def none_confidence(where, e0, f, rules: GapRules) -> float:
-    """How clearly the gap is within noise: the larger of two margins, either of which
-    makes it so: every validation channel below its threshold (1 at the floor, 0 at the
-    threshold), and the validation energy below ``gap_ratio`` times the floor's."""
+    """How clearly the gap is within noise, channel by channel: for each validation
+    channel the larger of two margins, either of which makes it so (below its Where
+    threshold: 1 at the floor, 0 at the threshold; below ``gap_ratio`` floors), and the
+    smallest of those over the channels. (``e0``, ``f``: kept for the callers; the test is
+    per channel.)"""
     rows = [r for r in where["channels"] if r["role"] == "validation"
-            and r["ratio_to_floor"] is not None and (r.get("threshold") or 0.0) > 1.0]
-    m_where = min(((r["threshold"] - r["ratio_to_floor"]) / (r["threshold"] - 1.0)
-                   for r in rows), default=0.0)
-    m_gap = 1.0 - (e0 / f - 1.0) / (rules.gap_ratio - 1.0) if f > 0 else 0.0
-    return round(float(min(1.0, max(0.0, m_where, m_gap))), 3)
+            and r["ratio_to_floor"] is not None]
+    margins = []
+    for r in rows:
+        thr = r.get("threshold") or 0.0
+        m_where = (thr - r["ratio_to_floor"]) / (thr - 1.0) if thr > 1.0 else 0.0
+        m_gap = 1.0 - (r["ratio_to_floor"] - 1.0) / (rules.gap_ratio - 1.0)
+        margins.append(max(m_where, m_gap))
+    return round(float(min(1.0, max(0.0, min(margins, default=0.0)))), 3)
 
 
 def share_of_the_rest(closure_one, closure_both) -> float:
@@ -162,20 +171,22 @@ def log_odds(best: dict, rival: dict, dof: dict) -> float:
 
 def effect_verdict(chosen: list[Key], best: Scored, ranked: list[tuple[Key, Scored]],
                    by: str = "free_run", dof: dict | None = None,
-                   small_gap: bool = False) -> dict:
+                   small_gap: bool = False, baseline_energy: dict | None = None) -> dict:
     """The verdict naming the chosen effects. Its confidence is the deciding closure
     (``by``) times how surely the data prefer it to the best model without it: 2 p - 1,
     p = 1 / (1 + exp(-L)) with L the :func:`log_odds` of the two on the deciding score
     (1 with no rival; 0 when the data cannot tell them apart). ``small_gap``: the gap is
     too small for its closure to mean much (only the matched test found it); the model
     reaching the noise counts as closing it."""
-    top = 1.0 if small_gap else best.score(by)
+    closed = 1.0 if small_gap else best.score(by)
     rival = next((v for k, v in ranked if k not in chosen), None)
-    sure = 1.0
-    if rival is not None:
-        energy = (lambda s: s.energy) if by == "free_run" else (lambda s: s.short_energy)
-        sure = math.tanh(0.5 * max(0.0, log_odds(energy(best), energy(rival), dof or {})))
-    confidence = max(0.0, min(1.0, top)) * sure
+    # odds over the best model without the chosen effects, and over the baseline (no
+    # effect at all: an effect the baseline's own parameters nearly absorb has low odds)
+    odds = [log_odds(best.energy_by(by), rival.energy_by(by), dof or {})] if rival else []
+    if baseline_energy is not None:
+        odds.append(log_odds(best.energy_by(by), baseline_energy, dof or {}))
+    preferred = math.tanh(0.5 * max(0.0, min(odds))) if odds else 1.0
+    confidence = max(0.0, min(1.0, closed)) * preferred
     return {"effect": chosen[0][0], "location": chosen[0][1],
             "effects": [{"effect": k[0], "location": k[1],
                          "params": dict(_effect_of(best.params, k).params)} for k in chosen],
@@ -210,7 +221,7 @@ def unexplained_verdict(ranked: list[tuple[Key, Scored]], by: str = "free_run") 
 
 
 def shrink_entry(fit_before, fit_after, fit_ceiling, channels, significant, before,
-                 after) -> dict:
+                 after, gap_channels=None) -> dict:
     """The report's ``shrink``: validation fit % before, after and at the ceiling; the
     share of the noise-weighted gap closed, in all and per channel (``before``/``after``:
     the :func:`energies` of the baseline and of the chosen model); which channels carry
@@ -221,6 +232,8 @@ def shrink_entry(fit_before, fit_after, fit_ceiling, channels, significant, befo
     num = sum(fit_after[c] - fit_before[c] for c in channels)
     den = sum(fit_ceiling[c] - fit_before[c] for c in channels)
     ev = evidence(before)
+    # the evidence is carried by a channel whose gap is significant (none on a 'none')
+    carrier = next((r["channel"] for r in ev if r["channel"] in (gap_channels or [])), None)
     return {
         "fit_before": fit_before, "fit_after": fit_after, "fit_ceiling": fit_ceiling,
         "closure_pct": 100.0 * closure(e0, e1, f),
@@ -231,7 +244,8 @@ def shrink_entry(fit_before, fit_after, fit_ceiling, channels, significant, befo
         "residual_to_floor": float(e0 / f) if f > 0 else None,
         "residual_to_floor_per_channel": {r["channel"]: r["ratio_to_floor"] for r in ev},
         "evidence": ev,
-        "evidence_channel": ev[0]["channel"] if ev and ev[0]["share_of_gap"] > 0 else None,
+        "evidence_channel": carrier,
+        "gap_channels": list(gap_channels or []),
         "weighting": "each channel's residual energy in units of its own noise floor's "
                      "energy, summed (the noise-weighted, likelihood-consistent sum)",
     }

@@ -92,7 +92,7 @@ def test_output_is_json_ready(drift_result, null_result):
 
 
 def test_system_rows_for_both_joints(bench):
-    trials = bench("system", seed=1, duration=120)
+    trials = bench("system", seed=1, duration=200)  # 20 segments: 3 windows of 6 (4 params)
     out = stability_test("system", {"train_1": trials["train_1"]}, default_params("system"))
     assert {r["joint"] for r in out["rows"]} == {"swing", "pendulum"}
     assert {r["param"] for r in out["rows"]} == {"b_1", "mu_1", "b_rel", "mu_2"}
@@ -101,10 +101,11 @@ def test_system_rows_for_both_joints(bench):
 
 def test_short_trials_use_fewer_windows_or_are_skipped(bench):
     p = default_params("pendulum")
-    six = bench("pendulum", seed=1, duration=60)["train_1"]  # 6 segments: 3 windows
-    out = stability_test("pendulum", {"six": six}, p)
+    # a window needs more segments than parameters (2): 12 segments give 3 windows of 4
+    twelve = bench("pendulum", seed=1, duration=120)["train_1"]
+    out = stability_test("pendulum", {"twelve": twelve}, p)
     assert [len(r["t_frac"]) for r in out["rows"]] == [3, 3]
-    three = bench("pendulum", seed=1, duration=35)["train_1"]  # 3 segments: none
+    three = bench("pendulum", seed=1, duration=60)["train_1"]  # 6 segments: none
     out = stability_test("pendulum", {"three": three}, p)
     assert out["rows"] == [] and out["drifting"] == []
     assert {s["param"] for s in out["skipped"]} == {"b_rel", "mu_2"}
