@@ -146,9 +146,10 @@ async function showResult(result, job) {
   replace(els.results,
     el("div", { class: "verdict", id: "gap-verdict", "data-testid": "gap-verdict" },
       "Verdict: ", el("strong", {}, verdictWords), ` (confidence ${fmt(100 * (v.confidence ?? 0), 3)} %)`,
-      el("span", { class: "muted small", title: "for an effect: the share of the gap it closes, "
-        + "discounted by how close the runner-up came (1 = closes it all, no rival); for none: "
-        + "how far the residual is below the significance threshold" },
+      el("span", { class: "muted small", title: "for an effect: the share of the gap it closes "
+        + "times tanh(L/2), L the validation log-likelihood ratio of the chosen model over the "
+        + "best rival and over the baseline (0 when the data cannot tell them apart); for none: "
+        + "how far every channel's residual is below its significance threshold" },
       " what is confidence?")),
     (v.effects || []).length ? el("ul", {}, v.effects.map((e) => el("li", {},
       `${e.effect} at ${e.location}: ${paramsText(e.params)}`))) : null,

@@ -145,7 +145,23 @@ def _matrix(args) -> int:
     with _out_named():
         res = run_matrix(cases, args.seed, workers=args.workers, progress=show, out=args.out)
     print(json.dumps(res["summary"], indent=1) if args.json else format_matrix(res["summary"]))
+    if not args.json:
+        _print_detection_table()
     return 0
+
+
+def _print_detection_table() -> None:
+    """The predicted detection limits beside the matrix, when benchmarks/detection.py has
+    written them (the screen's limits: lower bounds of the diagnosis')."""
+    from ..gap.detection import LIMITS_PATH, format_predicted
+
+    path = LIMITS_PATH.parent / "results" / "detection-predicted.json"
+    if path.is_file():
+        doc = json.loads(path.read_text())
+        print("\n" + format_predicted(list(doc["predictions"].values()),
+                                      doc.get("verifications")))
+    else:
+        print(f"\n(no predicted detection limits: run python benchmarks/detection.py -> {path})")
 
 
 def _predict(args) -> int:

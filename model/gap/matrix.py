@@ -292,7 +292,8 @@ def _stats(rows) -> dict:
     above = [r for r in eff if r["above_limit"]]
     below = [r for r in eff if not r["above_limit"]]
     none = [r for r in rows if r["effect"] == "none"]
-    closures = [r["closure_pct"] for r in eff if r.get("closure_pct") is not None]
+    # a closure above 100 % is a model below the floor's estimate: it counts as 100 %
+    closures = [min(r["closure_pct"], 100.0) for r in eff if r.get("closure_pct") is not None]
     demanded = [r for r in above if _demanded(r)]
     missed = [r for r in above if not r["top1_location"]]
     return {"cases": len(rows), "effects_above": len(above),

@@ -234,3 +234,14 @@ def test_a_truth_that_diverges_is_left_out_and_counted():
     assert (o["cases"], o["effects_above"], o["top1_above"]) == (1, 1, 1.0)
     assert (o["invalid_truth"], o["errors"]) == (1, 0)
     assert "1 left out" in M.format_matrix(M.summarise_matrix(rows))
+
+
+def test_the_matrix_output_carries_the_detection_table(capsys):
+    """`gap-benchmark --matrix` prints the predicted detection limits after its tables
+    (from benchmarks/results/detection-predicted.json, committed with the repository)."""
+    from model.cli.gap import _print_detection_table
+
+    _print_detection_table()
+    out = capsys.readouterr().out
+    assert "detection limits at the paper's data budget" in out
+    assert "backlash@pendulum" in out and "x lower end" in out
