@@ -15,6 +15,10 @@ training trials with :func:`model.identification.fit.identify`), and returns a
   (:mod:`model.gap.verdict`);
 - ``verdict``: the effect (or effects) the data demand, ``none`` when the baseline is within
   the noise, or ``unexplained`` when a significant gap remains that no effect closes;
+  ``matched_test`` holds the held-out likelihood-ratio tests (free run and short
+  simulations) that can find a gap the energy test misses, and a ``none`` lists under
+  ``cannot_exclude`` the effects the baseline's own parameters reproduce exactly
+  (:mod:`model.gap.structural`);
 - ``shrink``: validation fit per channel before, after and at the noise-limited ceiling,
   and the share of the gap closed;
 - ``decision``: the :class:`~model.gap.rules.GapRules` used; ``trail``: the decision steps
@@ -48,6 +52,7 @@ from ..runtime.executor import LocalExecutor
 from .refit import RefitData, RefitJob, refit, refit_options
 from .rules import GapRules
 from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
+from .structural import cannot_exclude
 from .verdict import (Scored, candidate_rows, channel_closures, closure, log_odds, effect_verdict, energies, fits,
                       no_gap_verdict, weighted, second_accepted, share_of_the_rest,
                       shrink_entry, unexplained_verdict)
@@ -106,6 +111,7 @@ class Residuals:
     short: ShortSims  # short simulations from measured states over the validation trials
     short_energy: dict  # channel -> (residual, floor, signal) of the baseline's
     dof: dict  # channel -> effective dof of its validation energy (the Where test's)
+    short_dof: dict  # channel -> effective dof of its short-simulation energy
     gap_channels: list  # the validation channels whose gap is significant
     significant: bool  # the validation gap counts (where significant, energy > gap_ratio floors)
 
@@ -195,7 +201,8 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     data = screened.data
     with _timed(timings, "refit_s"):
         evaluated = _reidentify_leaders(run, data, gap, screened.candidates)
-    chosen = _choose(run, data, gap, evaluated, trail, timings)
+    dbic = {c.key: c.dbic for c in screened.candidates}
+    chosen = _choose(run, data, gap, evaluated, trail, timings, dbic)
     evaluated, by, ranked, sel = chosen.evaluated, chosen.by, chosen.ranked, chosen.selection
     if not sel.chosen and _needs_polish(rules, base, gap):
         with _timed(timings, "baseline_refine_s"):
@@ -203,6 +210,9 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         base, gap = polished.base, polished.gap
     verdict = {**_verdict(rules, sel, ranked, gap, by), "decided_by": _decided_label(by),
                "matched_test": chosen.matched}
+    if verdict["effect"] == "none":
+        # what the baseline's own parameters would absorb exactly: "none" cannot exclude it
+        verdict["cannot_exclude"] = cannot_exclude(config, base.free)
     timings["total_s"] = time.perf_counter() - t_start
     report(1.0, "done")
     best = sel.best
@@ -225,9 +235,10 @@ class Choice:
 
 
 def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: list,
-            timings: dict) -> Choice:
+            timings: dict, dbic: dict) -> Choice:
     """Refine the leader, pick the deciding score, select the first effect and look for a
-    second; accept only on a significant gap (appends to ``trail`` and ``timings``)."""
+    second; accept only on a significant gap (appends to ``trail`` and ``timings``;
+    ``dbic``: each candidate's screen dBIC on the training trials)."""
     rules = run.rules
     by = _deciding_score(rules, evaluated)
     if _accepted_leader(rules, _ranked(evaluated, by), by):
@@ -244,39 +255,55 @@ def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: l
             look = _second_effect(run, data, gap, sel)
         sel = look.selection
         trail += [look.step] if look.step else []
-    matched = _matched(rules, gap, ranked)
+    matched = _matched(rules, gap, ranked, dbic)
     if sel.best is not None and not _closes(rules, gap, sel.best, by, matched):
         sel = Selection([], None)
     return Choice(evaluated, by, ranked, sel, matched)
 
 
-def _matched(rules: GapRules, gap: Residuals, ranked) -> dict:
-    """The held-out likelihood-ratio test of the best re-identified candidate against the
-    baseline on the validation trials (:func:`model.gap.verdict.log_odds`), a test aimed
-    at that alternative and so far more powerful than the energy test of the gap; its
-    threshold ``rules.matched_log_odds`` + ln(candidates) (Bonferroni over the
-    candidates); ``rules.matched_log_odds`` None turns it off (reported, never decides)."""
+def _matched(rules: GapRules, gap: Residuals, ranked, dbic: dict) -> dict:
+    """The held-out likelihood-ratio tests of the best re-identified candidate against the
+    baseline on the validation trials (:func:`model.gap.verdict.log_odds`), tests aimed at
+    that alternative and so far more powerful than the energy test of the gap: one on the
+    free-run simulations (the Where test's dof), one on the short simulations from
+    measured states (their own dof, :class:`model.gap.prediction.ShortSims`; the free
+    run of a lightly damped joint has about one dof). Threshold ``rules.matched_log_odds``
+    + ln(candidates) + ln 2 (Bonferroni over the candidates and the two tests);
+    ``rules.matched_log_odds`` None turns them off (reported, never decides).
+
+    A gap only the validation trials show (training within the noise) counts only when
+    the training trials show this candidate's signature too (its screen dBIC at least
+    ``rules.screen_dbic``): an effect the baseline absorbs at the training trials'
+    amplitudes, not the baseline's extrapolation from data that do not determine it."""
+    out = {"log_odds": None, "short_log_odds": None, "threshold": None,
+           "significant": False, "by": None}
     if not ranked:
-        return {"log_odds": None, "threshold": None, "significant": False}
-    best = ranked[0][1]
-    lo = log_odds(best.energy, gap.channel_energy, gap.dof)
+        return out
+    key, best = ranked[0]
+    lo = {"free_run": log_odds(best.energy, gap.channel_energy, gap.dof),
+          "short": log_odds(best.short_energy, gap.short_energy, gap.short_dof)}
+    out.update(log_odds=lo["free_run"], short_log_odds=lo["short"])
     if rules.matched_log_odds is None:
-        return {"log_odds": lo, "threshold": None, "significant": False}
-    thr = rules.matched_log_odds + math.log(len(ranked))
-    # a gap only the validation trials show implies no effect (see _where), whatever test
+        return out
+    thr = rules.matched_log_odds + math.log(len(ranked)) + math.log(2.0)
     validation_only = gap.where["significant"] and not gap.where["gap_in_training"]
-    return {"log_odds": lo, "threshold": thr,
-            "significant": bool(lo > thr) and not validation_only}
+    seen_in_training = dbic.get(key, -math.inf) >= rules.screen_dbic
+    passing = [b for b in ("free_run", "short") if lo[b] > thr]
+    ok = bool(passing) and (seen_in_training or not validation_only)
+    return {**out, "threshold": thr, "significant": ok, "by": passing[0] if ok else None}
 
 
 def _closes(rules: GapRules, gap: Residuals, best: Scored, by: str, matched: dict) -> bool:
     """Whether the chosen model is accepted: on a significant gap, when it closes
-    ``accept_closure`` of it; on a gap only the matched test finds (too small for the
-    closure to mean much), when it brings the residual within the gap test's margin."""
+    ``accept_closure`` of it; on a gap only a matched test finds (too small for the
+    free-run closure to mean much), when it brings the free-run residual within the gap
+    test's margin or, found on the short simulations, closes ``accept_closure`` of
+    their gap."""
     if gap.significant:
         return best.score(by) >= rules.accept_closure
     if matched["significant"]:
-        return weighted(best.energy)[0] <= rules.gap_ratio * gap.floor
+        return (weighted(best.energy)[0] <= rules.gap_ratio * gap.floor
+                or (matched["by"] == "short" and best.short_closure >= rules.accept_closure))
     return False
 
 
@@ -367,8 +394,8 @@ def _where(run: Run, params: ParamSet) -> Residuals:
     significant = bool(gap_channels) and in_training
     short = ShortSims(config, list(vtrials.values()), params, seed=run.seed)
     return Residuals(sims, floors, where, before, ceiling, e, e0, f, short,
-                     short.energies([params])[0], _channel_dof(where), gap_channels,
-                     significant)
+                     short.energies([params])[0], _channel_dof(where), dict(short.dof),
+                     gap_channels, significant)
 
 
 def _channel_dof(where) -> dict:

@@ -46,6 +46,7 @@ from ..data.excitation import protocol_set
 from .benchmark import ALL_KEYS, draw_case, run_jobs, size_range
 from .detection import detection_keys, detection_limits, limit_factor
 from .diagnosis import diagnose
+from .structural import absorbed
 
 __all__ = ["MatrixCase", "draw_matrix", "run_case", "run_matrix", "summarise_matrix",
            "format_matrix", "RATES", "EXCITATIONS", "STRATA"]
@@ -200,6 +201,10 @@ def run_case(case: MatrixCase, limits: dict | None = None) -> dict:
         try:
             drawn = draw_case(case.config, case.seed, case.kind, magnitude=case.magnitude or 1.0,
                               spread=False, effect=case.effect, pool=ALL_KEYS)
+            # an effect the baseline's own parameters reproduce exactly, within their
+            # bounds (model.gap.structural): no data can show it
+            row["absorbed"] = any(absorbed(drawn["truth"], e) is not None
+                                  for e in drawn["effects"])
             trials, levels = _emulated(case, drawn["truth"])
             stage, t1 = "diagnosis", time.perf_counter()
             rep = diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
@@ -233,6 +238,9 @@ def _scored(rep: dict, case: MatrixCase) -> dict:
             "rival": v.get("rival"),
             "matched_log_odds": (v.get("matched_test") or {}).get("log_odds"),
             "matched_significant": bool((v.get("matched_test") or {}).get("significant")),
+            "short_log_odds": (v.get("matched_test") or {}).get("short_log_odds"),
+            "matched_by": (v.get("matched_test") or {}).get("by"),
+            "gap_in_training": bool(rep["where"].get("gap_in_training")),
             "leader": next((f"{c['effect']}@{c['location']}" for c in rep["candidates"]
                             if c.get("score") is not None), None)}
 
@@ -289,8 +297,11 @@ def _stats(rows) -> dict:
     invalid = [r for r in rows if r.get("invalid")]
     rows = [r for r in rows if not r.get("invalid")]
     eff = [r for r in rows if r["effect"] != "none"]
-    above = [r for r in eff if r["above_limit"]]
-    below = [r for r in eff if not r["above_limit"]]
+    # effects the baseline absorbs exactly have no detection limit: counted apart, right
+    # when the verdict is none (which lists them under cannot_exclude) or names them
+    absorbed_rows = [r for r in eff if r.get("absorbed")]
+    above = [r for r in eff if r["above_limit"] and not r.get("absorbed")]
+    below = [r for r in eff if not r["above_limit"] and not r.get("absorbed")]
     none = [r for r in rows if r["effect"] == "none"]
     # a closure above 100 % is a model below the floor's estimate: it counts as 100 %
     closures = [min(r["closure_pct"], 100.0) for r in eff if r.get("closure_pct") is not None]
@@ -307,6 +318,9 @@ def _stats(rows) -> dict:
             "missed_other_effect": sum(_demanded(r) is True
                                        and r.get("verdict") not in (["unexplained"], ["none"])
                                        for r in missed),
+            "absorbed": len(absorbed_rows),
+            "absorbed_ok": _frac([r["top1_location"] or r.get("verdict") == ["none"]
+                                  for r in absorbed_rows], absorbed_rows),
             "effects_below": len(below),
             "top1_below": _frac([r["top1_location"] for r in below], below),
             "none_cases": len(none),
@@ -369,6 +383,9 @@ def format_matrix(summary: dict) -> str:
              f"{_pct(o['top1_demanded'])} of {o['demanded_above']}; misses: "
              f"{o['missed_within_noise']} within the noise, {o['missed_unexplained']} "
              f"unexplained, {o['missed_other_effect']} another effect named",
+             f"effects the baseline's own parameters reproduce exactly (model.gap.structural"
+             f"; no limit): {o['absorbed']}, verdict none or the effect: "
+             f"{_pct(o['absorbed_ok'])}",
              f"false alarms on no-effect cases: {_pct(o['false_alarm_rate'])} of "
              f"{o['none_cases']}; median closure on effect cases: "
              + ("n/a" if o["median_closure_pct"] is None else f"{o['median_closure_pct']:.1f} %")]

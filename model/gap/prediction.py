@@ -25,11 +25,12 @@ from ..identification.residuals import ResidualProblem
 from ..sim.simulate import simulate_batch
 from .floor import white_level
 
-__all__ = ["ShortSims", "SEGMENT_S", "DRAWS"]
+__all__ = ["ShortSims", "SEGMENT_S", "DRAWS", "RESPONSE_DOF"]
 
 SEGMENT_S = 10.0  # s, as identification's segments
 DECIMATE = 10  # every k-th sample of a segment enters the score
 DRAWS = 4  # noise draws of the floor
+RESPONSE_DOF = 2.0  # dof a segment of the response to the start state's noise
 
 
 class ShortSims:
@@ -50,7 +51,7 @@ class ShortSims:
                                       for g in pr.groups for ch, y in g["ys"]])
                       for pr in self.problems]
         self._signal = self._signal_energy()
-        self._floor = self._floor_energy(baseline, np.random.default_rng(seed))
+        self._floor, self.dof = self._floor_energy(baseline, np.random.default_rng(seed))
 
     def _signal_energy(self) -> dict:
         out = {c: 0.0 for c in self.channels}
@@ -71,9 +72,12 @@ class ShortSims:
                 sd[vel] = float(np.sqrt(2.0) * sd[ang] / trial.dt)
         return sd
 
-    def _floor_energy(self, params, rng) -> dict:
-        """Per channel: the expected residual energy of a right model (see the module)."""
+    def _floor_energy(self, params, rng) -> tuple[dict, dict]:
+        """Per channel: the expected residual energy of a right model (see the module),
+        and the effective degrees of freedom of that energy (:meth:`_dof`)."""
         out = {c: 0.0 for c in self.channels}
+        white = {c: [0.0, 0] for c in self.channels}  # energy, samples
+        smooth = {c: [0.0, 0] for c in self.channels}  # energy, segments
         for pr, g in ((pr, g) for pr in self.problems for g in pr.groups):
             tr = pr.trials[g["trial"]]
             sd = self._levels(tr)
@@ -94,8 +98,22 @@ class ShortSims:
                         resp[ch] += float((d ** 2).sum()) * len(g["X0"]) / d.shape[0] / DRAWS
             for ch, y in g["ys"]:
                 # a segment's first sample is its measured start: no residual there
-                out[ch] += resp[ch] + sd.get(ch, 0.0) ** 2 * (y.size - y.shape[0])
-        return out
+                w = sd.get(ch, 0.0) ** 2 * (y.size - y.shape[0])
+                out[ch] += resp[ch] + w
+                white[ch][0] += w
+                white[ch][1] += y.size - y.shape[0]
+                smooth[ch][0] += resp[ch]
+                smooth[ch][1] += y.shape[0]
+        return out, {c: self._dof(white[c], smooth[c]) for c in self.channels}
+
+    @staticmethod
+    def _dof(white, smooth) -> float:
+        """Satterthwaite's effective dof of a sum of the white part (one dof a sample)
+        and the start-noise response (smooth over a segment: ``RESPONSE_DOF`` a
+        segment, the state's two components)."""
+        (ew, nw), (er, nseg) = white, smooth
+        denom = (ew ** 2 / nw if nw else 0.0) + (er ** 2 / (RESPONSE_DOF * nseg) if nseg else 0.0)
+        return float((ew + er) ** 2 / denom) if denom > 0 else 0.0
 
     def _run(self, trial, params, X0, U_sw, U_gen):
         sims, _ = simulate_batch(self.config, params, dt=trial.dt, x0=X0, tau_swing=U_sw,

@@ -207,7 +207,9 @@ def no_gap_verdict(where, e0, f, rules: GapRules) -> dict:
                 "note": "the validation trials miss but the training trials fit within "
                         "their noise: the training data do not determine the baseline well "
                         "enough to predict the validation trials (excite more, or "
-                        "validate on a trial like the training ones); no effect is implied"}
+                        "validate on a trial like the training ones); no effect is implied "
+                        "(no candidate whose signature the training trials show passed the "
+                        "held-out test)"}
     return {"effect": "none", "location": None, "effects": [],
             "confidence": none_confidence(where, e0, f, rules)}
 

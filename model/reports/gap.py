@@ -159,6 +159,29 @@ def _stability_section(where) -> str:
                                 ("drifts", f"at level {st['level']:.2g}")]))
 
 
+def _cannot_exclude_html(v) -> str:
+    rows = v.get("cannot_exclude") or []
+    if not rows:
+        return ""
+    items = "".join(f"<li>{html.escape(r['effect'])} at {html.escape(r['location'])}: "
+                    f"reproduced exactly by {html.escape(', '.join(r['absorbed_by']))}</li>"
+                    for r in rows)
+    return (f"<p>The verdict none cannot exclude what the baseline's own parameters "
+            f"reproduce exactly (no data can show it):</p><ul>{items}</ul>")
+
+
+def _matched_html(v) -> str:
+    m = v.get("matched_test") or {}
+    if m.get("threshold") is None:
+        return ""
+    lo = ", ".join(f"{name} {m[k]:.1f}" for name, k in (("free run", "log_odds"),
+                                                         ("short simulations", "short_log_odds"))
+                   if m.get(k) is not None)
+    return (f"<p>Held-out likelihood-ratio test of the best candidate against the baseline: "
+            f"{html.escape(lo)} (threshold {m['threshold']:.1f}; "
+            f"{'significant' if m.get('significant') else 'not significant'}).</p>")
+
+
 def write_gap_html(path, res) -> Path:
     """Write the gap report of a :class:`model.gap.GapResult`."""
     doc = res.document
@@ -170,6 +193,7 @@ def write_gap_html(path, res) -> Path:
              f"<h2>Verdict: {html.escape(verdict)} (confidence {v['confidence']:.2f})</h2>",
              f"<p>Decided by: {html.escape(v.get('decided_by', 'free-run simulation'))}.</p>",
              f"<p><b>Note:</b> {html.escape(v['note'])}.</p>" if v.get("note") else "",
+             _cannot_exclude_html(v), _matched_html(v),
              f"<p>Where: {html.escape(doc['where'].get('summary', ''))}</p>",
              f"<p>Baseline: {html.escape(doc['baseline']['source'])}. Gap closed on the "
              f"validation trials: {s['closure_pct']:.1f} %.</p>")

@@ -114,6 +114,21 @@ def test_summary_numbers_overall_and_per_stratum():
     assert "by config:" in text and "lower end of MAGNITUDES" in text
 
 
+def test_absorbed_effects_count_apart_and_none_is_right_for_them():
+    rows = [_row("swing", "quadratic_drag@swing", top1=True),
+            {**_row("swing", "angle_offset@swing", top1=False), "absorbed": True,
+             "verdict": ["none"]},
+            {**_row("swing", "angle_offset@swing", top1=False), "absorbed": True,
+             "verdict": ["unexplained"]},
+            {**_row("swing", "input_gain@tau_swing", top1=False), "absorbed": False,
+             "verdict": ["none"]}]
+    o = M.summarise_matrix(rows)["overall"]
+    assert (o["effects_above"], o["absorbed"]) == (2, 2)
+    assert o["top1_above"] == pytest.approx(0.5)  # the gain outside the bounds counts
+    assert o["absorbed_ok"] == pytest.approx(0.5)
+    assert "reproduce exactly" in M.format_matrix(M.summarise_matrix(rows))
+
+
 def _fake(case):
     """A runner that answers at once: right on every case."""
     return {**case.strata(), "case": case.case, "above_limit": case.effect is not None,

@@ -59,3 +59,15 @@ def test_a_missing_effect_is_far_above_the_floor(trials):
     assert weighted(e[0])[0] > 5 * weighted(e[0])[1]  # the baseline misses
     assert weighted(e[1])[0] < 1.3 * weighted(e[1])[1]  # the truth does not
     assert np.isfinite(weighted(e[0])[0])
+
+
+def test_the_dof_of_the_score_lies_between_segments_and_samples(trials):
+    """Satterthwaite's dof of white noise (a dof a sample) plus a smooth start response
+    (two a segment): more than twice the segments, fewer than the scored samples."""
+    truth, tr = trials
+    s = ShortSims("pendulum", [tr["validation"]], truth, seed=3)
+    v = tr["validation"]
+    segments = int(v.t[-1] // 10.0)
+    samples = v.t.size // 10
+    for c in ("theta_rel", "omega_rel"):
+        assert 2 * segments * 0.9 < s.dof[c] < samples, (c, s.dof[c])

@@ -1,0 +1,62 @@
+"""The held-out likelihood-ratio tests of the diagnosis (model.gap.diagnosis._matched): the
+short-simulation test finds a gap whose free run has about one dof, and a gap only the
+validation trials show counts only when the training trials show the candidate too."""
+
+import math
+from types import SimpleNamespace
+
+import pytest
+
+from model.gap.diagnosis import _closes, _matched
+from model.gap.rules import GapRules
+
+KEY = ("stribeck_friction", "swing")
+CH = ("theta_swing", "omega_swing")
+
+
+def _energy(ratio):
+    """channel -> (residual, floor, signal) with the residual ``ratio`` floors."""
+    return {c: (ratio * 100.0, 100.0, 1e6) for c in CH}
+
+
+def _gap(*, in_training, free_dof=0.9, short_dof=400.0):
+    where = {"significant": True, "gap_in_training": in_training}
+    return SimpleNamespace(where=where, channel_energy=_energy(4.3), short_energy=_energy(3.0),
+                           dof={c: free_dof for c in CH}, short_dof={c: short_dof for c in CH},
+                           significant=False, floor=2.0)
+
+
+def _best(free_ratio=1.4, short_ratio=1.5, short_closure=0.75):
+    return SimpleNamespace(energy=_energy(free_ratio), short_energy=_energy(short_ratio),
+                           short_closure=short_closure)
+
+
+def test_the_short_simulation_test_finds_what_the_free_run_cannot():
+    rules = GapRules()
+    m = _matched(rules, _gap(in_training=True), [(KEY, _best())], {KEY: 50.0})
+    # free run: 2 channels x 0.9/2 x 2.9 floors = 2.6 nats; short: 2 x 200 x 1.5 = 600
+    assert m["log_odds"] == pytest.approx(2 * 0.45 * 2.9)
+    assert m["short_log_odds"] == pytest.approx(600.0)
+    assert m["threshold"] == pytest.approx(rules.matched_log_odds + math.log(2.0))
+    assert m["significant"] and m["by"] == "short"
+    # with short simulations of few dof the same numbers are not enough
+    weak = _matched(rules, _gap(in_training=True, short_dof=2.0), [(KEY, _best())], {KEY: 50.0})
+    assert not weak["significant"] and weak["by"] is None
+
+
+def test_a_validation_only_gap_needs_the_candidate_in_the_training_screen():
+    rules = GapRules()
+    ranked = [(KEY, _best())]
+    assert _matched(rules, _gap(in_training=False), ranked, {KEY: 230.0})["significant"]
+    assert not _matched(rules, _gap(in_training=False), ranked, {KEY: 3.0})["significant"]
+    assert not _matched(rules, _gap(in_training=False), ranked, {})["significant"]
+    off = _matched(GapRules(matched_log_odds=None), _gap(in_training=True), ranked, {KEY: 50.0})
+    assert not off["significant"] and off["short_log_odds"] == pytest.approx(600.0)
+
+
+def test_a_short_found_gap_is_accepted_on_its_own_closure():
+    rules, gap = GapRules(), _gap(in_training=True)
+    m = _matched(rules, gap, [(KEY, _best())], {KEY: 50.0})
+    assert _closes(rules, gap, _best(), "free_run", m)  # short closure 0.75 >= 0.5
+    assert not _closes(rules, gap, _best(short_closure=0.3), "free_run", m)
+    assert not _closes(rules, gap, _best(), "free_run", {**m, "significant": False})

@@ -1,0 +1,61 @@
+"""The exact equivalents of model.gap.structural, checked by simulation: the swing with a
+sensor-side effect and the swing without it, with the absorbed values, read the same."""
+
+import numpy as np
+import pytest
+
+from model.core.effects import Effect
+from model.core.params import default_params
+from model.gap.structural import EXACT, absorbed, cannot_exclude
+from model.sim.simulate import simulate
+
+DT = 0.002
+
+
+def _torque(n):
+    t = np.arange(n) * DT
+    return 3.0 * np.sin(2 * np.pi * 0.55 * t) + 1.5 * np.sin(2 * np.pi * 1.3 * t + 0.4)
+
+
+@pytest.mark.parametrize("effect", [Effect("angle_offset", "swing", {"theta_0": 0.03}),
+                                    Effect("angle_offset", "swing", {"theta_0": -0.02}),
+                                    Effect("input_gain", "tau_swing", {"g": -0.04}),
+                                    Effect("input_gain", "tau_swing", {"g": 0.002})])
+def test_absorbed_values_reproduce_the_effect(effect):
+    base = default_params("swing")
+    values = absorbed(base, effect)
+    assert values is not None and set(values) == set(EXACT[("swing", effect.name,
+                                                           effect.location)])
+    u = _torque(20000)
+    x0 = {"theta_swing": 0.05, "omega_swing": -0.1}  # measured coordinates
+    with_effect = simulate("swing", base.replace(effects=[effect]), tau_swing=u, dt=DT, x0=x0)
+    equivalent = simulate("swing", base.replace(**values), tau_swing=u, dt=DT, x0=x0)
+    for ch in ("theta_swing", "omega_swing"):
+        a, b = with_effect.channel(ch), equivalent.channel(ch)
+        assert np.max(np.abs(a - b)) < 1e-6 * max(1.0, np.max(np.abs(a))), ch
+    # and the baseline without the absorbed values does differ (the effect is not nil)
+    plain = simulate("swing", base, tau_swing=u, dt=DT, x0=x0)
+    assert np.max(np.abs(plain.channel("theta_swing") - with_effect.channel("theta_swing"))) > 1e-5
+
+
+def test_outside_the_bounds_or_elsewhere_nothing_is_absorbed():
+    base = default_params("swing")
+    # L_y's upper bound (0.36 m, default 0.359 m) stops a gain of +5 %
+    assert absorbed(base, Effect("input_gain", "tau_swing", {"g": 0.05})) is None
+    # L_x's upper bound (0.1 m) stops an offset of 0.3 rad
+    assert absorbed(base, Effect("angle_offset", "swing", {"theta_0": 0.3})) is None
+    # in system the pendulum's gravity sees the swing angle: no exact equivalent
+    assert absorbed(default_params("system"),
+                    Effect("angle_offset", "swing", {"theta_0": 0.03})) is None
+    assert absorbed(default_params("pendulum"),
+                    Effect("input_gain", "tau_gen", {"g": 0.03})) is None
+
+
+def test_cannot_exclude_needs_every_absorbing_parameter_free():
+    every = ["m_tot", "J_tot", "L_y", "L_x", "b_1", "mu_1"]
+    keys = {(d["effect"], d["location"]) for d in cannot_exclude("swing", every)}
+    assert keys == {("angle_offset", "swing"), ("input_gain", "tau_swing")}
+    keys = {(d["effect"], d["location"]) for d in cannot_exclude("swing", ["J_tot", "L_y",
+                                                                          "b_1", "mu_1"])}
+    assert keys == set()  # L_x held: neither is absorbed
+    assert cannot_exclude("pendulum", ["J_2", "r_2", "b_rel", "mu_2", "theta_s"]) == []
