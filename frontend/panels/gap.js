@@ -160,6 +160,10 @@ async function showResult(result, job) {
     el("p", { id: "gap-decided", "data-testid": "gap-decided" }, "Decided by: ",
       v.decided_by || "free-run simulation of the validation trials"),
     v.note ? el("p", { class: "warnings", id: "gap-note" }, `Note: ${v.note}.`) : null,
+    (v.equivalent || []).length ? el("p", { id: "gap-equivalent" },
+      "Cannot be told apart (exactly the same outputs once other parameters change): ",
+      v.equivalent.map((r) => `${r.of.replace("@", " at ")} and ${r.effect} at ${r.location}`
+        + ` (with ${r.with.join(", ")})`).join("; ")) : null,
     (v.cannot_exclude || []).length ? el("p", { id: "gap-cannot-exclude" },
       "The verdict none cannot exclude (the baseline's own parameters reproduce it exactly): ",
       v.cannot_exclude.map((r) => `${r.effect} at ${r.location} (by ${r.absorbed_by.join(", ")})`)

@@ -40,6 +40,9 @@ def _cmd_gap(args) -> int:
           f"{v.get('decided_by', 'free-run simulation')})")
     if v.get("note"):
         print(f"note: {v['note']}")
+    for r in v.get("equivalent") or []:
+        print(f"cannot be told apart: {r['of']} and {r['effect']} at {r['location']} (the "
+              f"same outputs once {', '.join(r['with'])} change)")
     for r in v.get("cannot_exclude") or []:
         print(f"cannot exclude: {r['effect']} at {r['location']} (the baseline's "
               f"{', '.join(r['absorbed_by'])} reproduce it exactly)")

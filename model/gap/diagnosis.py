@@ -52,7 +52,7 @@ from ..runtime.executor import LocalExecutor
 from .refit import RefitData, RefitJob, refit, refit_options
 from .rules import GapRules
 from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
-from .structural import cannot_exclude
+from .structural import EQUIVALENT, cannot_exclude, equivalent_keys
 from .verdict import (Scored, candidate_rows, channel_closures, closure, log_odds, effect_verdict, energies, fits,
                       no_gap_verdict, weighted, second_accepted, share_of_the_rest,
                       shrink_entry, unexplained_verdict)
@@ -203,16 +203,13 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         evaluated = _reidentify_leaders(run, data, gap, screened.candidates)
     dbic = {c.key: c.dbic for c in screened.candidates}
     chosen = _choose(run, data, gap, evaluated, trail, timings, dbic)
+    if not chosen.selection.chosen and _needs_polish(rules, base, gap):
+        base, gap, chosen = _after_polish(run, base, gap, screened, chosen, train,
+                                          (trail, timings, dbic))
     evaluated, by, ranked, sel = chosen.evaluated, chosen.by, chosen.ranked, chosen.selection
-    if not sel.chosen and _needs_polish(rules, base, gap):
-        with _timed(timings, "baseline_refine_s"):
-            polished = _polish_baseline(run, base, train)
-        base, gap = polished.base, polished.gap
-    verdict = {**_verdict(rules, sel, ranked, gap, by), "decided_by": _decided_label(by),
-               "matched_test": chosen.matched}
-    if verdict["effect"] == "none":
-        # what the baseline's own parameters would absorb exactly: "none" cannot exclude it
-        verdict["cannot_exclude"] = cannot_exclude(config, base.free)
+    verdict = _annotated({**_verdict(rules, sel, ranked, gap, by),
+                          "decided_by": _decided_label(by), "matched_test": chosen.matched},
+                         config, base)
     timings["total_s"] = time.perf_counter() - t_start
     report(1.0, "done")
     best = sel.best
@@ -474,6 +471,10 @@ def _reidentify_leaders(run: Run, data: RefitData, gap: Residuals,
     leaders = [c for c in screened if c.sign_ok and c.dbic > rules.screen_dbic]
     leaders = sorted(leaders, key=lambda c: -c.explained)[:rules.refit_top]
     leaders = [c for c in leaders if c.explained >= rules.refit_share * leaders[0].explained]
+    return _refit_all(run, data, gap, leaders)
+
+
+def _refit_all(run: Run, data: RefitData, gap: Residuals, leaders) -> dict[Key, Scored]:
     if not leaders:
         return {}
     results = _evaluate(run, data, gap, [RefitJob([c.as_effect()], f"refit {c.effect}",
@@ -482,6 +483,55 @@ def _reidentify_leaders(run: Run, data: RefitData, gap: Residuals,
                         "re-identifying " + ", ".join(f"{c.effect} at {c.location}"
                                                       for c in leaders))
     return {c.key: r for c, r in zip(leaders, results)}
+
+
+def _after_polish(run: Run, base: Baseline, gap: Residuals, screened: Screened,
+                  chosen: Choice, train, log) -> tuple[Baseline, Residuals, Choice]:
+    """Refine a baseline no effect explains and redo "where"; when the screen saw no
+    candidate and the refined baseline still leaves a significant gap, the blind refits
+    (:func:`_blind`). ``log``: (trail, timings, dbic)."""
+    trail, timings, dbic = log
+    with _timed(timings, "baseline_refine_s"):
+        polished = _polish_baseline(run, base, train)
+    base, gap = polished.base, polished.gap
+    if gap.significant and not chosen.evaluated:
+        data = replace(screened.data, baseline=base.params)
+        chosen = _blind(run, data, gap, screened, trail, timings, dbic) or chosen
+    return base, gap, chosen
+
+
+def _annotated(verdict: dict, config: str, base: Baseline) -> dict:
+    """The verdict with what it cannot tell apart (:mod:`model.gap.structural`): under a
+    ``none``, the effects the baseline's own parameters reproduce exactly
+    (``cannot_exclude``); for each effect named, an exactly equivalent entry
+    (``equivalent``)."""
+    if verdict["effect"] == "none":
+        verdict["cannot_exclude"] = cannot_exclude(config, base.free)
+    verdict["equivalent"] = [
+        {"effect": o[0], "location": o[1], "of": f"{e['effect']}@{e['location']}",
+         "with": list(EQUIVALENT[(config, e["effect"], e["location"])][1])}
+        for e in verdict["effects"] for o in equivalent_keys(config, (e["effect"],
+                                                                      e["location"]))]
+    return verdict
+
+
+def _blind(run: Run, data: RefitData, gap: Residuals, screened: Screened, trail: list,
+           timings: dict, dbic: dict) -> Choice | None:
+    """A significant gap that a refined baseline still leaves and that no candidate passed
+    the screen for: the segmented training residual is blind to it (a rest angle Coulomb
+    friction holds off its equilibrium, a slow drift), so the ``rules.blind_refits``
+    candidates of largest screen LM are re-identified from the refined baseline anyway
+    (its own parameters at their optimum: what a refit gains is the effect's)."""
+    leaders = sorted((c for c in screened.candidates if c.sign_ok),
+                     key=lambda c: -c.lm)[:run.rules.blind_refits]
+    with _timed(timings, "blind_refit_s"):
+        evaluated = _refit_all(run, data, gap, leaders)
+    if not evaluated:
+        return None
+    trail.append({"step": "re-identify the screen's largest candidates (the screen saw no "
+                          "effect; the refined baseline still leaves a significant gap)",
+                  "candidates": [f"{c.effect}@{c.location}" for c in leaders]})
+    return _choose(run, data, gap, evaluated, trail, timings, dbic)
 
 
 def _ranked(evaluated: dict[Key, Scored], by: str = "free_run") -> list[tuple[Key, Scored]]:

@@ -46,7 +46,7 @@ from ..data.excitation import protocol_set
 from .benchmark import ALL_KEYS, draw_case, run_jobs, size_range
 from .detection import detection_keys, detection_limits, limit_factor
 from .diagnosis import diagnose
-from .structural import absorbed
+from .structural import absorbed, equivalent_keys
 
 __all__ = ["MatrixCase", "draw_matrix", "run_case", "run_matrix", "summarise_matrix",
            "format_matrix", "RATES", "EXCITATIONS", "STRATA"]
@@ -228,7 +228,13 @@ def _scored(rep: dict, case: MatrixCase) -> dict:
     s = rep["shrink"]
     return {"verdict": [f"{a}@{b}" for a, b in found] or [v["effect"]],
             "confidence": v["confidence"], "closure_pct": s["closure_pct"],
-            "top1_location": bool(case.effect and found and found[0] == tuple(case.effect)),
+            # an entry exactly equivalent to the truth (model.gap.structural) is the truth
+            "top1_location": bool(case.effect and found and (
+                found[0] == tuple(case.effect)
+                or found[0] in equivalent_keys(case.config, tuple(case.effect)))),
+            "top1_equivalent": bool(case.effect and found and found[0] != tuple(case.effect)
+                                    and found[0] in equivalent_keys(case.config,
+                                                                    tuple(case.effect))),
             "none_ok": case.effect is None and v["effect"] == "none",
             # whether the data demanded an effect at all: a baseline without it fitting
             # within the noise (train and validation) means no method could name it

@@ -21,7 +21,7 @@ from ..identification.options import IdentifyOptions
 from ..identification.residuals import ResidualProblem, solve
 from .rules import GapRules
 from .profile import profile_start
-from .screen import JOINT_PARAMS
+from .screen import refit_params
 
 __all__ = ["RefitData", "RefitJob", "RefitStage", "RefitResult", "refit", "refit_options",
            "SEGMENT_STRIDE", "FTOL"]
@@ -101,15 +101,16 @@ class RefitResult:
                 "profile": list(self.profile)}
 
 
-def _free_names(effects, base_free, all_free: bool) -> tuple[list[str], list[str]]:
+def _free_names(config, effects, base_free, all_free: bool) -> tuple[list[str], list[str]]:
     """The parameters of the segmented and of the full-length stage: every parameter of
     the effects (shape parameters too: the screen's grid value is only a start) and the
-    baseline parameters of their joints; at full length every baseline one if ``all_free``
-    (a final refinement)."""
+    baseline parameters of their joints (:func:`model.gap.screen.refit_params`); at full
+    length every baseline one if ``all_free`` (a final refinement)."""
     free = []
     for e in effects:
         free += [qualified(e.name, e.location, p) for p in e.params]
-        free += [n for n in JOINT_PARAMS[e.location] if n in base_free and n not in free]
+        free += [n for n in refit_params(config, e.name, e.location)
+                 if n in base_free and n not in free]
     free_full = free + [n for n in base_free if n not in free] if all_free else free
     return free, free_full
 
@@ -125,10 +126,12 @@ def refit(job: RefitJob, data: RefitData,
     have = {(e.name, e.location) for e in start.effects}
     current = start.replace(effects=[*start.effects, *[e for e in job.effects
                                                        if (e.name, e.location) not in have]])
-    free, free_full = _free_names(job.effects, data.base_free, job.full_iterations > 0)
+    free, free_full = _free_names(data.config, job.effects, data.base_free,
+                                  job.full_iterations > 0)
     records, simulations = [], 0
     for effect in (job.effects if job.profile else ()):
-        joint = [n for n in JOINT_PARAMS[effect.location] if n in data.base_free]
+        joint = [n for n in refit_params(data.config, effect.name, effect.location)
+                 if n in data.base_free]
         problem = ResidualProblem.from_options(data.config, current, joint, list(data.train),
                                                data.weights, data.options, regularised=False,
                                                cancel=cancel, label=job.label + " profile")

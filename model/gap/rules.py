@@ -31,6 +31,11 @@ class GapRules:
     #: at least ``refit_share`` of what the leader explains
     refit_top: int = 3
     refit_share: float = 0.25
+    #: on a significant gap no candidate passes the screen for and the refined baseline
+    #: still leaves, this many (by the screen's LM) are re-identified from the refined
+    #: baseline anyway: the screen sees the segmented training residual, blind to a rest
+    #: angle Coulomb friction holds off its equilibrium
+    blind_refits: int = 2
     #: iteration caps of the baseline identification (segmented, full) and of a refit
     baseline_iterations: int = 12
     baseline_refine: int = 4

@@ -36,7 +36,8 @@ from ..core.effects import CATALOGUE, Effect, locations_in
 from ..core.params import ParamSet
 from ..identification.residuals import ResidualProblem
 
-__all__ = ["Candidate", "SCREEN", "candidate_list", "screen", "JOINT_PARAMS", "ALIAS_NOTES"]
+__all__ = ["Candidate", "SCREEN", "candidate_list", "screen", "JOINT_PARAMS", "EXTRA_PARAMS",
+           "refit_params", "ALIAS_NOTES"]
 
 #: per effect: the amplitude parameter, its signature step, and grids for shape parameters
 SCREEN = {
@@ -57,6 +58,20 @@ JOINT_PARAMS = {
     "swing": ("J_1", "J_tot", "L_y", "b_1", "mu_1"),
     "tau_swing": ("J_1", "J_tot", "L_y", "b_1", "mu_1"),
 }
+
+#: baseline parameters re-fitted with an effect besides its joint's, by (config, effect,
+#: location): in system the two encoder offsets are exactly equivalent once these move
+#: (model.gap.structural.EQUIVALENT), so each refit frees what the equivalence needs
+EXTRA_PARAMS = {
+    ("system", "angle_offset", "swing"): ("L_x", "r_y", "r_x", "theta_s"),
+    ("system", "angle_offset", "pendulum"): ("L_y", "L_x", "r_y", "r_x"),
+}
+
+
+def refit_params(config: str, effect: str, location: str) -> tuple[str, ...]:
+    """The baseline parameters re-fitted with ``effect`` at ``location`` in ``config``."""
+    return JOINT_PARAMS[location] + EXTRA_PARAMS.get((config, effect, location), ())
+
 
 #: how far each sensor-side effect (SPEC section 10) can be told apart from the baseline's
 #: own parameters, from the equations of model.core.dynamics (checked by simulation)

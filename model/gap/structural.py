@@ -12,6 +12,10 @@ equivalent among the baseline's own parameters (the equations of :mod:`model.cor
   1 + g, the model driven by the column with J_tot, b_1, mu_1 and the gravity torque
   (L_y, L_x, m_tot only entering through m_tot L) scaled by 1 + g.
 
+In ``system`` the two encoder offsets are one (:data:`EQUIVALENT`, :func:`equivalent`): an
+offset on the swing angle is an offset on the relative angle with the swing's centre-of-mass
+pairs rotated and theta_s moved, so a verdict naming either names both.
+
 :func:`absorbed` gives the baseline values that reproduce such an effect, or None when the
 configuration has no exact equivalent or the equivalent lies outside the parameters'
 bounds (an identification cannot reach it, so the effect leaves a gap there). The gap
@@ -26,13 +30,63 @@ import math
 from ..core.effects import Effect
 from ..core.params import ParamSet
 
-__all__ = ["EXACT", "absorbed", "cannot_exclude"]
+__all__ = ["EXACT", "EQUIVALENT", "absorbed", "cannot_exclude", "equivalent",
+           "equivalent_keys"]
 
 #: (config, effect, location) -> the baseline parameters that absorb it exactly
 EXACT = {
     ("swing", "angle_offset", "swing"): ("L_y", "L_x"),
     ("swing", "input_gain", "tau_swing"): ("J_tot", "b_1", "mu_1", "L_y", "L_x"),
 }
+
+
+#: (config, effect, location) -> the other entry that, with some of the baseline's own
+#: parameters changed, gives the same outputs, and those parameters
+EQUIVALENT = {
+    ("system", "angle_offset", "swing"): (("angle_offset", "pendulum"),
+                                          ("L_y", "L_x", "r_y", "r_x", "theta_s")),
+    ("system", "angle_offset", "pendulum"): (("angle_offset", "swing"),
+                                             ("L_y", "L_x", "r_y", "r_x", "theta_s")),
+}
+
+
+def _rotated(y, x, t0):
+    """(y, x) of a (sin, cos) gravity pair, -(y sin th - x cos th), seen at th - t0."""
+    return y * math.cos(t0) - x * math.sin(t0), y * math.sin(t0) + x * math.cos(t0)
+
+
+def equivalent(params: ParamSet, effect: Effect) -> tuple[Effect, dict] | None:
+    """The other entry and the values of ``params``' own parameters with which the model
+    with it has the same outputs as ``params`` with ``effect`` (None: no such entry in
+    this configuration, or values outside the bounds).
+
+    In ``system`` an encoder offset theta_0 on the swing angle is one on the pendulum's
+    relative angle: the pendulum's absolute angle theta_1 + theta_rel is then the same,
+    the coupling m_12(theta_rel) and the swing's two gravity pairs (L_y, L_x) and
+    (a, r_x), a = L_y - r_y, are the same functions once both pairs are rotated by
+    theta_0 (m_11 sees only |(a, r_x)|), and the spring angle N_2 theta_rel - theta_s
+    once theta_s is lowered by N_2 theta_0."""
+    spec = EQUIVALENT.get((params.config, effect.name, effect.location))
+    if spec is None:
+        return None
+    t0 = float(effect.params["theta_0"])
+    sign = 1.0 if effect.location == "swing" else -1.0  # the map and its inverse
+    ly, lx = _rotated(params["L_y"], params["L_x"], sign * t0)
+    a, rx = params["L_y"] - params["r_y"], params["r_x"]
+    # (a, r_x) enters G_1 as -(a sin th + r_x cos th): a (sin, cos) pair of the other sign
+    a2, rx2 = _rotated(a, -rx, sign * t0)
+    values = {"L_y": ly, "L_x": lx, "r_y": ly - a2, "r_x": -rx2,
+              "theta_s": params["theta_s"] - sign * params["N_2"] * t0}
+    if not all(params.bound(n)[0] <= v <= params.bound(n)[1] for n, v in values.items()):
+        return None
+    (name, loc), _ = spec
+    return Effect(name, loc, {"theta_0": t0}), values
+
+
+def equivalent_keys(config: str, key) -> set:
+    """The (effect, location) entries exactly equivalent to ``key`` in ``config``."""
+    spec = EQUIVALENT.get((config, *key))
+    return {spec[0]} if spec else set()
 
 
 def _equivalent(params: ParamSet, effect: Effect) -> dict:
@@ -45,13 +99,27 @@ def _equivalent(params: ParamSet, effect: Effect) -> dict:
     return {n: params[n] * scale for n in EXACT[(params.config, effect.name, effect.location)]}
 
 
+def _with_mass(params: ParamSet, values: dict) -> dict:
+    """The swing's data see m_tot only through m_tot L_y and m_tot L_x (identification
+    holds m_tot and moves it once a length reaches its bound): keep those products and
+    pick the m_tot nearest its value whose lengths are within their bounds, if any."""
+    py, px = params["m_tot"] * values["L_y"], params["m_tot"] * values["L_x"]
+    (ly0, ly1), (lx0, lx1), (m0, m1) = (params.bound(n) for n in ("L_y", "L_x", "m_tot"))
+    lo = max(m0, py / ly1, px / lx1 if px > 0 else -math.inf)
+    hi = min(m1, py / ly0, px / lx0 if px > 0 else math.inf)
+    if not lo <= hi:
+        return {**values, "m_tot": math.nan}
+    m = min(max(params["m_tot"], lo), hi)
+    return {**values, "m_tot": m, "L_y": py / m, "L_x": px / m}
+
+
 def absorbed(params: ParamSet, effect: Effect) -> dict | None:
     """The values of ``params``' own parameters with which the model without ``effect``
     has the same outputs as ``params`` with it, or None: no exact equivalent in this
     configuration, or one outside the parameters' bounds."""
     if (params.config, effect.name, effect.location) not in EXACT:
         return None
-    values = _equivalent(params, effect)
+    values = _with_mass(params, _equivalent(params, effect))
     inside = all(params.bound(n)[0] <= v <= params.bound(n)[1] for n, v in values.items())
     return values if inside else None
 

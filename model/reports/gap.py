@@ -170,6 +170,15 @@ def _cannot_exclude_html(v) -> str:
             f"reproduce exactly (no data can show it):</p><ul>{items}</ul>")
 
 
+def _equivalent_html(v) -> str:
+    rows = v.get("equivalent") or []
+    items = "".join(f"<li>{html.escape(r['of'].replace('@', ' at '))} cannot be told apart "
+                    f"from {html.escape(r['effect'])} at {html.escape(r['location'])}: the "
+                    f"same outputs once {html.escape(', '.join(r['with']))} change</li>"
+                    for r in rows)
+    return f"<p>Exactly equivalent entries:</p><ul>{items}</ul>" if rows else ""
+
+
 def _matched_html(v) -> str:
     m = v.get("matched_test") or {}
     if m.get("threshold") is None:
@@ -193,7 +202,7 @@ def write_gap_html(path, res) -> Path:
              f"<h2>Verdict: {html.escape(verdict)} (confidence {v['confidence']:.2f})</h2>",
              f"<p>Decided by: {html.escape(v.get('decided_by', 'free-run simulation'))}.</p>",
              f"<p><b>Note:</b> {html.escape(v['note'])}.</p>" if v.get("note") else "",
-             _cannot_exclude_html(v), _matched_html(v),
+             _cannot_exclude_html(v), _equivalent_html(v), _matched_html(v),
              f"<p>Where: {html.escape(doc['where'].get('summary', ''))}</p>",
              f"<p>Baseline: {html.escape(doc['baseline']['source'])}. Gap closed on the "
              f"validation trials: {s['closure_pct']:.1f} %.</p>")

@@ -20,12 +20,12 @@ def _torque(n):
 @pytest.mark.parametrize("effect", [Effect("angle_offset", "swing", {"theta_0": 0.03}),
                                     Effect("angle_offset", "swing", {"theta_0": -0.02}),
                                     Effect("input_gain", "tau_swing", {"g": -0.04}),
-                                    Effect("input_gain", "tau_swing", {"g": 0.002})])
+                                    Effect("input_gain", "tau_swing", {"g": 0.012})])
 def test_absorbed_values_reproduce_the_effect(effect):
     base = default_params("swing")
     values = absorbed(base, effect)
     assert values is not None and set(values) == set(EXACT[("swing", effect.name,
-                                                           effect.location)])
+                                                           effect.location)]) | {"m_tot"}
     u = _torque(20000)
     x0 = {"theta_swing": 0.05, "omega_swing": -0.1}  # measured coordinates
     with_effect = simulate("swing", base.replace(effects=[effect]), tau_swing=u, dt=DT, x0=x0)
@@ -40,8 +40,12 @@ def test_absorbed_values_reproduce_the_effect(effect):
 
 def test_outside_the_bounds_or_elsewhere_nothing_is_absorbed():
     base = default_params("swing")
-    # L_y's upper bound (0.36 m, default 0.359 m) stops a gain of +5 %
+    # J_tot's upper bound (18 kg m^2, default 17.74) stops a gain of +5 %
     assert absorbed(base, Effect("input_gain", "tau_swing", {"g": 0.05})) is None
+    # L_y's upper bound (0.36 m, default 0.359 m) alone would stop +1 %; m_tot takes it
+    plus = absorbed(base, Effect("input_gain", "tau_swing", {"g": 0.01}))
+    assert plus is not None and plus["m_tot"] > base["m_tot"]
+    assert plus["m_tot"] * plus["L_y"] == pytest.approx(1.01 * base["m_tot"] * base["L_y"])
     # L_x's upper bound (0.1 m) stops an offset of 0.3 rad
     assert absorbed(base, Effect("angle_offset", "swing", {"theta_0": 0.3})) is None
     # in system the pendulum's gravity sees the swing angle: no exact equivalent
@@ -59,3 +63,29 @@ def test_cannot_exclude_needs_every_absorbing_parameter_free():
                                                                           "b_1", "mu_1"])}
     assert keys == set()  # L_x held: neither is absorbed
     assert cannot_exclude("pendulum", ["J_2", "r_2", "b_rel", "mu_2", "theta_s"]) == []
+
+
+@pytest.mark.parametrize("location,theta_0", [("swing", 0.02), ("swing", -0.015),
+                                               ("pendulum", 0.01)])
+def test_in_system_the_two_encoder_offsets_are_one(location, theta_0):
+    from model.gap.structural import equivalent, equivalent_keys
+    base = default_params("system")
+    effect = Effect("angle_offset", location, {"theta_0": theta_0})
+    other, values = equivalent(base, effect)
+    assert other.location != location and other.params["theta_0"] == theta_0
+    assert equivalent_keys("system", ("angle_offset", location)) == {(other.name,
+                                                                     other.location)}
+    n = 15000
+    u_sw, u_gen = _torque(n), 0.3 * _torque(n)[::-1].copy()
+    x0 = {"theta_swing": 0.04, "theta_rel": 0.1, "omega_swing": 0.0, "omega_rel": -0.2}
+    a = simulate("system", base.replace(effects=[effect]), tau_swing=u_sw, tau_gen=u_gen,
+                 dt=DT, x0=x0)
+    b = simulate("system", base.replace(effects=[other], **values), tau_swing=u_sw,
+                 tau_gen=u_gen, dt=DT, x0=x0)
+    plain = simulate("system", base, tau_swing=u_sw, tau_gen=u_gen, dt=DT, x0=x0)
+    for ch in ("theta_swing", "theta_rel", "omega_swing", "omega_rel"):
+        scale = max(1.0, np.max(np.abs(a.channel(ch))))
+        assert np.max(np.abs(a.channel(ch) - b.channel(ch))) < 1e-6 * scale, ch
+    assert np.max(np.abs(a.channel("theta_rel") - plain.channel("theta_rel"))) > 1e-4
+    assert equivalent(default_params("swing"), Effect("angle_offset", "swing",
+                                                      {"theta_0": 0.02})) is None
