@@ -89,3 +89,21 @@ def test_in_system_the_two_encoder_offsets_are_one(location, theta_0):
     assert np.max(np.abs(a.channel("theta_rel") - plain.channel("theta_rel"))) > 1e-4
     assert equivalent(default_params("swing"), Effect("angle_offset", "swing",
                                                       {"theta_0": 0.02})) is None
+
+
+def test_the_report_says_what_a_verdict_cannot_tell_apart():
+    from model.reports.gap import _cannot_exclude_html, _equivalent_html, _matched_html
+    v = {"effect": "none", "effects": [],
+         "cannot_exclude": cannot_exclude("swing", ["J_tot", "L_y", "L_x", "b_1", "mu_1"]),
+         "equivalent": [{"effect": "angle_offset", "location": "pendulum",
+                         "of": "angle_offset@swing", "with": ["L_y", "theta_s"]}],
+         "matched_test": {"log_odds": 2.6, "short_log_odds": 1550.0, "threshold": 9.6,
+                          "significant": True, "by": "short"}}
+    text = _cannot_exclude_html(v)
+    assert "angle_offset at swing" in text and "reproduced exactly by L_y, L_x" in text
+    assert "input_gain at tau_swing" in text
+    assert "angle_offset at swing cannot be told apart from angle_offset at pendulum" in (
+        _equivalent_html(v))
+    m = _matched_html(v)
+    assert "short simulations 1550.0" in m and "threshold 9.6" in m and "significant" in m
+    assert _cannot_exclude_html({"effect": "none"}) == "" and _equivalent_html({}) == ""
