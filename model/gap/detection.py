@@ -224,12 +224,15 @@ def detection_limits(path=None) -> dict | None:
     return doc.get("limits", doc)
 
 
-def limit_factor(limits: dict | None, config: str, key) -> tuple[float, str]:
-    """(limit factor, source) for one effect: the measured limit when ``limits`` has it,
-    else 1.0, the lower end of the realistic range."""
+def limit_factor(limits: dict | None, config: str, key) -> tuple[float | None, str]:
+    """(limit factor, source) for one effect: the measured limit when ``limits`` has it
+    (None when no ladder level was found 90 % of the time: the limit lies above the
+    ladder), else 1.0, the lower end of the realistic range."""
     entry = ((limits or {}).get(config) or {}).get(f"{key[0]}@{key[1]}")
     if entry and entry.get("factor") is not None:
         return float(entry["factor"]), "measured"
+    if entry and entry.get("method") == "not reached on the ladder":
+        return None, f"measured: not reached on the ladder (up to x{max(LADDER):g})"
     return 1.0, "lower end of MAGNITUDES"
 
 

@@ -192,8 +192,7 @@ def run_case(case: MatrixCase, limits: dict | None = None) -> dict:
     lim, source = (limit_factor(limits, case.config, case.effect) if case.effect
                    else (None, None))
     row = {**case.strata(), "case": case.case, "seed": case.seed, "limit_factor": lim,
-           "limit_source": source,
-           "above_limit": None if case.effect is None else bool(case.magnitude >= lim)}
+           "limit_source": source, "above_limit": _above(case.magnitude, lim)}
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -220,6 +219,22 @@ def run_case(case: MatrixCase, limits: dict | None = None) -> dict:
     row["warnings"] = sorted({str(w.message)[:160] for w in caught})[:5]
     row["elapsed_s"] = time.perf_counter() - t0
     return row
+
+
+def _above(magnitude, limit) -> bool | None:
+    """Whether an effect's magnitude is at or above its detection limit (None: no effect,
+    or a limit above the detection ladder)."""
+    return None if magnitude is None or limit is None else bool(magnitude >= limit)
+
+
+def with_limits(row: dict, limits: dict | None) -> dict:
+    """The row judged against these detection limits (:func:`limit_factor`): a summary
+    of rows run before the limits were measured uses the limits known now."""
+    if row.get("effect") in (None, "none"):
+        return row
+    lim, source = limit_factor(limits, row["config"], tuple(row["effect"].split("@")))
+    return {**row, "limit_factor": lim, "limit_source": source,
+            "above_limit": _above(row.get("magnitude"), lim)}
 
 
 def _scored(rep: dict, case: MatrixCase) -> dict:
@@ -269,8 +284,9 @@ def run_matrix(cases: int, seed: int, *, workers: int = 1,
     rows = run_jobs(design, runner, key=lambda c: c.case,
                     design={"design": "matrix", "cases": int(cases), "seed": int(seed)},
                     workers=workers, progress=progress, out=out)
+    limits = detection_limits()  # those measured meanwhile count too
     return {"cases": int(cases), "seed": int(seed), "limits": limits, "rows": rows,
-            "summary": summarise_matrix(rows)}
+            "summary": summarise_matrix(rows, limits)}
 
 
 # -- the summary -----------------------------------------------------------------------------
@@ -306,8 +322,11 @@ def _stats(rows) -> dict:
     # effects the baseline absorbs exactly have no detection limit: counted apart, right
     # when the verdict is none (which lists them under cannot_exclude) or names them
     absorbed_rows = [r for r in eff if r.get("absorbed")]
-    above = [r for r in eff if r["above_limit"] and not r.get("absorbed")]
-    below = [r for r in eff if not r["above_limit"] and not r.get("absorbed")]
+    judged = [r for r in eff if not r.get("absorbed")]
+    above = [r for r in judged if r["above_limit"]]
+    below = [r for r in judged if r["above_limit"] is False]
+    # a limit above the ladder: whether the case is above it is not known
+    unknown = [r for r in judged if r["above_limit"] is None]
     none = [r for r in rows if r["effect"] == "none"]
     # a closure above 100 % is a model below the floor's estimate: it counts as 100 %
     closures = [min(r["closure_pct"], 100.0) for r in eff if r.get("closure_pct") is not None]
@@ -324,6 +343,8 @@ def _stats(rows) -> dict:
             "missed_other_effect": sum(_demanded(r) is True
                                        and r.get("verdict") not in (["unexplained"], ["none"])
                                        for r in missed),
+            "limit_unknown": len(unknown),
+            "top1_limit_unknown": _frac([r["top1_location"] for r in unknown], unknown),
             "absorbed": len(absorbed_rows),
             "absorbed_ok": _frac([r["top1_location"] or r.get("verdict") == ["none"]
                                   for r in absorbed_rows], absorbed_rows),
@@ -349,10 +370,13 @@ def _bin_label(value, edges) -> str | None:
                                                   side="right"))]
 
 
-def summarise_matrix(rows) -> dict:
+def summarise_matrix(rows, limits: dict | None = None) -> dict:
     """{"overall": numbers, "strata": {stratum: [{"bin", numbers...}]}, "limit_sources"}:
     numbers as :func:`_stats` (top-1 with the right location on effects above the limit,
-    false alarms on no-effect cases, median closure, counts, errors)."""
+    false alarms on no-effect cases, median closure, counts, errors). ``limits``: judge
+    every row against these detection limits (default: as each row was run)."""
+    if limits is not None:
+        rows = [with_limits(r, limits) for r in rows]
     strata = {}
     for name, edges in STRATA.items():
         groups: dict = {}
@@ -378,7 +402,8 @@ def format_matrix(summary: dict) -> str:
     lines = [f"gap matrix: {o['cases']} cases, {o['errors']} failed, {o['invalid_truth']} left "
              f"out (the emulated truth diverged: a rig that falls over)",
              "detection limit: " + (
-                 "measured (benchmarks/detection_limits.json)" if src == ["measured"] else
+                 "measured (benchmarks/detection_limits.json)" if all(
+                     x.startswith("measured") for x in src) and src else
                  "the lower end of MAGNITUDES (no measured limit; run gap-benchmark "
                  "--detection --save-limits)" if src == ["lower end of MAGNITUDES"] else
                  ", ".join(src) or "n/a"),
@@ -389,6 +414,8 @@ def format_matrix(summary: dict) -> str:
              f"{_pct(o['top1_demanded'])} of {o['demanded_above']}; misses: "
              f"{o['missed_within_noise']} within the noise, {o['missed_unexplained']} "
              f"unexplained, {o['missed_other_effect']} another effect named",
+             f"effects whose limit lies above the detection ladder: {o['limit_unknown']}, "
+             f"top-1 {_pct(o['top1_limit_unknown'])}",
              f"effects the baseline's own parameters reproduce exactly (model.gap.structural"
              f"; no limit): {o['absorbed']}, verdict none or the effect: "
              f"{_pct(o['absorbed_ok'])}",

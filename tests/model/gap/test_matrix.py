@@ -129,6 +129,26 @@ def test_absorbed_effects_count_apart_and_none_is_right_for_them():
     assert "reproduce exactly" in M.format_matrix(M.summarise_matrix(rows))
 
 
+def test_rows_are_judged_against_the_limits_known_now():
+    limits = {"pendulum": {"backlash@pendulum": {"factor": 0.5, "method": "logistic fit"},
+                           "cogging_torque@pendulum": {"factor": None,
+                                                       "method": "not reached on the ladder"}}}
+    rows = [_row("pendulum", "backlash@pendulum", above=False, top1=True, magnitude=0.7),
+            _row("pendulum", "backlash@pendulum", above=True, top1=False, magnitude=0.3),
+            _row("pendulum", "cogging_torque@pendulum", above=True, top1=False, magnitude=9.0),
+            _row("pendulum", "spring_stiffness@pendulum", above=True, top1=True, magnitude=2.0),
+            _row("pendulum", "none", none_ok=True)]
+    judged = [M.with_limits(r, limits) for r in rows]
+    assert [r["above_limit"] for r in judged] == [True, False, None, True, None]
+    assert judged[0]["limit_source"] == "measured"
+    assert judged[2]["limit_source"].startswith("measured: not reached")
+    assert judged[3]["limit_source"] == "lower end of MAGNITUDES"  # no entry: the fallback
+    o = M.summarise_matrix(rows, limits)["overall"]
+    assert (o["effects_above"], o["effects_below"], o["limit_unknown"]) == (2, 1, 1)
+    assert o["top1_above"] == 1.0 and o["top1_limit_unknown"] == 0.0
+    assert M.summarise_matrix(rows)["overall"]["limit_unknown"] == 0  # as they were run
+
+
 def _fake(case):
     """A runner that answers at once: right on every case."""
     return {**case.strata(), "case": case.case, "above_limit": case.effect is not None,
