@@ -68,6 +68,7 @@ __all__ = ["LADDER", "LIMITS_PATH", "FOUND_LEVEL", "DetectionJob", "detection_ke
 LADDER = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6)
 #: the share of cases an effect must be found in
 FOUND_LEVEL = 0.9
+NOT_REACHED = "not reached on the ladder"  # the method of a limit above the ladder
 #: where the best-known limits live (the repository's benchmarks folder)
 LIMITS_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "detection_limits.json"
 
@@ -167,7 +168,7 @@ def detection_limit(factors, found, ladder=LADDER) -> dict:
                     "found_share": share}
     first = next((f for f in sorted(share) if share[f] >= FOUND_LEVEL), None)
     return {"factor": first, "method": "first ladder level >= 90 %" if first else
-            "not reached on the ladder", "found_share": share}
+            NOT_REACHED, "found_share": share}
 
 
 def detection_power(config: str, *, reps: int = 10, seed: int = 1, ladder=LADDER,
@@ -231,7 +232,7 @@ def limit_factor(limits: dict | None, config: str, key) -> tuple[float | None, s
     entry = ((limits or {}).get(config) or {}).get(f"{key[0]}@{key[1]}")
     if entry and entry.get("factor") is not None:
         return float(entry["factor"]), "measured"
-    if entry and entry.get("method") == "not reached on the ladder":
+    if entry and entry.get("method") == NOT_REACHED:
         return None, f"measured: not reached on the ladder (up to x{max(LADDER):g})"
     return 1.0, "lower end of MAGNITUDES"
 

@@ -26,7 +26,8 @@ training trials with :func:`model.identification.fit.identify`), and returns a
 
 The stages, in order: baseline, where, screen, re-identification of the leaders,
 refinement of the leader, second effect, acceptance, refinement of a baseline no effect
-explains, verdict and document.
+explains (then, if the screen passed no candidate and the gap remains, blind refits of the
+screen's largest), verdict and document.
 """
 
 from __future__ import annotations
@@ -115,6 +116,10 @@ class Residuals:
     gap_channels: list  # the validation channels whose gap is significant
     significant: bool  # the validation gap counts (where significant, energy > gap_ratio floors)
 
+    def dof_by(self, by: str) -> dict:
+        """The per-channel dof of that score's energies (``free_run`` or ``short``)."""
+        return self.dof if by == "free_run" else self.short_dof
+
 
 @dataclass(frozen=True)
 class Screened:
@@ -201,11 +206,11 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     data = screened.data
     with _timed(timings, "refit_s"):
         evaluated = _reidentify_leaders(run, data, gap, screened.candidates)
-    dbic = {c.key: c.dbic for c in screened.candidates}
-    chosen = _choose(run, data, gap, evaluated, trail, timings, dbic)
+    lm = {c.key: c.lm for c in screened.candidates}
+    chosen = _choose(run, data, gap, evaluated, trail, timings, lm)
     if not chosen.selection.chosen and _needs_polish(rules, base, gap):
         base, gap, chosen = _after_polish(run, base, gap, screened, chosen, train,
-                                          (trail, timings, dbic))
+                                          (trail, timings, lm))
     evaluated, by, ranked, sel = chosen.evaluated, chosen.by, chosen.ranked, chosen.selection
     verdict = _annotated({**_verdict(rules, sel, ranked, gap, by),
                           "decided_by": _decided_label(by), "matched_test": chosen.matched},
@@ -232,10 +237,10 @@ class Choice:
 
 
 def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: list,
-            timings: dict, dbic: dict) -> Choice:
+            timings: dict, lm: dict) -> Choice:
     """Refine the leader, pick the deciding score, select the first effect and look for a
     second; accept only on a significant gap (appends to ``trail`` and ``timings``;
-    ``dbic``: each candidate's screen dBIC on the training trials)."""
+    ``lm``: each candidate's screen statistic on the training trials)."""
     rules = run.rules
     by = _deciding_score(rules, evaluated)
     if _accepted_leader(rules, _ranked(evaluated, by), by):
@@ -252,13 +257,13 @@ def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: l
             look = _second_effect(run, data, gap, sel)
         sel = look.selection
         trail += [look.step] if look.step else []
-    matched = _matched(rules, gap, ranked, dbic)
+    matched = _matched(rules, gap, ranked, lm)
     if sel.best is not None and not _closes(rules, gap, sel.best, by, matched):
         sel = Selection([], None)
     return Choice(evaluated, by, ranked, sel, matched)
 
 
-def _matched(rules: GapRules, gap: Residuals, ranked, dbic: dict) -> dict:
+def _matched(rules: GapRules, gap: Residuals, ranked, lm: dict) -> dict:
     """The held-out likelihood-ratio tests of the best re-identified candidate against the
     baseline on the validation trials (:func:`model.gap.verdict.log_odds`), tests aimed at
     that alternative and so far more powerful than the energy test of the gap: one on the
@@ -269,11 +274,12 @@ def _matched(rules: GapRules, gap: Residuals, ranked, dbic: dict) -> dict:
     ``rules.matched_log_odds`` None turns them off (reported, never decides).
 
     A gap only the validation trials show (training within the noise) counts only when
-    the training trials show this candidate's signature too (its screen dBIC at least
-    ``rules.screen_dbic``): an effect the baseline absorbs at the training trials'
-    amplitudes, not the baseline's extrapolation from data that do not determine it."""
+    the training trials show this candidate's signature at the same odds (its screen
+    statistic LM, a likelihood ratio on the training trials' segments, with LM / 2 above
+    the threshold): an effect the baseline absorbs at the training trials' amplitudes,
+    not the baseline's extrapolation from data that do not determine it."""
     out = {"log_odds": None, "short_log_odds": None, "threshold": None,
-           "significant": False, "by": None}
+           "significant": False, "by": None, "passing": []}
     if not ranked:
         return out
     key, best = ranked[0]
@@ -284,10 +290,11 @@ def _matched(rules: GapRules, gap: Residuals, ranked, dbic: dict) -> dict:
         return out
     thr = rules.matched_log_odds + math.log(len(ranked)) + math.log(2.0)
     validation_only = gap.where["significant"] and not gap.where["gap_in_training"]
-    seen_in_training = dbic.get(key, -math.inf) >= rules.screen_dbic
+    seen_in_training = 0.5 * lm.get(key, -math.inf) > thr
     passing = [b for b in ("free_run", "short") if lo[b] > thr]
     ok = bool(passing) and (seen_in_training or not validation_only)
-    return {**out, "threshold": thr, "significant": ok, "by": passing[0] if ok else None}
+    return {**out, "threshold": thr, "significant": ok, "by": passing[0] if ok else None,
+            "passing": passing if ok else []}
 
 
 def _closes(rules: GapRules, gap: Residuals, best: Scored, by: str, matched: dict) -> bool:
@@ -300,7 +307,7 @@ def _closes(rules: GapRules, gap: Residuals, best: Scored, by: str, matched: dic
         return best.score(by) >= rules.accept_closure
     if matched["significant"]:
         return (weighted(best.energy)[0] <= rules.gap_ratio * gap.floor
-                or (matched["by"] == "short" and best.short_closure >= rules.accept_closure))
+                or ("short" in matched["passing"] and best.short_closure >= rules.accept_closure))
     return False
 
 
@@ -489,15 +496,18 @@ def _after_polish(run: Run, base: Baseline, gap: Residuals, screened: Screened,
                   chosen: Choice, train, log) -> tuple[Baseline, Residuals, Choice]:
     """Refine a baseline no effect explains and redo "where"; when the screen saw no
     candidate and the refined baseline still leaves a significant gap, the blind refits
-    (:func:`_blind`). ``log``: (trail, timings, dbic)."""
-    trail, timings, dbic = log
+    (:func:`_blind`). ``log``: (trail, timings, lm)."""
+    trail, timings, lm = log
     with _timed(timings, "baseline_refine_s"):
         polished = _polish_baseline(run, base, train)
     base, gap = polished.base, polished.gap
     if gap.significant and not chosen.evaluated:
         data = replace(screened.data, baseline=base.params)
-        chosen = _blind(run, data, gap, screened, trail, timings, dbic) or chosen
-    return base, gap, chosen
+        blind = _blind(run, data, gap, screened, trail, timings, lm)
+        if blind is not None:
+            return base, gap, blind
+    # the held-out tests against the refined baseline, the one the verdict is about
+    return base, gap, replace(chosen, matched=_matched(run.rules, gap, chosen.ranked, lm))
 
 
 def _annotated(verdict: dict, config: str, base: Baseline) -> dict:
@@ -516,7 +526,7 @@ def _annotated(verdict: dict, config: str, base: Baseline) -> dict:
 
 
 def _blind(run: Run, data: RefitData, gap: Residuals, screened: Screened, trail: list,
-           timings: dict, dbic: dict) -> Choice | None:
+           timings: dict, lm: dict) -> Choice | None:
     """A significant gap that a refined baseline still leaves and that no candidate passed
     the screen for: the segmented training residual is blind to it (a rest angle Coulomb
     friction holds off its equilibrium, a slow drift), so the ``rules.blind_refits``
@@ -531,7 +541,7 @@ def _blind(run: Run, data: RefitData, gap: Residuals, screened: Screened, trail:
     trail.append({"step": "re-identify the screen's largest candidates (the screen saw no "
                           "effect; the refined baseline still leaves a significant gap)",
                   "candidates": [f"{c.effect}@{c.location}" for c in leaders]})
-    return _choose(run, data, gap, evaluated, trail, timings, dbic)
+    return _choose(run, data, gap, evaluated, trail, timings, lm)
 
 
 def _ranked(evaluated: dict[Key, Scored], by: str = "free_run") -> list[tuple[Key, Scored]]:
@@ -573,8 +583,10 @@ def _contenders(run: Run, gap: Residuals, evaluated: dict[Key, Scored], by: str)
     is refined, so the leader's refinement does not decide a near tie by itself."""
     ranked = _ranked(evaluated, by)
     lead = ranked[0][1]
+    twins = equivalent_keys(run.config, ranked[0][0])  # the same model: no tie to decide
     close = [(k, v) for k, v in ranked[1:] if v.gain_by(by) >= run.rules.accept_gain
-             and log_odds(lead.energy_by(by), v.energy_by(by), gap.dof)
+             and k not in twins
+             and log_odds(lead.energy_by(by), v.energy_by(by), gap.dof_by(by))
              < run.rules.contender_log_odds]
     return ranked[:1] + close[:max(run.rules.refine_contenders - 1, 0)]
 
@@ -621,7 +633,8 @@ def _second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection) 
     run.report(0.9, "looking for a second effect")
     p1 = best.params
     second = [c for c in screen(_screen_problem(run, data, p1, "screen 2"), p1, run.pairs)
-              if c.sign_ok and c.dbic > rules.screen_dbic and c.key != key]
+              if c.sign_ok and c.dbic > rules.screen_dbic and c.key != key
+              and c.key not in equivalent_keys(run.config, key)]
     if not second:
         return SecondLook(first, None)
     c2 = max(second, key=lambda c: c.explained)
@@ -660,8 +673,11 @@ def _verdict(rules: GapRules, sel: Selection, ranked, gap: Residuals, by: str) -
     """The chosen effects, ``none`` without a significant gap, else ``unexplained``."""
     if sel.chosen:
         base = gap.channel_energy if by == "free_run" else gap.short_energy
-        return effect_verdict(sel.chosen, sel.best, ranked, by, gap.dof,
-                              small_gap=not gap.significant, baseline_energy=base)
+        twins = {o for k in sel.chosen for o in equivalent_keys(gap.where["config"], k)}
+        # a gap Where does not find significant is too small for its closure to mean much
+        return effect_verdict(sel.chosen, sel.best, ranked, by, gap.dof_by(by),
+                              small_gap=not gap.where["significant"], baseline_energy=base,
+                              not_rivals=twins)
     if not gap.significant:
         return no_gap_verdict(gap.where, gap.energy, gap.floor, rules)
     return unexplained_verdict(ranked, by)

@@ -46,7 +46,7 @@ from ..data.excitation import protocol_set
 from .benchmark import ALL_KEYS, draw_case, run_jobs, size_range
 from .detection import detection_keys, detection_limits, limit_factor
 from .diagnosis import diagnose
-from .structural import absorbed, equivalent_keys
+from .structural import absorbed, equivalent
 
 __all__ = ["MatrixCase", "draw_matrix", "run_case", "run_matrix", "summarise_matrix",
            "format_matrix", "RATES", "EXCITATIONS", "STRATA"]
@@ -208,7 +208,7 @@ def run_case(case: MatrixCase, limits: dict | None = None) -> dict:
             stage, t1 = "diagnosis", time.perf_counter()
             rep = diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
                            [trials["validation"]], seed=case.case).document
-            row.update(levels, **_scored(rep, case), truth=[e.label for e in drawn["effects"]],
+            row.update(levels, **_scored(rep, case, drawn), truth=[e.label for e in drawn["effects"]],
                        diagnose_s=time.perf_counter() - t1, error=None)
         except Exception as exc:  # a long run records a failed case and goes on
             row.update(truth=None, verdict=["error"], confidence=None, top1_location=False,
@@ -237,19 +237,27 @@ def with_limits(row: dict, limits: dict | None) -> dict:
             "above_limit": _above(row.get("magnitude"), lim)}
 
 
-def _scored(rep: dict, case: MatrixCase) -> dict:
+def _twin(case: MatrixCase, drawn: dict, found) -> bool:
+    """Whether the first effect named is one exactly equivalent to the truth, within the
+    bounds of the truth's parameters (:func:`model.gap.structural.equivalent`)."""
+    if not case.effect or not found or found[0] == tuple(case.effect):
+        return False
+    twin = next((equivalent(drawn["truth"], e) for e in drawn["effects"]
+                 if (e.name, e.location) == tuple(case.effect)), None)
+    return twin is not None and (twin[0].name, twin[0].location) == found[0]
+
+
+def _scored(rep: dict, case: MatrixCase, drawn: dict) -> dict:
     v = rep["verdict"]
     found = [(e["effect"], e["location"]) for e in v["effects"]]
     s = rep["shrink"]
+    twin = _twin(case, drawn, found)
     return {"verdict": [f"{a}@{b}" for a, b in found] or [v["effect"]],
             "confidence": v["confidence"], "closure_pct": s["closure_pct"],
             # an entry exactly equivalent to the truth (model.gap.structural) is the truth
-            "top1_location": bool(case.effect and found and (
-                found[0] == tuple(case.effect)
-                or found[0] in equivalent_keys(case.config, tuple(case.effect)))),
-            "top1_equivalent": bool(case.effect and found and found[0] != tuple(case.effect)
-                                    and found[0] in equivalent_keys(case.config,
-                                                                    tuple(case.effect))),
+            "top1_location": bool(case.effect and found and found[0] == tuple(case.effect)
+                                  or twin),
+            "top1_equivalent": twin,
             "none_ok": case.effect is None and v["effect"] == "none",
             # whether the data demanded an effect at all: a baseline without it fitting
             # within the noise (train and validation) means no method could name it

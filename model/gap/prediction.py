@@ -108,12 +108,16 @@ class ShortSims:
 
     @staticmethod
     def _dof(white, smooth) -> float:
-        """Satterthwaite's effective dof of a sum of the white part (one dof a sample)
-        and the start-noise response (smooth over a segment: ``RESPONSE_DOF`` a
-        segment, the state's two components)."""
+        """The dof that weighs this channel's residual differences in a likelihood ratio
+        (:func:`model.gap.verdict.log_odds`): the white part has one a sample, the
+        response to the noise of the start state and of the torques is smooth over a
+        segment (``RESPONSE_DOF`` a segment, a low count: in ``system`` the state has four
+        components). A difference along the response's directions has the variance of
+        both parts, so the weight is the conservative (e_w + e_r) / (e_w / n_w + e_r / n_r),
+        below Satterthwaite's dof of the energy where the response matters."""
         (ew, nw), (er, nseg) = white, smooth
-        denom = (ew ** 2 / nw if nw else 0.0) + (er ** 2 / (RESPONSE_DOF * nseg) if nseg else 0.0)
-        return float((ew + er) ** 2 / denom) if denom > 0 else 0.0
+        denom = (ew / nw if nw else 0.0) + (er / (RESPONSE_DOF * nseg) if nseg else 0.0)
+        return float((ew + er) / denom) if denom > 0 else 0.0
 
     def _run(self, trial, params, X0, U_sw, U_gen):
         sims, _ = simulate_batch(self.config, params, dt=trial.dt, x0=X0, tau_swing=U_sw,

@@ -91,10 +91,8 @@ def equivalent_keys(config: str, key) -> set:
 
 def _equivalent(params: ParamSet, effect: Effect) -> dict:
     if effect.name == "angle_offset":
-        t0 = float(effect.params["theta_0"])
-        ly, lx = params["L_y"], params["L_x"]
-        return {"L_y": ly * math.cos(t0) - lx * math.sin(t0),
-                "L_x": ly * math.sin(t0) + lx * math.cos(t0)}
+        ly, lx = _rotated(params["L_y"], params["L_x"], float(effect.params["theta_0"]))
+        return {"L_y": ly, "L_x": lx}
     scale = 1.0 + float(effect.params["g"])
     return {n: params[n] * scale for n in EXACT[(params.config, effect.name, effect.location)]}
 
@@ -102,11 +100,13 @@ def _equivalent(params: ParamSet, effect: Effect) -> dict:
 def _with_mass(params: ParamSet, values: dict) -> dict:
     """The swing's data see m_tot only through m_tot L_y and m_tot L_x (identification
     holds m_tot and moves it once a length reaches its bound): keep those products and
-    pick the m_tot nearest its value whose lengths are within their bounds, if any."""
+    pick the m_tot nearest its value whose lengths are within their bounds, if any (the
+    swing's length bounds are positive: a product of the other sign has none)."""
     py, px = params["m_tot"] * values["L_y"], params["m_tot"] * values["L_x"]
     (ly0, ly1), (lx0, lx1), (m0, m1) = (params.bound(n) for n in ("L_y", "L_x", "m_tot"))
-    lo = max(m0, py / ly1, px / lx1 if px > 0 else -math.inf)
-    hi = min(m1, py / ly0, px / lx0 if px > 0 else math.inf)
+    if min(ly0, lx0) <= 0 or py <= 0 or px <= 0:
+        return {**values, "m_tot": math.nan}
+    lo, hi = max(m0, py / ly1, px / lx1), min(m1, py / ly0, px / lx0)
     if not lo <= hi:
         return {**values, "m_tot": math.nan}
     m = min(max(params["m_tot"], lo), hi)
@@ -125,9 +125,9 @@ def absorbed(params: ParamSet, effect: Effect) -> dict | None:
 
 
 def cannot_exclude(config: str, free) -> list[dict]:
-    """The catalogue entries a baseline with these free parameters absorbs exactly
-    (within bounds), each with the parameters that absorb it: a verdict ``none`` in
-    ``config`` does not exclude them."""
+    """The catalogue entries a baseline with these free parameters can absorb exactly
+    (within the bounds, for effects small enough: :func:`absorbed` says which), each with
+    the parameters that absorb it: a verdict ``none`` in ``config`` does not exclude them."""
     free = set(free)
     return [{"effect": eff, "location": loc, "absorbed_by": list(names)}
             for (cfg, eff, loc), names in EXACT.items()

@@ -171,15 +171,17 @@ def log_odds(best: dict, rival: dict, dof: dict) -> float:
 
 def effect_verdict(chosen: list[Key], best: Scored, ranked: list[tuple[Key, Scored]],
                    by: str = "free_run", dof: dict | None = None,
-                   small_gap: bool = False, baseline_energy: dict | None = None) -> dict:
+                   small_gap: bool = False, baseline_energy: dict | None = None,
+                   not_rivals=()) -> dict:
     """The verdict naming the chosen effects. Its confidence is the deciding closure
     (``by``) times how surely the data prefer it to the best model without it: 2 p - 1,
     p = 1 / (1 + exp(-L)) with L the :func:`log_odds` of the two on the deciding score
     (1 with no rival; 0 when the data cannot tell them apart). ``small_gap``: the gap is
     too small for its closure to mean much (only the matched test found it); the model
-    reaching the noise counts as closing it."""
+    reaching the noise counts as closing it. ``not_rivals``: entries exactly equivalent to
+    the chosen ones (:mod:`model.gap.structural`): the same model, not a rival."""
     closed = 1.0 if small_gap else best.score(by)
-    rival = next((v for k, v in ranked if k not in chosen), None)
+    rival = next((v for k, v in ranked if k not in chosen and k not in not_rivals), None)
     # odds over the best model without the chosen effects, and over the baseline (no
     # effect at all: an effect the baseline's own parameters nearly absorb has low odds)
     odds = [log_odds(best.energy_by(by), rival.energy_by(by), dof or {})] if rival else []

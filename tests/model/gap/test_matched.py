@@ -45,10 +45,13 @@ def test_the_short_simulation_test_finds_what_the_free_run_cannot():
 
 
 def test_a_validation_only_gap_needs_the_candidate_in_the_training_screen():
+    """The training screen's LM / 2 (its log-likelihood ratio) must pass the same
+    threshold as the held-out test (7.6 here)."""
     rules = GapRules()
     ranked = [(KEY, _best())]
     assert _matched(rules, _gap(in_training=False), ranked, {KEY: 230.0})["significant"]
-    assert not _matched(rules, _gap(in_training=False), ranked, {KEY: 3.0})["significant"]
+    assert not _matched(rules, _gap(in_training=False), ranked, {KEY: 14.0})["significant"]
+    assert _matched(rules, _gap(in_training=False), ranked, {KEY: 16.0})["significant"]
     assert not _matched(rules, _gap(in_training=False), ranked, {})["significant"]
     off = _matched(GapRules(matched_log_odds=None), _gap(in_training=True), ranked, {KEY: 50.0})
     assert not off["significant"] and off["short_log_odds"] == pytest.approx(600.0)
@@ -60,3 +63,30 @@ def test_a_short_found_gap_is_accepted_on_its_own_closure():
     assert _closes(rules, gap, _best(), "free_run", m)  # short closure 0.75 >= 0.5
     assert not _closes(rules, gap, _best(short_closure=0.3), "free_run", m)
     assert not _closes(rules, gap, _best(), "free_run", {**m, "significant": False})
+
+
+def test_both_tests_passing_still_allows_acceptance_on_the_short_closure():
+    rules = GapRules()
+    gap = _gap(in_training=True, free_dof=50.0)
+    m = _matched(rules, gap, [(KEY, _best())], {KEY: 50.0})
+    assert m["passing"] == ["free_run", "short"] and m["by"] == "free_run"
+    assert _closes(rules, gap, _best(), "free_run", m)  # free-run residual 1.4 > 1.25
+
+
+def test_an_exactly_equivalent_entry_is_not_the_rival():
+    from model.core.effects import Effect
+    from model.core.params import default_params
+    from model.gap.verdict import effect_verdict
+
+    def scored(ratio, key):
+        p = default_params("system").replace(effects=[Effect(*key, {"theta_0": 0.01})])
+        return SimpleNamespace(params=p, score=lambda by: 0.95,
+                               energy_by=lambda by: _energy(ratio))
+    sw, pd, drag = (("angle_offset", "swing"), ("angle_offset", "pendulum"),
+                    ("quadratic_drag", "swing"))
+    ranked = [(sw, scored(1.0, sw)), (pd, scored(1.0, pd)), (drag, scored(3.0, sw))]
+    dof = {c: 50.0 for c in CH}
+    tie = effect_verdict([sw], ranked[0][1], ranked, dof=dof)
+    assert tie["rival"] == "angle_offset@pendulum" and tie["confidence"] == 0.0
+    v = effect_verdict([sw], ranked[0][1], ranked, dof=dof, not_rivals={pd})
+    assert v["rival"] == "quadratic_drag@swing" and v["confidence"] == pytest.approx(0.95)

@@ -62,8 +62,9 @@ def test_a_missing_effect_is_far_above_the_floor(trials):
 
 
 def test_the_dof_of_the_score_lies_between_segments_and_samples(trials):
-    """Satterthwaite's dof of white noise (a dof a sample) plus a smooth start response
-    (two a segment): more than twice the segments, fewer than the scored samples."""
+    """The likelihood weight of white noise (a dof a sample) plus a smooth start response
+    (two a segment) is a weighted harmonic mean of the two counts: more than twice the
+    segments, fewer than the scored samples."""
     truth, tr = trials
     s = ShortSims("pendulum", [tr["validation"]], truth, seed=3)
     v = tr["validation"]
