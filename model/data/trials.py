@@ -12,6 +12,7 @@ row (data rows count from 1; the file line is given too) and suggests the fix.
 
 from __future__ import annotations
 
+import csv
 import io
 import math
 import re
@@ -42,8 +43,10 @@ ROLES = {
 #: quantity -> {unit: factor to SI}
 UNITS = {
     "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0},
-    "angle": {"rad": 1.0, "deg": math.pi / 180, "mrad": 1e-3, "rev": 2 * math.pi},
-    "angular velocity": {"rad/s": 1.0, "deg/s": math.pi / 180, "rpm": 2 * math.pi / 60,
+    "angle": {"rad": 1.0, "deg": math.pi / 180, "°": math.pi / 180, "degrees": math.pi / 180,
+              "mrad": 1e-3, "rev": 2 * math.pi},
+    "angular velocity": {"rad/s": 1.0, "deg/s": math.pi / 180, "°/s": math.pi / 180,
+                         "rpm": 2 * math.pi / 60,
                          "rev/s": 2 * math.pi, "mrad/s": 1e-3},
     "torque": {"N m": 1.0, "Nm": 1.0, "N*m": 1.0, "N.m": 1.0, "mN m": 1e-3, "mNm": 1e-3,
                "N mm": 1e-3, "Nmm": 1e-3, "kN m": 1e3, "kNm": 1e3},
@@ -51,7 +54,7 @@ UNITS = {
 SI_UNIT = {"time": "s", "angle": "rad", "angular velocity": "rad/s", "torque": "N m"}
 #: largest plausible magnitude in SI, and the likely mistake past it
 _PLAUSIBLE = {
-    "angle": (10.0, "deg"),
+    "angle": (2 * math.pi, "deg"),  # neither joint turns over
     "angular velocity": (60.0, "deg/s"),
     "torque": (1000.0, "N mm"),
 }
@@ -199,11 +202,22 @@ def read_trial(source, *, config: str | None = None, mapping: Mapping | None = N
     ``config`` checks that the file has what that configuration needs (and agrees with a
     ``# config:`` metadata line); ``require_outputs=False`` accepts input-only files.
     Columns come back in SI units on a uniform time grid (irregular sampling is resampled,
-    with a warning). Raises :class:`TrialError` naming the column and row of the problem.
+    with a warning). Raises :class:`TrialError` naming the file, and the column and row of
+    the problem.
     """
     if config is not None:
         check_config(config)
     text, label = _read_text(source)
+    try:
+        return _parse_trial(text, label, config, mapping, require_outputs)
+    except TrialError as exc:
+        msg = str(exc)
+        if msg.startswith(label) or label.startswith("<"):  # a file is named, text is not
+            raise
+        raise TrialError(f"{label}: {msg}", column=exc.column, row=exc.row) from None
+
+
+def _parse_trial(text: str, label: str, config, mapping, require_outputs) -> Trial:
     lines = text.splitlines()
     meta, n_meta = _read_metadata(lines)
     if n_meta >= len(lines) or not lines[n_meta].strip():
@@ -221,6 +235,7 @@ def read_trial(source, *, config: str | None = None, mapping: Mapping | None = N
     data = {role: _column_si(df[col], role, col, unit, header_line)
             for role, (col, unit) in chosen.items()}
     t = data.pop("t")
+    _check_rates(t, data, chosen)
     t, data, resampled = _uniform_grid(t, data, chosen["t"][0], header_line)
     if resampled:
         warnings.append(resampled)
@@ -258,10 +273,38 @@ def _trial_config(file_config: str | None, config: str | None) -> str | None:
     return config or file_config
 
 
+def _check_fields(lines: list[str]) -> None:
+    """Refuse a header whose fields do not line up with the data (another delimiter,
+    decimal commas, a repeated name) before pandas guesses: it would take the surplus
+    fields of every row as an index and rename a repeated column."""
+    head = next(csv.reader([lines[0]]))
+    if len(head) == 1 and any(d in lines[0] for d in (";", "\t")):
+        raise TrialError(f"the header {lines[0][:60]!r} is one field: the columns must be "
+                         "separated by commas (is the delimiter ';' or a tab?)")
+    names = [h.strip() for h in head]
+    dup = sorted({h for h in names if h and names.count(h) > 1})
+    if dup:
+        raise TrialError(f"column {dup[0]!r} appears more than once in the header",
+                         column=dup[0])
+    for i, line in enumerate(lines[1:51], start=1):
+        if not line.strip():
+            continue
+        row = next(csv.reader([line]))
+        extra = len(row) - len(head)
+        if extra > 1 or (extra == 1 and row[-1].strip()):
+            raise TrialError(
+                f"data row {i} has {len(row)} fields but the header has {len(head)}: are "
+                "decimals written with ',' (use '.') or is the delimiter not ','?", row=i)
+        break
+
+
 def _read_table(lines: list[str], label: str) -> pd.DataFrame:
     """The header and data rows as a DataFrame of at least 2 rows."""
+    _check_fields(lines)
     try:
-        df = pd.read_csv(io.StringIO("\n".join(lines)), skip_blank_lines=True)
+        # index_col=False: a trailing delimiter must not shift the columns into an index
+        df = pd.read_csv(io.StringIO("\n".join(lines)), skip_blank_lines=True,
+                         index_col=False)
     except pd.errors.ParserError as exc:
         raise TrialError(f"{label}: not a well-formed CSV ({exc})") from None
     except pd.errors.EmptyDataError:
@@ -299,9 +342,11 @@ def _choose_columns(headers: list[str], maps: dict[str, tuple[str, str | None]],
         else:
             ignored.append(h)
     if "t" not in chosen:
+        hint = (" (units go in square brackets: t[s], theta_rel[deg])"
+                if any("(" in h for h in headers) else "")
         raise TrialError(
             f"{label}: no time column 't'; columns are {', '.join(headers)}. Name it t "
-            "(or t[ms]) or pass a column mapping", column="t")
+            f"(or t[ms]) or pass a column mapping{hint}", column="t")
     return chosen, ignored
 
 
@@ -359,6 +404,31 @@ def _column_si(col_data: pd.Series, role: str, col: str, unit: str | None,
                 f"{SI_UNIT[q]}); if it is in {likely}, name the column {role}[{likely}]",
                 column=col, row=i + 1)
     return vals * factor
+
+
+def _check_rates(t: np.ndarray, data: dict, chosen: Mapping) -> None:
+    """Refuse an angle and its velocity in different angle units: the velocity's RMS
+    against that of the angle's derivative (smoothed over 20 ms) is then about 57 or
+    1/57, where any consistent pair gives about 1 (checked only when both move)."""
+    for ang, vel in (("theta_swing", "omega_swing"), ("theta_rel", "omega_rel")):
+        if ang not in data or vel not in data or t.size < 10:
+            continue
+        dt = float(np.median(np.diff(t)))
+        k = max(1, int(round(0.02 / dt))) if dt > 0 else 1
+        smooth = np.convolve(data[ang], np.ones(k) / k, mode="valid")
+        if smooth.size < 3:
+            continue
+        d = np.gradient(smooth, dt)
+        rd, rw = float(np.sqrt(np.mean(d**2))), float(np.sqrt(np.mean(data[vel] ** 2)))
+        if rd < 0.01 or rw < 0.01:
+            continue
+        ratio = rw / rd
+        if ratio > 20.0 or ratio < 0.05:
+            raise TrialError(
+                f"column {chosen[vel][0]!r} is {ratio:.3g} times the rate of change of "
+                f"{chosen[ang][0]!r} (about 57 or 1/57: one is in degrees, the other in "
+                f"radians); give each its unit in brackets, e.g. {vel}[deg/s] or "
+                f"{ang}[deg]", column=chosen[vel][0])
 
 
 def _uniform_grid(t: np.ndarray, data: dict[str, np.ndarray], t_col: str,

@@ -127,3 +127,49 @@ def test_jitter_within_one_percent_is_snapped_to_a_uniform_grid_silently(pendulu
     assert tr.warnings == () and tr.n == 300
     np.testing.assert_allclose(tr.t, tr.t[0] + tr.dt * k, rtol=0, atol=1e-15)
     assert np.max(np.abs(tr.t - t)) > 1e-7  # the file's times were replaced, not kept
+
+
+def _sine_rows(n=2000, dt=1e-3, deg_angle=False, deg_rate=False):
+    t = np.arange(n) * dt
+    th, om = 0.1 * np.sin(2 * np.pi * t), 0.2 * np.pi * np.cos(2 * np.pi * t)
+    th = np.rad2deg(th) if deg_angle else th
+    om = np.rad2deg(om) if deg_rate else om
+    return [(ti, 0.0, a, w) for ti, a, w in zip(t, th, om)]
+
+
+@pytest.mark.parametrize("deg_angle, deg_rate", [(True, False), (False, True)])
+def test_an_angle_and_its_velocity_in_different_units_are_refused(pendulum_csv, deg_angle,
+                                                                  deg_rate):
+    with pytest.raises(TrialError, match=r"rate of change of 'theta_rel'.*degrees") as info:
+        read_trial(pendulum_csv(_sine_rows(deg_angle=deg_angle, deg_rate=deg_rate)),
+                   config="pendulum")
+    assert info.value.column == "omega_rel"
+    # both in degrees, each said so: consistent, accepted
+    text = pendulum_csv(_sine_rows(deg_angle=True, deg_rate=True))
+    text = text.replace("theta_rel,omega_rel", "theta_rel[deg],omega_rel[deg/s]")
+    tr = read_trial(text, config="pendulum")
+    assert np.max(tr.get("theta_rel")) == pytest.approx(0.1, rel=1e-3)
+
+
+def test_fields_that_do_not_line_up_with_the_header_are_refused(csv_text):
+    rows = "\n".join(f"{i * 0.001:.3f};0;0,{i};0" for i in range(5))
+    with pytest.raises(TrialError, match="one field.*delimiter ';'"):
+        read_trial("t;tau_gen;theta_rel;omega_rel\n" + rows)
+    commas = "\n".join(f"0,{i:03d},0,0,1,5,0,0" for i in range(5))
+    with pytest.raises(TrialError, match="data row 1 has 8 fields but the header has 4.*','"):
+        read_trial("t,tau_gen,theta_rel,omega_rel\n" + commas)
+    with pytest.raises(TrialError, match="'theta_rel' appears more than once"):
+        read_trial("t,tau_gen,theta_rel,theta_rel\n0,0,0,0\n0.001,0,0,0\n")
+    # one trailing empty field (a trailing comma) is not a shift
+    tr = read_trial("t,theta_rel\n0,0.1,\n0.001,0.1,\n0.002,0.1,\n", require_outputs=False)
+    assert tr.n == 3
+
+
+def test_an_error_names_the_file(tmp_path, pendulum_rows, pendulum_csv):
+    rows = pendulum_rows()
+    rows[4] = (rows[4][0], rows[4][1], "nan", rows[4][3])
+    path = tmp_path / "bench_run_7.csv"
+    path.write_text(pendulum_csv(rows))
+    with pytest.raises(TrialError, match=r"bench_run_7\.csv: column 'theta_rel' has NaN") as e:
+        read_trial(path, config="pendulum")
+    assert e.value.column == "theta_rel" and e.value.row == 5
