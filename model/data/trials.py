@@ -407,9 +407,9 @@ def _column_si(col_data: pd.Series, role: str, col: str, unit: str | None,
 
 
 def _check_rates(t: np.ndarray, data: dict, chosen: Mapping) -> None:
-    """Refuse an angle and its velocity in different angle units: the velocity's RMS
-    against that of the angle's derivative (smoothed over 20 ms) is then about 57 or
-    1/57, where any consistent pair gives about 1 (checked only when both move)."""
+    """Refuse an angle and its velocity in different angle units: the velocity's slope on
+    the angle's derivative (smoothed over 20 ms) is then about 57 or 1/57, where any
+    consistent pair gives about 1 (checked only when the angle moves)."""
     for ang, vel in (("theta_swing", "omega_swing"), ("theta_rel", "omega_rel")):
         if ang not in data or vel not in data or t.size < 10:
             continue
@@ -419,10 +419,12 @@ def _check_rates(t: np.ndarray, data: dict, chosen: Mapping) -> None:
         if smooth.size < 3:
             continue
         d = np.gradient(smooth, dt)
-        rd, rw = float(np.sqrt(np.mean(d**2))), float(np.sqrt(np.mean(data[vel] ** 2)))
-        if rd < 0.01 or rw < 0.01:
+        w = data[vel][(k - 1) // 2:(k - 1) // 2 + d.size]  # aligned with the smoothed angle
+        if float(np.sqrt(np.mean(d**2))) < 0.01:
             continue
-        ratio = rw / rd
+        # the least-squares slope of the velocity on the angle's derivative: velocity
+        # noise, uncorrelated with the motion, does not bias it
+        ratio = abs(float(np.dot(w, d) / np.dot(d, d)))
         if ratio > 20.0 or ratio < 0.05:
             raise TrialError(
                 f"column {chosen[vel][0]!r} is {ratio:.3g} times the rate of change of "

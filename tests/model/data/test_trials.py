@@ -173,3 +173,11 @@ def test_an_error_names_the_file(tmp_path, pendulum_rows, pendulum_csv):
     with pytest.raises(TrialError, match=r"bench_run_7\.csv: column 'theta_rel' has NaN") as e:
         read_trial(path, config="pendulum")
     assert e.value.column == "theta_rel" and e.value.row == 5
+
+
+def test_a_noisy_velocity_of_a_slow_motion_is_not_taken_for_degrees(pendulum_csv):
+    rng = np.random.default_rng(5)
+    rows = _sine_rows()
+    rows = [(t, u, 0.1 * a, w * 0.1 + rng.normal(0.0, 0.5)) for t, u, a, w in rows]
+    tr = read_trial(pendulum_csv(rows), config="pendulum")  # velocity noise 25x its motion
+    assert tr.n == 2000
