@@ -53,7 +53,7 @@ from ..runtime.executor import LocalExecutor
 from .refit import RefitData, RefitJob, refit, refit_options
 from .rules import GapRules
 from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
-from .structural import EQUIVALENT, cannot_exclude, equivalent_keys
+from .structural import cannot_exclude, equivalent_keys, equivalent_rows
 from .verdict import (Scored, candidate_rows, channel_closures, closure, log_odds, effect_verdict, energies, fits,
                       no_gap_verdict, weighted, second_accepted, share_of_the_rest,
                       shrink_entry, unexplained_verdict)
@@ -517,11 +517,8 @@ def _annotated(verdict: dict, config: str, base: Baseline) -> dict:
     (``equivalent``)."""
     if verdict["effect"] == "none":
         verdict["cannot_exclude"] = cannot_exclude(config, base.free)
-    verdict["equivalent"] = [
-        {"effect": o[0], "location": o[1], "of": f"{e['effect']}@{e['location']}",
-         "with": list(EQUIVALENT[(config, e["effect"], e["location"])][1])}
-        for e in verdict["effects"] for o in equivalent_keys(config, (e["effect"],
-                                                                      e["location"]))]
+    verdict["equivalent"] = [row for e in verdict["effects"]
+                             for row in equivalent_rows(config, (e["effect"], e["location"]))]
     return verdict
 
 

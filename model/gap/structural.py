@@ -31,7 +31,7 @@ from ..core.effects import Effect
 from ..core.params import ParamSet
 
 __all__ = ["EXACT", "EQUIVALENT", "absorbed", "cannot_exclude", "equivalent",
-           "equivalent_keys"]
+           "equivalent_keys", "equivalent_rows"]
 
 #: (config, effect, location) -> the baseline parameters that absorb it exactly
 EXACT = {
@@ -87,6 +87,16 @@ def equivalent_keys(config: str, key) -> set:
     """The (effect, location) entries exactly equivalent to ``key`` in ``config``."""
     spec = EQUIVALENT.get((config, *key))
     return {spec[0]} if spec else set()
+
+
+def equivalent_rows(config: str, key) -> list[dict]:
+    """The report's rows for the entries exactly equivalent to ``key`` in ``config``:
+    the other entry, which it is equivalent to, and the parameters that move."""
+    spec = EQUIVALENT.get((config, *key))
+    if spec is None:
+        return []
+    (name, loc), moved = spec
+    return [{"effect": name, "location": loc, "of": f"{key[0]}@{key[1]}", "with": list(moved)}]
 
 
 def _equivalent(params: ParamSet, effect: Effect) -> dict:

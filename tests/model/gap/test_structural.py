@@ -107,3 +107,12 @@ def test_the_report_says_what_a_verdict_cannot_tell_apart():
     m = _matched_html(v)
     assert "short simulations 1550.0" in m and "threshold 9.6" in m and "significant" in m
     assert _cannot_exclude_html({"effect": "none"}) == "" and _equivalent_html({}) == ""
+
+
+def test_equivalent_rows_name_both_entries_and_what_moves():
+    from model.gap.structural import equivalent_rows
+    (row,) = equivalent_rows("system", ("angle_offset", "swing"))
+    assert (row["effect"], row["location"], row["of"]) == ("angle_offset", "pendulum",
+                                                           "angle_offset@swing")
+    assert set(row["with"]) == {"L_y", "L_x", "r_y", "r_x", "theta_s"}
+    assert equivalent_rows("swing", ("angle_offset", "swing")) == []
