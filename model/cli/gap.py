@@ -81,6 +81,8 @@ def _cmd_gap_benchmark(args) -> int:
         raise IpwecError("--json is an option of --matrix")
     if args.save_limits and not args.detection:
         raise IpwecError("--save-limits is an option of --detection")
+    if args.search and not args.detection:
+        raise IpwecError("--search is an option of --detection")
     if args.predict and not args.detection:
         raise IpwecError("--predict is an option of --detection")
     if args.workers != 1 and not (args.matrix or args.detection):
@@ -196,13 +198,15 @@ def _predict(args) -> int:
 
 def _detection(args) -> int:
     from ..gap.detection import detection_power, format_detection, save_limits
+    from ..gap.limit_search import detection_bisection
 
     if args.cases is not None or args.duration is not None:
         raise IpwecError("--cases and --duration are not options of --detection (it runs "
                          "--reps cases per ladder level at the paper's protocol)")
     if args.predict:
         return _predict(args)
-    reps = 10 if args.reps is None else args.reps
+    search = args.search or "bisection"
+    reps = (3 if search == "bisection" else 10) if args.reps is None else args.reps
     if reps < 1:
         raise IpwecError(f"--reps must be at least 1, got {reps}")
     _check_out(args.out)
@@ -210,11 +214,13 @@ def _detection(args) -> int:
     for cfg in configs:
         out = args.out if len(configs) == 1 or not args.out else \
             str(Path(args.out).with_suffix("")) + f".{cfg}.jsonl"
-        print(f"detection power {cfg}: {reps} case(s) per level, {args.workers} worker(s)"
+        print(f"detection power {cfg} ({search}): {reps} case(s) per level, "
+              f"{args.workers} worker(s)"
               + (f", rows -> {out} (resumes)" if out else ""), file=sys.stderr, flush=True)
         with _out_named():
-            res = detection_power(cfg, reps=reps, seed=args.seed, workers=args.workers, out=out,
-                                  progress=_detection_line)
+            run = detection_bisection if search == "bisection" else detection_power
+            res = run(cfg, reps=reps, seed=args.seed, workers=args.workers, out=out,
+                      progress=_detection_line)
         print(format_detection(res), flush=True)
         if args.save_limits:
             print(f"limits -> {save_limits(res)}", file=sys.stderr)
@@ -257,8 +263,13 @@ def add_gap_commands(sub) -> None:
     b.add_argument("--matrix", action="store_true", help="run the stratified matrix")
     b.add_argument("--detection", action="store_true",
                    help="measure the detection limit of every effect")
-    b.add_argument("--reps", type=int, help="--detection: cases per ladder level (default 10; "
+    b.add_argument("--reps", type=int, help="--detection: cases per ladder level (default 3 "
+                   "with --search bisection, 10 with ladder; "
                    "with --predict: cases per verified effect, default none)")
+    b.add_argument("--search", choices=("bisection", "ladder"),
+                   help="--detection: bisection over the ladder's levels from the predicted "
+                   "limit (default; a few levels per effect, 3 cases each) or every level "
+                   "(10 cases each; hours)")
     b.add_argument("--predict", action="store_true",
                    help="--detection: predict each limit from the screen of one no-effect "
                    "case (minutes, not hours); --reps N verifies two effects per "

@@ -203,8 +203,8 @@ def format_detection(result: dict) -> str:
              f"factor x the lower end of the realistic range (paper's protocol, default sensor)",
              f"  {'effect@location':30s} found share at factor {head}   90 % limit",]
     for label, lim in result["limits"].items():
-        cells = " ".join(f"{100 * lim['found_share'].get(float(f), np.nan):5.0f}%"
-                         for f in ladder)
+        cells = " ".join(f"{100 * lim['found_share'][float(f)]:5.0f}%"
+                         if float(f) in lim["found_share"] else f"{'-':>6s}" for f in ladder)
         fac = ("not reached" if lim["factor"] is None
                else f"x{lim['factor']:.3g} ({lim['method']}; size {lim['size_at_limit']:.3g})")
         err = f", {lim['errors']} errors" if lim["errors"] else ""

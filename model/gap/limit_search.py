@@ -1,0 +1,156 @@
+"""The measured detection limit by bisection on the ladder: a few levels per effect.
+
+The full ladder (:func:`model.gap.detection.detection_power`) diagnoses ``reps`` cases at
+every level of :data:`~model.gap.detection.LADDER`; at the paper's data budget that costs
+about an hour per configuration. Found-or-not is (nearly) monotone in the effect's size,
+so the limit, the lowest level found in >= :data:`~model.gap.detection.FOUND_LEVEL` of its
+cases, can be found by bisection over the ladder's levels instead:
+
+- the first level probed is the lowest one at or above the screen's *predicted* limit
+  (``benchmarks/results/detection-predicted.json``, a lower bound of the whole
+  diagnosis' limit), the middle one when there is no prediction;
+- a level *fails* as soon as it has more misses than ``reps`` x (1 - FOUND_LEVEL) allows
+  (with 3 reps: the first miss), and *passes* when all its ``reps`` cases are in;
+- the next level is the middle of the levels between the highest failed and the lowest
+  passed one, until they are neighbours.
+
+The limit is the lowest passed level (``None`` when the top level fails: not reached on
+the ladder); the rows are the ladder's own cases (the same seeds), so they can be pooled
+with a full ladder run's.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Callable
+
+from ..core.errors import ConfigError
+from .benchmark import run_adaptive, size_range
+from .detection import (FOUND_LEVEL, LADDER, LIMITS_PATH, NOT_REACHED, DetectionJob,
+                        detection_keys, run_detection_job)
+
+__all__ = ["PREDICTED_PATH", "BISECTION", "Bisection", "start_level", "detection_bisection"]
+
+#: the screen's predicted limits (benchmarks/detection.py)
+PREDICTED_PATH = LIMITS_PATH.parent / "results" / "detection-predicted.json"
+BISECTION = "bisection on the ladder"
+
+
+def start_level(predicted: float | None, ladder=LADDER) -> int:
+    """The first level to probe: the lowest at or above the predicted factor (the top one
+    when the prediction is above the ladder or infinite), the middle without one."""
+    if predicted is None or math.isnan(predicted):
+        return (len(ladder) - 1) // 2
+    return next((i for i, f in enumerate(ladder) if f >= predicted * (1 - 1e-9)),
+                len(ladder) - 1)
+
+
+class Bisection:
+    """The search for one (effect, location): jobs per level, pass/fail, the next level."""
+
+    def __init__(self, config: str, key, index: int, *, reps: int, seed: int, start: int,
+                 ladder=LADDER):
+        self.config, self.key, self.index, self.reps, self.seed = config, tuple(key), index, \
+            int(reps), seed
+        self.ladder = tuple(ladder)
+        self.lo, self.hi = -1, len(self.ladder)  # highest failed, lowest passed level
+        self.level = min(max(int(start), 0), len(self.ladder) - 1)
+        self.found: dict[int, list[bool]] = {}
+        self.started: set[tuple[int, int]] = set()
+        self.allowed = math.floor(self.reps * (1 - FOUND_LEVEL) + 1e-9)
+
+    def job(self, level: int, rep: int) -> DetectionJob:
+        s = self.seed * 1_000_000 + self.index * 10_000 + level * 1000 + rep
+        return DetectionJob(self.config, self.key[0], self.key[1], level,
+                            float(self.ladder[level]), rep, s)
+
+    @property
+    def finished(self) -> bool:
+        return self.hi - self.lo <= 1
+
+    def pending(self) -> list[DetectionJob]:
+        if self.finished:
+            return []
+        return [self.job(self.level, r) for r in range(self.reps)
+                if (self.level, r) not in self.started]
+
+    def start(self, job: DetectionJob) -> None:
+        self.started.add((job.level, job.rep))
+
+    def outcome(self, level: int) -> str | None:
+        """"pass", "fail" or None (not decided yet) for one level."""
+        got = self.found.get(level, [])
+        if len(got) - sum(got) > self.allowed:
+            return "fail"
+        return "pass" if len(got) >= self.reps else None
+
+    def record(self, job: DetectionJob, row: dict) -> None:
+        self.found.setdefault(job.level, []).append(bool(row["found"]))
+        if job.level != self.level or self.finished:
+            return  # a case of a level already decided (it still counts in the shares)
+        verdict = self.outcome(job.level)
+        if verdict is None:
+            return
+        if verdict == "pass":
+            self.hi = min(self.hi, job.level)
+        else:
+            self.lo = max(self.lo, job.level)
+        if not self.finished:
+            self.level = (self.lo + self.hi) // 2
+
+    def limit(self) -> dict:
+        share = {float(self.ladder[i]): sum(v) / len(v) for i, v in sorted(self.found.items())}
+        lo = size_range(self.key)[0]
+        if self.hi < len(self.ladder):
+            f = float(self.ladder[self.hi])
+            method = BISECTION + (" (the lowest level: at or below it)" if self.hi == 0
+                                  else "")
+            return {"factor": f, "method": method, "found_share": share,
+                    "size_at_limit": f * lo}
+        return {"factor": None, "method": NOT_REACHED, "found_share": share,
+                "size_at_limit": None}
+
+
+def _predicted(config: str, path=None) -> dict:
+    p = Path(path) if path is not None else PREDICTED_PATH
+    if not p.exists():
+        return {}
+    try:
+        doc = json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{p}: not valid JSON ({exc})") from None
+    return ((doc.get("predictions") or {}).get(config) or {}).get("limits") or {}
+
+
+def detection_bisection(config: str, *, reps: int = 3, seed: int = 1, ladder=LADDER,
+                        workers: int = 1, progress: Callable[[dict], None] | None = None,
+                        out=None, predicted_path=None, keys=None) -> dict:
+    """The limits of ``config`` (every key of :func:`detection_keys`, or ``keys``) by
+    bisection; the same result shape as :func:`~model.gap.detection.detection_power`."""
+    if int(reps) != reps or reps < 1:
+        raise ConfigError(f"reps must be a positive integer, got {reps!r}")
+    pred = _predicted(config, predicted_path)
+    all_keys = detection_keys(config)
+    chosen = all_keys if keys is None else [tuple(k) for k in keys]
+    for k in chosen:
+        if k not in all_keys:
+            raise ConfigError(f"{k[0]}@{k[1]} has no ladder in {config}; it has "
+                              + ", ".join(f"{a}@{b}" for a, b in all_keys))
+    searches = [Bisection(config, k, all_keys.index(k), reps=reps, seed=seed, ladder=ladder,
+                          start=start_level((pred.get(f"{k[0]}@{k[1]}") or {}).get("factor"),
+                                            ladder))
+                for k in chosen]
+    design = {"design": "detection", "search": "bisection", "config": config,
+              "reps": int(reps), "seed": seed, "ladder": [round(f, 6) for f in ladder]}
+    rows = run_adaptive(searches, run_detection_job, key=lambda j: j.id, design=design,
+                        workers=workers, progress=progress, out=out)
+    limits = {}
+    for s in searches:
+        lim = s.limit()
+        lim["errors"] = sum(r["error"] is not None for r in rows
+                            if (r["effect"], r["location"]) == s.key)
+        limits[f"{s.key[0]}@{s.key[1]}"] = lim
+    return {"config": config, "reps": int(reps), "seed": seed, "ladder": list(ladder),
+            "search": "bisection", "rows": rows, "limits": limits}

@@ -1,0 +1,88 @@
+"""The bisection search for detection limits, on a runner whose answer is known."""
+
+import math
+
+import pytest
+
+from model.gap.benchmark import read_rows, run_adaptive
+from model.gap.detection import LADDER, NOT_REACHED
+from model.gap.limit_search import Bisection, start_level
+
+
+def _fake(limit_level, flaky=()):
+    """A runner: found at or above ``limit_level``, except the (level, rep) in ``flaky``."""
+    calls = []
+
+    def run(job):
+        calls.append((job.level, job.rep))
+        found = job.level >= limit_level and (job.level, job.rep) not in flaky
+        return {"effect": job.effect, "location": job.location, "level": job.level,
+                "factor": job.factor, "rep": job.rep, "found": found, "error": None}
+    return run, calls
+
+
+def _search(start, reps=3):
+    return Bisection("pendulum", ("backlash", "pendulum"), 2, reps=reps, seed=7, start=start)
+
+
+@pytest.mark.parametrize("truth", range(len(LADDER) + 1))
+@pytest.mark.parametrize("start", [0, 2, 5])
+def test_bisection_finds_the_lowest_passing_level_from_any_start(truth, start):
+    s = _search(start)
+    run, calls = _fake(truth)
+    run_adaptive([s], run, key=lambda j: j.id, design={"d": 1})
+    lim = s.limit()
+    if truth == len(LADDER):
+        assert lim["factor"] is None and lim["method"] == NOT_REACHED
+    else:
+        assert lim["factor"] == LADDER[truth]
+        assert math.isclose(lim["size_at_limit"], LADDER[truth] * 0.006)
+    # a failing level stops at its first miss; at most ceil(log2(7)) + 1 levels are probed
+    assert len({lv for lv, _ in calls}) <= 4
+    for lv in {lv for lv, _ in calls}:
+        n = sum(c[0] == lv for c in calls)
+        assert n == (3 if lv >= truth else 1)
+
+
+def test_one_miss_in_three_fails_a_level_and_ten_reps_allow_one():
+    s = _search(2)
+    run, _ = _fake(0, flaky={(2, 1)})
+    run_adaptive([s], run, key=lambda j: j.id, design={"d": 1})
+    assert s.limit()["factor"] == LADDER[3]  # level 2 failed on rep 1: the limit is above
+    s10 = _search(2, reps=10)
+    run, _ = _fake(0, flaky={(2, 1), (0, 4)})
+    run_adaptive([s10], run, key=lambda j: j.id, design={"d": 1})
+    assert s10.limit()["factor"] == LADDER[0] and s10.limit()["found_share"][LADDER[0]] == 0.9
+
+
+def test_a_resumed_search_runs_only_what_is_missing(tmp_path):
+    out = tmp_path / "rows.jsonl"
+    run, calls = _fake(3)
+    first = run_adaptive([_search(0)], run, key=lambda j: j.id, design={"d": 1}, out=out)
+    n_rows = len(out.read_text().splitlines())
+    assert n_rows == len(first) == len(calls)
+    lines = out.read_text().splitlines()
+    out.write_text("\n".join(lines[:2]) + "\n" + lines[2][:10])  # torn after two rows
+    again, calls2 = _fake(3)
+    s = _search(0)
+    rows = run_adaptive([s], again, key=lambda j: j.id, design={"d": 1}, out=out)
+    assert len(calls2) == len(calls) - 2 and len(rows) == len(calls)
+    assert s.limit()["factor"] == LADDER[3]
+    with pytest.raises(Exception, match="another design"):
+        run_adaptive([_search(0)], again, key=lambda j: j.id, design={"d": 2}, out=out)
+    assert len(read_rows(out)) == len(calls)  # the torn line does not swallow the next row
+
+
+def test_several_searches_run_side_by_side():
+    a, b = _search(1), Bisection("pendulum", ("quadratic_drag", "pendulum"), 0, reps=3,
+                                 seed=7, start=1)
+    run, calls = _fake(2)
+    rows = run_adaptive([a, b], run, key=lambda j: j.id, design={"d": 1})
+    assert a.limit()["factor"] == b.limit()["factor"] == LADDER[2]
+    assert len(rows) == len(calls) == 2 * len({(r["level"], r["rep"]) for r in rows})
+
+
+def test_start_level_is_the_lowest_at_or_above_the_prediction():
+    assert start_level(None) == 2 and start_level(float("nan")) == 2
+    assert start_level(0.001) == 0 and start_level(0.2) == 2 and start_level(0.21) == 3
+    assert start_level(118.0) == len(LADDER) - 1 and start_level(math.inf) == len(LADDER) - 1
