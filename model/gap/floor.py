@@ -92,71 +92,128 @@ def noise_floor(trial, sim, config, params, *, seed=0, method="auto") -> dict:
     stated = _stated_floor(trial, sim, config, params, res, chans, seed)
     if not periodic:
         return stated
-    return {c: min(periodic[c], stated[c], key=lambda fl: fl["variance"]) for c in chans}
+    # the period-to-period variation at the trial's end has no start transient: add the
+    # stated floor's, so that the two compare like with like
+    return {c: min(_with_start(periodic[c], stated[c], n), stated[c],
+                   key=lambda fl: fl["variance"]) for c in chans}
+
+
+def _with_start(per: dict, st: dict, n: int) -> dict:
+    """A periodic floor plus the start transient's part of the stated floor ``st``."""
+    e_x0, nu_x0, p_x0 = st["start_variance"], st["start_dof"], st["start_psd"]
+    if e_x0 <= 0 or per["psd"].shape != p_x0.shape:
+        return per
+    psd = per["psd"] + p_x0
+    e_per = per["variance"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dof = psd**2 / (per["psd"] ** 2 / per["dof"] + p_x0**2 / nu_x0)
+    variance = e_per + e_x0
+    return {**per, "psd": psd, "dof": np.minimum(np.nan_to_num(dof, nan=1e9), 1e9),
+            "variance": variance, "start_variance": e_x0,
+            "energy_dof": float(min(variance**2 / (e_per**2 / n + e_x0**2 / nu_x0), n))}
 
 
 def _stated_floor(trial, sim, config, params, res, chans, seed) -> dict:
-    """White sensor floor plus the simulated response to the transducer noise.
+    """White sensor floor plus the simulated response to the noise of what the free run is
+    given: the transducer noise of the measured inputs, and the sensor noise of the start
+    state (a free run starts from the first measured sample, so a lightly damped mode
+    carries that sample's noise for minutes: the swing's decays over about 400 s).
 
-    The response is averaged over ``FLOOR_DRAWS`` draws of the noise: a lightly damped
-    mode (the swing's decays over minutes) turns it into a narrow-band signal whose energy
-    over one trial has only about ten degrees of freedom, so a single draw can be off by a
-    factor of two either way. The spread of the draws' energies gives ``energy_dof``, the
-    degrees of freedom of the residual energy expected under this floor, which the
+    The inputs' part is averaged over ``FLOOR_DRAWS`` draws of the noise: a lightly damped
+    mode turns it into a narrow-band signal whose energy over one trial has only about ten
+    degrees of freedom, so a single draw can be off by a factor of two either way. The
+    start's part is exact to first order: the response to a one-sigma error of each
+    measured start value (central differences), independent between values. The spread of
+    the draws' energies and the start part's few degrees of freedom give ``energy_dof``,
+    the degrees of freedom of the residual energy expected under this floor, which the
     channel tests use instead of assuming a broadband residual.
     """
-    dt, n = trial.dt, trial.n
-    x0 = initial_state(trial, config, params)[0]
-    rng = np.random.default_rng(seed)
-    # the noise-free run is ``sim`` itself when it started where the draws start (the batch
-    # simulator gives the same samples as a single run); otherwise it is simulated with them
+    dt = trial.dt
+    x0, policy = initial_state(trial, config, params)
+    white = {c: white_level(res[c], dt) for c in chans}
+    # a first-sample start: each measured start value is off by one sample's sensor noise
+    start_sd = ({OUTPUTS.index(c): float(np.sqrt(white[c] / (2.0 * dt))) for c in chans}
+                if policy == "first-sample" else {})
+    draws, starts = _floor_runs(trial, sim, config, params, x0, start_sd,
+                                np.random.default_rng(seed))
+    return {c: _channel_floor(white[c], res[c], draws, starts, OUTPUTS.index(c), dt)
+            for c in chans}
+
+
+def _floor_runs(trial, sim, config, params, x0, start_sd: dict, rng):
+    """(input-noise responses (m, n, 4) or None, start responses [(n, 4) per start value,
+    to a one-sigma error]) from one batch: the noise-free run (``sim`` itself when it
+    started at ``x0``), ``FLOOR_DRAWS`` runs on noisy inputs, two per start value."""
+    n = trial.n
     reuse = (sim.t.size == n and np.array_equal(sim.x0, x0)
              and bool(np.all(np.isfinite(sim.outputs))))
-    draws = {}
-    for u in INPUTS[config]:
-        if trial.has(u):
-            clean = np.asarray(trial.get(u), float)
-            sd = np.sqrt(white_level(clean, dt) / (2.0 * dt))
-            noisy = clean + rng.normal(0.0, sd, (FLOOR_DRAWS, n))
-            draws[u] = noisy if reuse else np.vstack([clean, noisy])
-    if draws:
-        rows = FLOOR_DRAWS + (0 if reuse else 1)
-        outs, status = simulate_batch(config, params, dt=dt, x0=np.tile(x0, (rows, 1)),
-                                      variant=sim.variant, substeps=sim.substeps, **draws)
-        if reuse:
-            base = sim.outputs
-        else:
-            if status[0] >= 0:
-                raise SimulationDiverged("the noise-floor simulation of the baseline diverged",
-                                         t=float(trial.t[status[0]]), index=int(status[0]))
-            base, outs, status = outs[0], outs[1:], status[1:]
-        ok = np.flatnonzero(status < 0)  # a draw that diverged is left out
-    out = {}
-    for c in chans:
-        white = white_level(res[c], dt)
-        if draws and ok.size >= 2:
-            j = OUTPUTS.index(c)
-            d = outs[ok, :, j] - base[:, j]
-            f, p_draws, k = welch(d, dt)
-            m = ok.size
-            p_tr = p_draws.mean(axis=0)
-            v_tr = p_draws.var(axis=0, ddof=1) / m  # scatter of the mean over the draws
-            e_draws = np.mean(d**2, axis=1)
-            e_tr = float(e_draws.mean())
-            nu_tr = (2.0 * e_tr**2 / float(e_draws.var(ddof=1))
-                     if e_draws.var(ddof=1) > 0 else np.inf)
-        else:
-            f, _, k = welch(res[c], dt)
-            p_tr = v_tr = np.zeros(f.size)
-            m, e_tr, nu_tr = 1, 0.0, np.inf
-        psd = white + p_tr
-        with np.errstate(divide="ignore", invalid="ignore"):
-            dof = np.minimum(np.where(p_tr > 0, 2.0 * k * m * (psd / p_tr) ** 2, np.inf),
-                             np.where(v_tr > 0, 2.0 * psd**2 / v_tr, np.inf))
-        variance = float(np.trapezoid(psd, f))
-        e_w = max(variance - e_tr, 0.0)  # the white part: one dof per sample
-        denom = e_w**2 / n + (e_tr**2 / nu_tr if np.isfinite(nu_tr) else 0.0)
-        out[c] = {"method": "stated", "psd_f": f, "psd": psd, "variance": variance,
-                  "dof": np.minimum(dof, 1e9), "draws": int(m),
-                  "energy_dof": float(min(variance**2 / denom, n)) if denom > 0 else float(n)}
-    return out
+    clean = {u: np.asarray(trial.get(u), float) for u in INPUTS[config] if trial.has(u)}
+    n_draw = FLOOR_DRAWS if clean else 0
+    lead = 0 if reuse else 1
+    rows = lead + n_draw + 2 * len(start_sd)
+    if rows == lead:
+        return None, []
+    inputs = {u: np.tile(v, (rows, 1)) for u, v in clean.items()}
+    for u, v in inputs.items():
+        sd = np.sqrt(white_level(clean[u], trial.dt) / (2.0 * trial.dt))
+        v[lead:lead + n_draw] += rng.normal(0.0, sd, (n_draw, n))
+    X0 = np.tile(x0, (rows, 1))
+    for i, (j, sd) in enumerate(start_sd.items()):
+        X0[lead + n_draw + 2 * i, j] += sd
+        X0[lead + n_draw + 2 * i + 1, j] -= sd
+    outs, status = simulate_batch(config, [params] * rows, dt=trial.dt, x0=X0, n=n,
+                                  variant=sim.variant, substeps=sim.substeps, **inputs)
+    if not reuse and status[0] >= 0:
+        raise SimulationDiverged("the noise-floor simulation of the baseline diverged",
+                                 t=float(trial.t[status[0]]), index=int(status[0]))
+    base = sim.outputs if reuse else outs[0]
+    ok = lead + np.flatnonzero(status[lead:lead + n_draw] < 0)  # a diverged draw is left out
+    draws = outs[ok] - base if ok.size >= 2 else None
+    first = lead + n_draw
+    starts = [0.5 * (outs[first + 2 * i] - outs[first + 2 * i + 1])
+              for i in range(len(start_sd))
+              if status[first + 2 * i] < 0 and status[first + 2 * i + 1] < 0]
+    return draws, starts
+
+
+def _channel_floor(white: float, res_c, draws, starts, j: int, dt: float) -> dict:
+    """One channel's stated floor from the responses of :func:`_floor_runs`."""
+    n = res_c.size
+    f, _, k = welch(res_c, dt)
+    p_tr = v_tr = np.zeros(f.size)
+    m, e_tr, nu_tr = 1, 0.0, np.inf
+    if draws is not None:
+        d = draws[:, :, j]
+        f, p_draws, k = welch(d, dt)
+        m = d.shape[0]
+        p_tr = p_draws.mean(axis=0)
+        v_tr = p_draws.var(axis=0, ddof=1) / m  # scatter of the mean over the draws
+        e_draws = np.mean(d**2, axis=1)
+        e_tr = float(e_draws.mean())
+        nu_tr = (2.0 * e_tr**2 / float(e_draws.var(ddof=1))
+                 if e_draws.var(ddof=1) > 0 else np.inf)
+    p_x0, e_x0, nu_x0 = np.zeros(f.size), 0.0, np.inf
+    if starts:
+        R = np.stack([s[:, j] for s in starts])  # response to each one-sigma start error
+        A = R @ R.T / n  # its energy is a quadratic form in independent unit normals
+        e_x0 = float(np.trace(A))
+        # Welch's tapered segments under-weigh a transient at the record's start: keep its
+        # spectral shape, with the energy the samples have
+        p_x0 = welch(R, dt)[1].sum(axis=0)
+        total = float(np.trapezoid(p_x0, f))
+        p_x0 = p_x0 * (e_x0 / total) if total > 0 else p_x0
+        nu_x0 = e_x0**2 / float(np.sum(A * A)) if e_x0 > 0 else np.inf
+    psd = white + p_tr + p_x0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dof = np.minimum.reduce([
+            np.where(p_tr > 0, 2.0 * k * m * (psd / p_tr) ** 2, np.inf),
+            np.where(v_tr > 0, 2.0 * psd**2 / v_tr, np.inf),
+            np.where(p_x0 > 0, nu_x0 * (psd / p_x0) ** 2, np.inf)])
+    variance = float(np.trapezoid(psd, f))
+    e_w = max(variance - e_tr - e_x0, 0.0)  # the white part: one dof per sample
+    denom = e_w**2 / n + sum(e**2 / nu for e, nu in ((e_tr, nu_tr), (e_x0, nu_x0))
+                             if np.isfinite(nu))
+    return {"method": "stated", "psd_f": f, "psd": psd, "variance": variance,
+            "dof": np.minimum(dof, 1e9), "draws": int(m), "start_variance": e_x0,
+            "start_psd": p_x0, "start_dof": nu_x0,
+            "energy_dof": float(min(variance**2 / denom, n)) if denom > 0 else float(n)}

@@ -187,8 +187,10 @@ def test_auto_floor_takes_the_lower_estimate(truth_runs):
     per = noise_floor(tr, sims["validation"], "system", p, method="periodic")
     st = noise_floor(tr, sims["validation"], "system", p, method="stated")
     auto = noise_floor(tr, sims["validation"], "system", p)
-    for ch in auto:
-        assert auto[ch]["variance"] == min(per[ch]["variance"], st[ch]["variance"])
+    for ch in auto:  # the periodic floor with the start transient the stated one carries
+        with_start = per[ch]["variance"] + st[ch]["start_variance"]
+        assert auto[ch]["variance"] == pytest.approx(min(with_start, st[ch]["variance"]),
+                                                     rel=1e-12)
     with pytest.raises(ValueError, match="not periodic"):
         noise_floor(Trial(tr.t, tr.columns, {}, (), "system"),
                     sims["validation"], "system", p, method="periodic")
@@ -277,10 +279,46 @@ def test_the_stated_floor_reuses_the_baseline_run_only_when_it_started_there(mon
     assert not np.array_equal(here.x0, elsewhere.x0)
     a = noise_floor(tr, here, "pendulum", p, seed=1, method="stated")
     b = noise_floor(tr, elsewhere, "pendulum", p, seed=1, method="stated")
-    assert rows == [gf.FLOOR_DRAWS, gf.FLOOR_DRAWS + 1]
+    starts = 2 * len(model.MEASURED["pendulum"])  # +- one sigma on each measured start value
+    assert rows == [gf.FLOOR_DRAWS + starts, gf.FLOOR_DRAWS + 1 + starts]
     for c in a:
         white_a = gf.white_level(tr.get(c) - here.channel(c), tr.dt)
         white_b = gf.white_level(tr.get(c) - elsewhere.channel(c), tr.dt)
-        np.testing.assert_allclose(a[c]["psd"] - white_a, b[c]["psd"] - white_b,
+        # the start part's sigma is read off each residual's white level: nearly equal
+        np.testing.assert_allclose(a[c]["psd"] - white_a - a[c]["start_psd"],
+                                   b[c]["psd"] - white_b - b[c]["start_psd"],
                                    rtol=1e-9, atol=1e-12 * white_a)
+        np.testing.assert_allclose(a[c]["start_psd"], b[c]["start_psd"], rtol=1e-3,
+                                   atol=1e-9 * a[c]["start_psd"].max())
         assert a[c]["draws"] == b[c]["draws"] == gf.FLOOR_DRAWS
+
+
+def test_the_floor_carries_the_free_run_start_from_a_noisy_first_sample():
+    """A free run starts from the first measured sample, whose velocity noise the swing's
+    lightly damped mode carries for minutes (the false alarm of matrix case 89: 25-bit
+    angles, x3.4 velocity noise). The floor's start part is the response to a one-sigma
+    start error; on trials that start at rest, the residual energy at the truth is the
+    rest of the floor plus that part scaled by the actual (first sample / sigma)^2, and
+    without it the residual is well above the floor."""
+    from model.data.bench import emulate
+    from model.gap.benchmark import draw_case
+    from model.gap.floor import white_level
+
+    truth = draw_case("swing", 4242, kind="none")["truth"]
+    name, u, _ = protocol_inputs("swing", seed=4, duration=120.0, truth=truth)[0]
+    sensor = SensorModel(noise_scale={"omega_swing": 3.4, "tau_swing": 0.3})
+    res_e, predicted, z2, rest = [], [], [], []
+    for k in range(12):
+        tr = emulate("swing", truth, seed=100 + k, sensor=sensor, **u)  # starts at rest
+        sim = model.simulate_trial(tr, "swing", truth)
+        fl = noise_floor(tr, sim, "swing", truth, seed=k, method="stated")["theta_swing"]
+        r_omega = tr.get("omega_swing") - sim.channel("omega_swing")
+        sigma = np.sqrt(white_level(r_omega, tr.dt) / (2.0 * tr.dt))
+        z2.append((tr.get("omega_swing")[0] / sigma) ** 2)
+        assert fl["start_variance"] > 0 and 1.0 <= fl["start_dof"] <= 2.0
+        rest.append(fl["variance"] - fl["start_variance"])
+        predicted.append(rest[-1] + z2[-1] * fl["start_variance"])
+        res_e.append(float(np.mean((tr.get("theta_swing") - sim.channel("theta_swing")) ** 2)))
+    assert sum(res_e) / sum(predicted) == pytest.approx(1.0, abs=0.2)
+    assert np.mean(z2) == pytest.approx(1.0, abs=0.6)  # sigma is the velocity noise's
+    assert sum(res_e) / sum(rest) > 2.0
