@@ -2,6 +2,7 @@
 
 Run: python benchmarks/detection.py [--verify-reps 5] [--configs swing,pendulum,system]
 [--verify-configs swing,pendulum] [--verify-keys 2] [--seed 1] [--replot]
+or:  python benchmarks/detection.py --measured [ROWS.jsonl ...]
 
 Per configuration, :func:`model.gap.detection.predict_limits` screens one no-effect case at
 the paper's protocol and turns each candidate's screen sd into the size the screen finds 9
@@ -11,6 +12,12 @@ diagnosis can only do worse); :func:`model.gap.detection.verify_limits` then dia
 predicted limit. Prints the table and the time taken, writes
 ``benchmarks/results/detection-predicted.json`` and the figure ``docs/detection.png``
 (plotly, rendered by Debian's chromium through playwright).
+
+``--measured`` instead reads the rows of ``ipwec gap-benchmark --detection --out`` runs
+(default ``benchmarks/results/detection-<config>.jsonl``), prints each configuration's
+measured limits (:func:`model.gap.limit_search.limits_from_rows`) beside the predicted ones
+and draws ``docs/detection-measured.png``: the share found at every level the search
+tried, the measured limit and the screen's predicted one.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from model.gap.detection import PREDICTION_NOTE, format_predicted, predict_limit
 ROOT = Path(__file__).resolve().parents[1]
 JSON_OUT = ROOT / "benchmarks" / "results" / "detection-predicted.json"
 PNG_OUT = ROOT / "docs" / "detection.png"
+MEASURED_PNG = ROOT / "docs" / "detection-measured.png"
 COLOURS = {"swing": "#1f77b4", "pendulum": "#d62728", "system": "#2ca02c"}
 CONFIGS = ("swing", "pendulum", "system")
 
@@ -81,6 +89,97 @@ def figure(predictions: list[dict], verifications: dict):
     return fig
 
 
+def measured_figure(measured: dict, predicted: dict):
+    """Per effect/location and config: the found share at each level tried (colour),
+    the measured 90 % limit (black diamond; an arrow at the right when not reached on the
+    ladder) and the screen's predicted limit (open circle), over the realistic range."""
+    import plotly.graph_objects as go
+
+    from model.gap.benchmark import size_range
+    from model.gap.detection import LADDER
+
+    rows = [(cfg, label, lim) for cfg, lims in measured.items() for label, lim in lims.items()]
+    names = [f"{label} ({cfg})" for cfg, label, _ in rows]
+    top = max(LADDER) * 2
+    fig = go.Figure()
+    fig.add_trace(go.Bar(y=names, base=1.0, orientation="h", width=0.55,
+                         x=[size_range(tuple(label.split("@")))[1]
+                            / size_range(tuple(label.split("@")))[0] - 1 for _, label, _ in rows],
+                         marker_color="rgba(120,120,120,0.22)", name="realistic range",
+                         hoverinfo="skip"))
+    tried = [(n, float(f), sh) for n, (_, _, lim) in zip(names, rows)
+             for f, sh in lim["found_share"].items()]
+    fig.add_trace(go.Scatter(
+        x=[f for _, f, _ in tried], y=[n for n, *_ in tried], mode="markers",
+        name="share found at a level tried",
+        text=[f"{100 * sh:.0f} % found" for *_, sh in tried], hoverinfo="text+x",
+        marker=dict(size=10, color=[sh for *_, sh in tried], cmin=0, cmax=1,
+                    colorscale=[[0, "#d62728"], [0.5, "#ffbf00"], [1, "#2ca02c"]],
+                    colorbar=dict(title="found", len=0.5, y=0.75, thickness=12),
+                    line=dict(width=0.5, color="grey"))))
+    fig.add_trace(go.Scatter(
+        x=[lim["factor"] if lim["factor"] is not None else top for *_, lim in rows], y=names,
+        mode="markers", name="measured 90 % limit",
+        marker=dict(size=14, color="black", line=dict(width=1, color="white"),
+                    symbol=["diamond" if lim["factor"] is not None else "arrow-right"
+                            for *_, lim in rows])))
+    px, py = [], []
+    for n, (cfg, label, _) in zip(names, rows):
+        f = ((predicted.get(cfg) or {}).get("limits") or {}).get(label, {}).get("factor")
+        if f is not None and math.isfinite(f):
+            px.append(min(f, top))
+            py.append(n)
+    fig.add_trace(go.Scatter(x=px, y=py, mode="markers", name="predicted (screen) limit",
+                             marker=dict(size=11, symbol="circle-open", color="#1f77b4",
+                                         line=dict(width=2))))
+    fig.update_layout(
+        title="Measured 90 % detection limits of the gap diagnosis at the paper's data budget"
+              "<br><sup>factor x the lower end of the realistic range (grey bar: the range); "
+              "bisection over the ladder, 3 hidden cases per level tried</sup>",
+        xaxis=dict(type="log", range=[math.log10(min([min(LADDER), *px]) / 2),
+                                      math.log10(max([top, *(b + 1 for b in fig.data[0].x)])
+                                                 * 1.3)],
+                   title="effect size / lower end of the realistic range"),
+        yaxis=dict(autorange="reversed", automargin=True), barmode="overlay",
+        width=1100, height=170 + 26 * len(rows), template="plotly_white",
+        legend=dict(orientation="h", x=0.0, xanchor="left", y=1.0, yanchor="bottom"),
+        margin=dict(l=10, r=30, t=100, b=50))
+    return fig
+
+
+def measured(paths: list[Path]) -> None:
+    """Print the measured limits of each rows file and draw :data:`MEASURED_PNG`."""
+    from model.gap.benchmark import read_rows
+    from model.gap.detection import detection_keys, format_detection
+    from model.gap.limit_search import limits_from_rows
+
+    pred = json.loads(JSON_OUT.read_text())["predictions"] if JSON_OUT.exists() else {}
+    out = {}
+    for path in paths:
+        rows = read_rows(path)
+        if not rows:
+            print(f"{path}: no rows", file=sys.stderr)
+            continue
+        design = rows[0]["design"]
+        cfg, reps, ladder = design["config"], design["reps"], design["ladder"]
+        got = limits_from_rows(rows, reps, ladder)
+        order = [f"{a}@{b}" for a, b in detection_keys(cfg)]
+        out[cfg] = {k: got[k] for k in sorted(got, key=lambda k: order.index(k)
+                                               if k in order else len(order))}
+        print(format_detection({"config": cfg, "reps": reps, "ladder": ladder,
+                                "limits": out[cfg]}))
+        print(f"  ({len(rows)} diagnoses, {sum(r['elapsed_s'] for r in rows) / 60:.0f} "
+              f"worker-minutes)")
+        for label, lim in out[cfg].items():
+            p = ((pred.get(cfg) or {}).get("limits") or {}).get(label, {}).get("factor")
+            m = lim["factor"]
+            ratio = f"{m / p:.3g}" if m is not None and p else "-"
+            print(f"  {label:30s} measured / predicted: {ratio}")
+    if out:
+        png = write_png(measured_figure(out, pred), MEASURED_PNG)
+        print(f"-> {png.relative_to(ROOT)}")
+
+
 def write_png(fig, path: Path) -> Path:
     """Render the figure in chromium (playwright) and screenshot it to ``path``."""
     import plotly.io as pio
@@ -123,7 +222,14 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--replot", action="store_true",
                     help="only redraw the figure from the JSON a previous run wrote")
+    ap.add_argument("--measured", nargs="*", type=Path, default=None, metavar="ROWS",
+                    help="print and plot measured limits from detection rows files "
+                    "(default benchmarks/results/detection-<config>.jsonl)")
     args = ap.parse_args()
+    if args.measured is not None:
+        measured(args.measured or [p for c in CONFIGS if (p := ROOT / "benchmarks" /
+                                   "results" / f"detection-{c}.jsonl").exists()])
+        return
     if args.replot:
         doc = json.loads(JSON_OUT.read_text())
         png = write_png(figure(list(doc["predictions"].values()), doc["verifications"]),

@@ -31,11 +31,13 @@ from .benchmark import run_adaptive, size_range
 from .detection import (FOUND_LEVEL, LADDER, LIMITS_PATH, NOT_REACHED, DetectionJob,
                         detection_keys, run_detection_job)
 
-__all__ = ["PREDICTED_PATH", "BISECTION", "Bisection", "start_level", "detection_bisection"]
+__all__ = ["PREDICTED_PATH", "BISECTION", "UNDECIDED", "Bisection", "start_level", "limit_from_found",
+           "limits_from_rows", "detection_bisection"]
 
 #: the screen's predicted limits (benchmarks/detection.py)
 PREDICTED_PATH = LIMITS_PATH.parent / "results" / "detection-predicted.json"
 BISECTION = "bisection on the ladder"
+UNDECIDED = "undecided (the run stopped before a level passed)"
 
 
 def start_level(predicted: float | None, ladder=LADDER) -> int:
@@ -59,7 +61,6 @@ class Bisection:
         self.level = min(max(int(start), 0), len(self.ladder) - 1)
         self.found: dict[int, list[bool]] = {}
         self.started: set[tuple[int, int]] = set()
-        self.allowed = math.floor(self.reps * (1 - FOUND_LEVEL) + 1e-9)
 
     def job(self, level: int, rep: int) -> DetectionJob:
         s = self.seed * 1_000_000 + self.index * 10_000 + level * 1000 + rep
@@ -81,10 +82,7 @@ class Bisection:
 
     def outcome(self, level: int) -> str | None:
         """"pass", "fail" or None (not decided yet) for one level."""
-        got = self.found.get(level, [])
-        if len(got) - sum(got) > self.allowed:
-            return "fail"
-        return "pass" if len(got) >= self.reps else None
+        return _outcome(self.found.get(level, []), self.reps)
 
     def record(self, job: DetectionJob, row: dict) -> None:
         self.found.setdefault(job.level, []).append(bool(row["found"]))
@@ -101,16 +99,45 @@ class Bisection:
             self.level = (self.lo + self.hi) // 2
 
     def limit(self) -> dict:
-        share = {float(self.ladder[i]): sum(v) / len(v) for i, v in sorted(self.found.items())}
-        lo = size_range(self.key)[0]
-        if self.hi < len(self.ladder):
-            f = float(self.ladder[self.hi])
-            method = BISECTION + (" (the lowest level: at or below it)" if self.hi == 0
-                                  else "")
-            return {"factor": f, "method": method, "found_share": share,
-                    "size_at_limit": f * lo}
-        return {"factor": None, "method": NOT_REACHED, "found_share": share,
-                "size_at_limit": None}
+        return limit_from_found(self.key, self.found, self.reps, self.ladder)
+
+
+def _outcome(got: list[bool], reps: int) -> str | None:
+    allowed = math.floor(reps * (1 - FOUND_LEVEL) + 1e-9)
+    if len(got) - sum(got) > allowed:
+        return "fail"
+    return "pass" if len(got) >= reps else None
+
+
+def limit_from_found(key, found: dict[int, list[bool]], reps: int, ladder=LADDER) -> dict:
+    """The limit from found-or-not per ladder level index: the lowest passed level above
+    the highest failed one ({"factor", "method", "found_share", "size_at_limit"})."""
+    share = {float(ladder[i]): sum(v) / len(v) for i, v in sorted(found.items()) if v}
+    out = {lv: _outcome(v, reps) for lv, v in found.items()}
+    failed = max((lv for lv, o in out.items() if o == "fail"), default=-1)
+    passed = sorted(lv for lv, o in out.items() if o == "pass" and lv > failed)
+    if passed:
+        f = float(ladder[passed[0]])
+        method = BISECTION + (" (the lowest level: at or below it)" if passed[0] == 0 else "")
+        return {"factor": f, "method": method, "found_share": share,
+                "size_at_limit": f * size_range(tuple(key))[0]}
+    return {"factor": None, "method": NOT_REACHED if failed >= 0 else UNDECIDED,
+            "found_share": share, "size_at_limit": None}
+
+
+def limits_from_rows(rows, reps: int, ladder=LADDER) -> dict:
+    """{"effect@location": limit} from the rows of a bisection (or full ladder) run."""
+    found: dict[tuple, dict[int, list[bool]]] = {}
+    for r in rows:
+        found.setdefault((r["effect"], r["location"]), {}).setdefault(
+            int(r["level"]), []).append(bool(r["found"]))
+    out = {}
+    for key, by_level in found.items():
+        lim = limit_from_found(key, by_level, reps, ladder)
+        lim["errors"] = sum(r.get("error") is not None for r in rows
+                            if (r["effect"], r["location"]) == key)
+        out[f"{key[0]}@{key[1]}"] = lim
+    return out
 
 
 def _predicted(config: str, path=None) -> dict:

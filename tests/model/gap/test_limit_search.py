@@ -6,7 +6,7 @@ import pytest
 
 from model.gap.benchmark import read_rows, run_adaptive
 from model.gap.detection import LADDER, NOT_REACHED
-from model.gap.limit_search import Bisection, start_level
+from model.gap.limit_search import UNDECIDED, Bisection, start_level
 
 
 def _fake(limit_level, flaky=()):
@@ -86,3 +86,20 @@ def test_start_level_is_the_lowest_at_or_above_the_prediction():
     assert start_level(None) == 2 and start_level(float("nan")) == 2
     assert start_level(0.001) == 0 and start_level(0.2) == 2 and start_level(0.21) == 3
     assert start_level(118.0) == len(LADDER) - 1 and start_level(math.inf) == len(LADDER) - 1
+
+
+def test_limits_from_rows_take_the_lowest_pass_above_the_highest_failure():
+    from model.gap.limit_search import limits_from_rows
+
+    def rows(levels):
+        return [{"effect": "backlash", "location": "pendulum", "level": lv, "found": f,
+                 "error": None} for lv, fs in levels.items() for f in fs]
+    # level 2 passed by luck below a failed level 3: the limit is level 4, not 2
+    lim = limits_from_rows(rows({2: [True] * 3, 3: [True, False], 4: [True] * 3}), 3)
+    assert lim["backlash@pendulum"]["factor"] == LADDER[4]
+    assert lim["backlash@pendulum"]["found_share"] == {LADDER[2]: 1.0, LADDER[3]: 0.5,
+                                                        LADDER[4]: 1.0}
+    top = limits_from_rows(rows({5: [False]}), 3)["backlash@pendulum"]
+    assert top["factor"] is None and top["method"] == NOT_REACHED
+    open_ = limits_from_rows(rows({3: [True, True]}), 3)["backlash@pendulum"]
+    assert open_["factor"] is None and open_["method"] == UNDECIDED  # nothing decided yet
