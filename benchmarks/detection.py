@@ -135,7 +135,8 @@ def measured_figure(measured: dict, predicted: dict):
     fig.update_layout(
         title="Measured 90 % detection limits of the gap diagnosis at the paper's data budget"
               "<br><sup>factor x the lower end of the realistic range (grey bar: the range); "
-              "bisection over the ladder, 3 hidden cases per level tried</sup>",
+              "bisection over the ladder: a level passes when all 3 of its hidden cases are found "
+              "(one found 90 % of the time passes 73 % of the time)</sup>",
         xaxis=dict(type="log", range=[math.log10(min([min(LADDER), *px]) / 2),
                                       math.log10(max([top, *(b + 1 for b in fig.data[0].x)])
                                                  * 1.3)],
@@ -167,13 +168,13 @@ def measured(paths: list[Path]) -> None:
         out[cfg] = {k: got[k] for k in sorted(got, key=lambda k: order.index(k)
                                                if k in order else len(order))}
         print(format_detection({"config": cfg, "reps": reps, "ladder": ladder,
-                                "limits": out[cfg]}))
+                                "search": design.get("search"), "limits": out[cfg]}))
         print(f"  ({len(rows)} diagnoses, {sum(r['elapsed_s'] for r in rows) / 60:.0f} "
               f"worker-minutes)")
         for label, lim in out[cfg].items():
             p = ((pred.get(cfg) or {}).get("limits") or {}).get(label, {}).get("factor")
             m = lim["factor"]
-            ratio = f"{m / p:.3g}" if m is not None and p else "-"
+            ratio = f"{m / p:.3g}" if m is not None and p and math.isfinite(p) else "-"
             print(f"  {label:30s} measured / predicted: {ratio}")
     if out:
         png = write_png(measured_figure(out, pred), MEASURED_PNG)

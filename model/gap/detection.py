@@ -202,6 +202,9 @@ def format_detection(result: dict) -> str:
     lines = [f"detection power, {result['config']}: {result['reps']} cases per level, "
              f"factor x the lower end of the realistic range (paper's protocol, default sensor)",
              f"  {'effect@location':30s} found share at factor {head}   90 % limit",]
+    if result.get("search") == "bisection":
+        lines.insert(1, "  (bisection: '-' a level not tried; a level passes when all "
+                     f"{result['reps']} of its cases are found)")
     for label, lim in result["limits"].items():
         cells = " ".join(f"{100 * lim['found_share'][float(f)]:5.0f}%"
                          if float(f) in lim["found_share"] else f"{'-':>6s}" for f in ladder)

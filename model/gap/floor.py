@@ -11,6 +11,8 @@ tests of :mod:`model.gap.where`; a stated floor also carries ``draws`` and ``ene
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy import signal, stats
 
@@ -89,31 +91,37 @@ def noise_floor(trial, sim, config, params, *, seed=0, method="auto") -> dict:
         if not periodic:
             raise ValueError("the trial is not periodic (no period_s, or under 2.5 periods)")
         return periodic
-    stated = _stated_floor(trial, sim, config, params, res, chans, seed)
+    stated = _stated_floor(trial, sim, config, params, res, chans, seed,
+                           m if periodic else 0)
     if not periodic:
         return stated
-    # the period-to-period variation at the trial's end has no start transient: add the
-    # stated floor's, so that the two compare like with like
     return {c: min(_with_start(periodic[c], stated[c], n), stated[c],
                    key=lambda fl: fl["variance"]) for c in chans}
 
 
 def _with_start(per: dict, st: dict, n: int) -> dict:
-    """A periodic floor plus the start transient's part of the stated floor ``st``."""
-    e_x0, nu_x0, p_x0 = st["start_variance"], st["start_dof"], st["start_psd"]
-    if e_x0 <= 0 or per["psd"].shape != p_x0.shape:
+    """A periodic floor plus the start transient's part of the stated floor ``st``, less
+    what the last two periods' difference already holds of it (its expectation), so that
+    periodic and stated compare like with like. The start part is computed, not
+    estimated: it adds nothing to the floor estimate's own uncertainty (``dof``); the
+    residual's energy gets the stated floor's degrees of freedom for its other parts and
+    the start part's few."""
+    e_add = st["start_variance"] - st["start_periodic_variance"]
+    if e_add <= 0:
         return per
-    psd = per["psd"] + p_x0
-    e_per = per["variance"]
+    f = per["psd_f"]
+    p_add = np.maximum(np.interp(f, st["psd_f"], st["start_psd"])
+                       - np.interp(f, st["psd_f"], st["start_periodic_psd"]), 0.0)
+    psd = per["psd"] + p_add
     with np.errstate(divide="ignore", invalid="ignore"):
-        dof = psd**2 / (per["psd"] ** 2 / per["dof"] + p_x0**2 / nu_x0)
-    variance = e_per + e_x0
-    return {**per, "psd": psd, "dof": np.minimum(np.nan_to_num(dof, nan=1e9), 1e9),
-            "variance": variance, "start_variance": e_x0,
-            "energy_dof": float(min(variance**2 / (e_per**2 / n + e_x0**2 / nu_x0), n))}
+        dof = np.where(per["psd"] > 0, per["dof"] * (psd / per["psd"]) ** 2, 1e9)
+    variance = per["variance"] + e_add
+    denom = per["variance"] ** 2 / st["rest_dof"] + e_add**2 / st["start_dof"]
+    return {**per, "psd": psd, "dof": np.minimum(dof, 1e9), "variance": variance,
+            "start_variance": e_add, "energy_dof": float(min(variance**2 / denom, n))}
 
 
-def _stated_floor(trial, sim, config, params, res, chans, seed) -> dict:
+def _stated_floor(trial, sim, config, params, res, chans, seed, period: int = 0) -> dict:
     """White sensor floor plus the simulated response to the noise of what the free run is
     given: the transducer noise of the measured inputs, and the sensor noise of the start
     state (a free run starts from the first measured sample, so a lightly damped mode
@@ -130,13 +138,14 @@ def _stated_floor(trial, sim, config, params, res, chans, seed) -> dict:
     """
     dt = trial.dt
     x0, policy = initial_state(trial, config, params)
+    policy = sim.info.get("x0_policy", policy)  # a run from the equilibrium has no start noise
     white = {c: white_level(res[c], dt) for c in chans}
     # a first-sample start: each measured start value is off by one sample's sensor noise
     start_sd = ({OUTPUTS.index(c): float(np.sqrt(white[c] / (2.0 * dt))) for c in chans}
                 if policy == "first-sample" else {})
     draws, starts = _floor_runs(trial, sim, config, params, x0, start_sd,
                                 np.random.default_rng(seed))
-    return {c: _channel_floor(white[c], res[c], draws, starts, OUTPUTS.index(c), dt)
+    return {c: _channel_floor(white[c], res[c], draws, starts, OUTPUTS.index(c), dt, period)
             for c in chans}
 
 
@@ -170,14 +179,25 @@ def _floor_runs(trial, sim, config, params, x0, start_sd: dict, rng):
     ok = lead + np.flatnonzero(status[lead:lead + n_draw] < 0)  # a diverged draw is left out
     draws = outs[ok] - base if ok.size >= 2 else None
     first = lead + n_draw
-    starts = [0.5 * (outs[first + 2 * i] - outs[first + 2 * i + 1])
-              for i in range(len(start_sd))
-              if status[first + 2 * i] < 0 and status[first + 2 * i + 1] < 0]
+    starts = []
+    for i in range(len(start_sd)):
+        up, down = outs[first + 2 * i], outs[first + 2 * i + 1]
+        ok_up, ok_down = status[first + 2 * i] < 0, status[first + 2 * i + 1] < 0
+        if ok_up or ok_down:  # central difference, or one-sided when one side diverged
+            starts.append(0.5 * (up - down) if ok_up and ok_down
+                          else (up - base if ok_up else base - down))
+        else:
+            warnings.warn(f"noise floor: both runs from a one-sigma error of start value "
+                          f"{OUTPUTS[list(start_sd)[i]]} diverged; the floor leaves out "
+                          f"its response", RuntimeWarning, stacklevel=3)
     return draws, starts
 
 
-def _channel_floor(white: float, res_c, draws, starts, j: int, dt: float) -> dict:
-    """One channel's stated floor from the responses of :func:`_floor_runs`."""
+def _channel_floor(white: float, res_c, draws, starts, j: int, dt: float,
+                   period: int = 0) -> dict:
+    """One channel's stated floor from the responses of :func:`_floor_runs`; with
+    ``period`` (samples), also the start part left in the last two periods' difference
+    (what a periodic floor of the same trial holds of it)."""
     n = res_c.size
     f, _, k = welch(res_c, dt)
     p_tr = v_tr = np.zeros(f.size)
@@ -192,28 +212,50 @@ def _channel_floor(white: float, res_c, draws, starts, j: int, dt: float) -> dic
         e_tr = float(e_draws.mean())
         nu_tr = (2.0 * e_tr**2 / float(e_draws.var(ddof=1))
                  if e_draws.var(ddof=1) > 0 else np.inf)
-    p_x0, e_x0, nu_x0 = np.zeros(f.size), 0.0, np.inf
-    if starts:
-        R = np.stack([s[:, j] for s in starts])  # response to each one-sigma start error
-        A = R @ R.T / n  # its energy is a quadratic form in independent unit normals
-        e_x0 = float(np.trace(A))
-        # Welch's tapered segments under-weigh a transient at the record's start: keep its
-        # spectral shape, with the energy the samples have
-        p_x0 = welch(R, dt)[1].sum(axis=0)
-        total = float(np.trapezoid(p_x0, f))
-        p_x0 = p_x0 * (e_x0 / total) if total > 0 else p_x0
-        nu_x0 = e_x0**2 / float(np.sum(A * A)) if e_x0 > 0 else np.inf
-    psd = white + p_tr + p_x0
+    start = _start_part(starts, j, dt, f, period)
+    # the PSD as Welch sees it (what the band tests compare the residual's Welch PSD
+    # with); the variance as the samples have it (Welch's tapered segments under-weigh a
+    # transient at the record's start)
+    psd = white + p_tr + start["psd"]
     with np.errstate(divide="ignore", invalid="ignore"):
-        dof = np.minimum.reduce([
-            np.where(p_tr > 0, 2.0 * k * m * (psd / p_tr) ** 2, np.inf),
-            np.where(v_tr > 0, 2.0 * psd**2 / v_tr, np.inf),
-            np.where(p_x0 > 0, nu_x0 * (psd / p_x0) ** 2, np.inf)])
-    variance = float(np.trapezoid(psd, f))
-    e_w = max(variance - e_tr - e_x0, 0.0)  # the white part: one dof per sample
-    denom = e_w**2 / n + sum(e**2 / nu for e, nu in ((e_tr, nu_tr), (e_x0, nu_x0))
-                             if np.isfinite(nu))
+        # the floor estimate's own uncertainty: the draws' (the start part is computed)
+        dof = np.minimum(np.where(p_tr > 0, 2.0 * k * m * (psd / p_tr) ** 2, np.inf),
+                         np.where(v_tr > 0, 2.0 * psd**2 / v_tr, np.inf))
+    rest = float(np.trapezoid(white + p_tr, f))
+    variance = rest + start["variance"]
+    e_w = max(rest - e_tr, 0.0)  # the white part: one dof per sample
+    d_rest = e_w**2 / n + (e_tr**2 / nu_tr if np.isfinite(nu_tr) else 0.0)
+    d_start = start["variance"] ** 2 / start["dof"] if np.isfinite(start["dof"]) else 0.0
+    denom = d_rest + d_start
     return {"method": "stated", "psd_f": f, "psd": psd, "variance": variance,
-            "dof": np.minimum(dof, 1e9), "draws": int(m), "start_variance": e_x0,
-            "start_psd": p_x0, "start_dof": nu_x0,
+            "dof": np.minimum(dof, 1e9), "draws": int(m),
+            "start_variance": start["variance"], "start_psd": start["psd"],
+            "start_dof": start["dof"], "start_periodic_variance": start["periodic_variance"],
+            "start_periodic_psd": start["periodic_psd"],
+            "rest_dof": float(min(rest**2 / d_rest, n)) if d_rest > 0 else float(n),
             "energy_dof": float(min(variance**2 / denom, n)) if denom > 0 else float(n)}
+
+
+def _start_part(starts, j: int, dt: float, f, period: int) -> dict:
+    """The start transient's part of channel ``j``'s floor: its Welch PSD, its energy per
+    sample and that energy's degrees of freedom (a quadratic form in independent unit
+    normals, one per start value: tr(A)^2 / tr(A^2)); with ``period``, the same of the
+    last two periods' difference, as a periodic floor takes it."""
+    zero = np.zeros(f.size)
+    out = {"psd": zero, "variance": 0.0, "dof": np.inf, "periodic_psd": zero,
+           "periodic_variance": 0.0}
+    if not starts:
+        return out
+    R = np.stack([s[:, j] for s in starts])  # the response to each one-sigma start error
+    n = R.shape[1]
+    A = R @ R.T / n
+    e = float(np.trace(A))
+    if e <= 0:
+        return out
+    out.update(psd=welch(R, dt)[1].sum(axis=0), variance=e, dof=e**2 / float(np.sum(A * A)))
+    if period >= 2 and n >= 2 * period:
+        Rd = (R[:, n - period:] - R[:, n - 2 * period:n - period]) / np.sqrt(2.0)
+        fd, pd, _ = welch(Rd, dt)
+        out.update(periodic_psd=np.interp(f, fd, pd.sum(axis=0)),
+                   periodic_variance=float(np.sum(Rd**2) / period))
+    return out

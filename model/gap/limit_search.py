@@ -103,10 +103,13 @@ class Bisection:
 
 
 def _outcome(got: list[bool], reps: int) -> str | None:
-    allowed = math.floor(reps * (1 - FOUND_LEVEL) + 1e-9)
-    if len(got) - sum(got) > allowed:
-        return "fail"
-    return "pass" if len(got) >= reps else None
+    """A level with ``reps`` cases or more passes when >= FOUND_LEVEL of them were found
+    (rows pooled from several runs count as they are); before that it fails as soon as
+    its misses already exceed what ``reps`` cases allow."""
+    if len(got) >= reps:
+        return "pass" if sum(got) >= FOUND_LEVEL * len(got) - 1e-9 else "fail"
+    return "fail" if len(got) - sum(got) > math.floor(reps * (1 - FOUND_LEVEL) + 1e-9) \
+        else None
 
 
 def limit_from_found(key, found: dict[int, list[bool]], reps: int, ladder=LADDER) -> dict:
@@ -118,7 +121,13 @@ def limit_from_found(key, found: dict[int, list[bool]], reps: int, ladder=LADDER
     passed = sorted(lv for lv, o in out.items() if o == "pass" and lv > failed)
     if passed:
         f = float(ladder[passed[0]])
-        method = BISECTION + (" (the lowest level: at or below it)" if passed[0] == 0 else "")
+        if passed[0] == 0:
+            method = BISECTION + " (the lowest level: at or below it)"
+        elif passed[0] - failed > 1:  # a level between them was never decided
+            method = BISECTION + f" (stopped early: at most this, above x{ladder[failed]:g})" \
+                if failed >= 0 else BISECTION + " (stopped early: at most this)"
+        else:
+            method = BISECTION
         return {"factor": f, "method": method, "found_share": share,
                 "size_at_limit": f * size_range(tuple(key))[0]}
     return {"factor": None, "method": NOT_REACHED if failed >= 0 else UNDECIDED,
@@ -169,8 +178,10 @@ def detection_bisection(config: str, *, reps: int = 3, seed: int = 1, ladder=LAD
                           start=start_level((pred.get(f"{k[0]}@{k[1]}") or {}).get("factor"),
                                             ladder))
                 for k in chosen]
+    # the first levels are part of the design: another prediction takes another path
     design = {"design": "detection", "search": "bisection", "config": config,
-              "reps": int(reps), "seed": seed, "ladder": [round(f, 6) for f in ladder]}
+              "reps": int(reps), "seed": seed, "ladder": [round(f, 6) for f in ladder],
+              "start": {f"{s.key[0]}@{s.key[1]}": s.level for s in searches}}
     rows = run_adaptive(searches, run_detection_job, key=lambda j: j.id, design=design,
                         workers=workers, progress=progress, out=out)
     limits = {}

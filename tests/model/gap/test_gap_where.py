@@ -177,20 +177,33 @@ def test_method_falls_back_to_stated(truth_runs):
         fl = noise_floor(other, sims["validation"], "system", p)
         assert {f["method"] for f in fl.values()} == {"stated"}
         assert set(fl) == set(model.MEASURED["system"])
-        for f in fl.values():
-            assert f["variance"] == pytest.approx(np.trapezoid(f["psd"], f["psd_f"]))
+        for f in fl.values():  # the start transient by its samples' energy, the rest the PSD's
+            rest = np.trapezoid(f["psd"] - f["start_psd"], f["psd_f"])
+            assert f["variance"] == pytest.approx(rest + f["start_variance"])
 
 
 def test_auto_floor_takes_the_lower_estimate(truth_runs):
     p, trials, sims = truth_runs["system"][:3]
     tr = trials["validation"]
+    from model.gap.floor import _stated_floor
+
     per = noise_floor(tr, sims["validation"], "system", p, method="periodic")
     st = noise_floor(tr, sims["validation"], "system", p, method="stated")
     auto = noise_floor(tr, sims["validation"], "system", p)
-    for ch in auto:  # the periodic floor with the start transient the stated one carries
-        with_start = per[ch]["variance"] + st[ch]["start_variance"]
+    m = round(float(tr.metadata["period_s"]) / tr.dt)
+    res = {c: tr.get(c) - sims["validation"].channel(c) for c in st}
+    st_m = _stated_floor(tr, sims["validation"], "system", p, res, list(st), 0, m)
+    for ch in auto:
+        # the periodic floor gets the start transient the stated one carries, less what
+        # the last two periods' difference holds of it
+        add = st_m[ch]["start_variance"] - st_m[ch]["start_periodic_variance"]
+        assert 0 < st_m[ch]["start_periodic_variance"] < st_m[ch]["start_variance"]
+        assert st_m[ch]["variance"] == pytest.approx(st[ch]["variance"], rel=1e-12)
+        with_start = per[ch]["variance"] + add
         assert auto[ch]["variance"] == pytest.approx(min(with_start, st[ch]["variance"]),
                                                      rel=1e-12)
+        if auto[ch]["method"] == "periodic":  # computed, so no loss of the estimate's dof
+            assert np.all(auto[ch]["dof"] >= per[ch]["dof"] - 1e-9)
     with pytest.raises(ValueError, match="not periodic"):
         noise_floor(Trial(tr.t, tr.columns, {}, (), "system"),
                     sims["validation"], "system", p, method="periodic")
@@ -279,17 +292,15 @@ def test_the_stated_floor_reuses_the_baseline_run_only_when_it_started_there(mon
     assert not np.array_equal(here.x0, elsewhere.x0)
     a = noise_floor(tr, here, "pendulum", p, seed=1, method="stated")
     b = noise_floor(tr, elsewhere, "pendulum", p, seed=1, method="stated")
-    starts = 2 * len(model.MEASURED["pendulum"])  # +- one sigma on each measured start value
-    assert rows == [gf.FLOOR_DRAWS + starts, gf.FLOOR_DRAWS + 1 + starts]
+    # +- one sigma on each measured start value, for the run from the first sample only
+    starts = 2 * len(model.MEASURED["pendulum"])
+    assert rows == [gf.FLOOR_DRAWS + starts, gf.FLOOR_DRAWS + 1]
     for c in a:
         white_a = gf.white_level(tr.get(c) - here.channel(c), tr.dt)
         white_b = gf.white_level(tr.get(c) - elsewhere.channel(c), tr.dt)
-        # the start part's sigma is read off each residual's white level: nearly equal
         np.testing.assert_allclose(a[c]["psd"] - white_a - a[c]["start_psd"],
-                                   b[c]["psd"] - white_b - b[c]["start_psd"],
-                                   rtol=1e-9, atol=1e-12 * white_a)
-        np.testing.assert_allclose(a[c]["start_psd"], b[c]["start_psd"], rtol=1e-3,
-                                   atol=1e-9 * a[c]["start_psd"].max())
+                                   b[c]["psd"] - white_b, rtol=1e-9, atol=1e-12 * white_a)
+        assert a[c]["start_variance"] > 0 and b[c]["start_variance"] == 0
         assert a[c]["draws"] == b[c]["draws"] == gf.FLOOR_DRAWS
 
 

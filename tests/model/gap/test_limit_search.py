@@ -103,3 +103,19 @@ def test_limits_from_rows_take_the_lowest_pass_above_the_highest_failure():
     assert top["factor"] is None and top["method"] == NOT_REACHED
     open_ = limits_from_rows(rows({3: [True, True]}), 3)["backlash@pendulum"]
     assert open_["factor"] is None and open_["method"] == UNDECIDED  # nothing decided yet
+
+
+def test_pooled_rows_pass_at_ninety_percent_and_a_stopped_search_is_an_upper_bound():
+    from model.gap.limit_search import limits_from_rows
+
+    def rows(levels):
+        return [{"effect": "backlash", "location": "pendulum", "level": lv, "found": f,
+                 "error": None} for lv, fs in levels.items() for f in fs]
+    pooled = limits_from_rows(rows({1: [True] * 20 + [False], 0: [True] * 17 + [False] * 4}),
+                              3)["backlash@pendulum"]
+    assert pooled["factor"] == LADDER[1]  # 20 of 21 is 95 %; 17 of 21 is 81 %
+    assert pooled["method"] == "bisection on the ladder"
+    stopped = limits_from_rows(rows({3: [True] * 3}), 3)["backlash@pendulum"]
+    assert stopped["factor"] == LADDER[3] and "at most" in stopped["method"]
+    gap = limits_from_rows(rows({0: [False], 3: [True] * 3}), 3)["backlash@pendulum"]
+    assert gap["factor"] == LADDER[3] and "above x0.05" in gap["method"]
