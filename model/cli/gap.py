@@ -159,10 +159,14 @@ def _matrix(args) -> int:
 
 
 def _print_detection_table() -> None:
-    """The predicted detection limits beside the matrix, when benchmarks/detection.py has
-    written them (the screen's limits: lower bounds of the diagnosis')."""
-    from ..gap.detection import LIMITS_PATH, format_predicted
+    """The measured detection limits beside the matrix (when ``--detection --save-limits``
+    has written them), and the predicted ones (when benchmarks/detection.py has: the
+    screen's limits, lower bounds of the diagnosis')."""
+    from ..gap.detection import LIMITS_PATH, detection_limits, format_limits, format_predicted
 
+    measured = detection_limits()
+    if measured:
+        print("\n" + format_limits(measured))
     path = LIMITS_PATH.parent / "results" / "detection-predicted.json"
     if path.is_file():
         doc = json.loads(path.read_text())

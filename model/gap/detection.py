@@ -60,7 +60,8 @@ from .screen import SCREEN, screen
 
 __all__ = ["LADDER", "LIMITS_PATH", "FOUND_LEVEL", "DetectionJob", "detection_keys",
            "detection_jobs", "run_detection_job", "detection_power", "detection_limit",
-           "format_detection", "detection_limits", "limit_factor", "save_limits",
+           "format_detection", "format_limits", "detection_limits", "limit_factor",
+           "save_limits",
            "PREDICTION_NOTE", "ALIASED_SHARE", "noncentrality_at", "limit_size", "predict_limits",
            "verify_limits", "format_predicted"]
 
@@ -238,6 +239,19 @@ def limit_factor(limits: dict | None, config: str, key) -> tuple[float | None, s
     if entry and entry.get("method") == NOT_REACHED:
         return None, f"measured: not reached on the ladder (up to x{max(LADDER):g})"
     return 1.0, "lower end of MAGNITUDES"
+
+
+def format_limits(limits: dict) -> str:
+    """The measured limits of :func:`detection_limits` as a table, one block per config."""
+    lines = ["measured 90 % detection limits at the paper's data budget (factor x the lower "
+             "end of the realistic range; benchmarks/detection_limits.json)"]
+    for cfg, entries in limits.items():
+        lines.append(f"  {cfg}:")
+        for label, e in entries.items():
+            fac = ("not reached on the ladder" if e.get("factor") is None
+                   else f"x{e['factor']:.3g}  size {e['size_at_limit']:.3g}")
+            lines.append(f"    {label:30s} {fac:32s} {e.get('method', '')}")
+    return "\n".join(lines)
 
 
 def save_limits(result: dict, path=None) -> Path:

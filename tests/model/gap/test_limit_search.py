@@ -119,3 +119,19 @@ def test_pooled_rows_pass_at_ninety_percent_and_a_stopped_search_is_an_upper_bou
     assert stopped["factor"] == LADDER[3] and "at most" in stopped["method"]
     gap = limits_from_rows(rows({0: [False], 3: [True] * 3}), 3)["backlash@pendulum"]
     assert gap["factor"] == LADDER[3] and "above x0.05" in gap["method"]
+
+
+def test_saved_limits_print_as_a_table_and_count_in_the_matrix(tmp_path):
+    from model.gap.detection import detection_limits, format_limits, limit_factor, save_limits
+    from model.gap.limit_search import limits_from_rows
+
+    rows = [{"effect": "backlash", "location": "pendulum", "level": 2, "found": True,
+             "error": None}] * 3 + [{"effect": "angle_offset", "location": "pendulum",
+                                     "level": 5, "found": False, "error": None}]
+    path = save_limits({"config": "pendulum", "reps": 3,
+                        "limits": limits_from_rows(rows, 3)}, tmp_path / "limits.json")
+    limits = detection_limits(path)
+    text = format_limits(limits)
+    assert "backlash@pendulum" in text and "x0.2" in text and "not reached" in text
+    assert limit_factor(limits, "pendulum", ("backlash", "pendulum")) == (0.2, "measured")
+    assert limit_factor(limits, "pendulum", ("angle_offset", "pendulum"))[0] is None
