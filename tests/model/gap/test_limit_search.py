@@ -135,3 +135,25 @@ def test_saved_limits_print_as_a_table_and_count_in_the_matrix(tmp_path):
     assert "backlash@pendulum" in text and "x0.2" in text and "not reached" in text
     assert limit_factor(limits, "pendulum", ("backlash", "pendulum")) == (0.2, "measured")
     assert limit_factor(limits, "pendulum", ("angle_offset", "pendulum"))[0] is None
+
+
+def _pool_runner(job):
+    """A picklable runner for worker processes: found from level 2 up."""
+    return {"effect": job.effect, "location": job.location, "level": job.level,
+            "factor": job.factor, "rep": job.rep, "found": job.level >= 2, "error": None}
+
+
+def test_searches_in_worker_processes_run_each_job_once_and_find_the_limit(tmp_path):
+    keys = [("backlash", "pendulum"), ("quadratic_drag", "pendulum"),
+            ("cogging_torque", "pendulum")]
+    searches = [Bisection("pendulum", k, i, reps=3, seed=5, start=s)
+                for i, (k, s) in enumerate(zip(keys, (0, 3, 5)))]
+    out = tmp_path / "rows.jsonl"
+    rows = run_adaptive(searches, _pool_runner, key=lambda j: j.id, design={"d": 1},
+                        workers=2, out=out)
+    ids = [r["id"] for r in rows]
+    assert len(ids) == len(set(ids)) == len(read_rows(out))
+    assert all(s.limit()["factor"] == LADDER[2] for s in searches)
+    for s in searches:  # a failed level costs its first miss and what else was in flight
+        for lv, got in s.found.items():
+            assert len(got) == 3 if lv >= 2 else 1 <= len(got) <= 2
