@@ -76,16 +76,25 @@ def figure(predictions: list[dict], verifications: dict):
                         symbol=["diamond" if label in ver else "circle"
                                 for _, _, label in sub])))
     fig.add_vline(x=1.0, line=dict(color="grey", dash="dot", width=1))
+    return _laid_out(fig, "Predicted 90 % detection limits of the gap screen at the paper's "
+                     "data budget", "diamonds: verified by real diagnoses at that factor",
+                     (x_lo, x_hi), "predicted limit / lower end of the realistic range",
+                     len(rows), legend_right=True)
+
+
+def _laid_out(fig, title: str, note: str, x_range, x_title: str, n_rows: int,
+              legend_right: bool = False):
+    """The figures' common layout: log x over ``x_range``, one row per effect."""
     fig.update_layout(
-        title="Predicted 90 % detection limits of the gap screen at the paper's data budget"
-              "<br><sup>factor x the lower end of the realistic range (grey bar: the range); "
-              "diamonds: verified by real diagnoses at that factor</sup>",
-        xaxis=dict(type="log", range=[math.log10(x_lo), math.log10(x_hi)],
-                   title="predicted limit / lower end of the realistic range"),
+        title=f"{title}<br><sup>factor x the lower end of the realistic range (grey bar: the "
+              f"range); {note}</sup>",
+        xaxis=dict(type="log", range=[math.log10(x_range[0]), math.log10(x_range[1])],
+                   title=x_title),
         yaxis=dict(autorange="reversed", automargin=True), barmode="overlay",
-        width=1100, height=160 + 26 * len(rows), template="plotly_white",
-        legend=dict(orientation="h", x=1.0, xanchor="right", y=1.0, yanchor="bottom"),
-        margin=dict(l=10, r=30, t=90, b=50))
+        width=1100, height=170 + 26 * n_rows, template="plotly_white",
+        legend=dict(orientation="h", x=1.0 if legend_right else 0.0,
+                    xanchor="right" if legend_right else "left", y=1.0, yanchor="bottom"),
+        margin=dict(l=10, r=30, t=100, b=50))
     return fig
 
 
@@ -132,20 +141,13 @@ def measured_figure(measured: dict, predicted: dict):
     fig.add_trace(go.Scatter(x=px, y=py, mode="markers", name="predicted (screen) limit",
                              marker=dict(size=11, symbol="circle-open", color="#1f77b4",
                                          line=dict(width=2))))
-    fig.update_layout(
-        title="Measured 90 % detection limits of the gap diagnosis at the paper's data budget"
-              "<br><sup>factor x the lower end of the realistic range (grey bar: the range); "
-              "bisection over the ladder: a level passes when all 3 of its hidden cases are found "
-              "(one found 90 % of the time passes 73 % of the time)</sup>",
-        xaxis=dict(type="log", range=[math.log10(min([min(LADDER), *px]) / 2),
-                                      math.log10(max([top, *(b + 1 for b in fig.data[0].x)])
-                                                 * 1.3)],
-                   title="effect size / lower end of the realistic range"),
-        yaxis=dict(autorange="reversed", automargin=True), barmode="overlay",
-        width=1100, height=170 + 26 * len(rows), template="plotly_white",
-        legend=dict(orientation="h", x=0.0, xanchor="left", y=1.0, yanchor="bottom"),
-        margin=dict(l=10, r=30, t=100, b=50))
-    return fig
+    x_range = (min([min(LADDER), *px]) / 2,
+               max([top, *(b + 1 for b in fig.data[0].x)]) * 1.3)
+    return _laid_out(fig, "Measured 90 % detection limits of the gap diagnosis at the paper's "
+                     "data budget", "bisection over the ladder: a level passes when all 3 of "
+                     "its hidden cases are found (one found 90 % of the time passes 73 % of "
+                     "the time)", x_range, "effect size / lower end of the realistic range",
+                     len(rows))
 
 
 def measured(paths: list[Path]) -> None:
