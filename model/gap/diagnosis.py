@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, replace
 from typing import Callable, Sequence
@@ -41,7 +42,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..core.configs import MEASURED, check_config
-from ..core.errors import ConfigError
+from ..core.errors import ConfigError, SimulationDiverged
 from ..core.params import ParamSet
 from ..data.evaluate import simulate_trial
 from ..data.trials import Trial
@@ -445,9 +446,10 @@ def _screen_catalogue(run: Run, base: Baseline, gap: Residuals, train) -> Screen
 
 
 def _evaluate(run: Run, data: RefitData, gap: Residuals, jobs: list[RefitJob],
-              message: str) -> list[Scored]:
+              message: str) -> list[Scored | None]:
     """Re-identify each job on the training trials (tasks on the executor), then score
-    each on the validation trials against the baseline's gap."""
+    each on the validation trials against the baseline's gap (None for a job whose
+    validation simulation diverges)."""
     run.report(0.55, message)
     fitted = run.executor.map(
         refit, jobs, shared=data, label="gap refits", cancel=run.cancel,
@@ -457,9 +459,16 @@ def _evaluate(run: Run, data: RefitData, gap: Residuals, jobs: list[RefitJob],
     s0, sf = weighted(gap.short_energy)
     shorts = gap.short.energies([r.params for r in fitted])
     out = []
-    for result, short in zip(fitted, shorts):
+    for job, result, short in zip(jobs, fitted, shorts):
         p = result.params
-        vs = {k: simulate_trial(vtrials[k], run.config, p) for k in vtrials}
+        try:
+            vs = {k: simulate_trial(vtrials[k], run.config, p) for k in vtrials}
+        except SimulationDiverged as exc:  # a refit whose rig falls over: not a candidate
+            warnings.warn(f"{job.label}: the validation simulation of the re-identified "
+                          f"model diverged ({exc}); the candidate is left out",
+                          RuntimeWarning, stacklevel=2)
+            out.append(None)
+            continue
         e = energies(vtrials, vs, {k: gap.floors[k] for k in vtrials}, channels)
         fit, _ = fits(e)
         e1, s1 = weighted(e)[0], weighted(short)[0]
@@ -489,7 +498,7 @@ def _refit_all(run: Run, data: RefitData, gap: Residuals, leaders) -> dict[Key, 
                                          for c in leaders],
                         "re-identifying " + ", ".join(f"{c.effect} at {c.location}"
                                                       for c in leaders))
-    return {c.key: r for c, r in zip(leaders, results)}
+    return {c.key: r for c, r in zip(leaders, results) if r is not None}
 
 
 def _after_polish(run: Run, base: Baseline, gap: Residuals, screened: Screened,
@@ -601,6 +610,8 @@ def _refine_leader(run: Run, data: RefitData, gap: Residuals,
                      full_iterations=run.rules.refine_iterations) for k, v in pairs]
     steps = []
     for (key, lead), polished in zip(pairs, _evaluate(run, data, gap, jobs, "refine")):
+        if polished is None:  # the refinement diverged: the segmented estimate stays
+            continue
         steps.append({"step": "refine the leader on full-length simulations" if not steps
                       else "refine a close contender on full-length simulations",
                       "candidate": f"{key[0]}@{key[1]}", "score": by,
@@ -638,6 +649,9 @@ def _second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection) 
     job = RefitJob(_effects_at(p1, key) + [c2.as_effect()], "refit two effects", start=p1,
                    segmented=False, full_iterations=rules.second_iterations)
     both = _evaluate(run, data, gap, [job], "refit two effects")[0]
+    if both is None:
+        return SecondLook(first, {"step": "second effect", "candidate":
+                                  f"{c2.effect}@{c2.location}", "diverged": True})
     step = {"step": "second effect", "candidate": f"{c2.effect}@{c2.location}",
             "closure_one": round(float(best.closure), 4),
             "closure_both": round(float(both.closure), 4),

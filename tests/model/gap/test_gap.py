@@ -169,6 +169,30 @@ def test_a_gap_no_allowed_effect_closes_is_unexplained(drag_case):
     assert doc["shrink"]["gap_significant"]
 
 
+def test_a_candidate_whose_validation_run_diverges_is_left_out_not_fatal(drag_case,
+                                                                         monkeypatch):
+    """A re-identified model whose rig falls over on the validation trials (seen on a
+    x13 cogging torque in system) is dropped with a warning; the diagnosis goes on."""
+    import model.gap.diagnosis as gd
+    from model.core.errors import SimulationDiverged
+
+    real = gd.simulate_trial
+
+    def falls_over(trial, config, params, **kw):
+        if any(e.name == "quadratic_drag" for e in params.effects):
+            raise SimulationDiverged("diverged at t = 1 s", t=1.0, index=1000)
+        return real(trial, config, params, **kw)
+
+    monkeypatch.setattr(gd, "simulate_trial", falls_over)
+    base, _, trials = drag_case
+    train, val = _split(trials)
+    with pytest.warns(RuntimeWarning, match="diverged.*left out"):
+        doc = diagnose("pendulum", train, val, baseline=base).document
+    assert doc["verdict"]["effect"] != "quadratic_drag"
+    assert all(c["effect"] != "quadratic_drag" or c["score"] is None
+               for c in doc["candidates"])
+
+
 def test_bad_requests(drag_case):
     base, _, trials = drag_case
     train, val = _split(trials)
