@@ -333,3 +333,34 @@ def test_the_floor_carries_the_free_run_start_from_a_noisy_first_sample():
     assert sum(res_e) / sum(predicted) == pytest.approx(1.0, abs=0.2)
     assert np.mean(z2) == pytest.approx(1.0, abs=0.6)  # sigma is the velocity noise's
     assert sum(res_e) / sum(rest) > 2.0
+
+
+def test_the_start_part_is_computed_so_it_adds_no_estimate_uncertainty():
+    """Synthetic responses: the start part (a decaying oscillation, one per start value)
+    raises the variance by its samples' energy and sets the residual energy's degrees of
+    freedom near its own one or two, but never lowers the floor estimate's dof; added to
+    a periodic floor it subtracts what the last two periods already hold."""
+    from model.gap.floor import _channel_floor, _with_start
+
+    rng = np.random.default_rng(3)
+    dt, n, m = 1e-2, 30000, 10000
+    t = np.arange(n) * dt
+    draws = rng.normal(0.0, 1e-3, (8, n, 4))
+    starts = [np.zeros((n, 4)) for _ in range(2)]
+    starts[0][:, 0] = 0.05 * np.exp(-t / 60.0) * np.sin(4.4 * t)
+    starts[1][:, 0] = 0.02 * np.exp(-t / 60.0) * np.cos(4.4 * t)
+    res = rng.normal(0.0, 1e-3, n)
+    bare = _channel_floor(2e-8, res, draws, [], 0, dt, m)
+    full = _channel_floor(2e-8, res, draws, starts, 0, dt, m)
+    e = sum(float(np.mean(s[:, 0] ** 2)) for s in starts)
+    assert full["start_variance"] == pytest.approx(e)
+    assert full["variance"] == pytest.approx(bare["variance"] + e)
+    assert 1.0 <= full["start_dof"] <= 2.0 and full["energy_dof"] < 0.01 * bare["energy_dof"]
+    assert np.all(full["dof"] >= bare["dof"] - 1e-9)
+    assert 0 < full["start_periodic_variance"] < 0.05 * e  # 100 s in, it has decayed
+    per = {"method": "periodic", "psd_f": bare["psd_f"], "psd": bare["psd"].copy(),
+           "variance": bare["variance"], "dof": np.full(bare["psd_f"].size, 30.0)}
+    both = _with_start(per, full, n)
+    assert both["variance"] == pytest.approx(bare["variance"] + e
+                                             - full["start_periodic_variance"])
+    assert np.all(both["dof"] >= per["dof"]) and both["energy_dof"] < 10.0
