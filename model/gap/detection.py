@@ -59,6 +59,7 @@ from .rules import GapRules
 from .screen import SCREEN, screen
 
 __all__ = ["LADDER", "LIMITS_PATH", "FOUND_LEVEL", "DetectionJob", "detection_keys",
+           "ladder_job",
            "detection_jobs", "run_detection_job", "detection_power", "detection_limit",
            "format_detection", "format_limits", "detection_limits", "limit_factor",
            "save_limits",
@@ -97,16 +98,23 @@ def detection_keys(config: str) -> list[tuple[str, str]]:
     return [k for k in ALL_KEYS if k[1] in locs and k[0] in CATALOGUE]
 
 
+def ladder_job(config: str, key, index: int, level: int, rep: int, seed: int,
+               ladder=LADDER) -> DetectionJob:
+    """Case ``rep`` of ladder ``level`` for the ``index``-th key of :func:`detection_keys`,
+    with its own seed (the full ladder and the bisection draw the same cases)."""
+    return DetectionJob(config, key[0], key[1], level, float(ladder[level]), rep,
+                        seed * 1_000_000 + index * 10_000 + level * 1000 + rep)
+
+
 def detection_jobs(config: str, reps: int, seed: int = 1, ladder=LADDER) -> list[DetectionJob]:
     """Every case of the ladder for ``config``, each with its own seed."""
     if int(reps) != reps or reps < 1:
         raise ConfigError(f"reps must be a positive integer, got {reps!r}")
     jobs = []
-    for i, (name, loc) in enumerate(detection_keys(config)):
-        for li, f in enumerate(ladder):
+    for i, key in enumerate(detection_keys(config)):
+        for li in range(len(ladder)):
             for r in range(int(reps)):
-                s = seed * 1_000_000 + i * 10_000 + li * 1000 + r
-                jobs.append(DetectionJob(config, name, loc, li, float(f), r, s))
+                jobs.append(ladder_job(config, key, i, li, r, seed, ladder))
     return jobs
 
 

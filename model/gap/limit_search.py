@@ -29,7 +29,7 @@ from typing import Callable
 from ..core.errors import ConfigError
 from .benchmark import run_adaptive, size_range
 from .detection import (FOUND_LEVEL, LADDER, LIMITS_PATH, NOT_REACHED, DetectionJob,
-                        detection_keys, run_detection_job)
+                        detection_keys, ladder_job, run_detection_job)
 
 __all__ = ["PREDICTED_PATH", "BISECTION", "UNDECIDED", "Bisection", "start_level", "limit_from_found",
            "limits_from_rows", "detection_bisection"]
@@ -63,9 +63,8 @@ class Bisection:
         self.started: set[tuple[int, int]] = set()
 
     def job(self, level: int, rep: int) -> DetectionJob:
-        s = self.seed * 1_000_000 + self.index * 10_000 + level * 1000 + rep
-        return DetectionJob(self.config, self.key[0], self.key[1], level,
-                            float(self.ladder[level]), rep, s)
+        return ladder_job(self.config, self.key, self.index, level, rep, self.seed,
+                          self.ladder)
 
     @property
     def finished(self) -> bool:
