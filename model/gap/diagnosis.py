@@ -510,10 +510,12 @@ def _after_polish(run: Run, base: Baseline, gap: Residuals, screened: Screened,
     with _timed(timings, "baseline_refine_s"):
         polished = _polish_baseline(run, base, train)
     base, gap = polished.base, polished.gap
-    if gap.significant and not chosen.evaluated:
+    if gap.significant and not chosen.selection.chosen:
+        # no leader passed (or none was screened): the next candidates by screen LM,
+        # from the refined baseline; after failed leaders, kept only if one is chosen
         data = replace(screened.data, baseline=base.params)
-        blind = _blind(run, data, gap, screened, trail, timings, lm)
-        if blind is not None:
+        blind = _blind(run, data, gap, screened, trail, timings, lm, skip=set(chosen.evaluated))
+        if blind is not None and (not chosen.evaluated or blind.selection.chosen):
             return base, gap, blind
     # the held-out tests against the refined baseline, the one the verdict is about
     return base, gap, replace(chosen, matched=_matched(run.rules, gap, chosen.ranked, lm))
@@ -532,20 +534,24 @@ def _annotated(verdict: dict, config: str, base: Baseline) -> dict:
 
 
 def _blind(run: Run, data: RefitData, gap: Residuals, screened: Screened, trail: list,
-           timings: dict, lm: dict) -> Choice | None:
-    """A significant gap that a refined baseline still leaves and that no candidate passed
-    the screen for: the segmented training residual is blind to it (a rest angle Coulomb
-    friction holds off its equilibrium, a slow drift), so the ``rules.blind_refits``
-    candidates of largest screen LM are re-identified from the refined baseline anyway
+           timings: dict, lm: dict, skip=frozenset()) -> Choice | None:
+    """A significant gap that a refined baseline still leaves and that no candidate
+    explains: either no candidate passed the screen (the segmented training residual is
+    blind to it: a rest angle Coulomb friction holds off its equilibrium, a slow drift)
+    or the leaders' refits (``skip``) all failed (the screen's linearisation at zero
+    effect misranks an effect that changes the motion qualitatively, a dead zone wider
+    than the pendulum's swing about its rest). The ``rules.blind_refits`` candidates of
+    largest screen LM not yet re-identified are re-identified from the refined baseline
     (its own parameters at their optimum: what a refit gains is the effect's)."""
-    leaders = sorted((c for c in screened.candidates if c.sign_ok),
+    leaders = sorted((c for c in screened.candidates if c.sign_ok and c.key not in skip),
                      key=lambda c: -c.lm)[:run.rules.blind_refits]
     with _timed(timings, "blind_refit_s"):
         evaluated = _refit_all(run, data, gap, leaders)
     if not evaluated:
         return None
-    trail.append({"step": "re-identify the screen's largest candidates (the screen saw no "
-                          "effect; the refined baseline still leaves a significant gap)",
+    why = ("the screen's leaders closed nothing" if skip else "the screen saw no effect")
+    trail.append({"step": f"re-identify the screen's largest candidates ({why}; the refined "
+                          "baseline still leaves a significant gap)",
                   "candidates": [f"{c.effect}@{c.location}" for c in leaders]})
     return _choose(run, data, gap, evaluated, trail, timings, lm)
 

@@ -21,14 +21,15 @@ starts.
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 
 from ..core.effects import Effect
 from ..core.params import ParamSet
-from ..identification.residuals import ResidualProblem
+from ..identification.residuals import ResidualProblem, solve
 
-__all__ = ["GRIDS", "profile_grid", "profile_start"]
+__all__ = ["GRIDS", "profile_grid", "profile_problem", "profile_start"]
 
 
 def _geom(lo, hi, n):
@@ -52,6 +53,27 @@ GRIDS = {
     "angle_offset": {"theta_0": _signed(0.001, 0.1, 8)},
 }
 
+#: the profile's segment length (s) and the samples it simulates at most per evaluation
+SEGMENT_S = 1.0
+MAX_SAMPLES = 150_000
+#: Gauss-Newton steps of the joint's parameters at each grid point (:func:`_chord_steps`)
+CHORD_STEPS = 3
+#: grid points whose joint parameters are then re-identified, and the evaluations each
+REFIT_LEADERS = 3
+REFIT_NFEV = 6
+
+
+def profile_problem(config: str, start: ParamSet, joint_free: list[str], trials, weights,
+                    options, **kw) -> ResidualProblem:
+    """The profile's segmented problem: segments of ``SEGMENT_S`` (shorter than
+    identification's, so that a motion the start's parameters get qualitatively wrong
+    does not run away within a segment and the cost stays smooth enough to profile),
+    every k-th of them so that at most ``MAX_SAMPLES`` samples are simulated."""
+    total = sum(t.n for t in trials)
+    stride = max(1, math.ceil(total / MAX_SAMPLES))
+    return ResidualProblem(config, start, joint_free, trials, weights, segment_s=SEGMENT_S,
+                           decimate=options.decimate, stride=stride, **kw)
+
 
 def profile_grid(effect: Effect) -> list[dict]:
     """The parameter points of ``effect`` the profile evaluates: the grid, then the
@@ -67,22 +89,79 @@ def profile_start(problem: ResidualProblem, start: ParamSet, effect: Effect,
     """The start of a refit of ``effect``: ``start`` with the effect at the grid point of
     lowest profiled segmented cost (see the module docstring). ``problem``: the refit's
     segmented problem with ``joint_free`` as its free parameters. Returns the parameter set
+    (the effect at that point, the joint's parameters where its chord steps left them)
     and a record for the report (the point, its cost relative to the screen estimate's,
     the number of points)."""
-    z0 = problem.z_init
-    J = problem.jac(z0) if joint_free else np.zeros((0, 0))
-    Q = np.linalg.qr(J / np.maximum(np.linalg.norm(J, axis=0), 1e-300))[0] if J.size else None
     points = profile_grid(effect)
     others = [e for e in start.effects if (e.name, e.location) != (effect.name, effect.location)]
     sets = [start.replace(effects=[*others, Effect(effect.name, effect.location, pt)])
             for pt in points]
-    costs = []
-    for r in problem.residuals_for(sets):
-        if Q is not None:
-            r = r - Q @ (Q.T @ r)
-        costs.append(float(r @ r) if np.all(np.isfinite(r)) else np.inf)
+    costs = _costs(problem.residuals_for(sets))
+    screen_cost = costs[-1]
+    refitted = []
+    if joint_free:
+        sets, costs = _chord_steps(problem, sets, costs)
+        sets, costs, refitted = _refit_leaders(problem, sets, costs)
     best = int(np.argmin(costs))
     record = {"points": len(points), "best": {k: float(v) for k, v in points[best].items()},
-              "cost_vs_screen_estimate": float(costs[best] / costs[-1])
-              if np.isfinite(costs[-1]) and costs[-1] > 0 else None}
+              "cost_vs_screen_estimate": float(costs[best] / screen_cost)
+              if np.isfinite(screen_cost) and screen_cost > 0 else None,
+              "refitted": [{k: float(v) for k, v in points[i].items()} for i in refitted]}
     return sets[best], record
+
+
+def _refit_leaders(problem: ResidualProblem, sets: list, costs: np.ndarray,
+                   leaders: int = REFIT_LEADERS) -> tuple[list, np.ndarray, list]:
+    """The ``leaders`` grid points of lowest chord-profiled cost, each with the joint's
+    parameters re-identified for real (``REFIT_NFEV`` evaluations, the effect held at the
+    point): where the motion changes qualitatively the chord step's one Jacobian is far
+    from the truth, and the ranking of the points can change once the joint has moved."""
+    order = [int(i) for i in np.argsort(costs) if np.isfinite(costs[i])][:leaders]
+    for i in order:
+        local = problem.rebased(sets[i])
+        sol = solve(local, REFIT_NFEV, ftol=1e-4)
+        if 2.0 * sol.cost < costs[i]:
+            sets[i], costs[i] = local.params_at(sol.x), 2.0 * sol.cost
+        problem.simulations += local.simulations
+    return sets, costs, order
+
+
+def _costs(residuals) -> np.ndarray:
+    return np.array([float(r @ r) if np.all(np.isfinite(r)) else np.inf for r in residuals])
+
+
+def _chord_steps(problem: ResidualProblem, sets: list, costs: np.ndarray,
+                 steps: int = CHORD_STEPS) -> tuple[list, np.ndarray]:
+    """Profile the joint's parameters out at every grid point: ``steps`` Gauss-Newton
+    steps with the Jacobian of the baseline point (a chord method: one Jacobian for all
+    points and steps, so each step costs one simulation per point), each step kept only
+    where it lowers that point's actual cost (otherwise the point stays where it was)."""
+    J = problem.jac(problem.z_init)
+    col = np.maximum(np.linalg.norm(J, axis=0), 1e-300)
+    lo, hi = problem.bounds
+    z = np.tile(problem.z_init, (len(sets), 1))
+    res = problem.residuals_for(sets)
+    for _ in range(steps):
+        live = [i for i in range(len(sets)) if np.isfinite(costs[i])]
+        if not live:
+            break
+        R = np.stack([res[i] for i in live], axis=1)
+        dz = -np.linalg.lstsq(J / col, R, rcond=None)[0] / col[:, None]
+        trial_z = {i: np.clip(z[i] + dz[:, k], lo, hi) for k, i in enumerate(live)}
+        trial = [sets[i].replace(**_values(problem, trial_z[i])) for i in live]
+        new_res = problem.residuals_for(trial)
+        new_costs = _costs(new_res)
+        for k, i in enumerate(live):
+            if new_costs[k] < costs[i]:
+                sets[i], z[i], res[i], costs[i] = trial[k], trial_z[i], new_res[k], new_costs[k]
+    return sets, costs
+
+
+def _values(problem: ResidualProblem, z) -> dict:
+    """Parameter values at scaled ``z``, inside their bounds (the scaled bounds' round
+    trip can overshoot by a rounding error)."""
+    out = {}
+    for n, v in zip(problem.free, z * problem.scale):
+        lo, hi = problem.base.bound(n)
+        out[n] = float(min(max(v, lo), hi))
+    return out

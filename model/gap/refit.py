@@ -20,7 +20,7 @@ from ..data.trials import Trial
 from ..identification.options import IdentifyOptions
 from ..identification.residuals import ResidualProblem, solve
 from .rules import GapRules
-from .profile import profile_start
+from .profile import profile_problem, profile_start
 from .screen import refit_params
 
 __all__ = ["RefitData", "RefitJob", "RefitStage", "RefitResult", "refit", "refit_options",
@@ -132,9 +132,8 @@ def refit(job: RefitJob, data: RefitData,
     for effect in (job.effects if job.profile else ()):
         joint = [n for n in refit_params(data.config, effect.name, effect.location)
                  if n in data.base_free]
-        problem = ResidualProblem.from_options(data.config, current, joint, list(data.train),
-                                               data.weights, data.options, regularised=False,
-                                               cancel=cancel, label=job.label + " profile")
+        problem = profile_problem(data.config, current, joint, list(data.train), data.weights,
+                                  data.options, cancel=cancel, label=job.label + " profile")
         current, rec = profile_start(problem, current, effect, joint)
         records.append({"effect": effect.name, "location": effect.location, **rec})
         simulations += problem.simulations

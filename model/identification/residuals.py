@@ -9,6 +9,8 @@ of work so that a cancel request is seen quickly.
 
 from __future__ import annotations
 
+import copy
+
 import math
 
 import numba
@@ -97,7 +99,14 @@ class ResidualProblem:
                                 "ys": ys, "ws": ws, "seg_n": seg_n})
         self.decim = decimate
         self.n_runs = sum(g["X0"].shape[0] for g in self.groups)
-        # scaling: parameters in units of their initial magnitude (or bound width)
+        self._set_scaling()
+        self.n_res = None
+        self._last = None  # (z, residuals) of the last evaluation
+        self._stacked = None  # the groups stacked by segment length (see _batches)
+
+    def _set_scaling(self):
+        """Parameters in units of their start magnitude (or half their bound width)."""
+        base, free = self.base, self.free
         self.scale = np.array([abs(base[n]) if base[n] != 0 else
                                0.5 * (base.bound(n)[1] - base.bound(n)[0]) for n in free])
         self.scale[~np.isfinite(self.scale) | (self.scale == 0)] = 1.0
@@ -105,9 +114,6 @@ class ResidualProblem:
         lo = np.array([base.bound(n)[0] for n in free]) / self.scale
         hi = np.array([base.bound(n)[1] for n in free]) / self.scale
         self.bounds = (lo, hi)
-        self.n_res = None
-        self._last = None  # (z, residuals) of the last evaluation
-        self._stacked = None  # the groups stacked by segment length (see _batches)
 
     @classmethod
     def from_options(cls, config: str, base: ParamSet, free, trials, weights,
@@ -127,6 +133,14 @@ class ResidualProblem:
                    decimate=options.decimate * decimate_factor,
                    regularisation=options.regularisation if regularised else 0.0,
                    stride=stride, progress=progress, cancel=cancel, label=label)
+
+    def rebased(self, base: ParamSet) -> "ResidualProblem":
+        """The same segments, weights and free parameters around another start ``base``
+        (a fresh evaluation count)."""
+        out = copy.copy(self)
+        out.base, out.simulations, out.evaluations, out._last = base, 0, 0, None
+        out._set_scaling()
+        return out
 
     def params_at(self, z) -> ParamSet:
         vals = {n: float(v) for n, v in zip(self.free, z * self.scale)}

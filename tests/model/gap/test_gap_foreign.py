@@ -50,6 +50,23 @@ def test_a_wide_backlash_is_found_and_sized():
     assert delta == pytest.approx(0.03, rel=0.25)
 
 
+def test_a_backlash_beyond_the_range_is_found_by_the_profile():
+    """A dead zone of 0.05 rad (beyond the realistic range; the baseline's own joint
+    parameters, fitted without it, are far from the truth): only a profile that re-fits
+    the joint at each width finds the narrow valley of the cost (matrix seed 23, case 147,
+    was unexplained with a first-order profile)."""
+    doc = _diagnose("pendulum", [Effect("backlash", "pendulum", {"delta": 0.05})], 7730041,
+                    SensorModel().scaled(theta_rel=0.5, tau_gen=2.0))
+    assert _found(doc)[:1] == [("backlash", "pendulum")], doc["verdict"]
+    assert doc["verdict"]["effects"][0]["params"]["delta"] == pytest.approx(0.05, rel=0.15)
+    # a dead zone this wide makes the free run hang on which side the pendulum rests: the
+    # short simulations decide, and the found width closes most of their gap
+    assert doc["verdict"]["matched_test"]["by"] == "short", doc["verdict"]
+    leader = doc["candidates"][0]
+    assert (leader["effect"], leader["location"]) == ("backlash", "pendulum")
+    assert leader["short_score"] > 0.5
+
+
 def test_stribeck_on_the_swing_closes_most_of_the_gap():
     """Stribeck friction on the swing: named, and most of the gap closed on the score that
     decided (the report says which)."""
