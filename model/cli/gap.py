@@ -79,6 +79,8 @@ def _cmd_gap_benchmark(args) -> int:
         raise IpwecError("--reps is an option of --detection")
     if args.json and not args.matrix:
         raise IpwecError("--json is an option of --matrix")
+    if args.budget and not args.matrix:
+        raise IpwecError("--budget is an option of --matrix")
     if args.save_limits and not args.detection:
         raise IpwecError("--save-limits is an option of --detection")
     if args.search and not args.detection:
@@ -152,10 +154,40 @@ def _matrix(args) -> int:
 
     with _out_named():
         res = run_matrix(cases, args.seed, workers=args.workers, progress=show, out=args.out)
-    print(json.dumps(res["summary"], indent=1) if args.json else format_matrix(res["summary"]))
-    if not args.json:
-        _print_detection_table()
+    summaries = {"paper_budget": res["summary"]}
+    if args.budget:
+        summaries["case_budget"] = _case_budget_summary(args, cases, res)
+    if args.json:
+        print(json.dumps(summaries if args.budget else res["summary"], indent=1))
+        return 0
+    print(format_matrix(res["summary"]))
+    if args.budget:
+        print("\njudged against each case's own limit (the paper-budget limit x the case's "
+              "budget ratio, model.gap.budget):")
+        print(format_matrix(summaries["case_budget"]))
+    _print_detection_table()
     return 0
+
+
+def _case_budget_summary(args, cases: int, res: dict) -> dict:
+    """``--budget``: each effect case's budget ratio (rows -> OUT-budget.jsonl beside
+    ``--out``), and the matrix judged against each case's own limit."""
+    from ..gap.budget import budget_ratios, run_budgets
+    from ..gap.matrix import summarise_matrix
+
+    out = None if args.out is None else str(Path(args.out).with_suffix("")) + "-budget.jsonl"
+    print("budget of each effect case's design" + (f" -> {out} (resumes)" if out else ""),
+          file=sys.stderr, flush=True)
+
+    def show(r):
+        print(f"  case {r['case']:4d} {r['effect']:28s} ratio "
+              f"{'n/a' if r['ratio'] is None else format(r['ratio'], '.3g')}"
+              + (f"  error: {r['error']}" if r.get("error") else ""), file=sys.stderr,
+              flush=True)
+
+    with _out_named():
+        rows = run_budgets(cases, args.seed, workers=args.workers, out=out, progress=show)
+    return summarise_matrix(res["rows"], res["limits"], budget_ratios(rows))
 
 
 def _print_detection_table() -> None:
@@ -281,6 +313,10 @@ def add_gap_commands(sub) -> None:
     b.add_argument("--workers", type=int, default=1,
                    help="--matrix/--detection: worker processes, whole cases each")
     b.add_argument("--json", action="store_true", help="--matrix: print the summary as JSON")
+    b.add_argument("--budget", action="store_true",
+                   help="--matrix: also judge each case against its own detection limit "
+                        "(the paper-budget limit scaled by the screen's predicted limit of "
+                        "the case's design over the paper's; one no-effect screen per case)")
     b.add_argument("--save-limits", action="store_true",
                    help="--detection: merge the limits into benchmarks/detection_limits.json, "
                    "which --matrix reads")

@@ -360,10 +360,18 @@ def _null_screen(config: str, truth: ParamSet, seed: int, rules: GapRules, pairs
     of ``truth``, the baseline identified on the training trials, the training floors
     (diagnose's seeds) for the noise weights, the screen problem around the baseline.
     Returns (one candidate per signature, number of segments, timings)."""
-    timings, t0 = {}, time.perf_counter()
+    t0 = time.perf_counter()
     trials = bench_trials(config, truth, seed=seed)
+    rows, n_seg, timings = screen_of_trials(config, trials, seed, rules, pairs)
+    return rows, n_seg, {"emulate_s": time.perf_counter() - t0 - sum(timings.values()),
+                         **timings}
+
+
+def screen_of_trials(config: str, trials: dict, seed: int, rules: GapRules, pairs):
+    """:func:`_null_screen` of given trials ({"train_1", "train_2", "train_3",
+    "validation"}: a matrix case's own design, :mod:`model.gap.budget`)."""
+    timings, t0 = {}, time.perf_counter()
     train = [trials[k] for k in ("train_1", "train_2", "train_3")]
-    timings["emulate_s"], t0 = time.perf_counter() - t0, time.perf_counter()
     report = _reporter(None)
     base = _baseline(config, train, None, rules, report, None)
     timings["baseline_s"], t0 = time.perf_counter() - t0, time.perf_counter()

@@ -378,13 +378,29 @@ def _bin_label(value, edges) -> str | None:
                                                   side="right"))]
 
 
-def summarise_matrix(rows, limits: dict | None = None) -> dict:
+def with_budget(row: dict, ratios: dict) -> dict:
+    """The row judged against its case's own limit (:mod:`model.gap.budget`): the
+    paper-budget limit times the case's budget ratio (unknown without a ratio)."""
+    if row.get("effect") in (None, "none") or row.get("limit_factor") is None:
+        return row
+    ratio = ratios.get(int(row["case"]))
+    lim = None if ratio is None else row["limit_factor"] * ratio
+    return {**row, "paper_limit_factor": row["limit_factor"], "limit_factor": lim,
+            "limit_source": f"{row['limit_source']} x the case's budget",
+            "above_limit": _above(row.get("magnitude"), lim)}
+
+
+def summarise_matrix(rows, limits: dict | None = None, ratios: dict | None = None) -> dict:
     """{"overall": numbers, "strata": {stratum: [{"bin", numbers...}]}, "limit_sources"}:
     numbers as :func:`_stats` (top-1 with the right location on effects above the limit,
     false alarms on no-effect cases, median closure, counts, errors). ``limits``: judge
-    every row against these detection limits (default: as each row was run)."""
+    every row against these detection limits (default: as each row was run); ``ratios``
+    ({case: budget ratio}, :func:`model.gap.budget.budget_ratios`): against each case's
+    own limit, those limits times its ratio."""
     if limits is not None:
         rows = [with_limits(r, limits) for r in rows]
+    if ratios is not None:
+        rows = [with_budget(r, ratios) for r in rows]
     strata = {}
     for name, edges in STRATA.items():
         groups: dict = {}
@@ -422,7 +438,8 @@ def format_matrix(summary: dict) -> str:
              f"{_pct(o['top1_demanded'])} of {o['demanded_above']}; misses: "
              f"{o['missed_within_noise']} within the noise, {o['missed_unexplained']} "
              f"unexplained, {o['missed_other_effect']} another effect named",
-             f"effects whose limit lies above the detection ladder: {o['limit_unknown']}, "
+             f"effects whose limit is not known (above the detection ladder, or no budget): "
+             f"{o['limit_unknown']}, "
              f"top-1 {_pct(o['top1_limit_unknown'])}",
              f"effects the baseline's own parameters reproduce exactly (model.gap.structural"
              f"; no limit): {o['absorbed']}, verdict none or the effect: "

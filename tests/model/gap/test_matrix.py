@@ -149,6 +149,41 @@ def test_rows_are_judged_against_the_limits_known_now():
     assert M.summarise_matrix(rows)["overall"]["limit_unknown"] == 0  # as they were run
 
 
+def test_rows_are_judged_against_their_own_case_limit():
+    """A case's own limit is the paper-budget limit times its budget ratio: a short, noisy
+    case (ratio 20) is below its limit at a magnitude above the paper's; a case without a
+    ratio (its budget failed) is unknown, not above."""
+    limits = {"pendulum": {"backlash@pendulum": {"factor": 0.5, "method": "logistic fit"}}}
+    rows = [{**_row("pendulum", "backlash@pendulum", top1=False, magnitude=3.0), "case": 1},
+            {**_row("pendulum", "backlash@pendulum", top1=True, magnitude=3.0), "case": 2},
+            {**_row("pendulum", "backlash@pendulum", top1=True, magnitude=3.0), "case": 3},
+            {**_row("pendulum", "none", none_ok=True), "case": 4}]
+    ratios = {1: 20.0, 2: 0.5}
+    o = M.summarise_matrix(rows, limits)["overall"]
+    assert (o["effects_above"], o["top1_above"]) == (3, 2 / 3)
+    judged = M.summarise_matrix(rows, limits, ratios)
+    o = judged["overall"]
+    assert (o["effects_above"], o["effects_below"], o["limit_unknown"]) == (1, 1, 1)
+    assert o["top1_above"] == 1.0 and o["top1_below"] == 0.0
+    assert judged["limit_sources"] == ["measured x the case's budget"]
+    row = M.with_budget(M.with_limits(rows[0], limits), ratios)
+    assert row["limit_factor"] == pytest.approx(10.0) and row["paper_limit_factor"] == 0.5
+
+
+def test_budget_ratio_is_the_case_design_over_the_paper_design():
+    """One real case: the budget of a 120 s-class design with its noise, against the
+    paper's predicted factor, from the case's trials without the effect."""
+    from model.gap.budget import _paper_factors, budget_ratios, case_budget
+
+    case = next(c for c in M.draw_matrix(204, 23) if c.case == 147)
+    paper = _paper_factors()
+    row = case_budget(case, paper)
+    assert row["error"] is None
+    assert row["paper_factor"] == paper["pendulum"]["backlash@pendulum"]
+    assert row["ratio"] == pytest.approx(row["factor"] / row["paper_factor"])
+    assert budget_ratios([row, {"case": 5, "ratio": None}]) == {147: row["ratio"]}
+
+
 def _fake(case):
     """A runner that answers at once: right on every case."""
     return {**case.strata(), "case": case.case, "above_limit": case.effect is not None,
@@ -221,6 +256,7 @@ def test_detection_limits_file_and_fallback(tmp_path):
     (["--detection", "--cases", "3"], "--cases"),
     (["--matrix", "--detection"], "--matrix"),
     (["--json"], "--json"),
+    (["--budget"], "--budget"),
     (["--matrix", "--out", "/no/such/folder/rows.jsonl"], "--out"),
 ])
 def test_cli_refusals_name_the_option(argv, option, capsys):

@@ -1,0 +1,91 @@
+"""Each matrix case's own detection limit: the paper-budget limit scaled to its data.
+
+The detection limit of :mod:`model.gap.detection` is measured with the paper's data budget
+(3 x 750 s training trials and a validation trial at 1 kHz, the bench's sensor). A matrix
+case (:mod:`model.gap.matrix`) has its own: 120-900 s trials, 200 Hz-2 kHz, each channel's
+noise x0.25-x4, the excitation x0.5-x2. A magnitude above the paper-budget limit can lie
+below what that case's data can show (a 120 s, four-times-noisier case), so the matrix is
+also judged against each case's own limit:
+
+    case limit = measured paper-budget limit x (predicted limit of the case's design)
+                                               / (predicted limit of the paper's design).
+
+The predicted limit is :func:`model.gap.detection.predict_limits`'s: the size at which the
+screen's statistic passes its threshold 90 % of the time, from the robust sd of the
+effect's size on no-effect data (and the threshold, which grows with the number of
+segments). Here it comes from the case's own design with the effect removed (the same
+seeds, the same sensor: the trials the case would have had without the effect), so it
+depends on the data budget only, never on how well the diagnosis did on the effect. The
+ratio carries the budget's effect on the whole diagnosis; that the later stages lose a
+constant share of the screen's power across budgets is the assumption (the measured
+pendulum limits were 4-100 times the predicted ones, effect by effect, at one budget).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from functools import partial
+from pathlib import Path
+from typing import Callable
+
+from .benchmark import ALL_KEYS, draw_case, run_jobs
+from .detection import LIMITS_PATH, _predicted_entry, screen_of_trials
+from .matrix import _emulated, draw_matrix
+from .rules import GapRules
+
+__all__ = ["PREDICTED_PATH", "case_budget", "run_budgets", "budget_ratios"]
+
+PREDICTED_PATH = LIMITS_PATH.parent / "results" / "detection-predicted.json"
+
+
+def _paper_factors(path=None) -> dict:
+    """{config: {"effect@location": predicted factor at the paper's budget}}."""
+    data = json.loads(Path(path or PREDICTED_PATH).read_text())
+    return {cfg: {k: v.get("factor") for k, v in p["limits"].items()}
+            for cfg, p in data["predictions"].items()}
+
+
+def case_budget(case, paper: dict, rules: GapRules | None = None) -> dict:
+    """The budget row of one effect case: its predicted factor (the screen of its design
+    without the effect) and the ratio to the paper design's. A failure is recorded in
+    ``error``, not raised."""
+    rules = rules or GapRules()
+    key = tuple(case.effect)
+    label = "@".join(key)
+    row = {"case": case.case, "seed": case.seed, "config": case.config, "effect": label}
+    t0 = time.perf_counter()
+    try:
+        drawn = draw_case(case.config, case.seed, case.kind, magnitude=case.magnitude or 1.0,
+                          spread=False, effect=case.effect, pool=ALL_KEYS)
+        null = drawn["truth"].replace(effects=[])
+        trials, _ = _emulated(case, null)
+        rows, n_seg, _ = screen_of_trials(case.config, trials, case.case, rules, [key])
+        entry = _predicted_entry(key, rows, n_seg, rules, null)
+        ref = paper.get(case.config, {}).get(label)
+        ratio = (entry["factor"] / ref if entry["factor"] is not None and ref
+                 and math.isfinite(entry["factor"]) else None)
+        row.update(factor=entry["factor"], paper_factor=ref, ratio=ratio, n_seg=n_seg,
+                   sd=entry["sd"], error=None)
+    except Exception as exc:  # a long run records a failed case and goes on
+        row.update(factor=None, paper_factor=None, ratio=None, error=f"{type(exc).__name__}: {exc}")
+    row["elapsed_s"] = time.perf_counter() - t0
+    return row
+
+
+def run_budgets(cases: int, seed: int, *, workers: int = 1, out=None,
+                progress: Callable[[dict], None] | None = None, predicted=None) -> list[dict]:
+    """The budget row of every effect case of ``draw_matrix(cases, seed)`` (resumable
+    JSON lines in ``out``, as :func:`model.gap.matrix.run_matrix`)."""
+    design = [c for c in draw_matrix(cases, seed) if c.effect]
+    runner = partial(case_budget, paper=_paper_factors(predicted))
+    return run_jobs(design, runner, key=lambda c: c.case,
+                    design={"design": "matrix budget", "cases": int(cases), "seed": int(seed)},
+                    workers=workers, progress=progress, out=out)
+
+
+def budget_ratios(rows) -> dict[int, float]:
+    """{case: ratio} of the budget rows that have one."""
+    return {int(r["case"]): float(r["ratio"]) for r in rows
+            if r.get("ratio") is not None and math.isfinite(r["ratio"]) and r["ratio"] > 0}
