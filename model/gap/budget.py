@@ -15,10 +15,13 @@ screen's statistic passes its threshold 90 % of the time, from the robust sd of 
 effect's size on no-effect data (and the threshold, which grows with the number of
 segments). Here it comes from the case's own design with the effect removed (the same
 seeds, the same sensor: the trials the case would have had without the effect), so it
-depends on the data budget only, never on how well the diagnosis did on the effect. The
-ratio carries the budget's effect on the whole diagnosis; that the later stages lose a
-constant share of the screen's power across budgets is the assumption (the measured
-pendulum limits were 4-100 times the predicted ones, effect by effect, at one budget).
+never depends on how well the diagnosis did on the effect. Besides the data budget it
+carries what one no-effect screen carries: the case's jittered truth and the baseline
+fitted on it, and one noise realisation (the robust sd from some 30-300 segments, a few
+per cent to 15 % uncertain); the paper's reference is one such prediction too (seed 1,
+``benchmarks/results/detection-predicted.json``). That the later stages lose a constant
+share of the screen's power across budgets is the assumption (the measured pendulum limits
+were 4-100 times the predicted ones, effect by effect, at one budget).
 """
 
 from __future__ import annotations
@@ -85,7 +88,16 @@ def run_budgets(cases: int, seed: int, *, workers: int = 1, out=None,
                     workers=workers, progress=progress, out=out)
 
 
-def budget_ratios(rows) -> dict[int, float]:
-    """{case: ratio} of the budget rows that have one."""
-    return {int(r["case"]): float(r["ratio"]) for r in rows
-            if r.get("ratio") is not None and math.isfinite(r["ratio"]) and r["ratio"] > 0}
+def budget_ratios(rows, predicted=None) -> dict[int, float]:
+    """{case: ratio} of the budget rows that have a predicted factor: the row's factor
+    over the paper design's predicted factor as it is now (``predicted``: that file,
+    default :data:`PREDICTED_PATH`), so rows computed before a new prediction count
+    against it."""
+    paper = _paper_factors(predicted)
+    out = {}
+    for r in rows:
+        ref = paper.get(r.get("config"), {}).get(r.get("effect"))
+        f = r.get("factor")
+        if f is not None and ref and math.isfinite(f) and f > 0:
+            out[int(r["case"])] = float(f / ref)
+    return out

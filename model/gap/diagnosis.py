@@ -483,11 +483,15 @@ def _reidentify_leaders(run: Run, data: RefitData, gap: Residuals,
                         screened: list[Candidate]) -> dict[Key, Scored]:
     """The leaders of the screen, ranked on a segmented re-identification each
     (independent tasks) and scored on the validation trials."""
-    rules = run.rules
+    return _refit_all(run, data, gap, _leaders(run.rules, screened))
+
+
+def _leaders(rules: GapRules, screened: list[Candidate]) -> list[Candidate]:
+    """The screen's leaders: above the screen's threshold, the ``rules.refit_top`` that
+    explain most, each at least ``rules.refit_share`` of what the first explains."""
     leaders = [c for c in screened if c.sign_ok and c.dbic > rules.screen_dbic]
     leaders = sorted(leaders, key=lambda c: -c.explained)[:rules.refit_top]
-    leaders = [c for c in leaders if c.explained >= rules.refit_share * leaders[0].explained]
-    return _refit_all(run, data, gap, leaders)
+    return [c for c in leaders if c.explained >= rules.refit_share * leaders[0].explained]
 
 
 def _refit_all(run: Run, data: RefitData, gap: Residuals, leaders) -> dict[Key, Scored]:
@@ -503,20 +507,28 @@ def _refit_all(run: Run, data: RefitData, gap: Residuals, leaders) -> dict[Key, 
 
 def _after_polish(run: Run, base: Baseline, gap: Residuals, screened: Screened,
                   chosen: Choice, train, log) -> tuple[Baseline, Residuals, Choice]:
-    """Refine a baseline no effect explains and redo "where"; when the screen saw no
-    candidate and the refined baseline still leaves a significant gap, the blind refits
-    (:func:`_blind`). ``log``: (trail, timings, lm)."""
+    """Refine a baseline no effect explains and redo "where"; when the refined baseline
+    still leaves a significant gap, the blind refits (:func:`_blind`) of the candidates not
+    re-identified yet: taken when the screen saw no candidate, or when one of them is
+    chosen after the leaders failed. ``log``: (trail, timings, lm)."""
     trail, timings, lm = log
     with _timed(timings, "baseline_refine_s"):
         polished = _polish_baseline(run, base, train)
     base, gap = polished.base, polished.gap
-    if gap.significant and not chosen.selection.chosen:
-        # no leader passed (or none was screened): the next candidates by screen LM,
-        # from the refined baseline; after failed leaders, kept only if one is chosen
+    if gap.significant:
+        # the next candidates by screen LM, from the refined baseline; after failed
+        # leaders, kept only if one is chosen
         data = replace(screened.data, baseline=base.params)
-        blind = _blind(run, data, gap, screened, trail, timings, lm, skip=set(chosen.evaluated))
+        steps: list = []
+        blind = _blind(run, data, gap, screened, steps, timings, lm,
+                       skip={c.key for c in _leaders(run.rules, screened.candidates)})
         if blind is not None and (not chosen.evaluated or blind.selection.chosen):
+            trail.extend(steps)
             return base, gap, blind
+        if blind is not None:
+            trail.append({"step": "re-identified the next candidates by screen LM after the "
+                                  "leaders failed; none was chosen, the leaders' result stands",
+                          "candidates": steps[0]["candidates"] if steps else []})
     # the held-out tests against the refined baseline, the one the verdict is about
     return base, gap, replace(chosen, matched=_matched(run.rules, gap, chosen.ranked, lm))
 

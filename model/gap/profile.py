@@ -8,14 +8,19 @@ effect large enough to change the motion qualitatively (an inverted pendulum tha
 either side of a wide dead zone). A local refit started from the screen's size then stops
 in the nearest valley.
 
-:func:`profile_start` evaluates the refit's own segmented cost (each segment simulated
-from the measured state at its start, so a qualitative change of the motion does not
-derail the whole trial) on a grid over each effect parameter's range (:data:`GRIDS`, plus
-the screen's estimate), all grid points in one parallel batch. At each point the baseline
-parameters of the effect's joint are profiled out to first order: the residual is
-projected off the span of their sensitivities at the baseline, the part a re-fitted
-baseline absorbs. The grid point with the lowest profiled cost is where the local refit
-starts.
+:func:`profile_start` evaluates a segmented cost (each segment simulated from the measured
+state at its start, so a qualitative change of the motion does not derail the whole
+trial) on a grid over each effect parameter's range (:data:`GRIDS`, plus the screen's
+estimate), all grid points in one parallel batch. Its segments are shorter than
+identification's (:data:`SEGMENT_S`, :func:`profile_problem`): a motion the start's
+parameters get qualitatively wrong (the baseline's joint, fitted without a wide dead zone,
+is far from the truth) then cannot run away within a segment, and the cost keeps a valley
+at the truth that 10 s segments smooth into a rugged plateau. At each point the baseline
+parameters of the effect's joint are profiled out: :data:`CHORD_STEPS` Gauss-Newton steps
+with the Jacobian of the start (one Jacobian for all points), then a real
+re-identification of the joint at the :data:`REFIT_LEADERS` best points. The grid point
+with the lowest profiled cost is where the local refit starts, with the joint where the
+profile left it.
 """
 
 from __future__ import annotations
@@ -63,16 +68,20 @@ REFIT_LEADERS = 3
 REFIT_NFEV = 6
 
 
-def profile_problem(config: str, start: ParamSet, joint_free: list[str], trials, weights,
-                    options, **kw) -> ResidualProblem:
-    """The profile's segmented problem: segments of ``SEGMENT_S`` (shorter than
-    identification's, so that a motion the start's parameters get qualitatively wrong
-    does not run away within a segment and the cost stays smooth enough to profile),
-    every k-th of them so that at most ``MAX_SAMPLES`` samples are simulated."""
+def profile_problem(config: str, effect: str, start: ParamSet, joint_free: list[str], trials,
+                    weights, options, *, cancel=None, label: str = "profile") -> ResidualProblem:
+    """The profile's segmented problem (unregularised): segments of ``SEGMENT_S`` (see the
+    module docstring), every k-th of them so that about ``MAX_SAMPLES`` samples are
+    simulated. An input delay keeps identification's segments: each segment's input
+    starts at the segment (the first sample held before it), so a delay d is wrong over
+    the first d of every segment, 15 % of a 1 s one at the grid's largest d."""
     total = sum(t.n for t in trials)
     stride = max(1, math.ceil(total / MAX_SAMPLES))
-    return ResidualProblem(config, start, joint_free, trials, weights, segment_s=SEGMENT_S,
-                           decimate=options.decimate, stride=stride, **kw)
+    seg = options.segment_s if effect == "input_delay" else SEGMENT_S
+    if seg != SEGMENT_S:
+        stride = max(1, math.ceil(stride * SEGMENT_S / seg))
+    return ResidualProblem(config, start, joint_free, trials, weights, segment_s=seg,
+                           decimate=options.decimate, stride=stride, cancel=cancel, label=label)
 
 
 def profile_grid(effect: Effect) -> list[dict]:
@@ -87,27 +96,30 @@ def profile_grid(effect: Effect) -> list[dict]:
 def profile_start(problem: ResidualProblem, start: ParamSet, effect: Effect,
                   joint_free: list[str]) -> tuple[ParamSet, dict]:
     """The start of a refit of ``effect``: ``start`` with the effect at the grid point of
-    lowest profiled segmented cost (see the module docstring). ``problem``: the refit's
-    segmented problem with ``joint_free`` as its free parameters. Returns the parameter set
-    (the effect at that point, the joint's parameters where its chord steps left them)
-    and a record for the report (the point, its cost relative to the screen estimate's,
-    the number of points)."""
+    lowest profiled segmented cost (see the module docstring). ``problem``:
+    :func:`profile_problem`'s, with ``joint_free`` as its free parameters. Returns the
+    parameter set (the effect at that point, the joint's parameters where the profile left
+    them; ``start`` itself when no point simulates) and a record for the report (the
+    point, its profiled cost relative to the screen estimate's, the number of points, the
+    points whose joint was re-identified)."""
     points = profile_grid(effect)
     others = [e for e in start.effects if (e.name, e.location) != (effect.name, effect.location)]
     sets = [start.replace(effects=[*others, Effect(effect.name, effect.location, pt)])
             for pt in points]
-    costs = _costs(problem.residuals_for(sets))
-    screen_cost = costs[-1]
+    res = problem.residuals_for(sets)
+    costs = _costs(res)
     refitted = []
     if joint_free:
-        sets, costs = _chord_steps(problem, sets, costs)
+        sets, costs = _chord_steps(problem, sets, costs, res)
         sets, costs, refitted = _refit_leaders(problem, sets, costs)
-    best = int(np.argmin(costs))
-    record = {"points": len(points), "best": {k: float(v) for k, v in points[best].items()},
-              "cost_vs_screen_estimate": float(costs[best] / screen_cost)
-              if np.isfinite(screen_cost) and screen_cost > 0 else None,
-              "refitted": [{k: float(v) for k, v in points[i].items()} for i in refitted]}
-    return sets[best], record
+    record = {"points": len(points), "refitted": [
+        {k: float(v) for k, v in points[i].items()} for i in refitted]}
+    if not np.isfinite(costs).any():
+        return start, {**record, "best": None, "cost_vs_screen_estimate": None}
+    best, screen_cost = int(np.argmin(costs)), costs[-1]
+    return sets[best], {**record, "best": {k: float(v) for k, v in points[best].items()},
+                        "cost_vs_screen_estimate": float(costs[best] / screen_cost)
+                        if np.isfinite(screen_cost) and screen_cost > 0 else None}
 
 
 def _refit_leaders(problem: ResidualProblem, sets: list, costs: np.ndarray,
@@ -130,30 +142,33 @@ def _costs(residuals) -> np.ndarray:
     return np.array([float(r @ r) if np.all(np.isfinite(r)) else np.inf for r in residuals])
 
 
-def _chord_steps(problem: ResidualProblem, sets: list, costs: np.ndarray,
+def _chord_steps(problem: ResidualProblem, sets: list, costs: np.ndarray, res: list,
                  steps: int = CHORD_STEPS) -> tuple[list, np.ndarray]:
     """Profile the joint's parameters out at every grid point: ``steps`` Gauss-Newton
-    steps with the Jacobian of the baseline point (a chord method: one Jacobian for all
-    points and steps, so each step costs one simulation per point), each step kept only
-    where it lowers that point's actual cost (otherwise the point stays where it was)."""
+    steps with the Jacobian at the start (a chord method: one Jacobian for all points and
+    steps, so each step costs one simulation per point), each step kept only where it
+    lowers that point's actual cost; a point whose step is refused stops there (the same
+    step would be refused again). ``res``: the points' residuals at ``sets``."""
     J = problem.jac(problem.z_init)
     col = np.maximum(np.linalg.norm(J, axis=0), 1e-300)
     lo, hi = problem.bounds
     z = np.tile(problem.z_init, (len(sets), 1))
-    res = problem.residuals_for(sets)
+    live = [i for i in range(len(sets)) if np.isfinite(costs[i])]
     for _ in range(steps):
-        live = [i for i in range(len(sets)) if np.isfinite(costs[i])]
         if not live:
             break
         R = np.stack([res[i] for i in live], axis=1)
-        dz = -np.linalg.lstsq(J / col, R, rcond=None)[0] / col[:, None]
+        dz = -np.linalg.lstsq(J / col, R, rcond=1e-8)[0] / col[:, None]
         trial_z = {i: np.clip(z[i] + dz[:, k], lo, hi) for k, i in enumerate(live)}
         trial = [sets[i].replace(**_values(problem, trial_z[i])) for i in live]
         new_res = problem.residuals_for(trial)
         new_costs = _costs(new_res)
+        kept = []
         for k, i in enumerate(live):
             if new_costs[k] < costs[i]:
                 sets[i], z[i], res[i], costs[i] = trial[k], trial_z[i], new_res[k], new_costs[k]
+                kept.append(i)
+        live = kept
     return sets, costs
 
 

@@ -132,8 +132,9 @@ def refit(job: RefitJob, data: RefitData,
     for effect in (job.effects if job.profile else ()):
         joint = [n for n in refit_params(data.config, effect.name, effect.location)
                  if n in data.base_free]
-        problem = profile_problem(data.config, current, joint, list(data.train), data.weights,
-                                  data.options, cancel=cancel, label=job.label + " profile")
+        problem = profile_problem(data.config, effect.name, current, joint, list(data.train),
+                                  data.weights, data.options, cancel=cancel,
+                                  label=job.label + " profile")
         current, rec = profile_start(problem, current, effect, joint)
         records.append({"effect": effect.name, "location": effect.location, **rec})
         simulations += problem.simulations

@@ -334,3 +334,52 @@ def test_a_refit_frees_the_effect_and_its_joint_and_adds_the_effect_once():
     assert len(again.params.effects) == 1
     assert again.to_dict() == {"free": list(res.free), "iterations": 0, "simulations": 0,
                                "stages": [], "profile": []}
+
+
+def test_after_failed_leaders_the_next_candidates_are_tried_and_kept_only_if_chosen(
+        monkeypatch):
+    """A significant gap the leaders' refits left: the next two candidates by screen LM
+    (not the leaders again) are re-identified from the refined baseline; their result
+    replaces the leaders' only when one of them is chosen."""
+    from types import SimpleNamespace
+
+    import model.gap.diagnosis as D
+    from model.gap.refit import RefitData
+    from model.gap.screen import Candidate
+    from model.identification.options import IdentifyOptions
+
+    base = D.Baseline(model.default_params("pendulum"), ["J_2"], {"method": "segmented"})
+    gap = SimpleNamespace(significant=True)
+    monkeypatch.setattr(D, "_polish_baseline", lambda run, b, train: D.Polished(b, gap))
+    monkeypatch.setattr(D, "_matched", lambda *a: {"matched": "leaders"})
+    tried = []
+
+    def refit_all(run, data, g, leaders):
+        tried.append([c.key for c in leaders])
+        return {c.key: object() for c in leaders}
+
+    monkeypatch.setattr(D, "_refit_all", refit_all)
+
+    def cand(name, lm, dbic, explained):
+        return Candidate(name, "pendulum", {}, lm, dbic, explained, True)
+
+    screened = D.Screened(RefitData("pendulum", base.params, ["J_2"], [], {}, IdentifyOptions()),
+                          [cand("spring_stiffness", 19.0, 15.0, 0.02),
+                           cand("quadratic_drag", 18.0, 12.0, 0.019),
+                           cand("backlash", 7.3, 3.5, 0.02), cand("cogging_torque", 2.1, -5, 0.0),
+                           cand("angle_offset", 1.0, -6, 0.0)])
+    failed = D.Choice({("spring_stiffness", "pendulum"): object()}, "free_run", [],
+                      D.Selection([], None), {})
+    run = SimpleNamespace(rules=GapRules())
+    for chosen_next, expect in ((["backlash"], "blind"), ([], "leaders")):
+        blind = D.Choice({}, "short", [], D.Selection(chosen_next, None), {"matched": "blind"})
+        monkeypatch.setattr(D, "_choose", lambda *a, b=blind: b)
+        tried.clear()
+        trail = []
+        _, _, out = D._after_polish(run, base, gap, screened, failed, [], (trail, {}, {}))
+        assert tried == [[("backlash", "pendulum"), ("cogging_torque", "pendulum")]]
+        assert out.matched == {"matched": expect}
+        assert len(trail) == 1
+        assert trail[0]["step"].startswith(
+            "re-identify the screen's largest candidates (the screen's leaders closed nothing"
+            if expect == "blind" else "re-identified the next candidates by screen LM")

@@ -170,18 +170,22 @@ def test_rows_are_judged_against_their_own_case_limit():
     assert row["limit_factor"] == pytest.approx(10.0) and row["paper_limit_factor"] == 0.5
 
 
-def test_budget_ratio_is_the_case_design_over_the_paper_design():
-    """One real case: the budget of a 120 s-class design with its noise, against the
-    paper's predicted factor, from the case's trials without the effect."""
+@pytest.mark.slow
+def test_budget_ratio_grows_as_the_design_gets_poorer():
+    """Real cases: one design near the paper's budget and one far poorer (half the
+    excitation, x4 torque noise on a 851 s trial: drag's signature ~ level^2 and the
+    torque noise enters as input noise), from the cases' trials without the effect."""
     from model.gap.budget import _paper_factors, budget_ratios, case_budget
 
-    case = next(c for c in M.draw_matrix(204, 23) if c.case == 147)
+    cases = {c.case: c for c in M.draw_matrix(204, 23)}
     paper = _paper_factors()
-    row = case_budget(case, paper)
-    assert row["error"] is None
-    assert row["paper_factor"] == paper["pendulum"]["backlash@pendulum"]
-    assert row["ratio"] == pytest.approx(row["factor"] / row["paper_factor"])
-    assert budget_ratios([row, {"case": 5, "ratio": None}]) == {147: row["ratio"]}
+    near, poor = case_budget(cases[147], paper), case_budget(cases[39], paper)
+    assert near["error"] is None and poor["error"] is None
+    assert 0.3 < near["ratio"] < 3.0, near
+    assert poor["ratio"] > 10.0, poor
+    ratios = budget_ratios([near, poor, {"case": 5, "config": "pendulum",
+                                         "effect": "backlash@pendulum", "factor": None}])
+    assert ratios == {147: pytest.approx(near["ratio"]), 39: pytest.approx(poor["ratio"])}
 
 
 def _fake(case):
