@@ -212,6 +212,18 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     if not chosen.selection.chosen and _needs_polish(rules, base, gap):
         base, gap, chosen = _after_polish(run, base, gap, screened, chosen, train,
                                           (trail, timings, lm))
+    if chosen.selection.chosen and gap.significant and base.info["method"] is not None:
+        restart = _restarted(run, base, gap, chosen.selection, trail, timings)
+        if restart is not None:
+            # the effect stays only if the held-out test still prefers it to the
+            # restarted baseline
+            base, gap = restart
+            matched = _matched(rules, gap, chosen.ranked, lm)
+            keep = matched["significant"] and _closes(rules, gap, chosen.selection.best,
+                                                      chosen.by, matched)
+            chosen = replace(chosen, matched=matched,
+                             selection=chosen.selection if keep else Selection([], None))
+            trail[-1]["effect_kept"] = bool(keep)  # by the held-out test against it
     evaluated, by, ranked, sel = chosen.evaluated, chosen.by, chosen.ranked, chosen.selection
     verdict = _annotated({**_verdict(rules, sel, ranked, gap, by),
                           "decided_by": _decided_label(by), "matched_test": chosen.matched},
@@ -531,6 +543,50 @@ def _after_polish(run: Run, base: Baseline, gap: Residuals, screened: Screened,
                           "candidates": steps[0]["candidates"] if steps else []})
     # the held-out tests against the refined baseline, the one the verdict is about
     return base, gap, replace(chosen, matched=_matched(run.rules, gap, chosen.ranked, lm))
+
+
+#: a validation channel this many times ``gap_ratio`` above its floor needs no Where test
+CLEARLY_A_GAP = 2.0
+
+
+def _restarted(run: Run, base: Baseline, gap: Residuals, sel: Selection, trail: list,
+               timings: dict) -> tuple[Baseline, Residuals] | None:
+    """The chosen model with its effects dropped, the joint's re-identified parameters
+    kept: a baseline restarted where the candidate's refit left it. A refit frees the
+    joint's parameters and starts from a profile that moves them, so it can find a better
+    optimum of the baseline's own parameters than the capped identification did; if that
+    baseline alone fits within the noise (no significant gap), the gap was the
+    identification's, not an effect's, and it replaces the baseline (returned with its
+    residuals; None otherwise). The cheap look first: the validation free runs against
+    the baseline's floors, a channel above ``CLEARLY_A_GAP`` x ``gap_ratio`` of them
+    clearly still a gap; otherwise the Where test decides, with the restarted model's
+    own floors."""
+    keys = set(sel.chosen)
+    params = sel.best.params.replace(effects=[e for e in sel.best.params.effects
+                                              if (e.name, e.location) not in keys])
+    vtrials = run.trials.validation
+    with _timed(timings, "restart_s"):
+        try:
+            vs = {k: simulate_trial(vtrials[k], run.config, params) for k in vtrials}
+        except SimulationDiverged:
+            return None
+        e = energies(vtrials, vs, {k: gap.floors[k] for k in vtrials}, run.trials.channels)
+        ratios = {c: v[0] / v[1] for c, v in e.items() if v[1] > 0}
+        step = {"step": "the chosen model with its effect dropped (a baseline restarted "
+                        "from the re-identified joint)",
+                "candidate": "+".join(f"{a}@{b}" for a, b in sel.chosen),
+                "validation_ratio_to_floor": {c: round(r, 3) for c, r in ratios.items()}}
+        if any(r > CLEARLY_A_GAP * run.rules.gap_ratio for r in ratios.values()):
+            trail.append({**step, "still_a_gap": True})
+            return None
+        restarted = _where(run, params)
+    trail.append({**step, "still_a_gap": bool(restarted.significant)})
+    if restarted.significant:
+        return None
+    info = {**base.info, "method": f"{base.info['method']} + restarted from the joint "
+            f"re-identified with {step['candidate']}, the effect dropped (the identified "
+            "baseline had not converged: without the effect it fits within the noise)"}
+    return Baseline(params, base.free, info), restarted
 
 
 def _annotated(verdict: dict, config: str, base: Baseline) -> dict:

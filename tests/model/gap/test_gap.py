@@ -383,3 +383,26 @@ def test_after_failed_leaders_the_next_candidates_are_tried_and_kept_only_if_cho
         assert trail[0]["step"].startswith(
             "re-identify the screen's largest candidates (the screen's leaders closed nothing"
             if expect == "blind" else "re-identified the next candidates by screen LM")
+
+
+@pytest.mark.slow
+def test_a_baseline_that_had_not_converged_is_not_an_effect():
+    """Matrix seed 29, case 16: no effect, sums of sines, the capped baseline misses the
+    validation trial by 450 floors, and a refit with a cubic spring term (k_3 = -0.006)
+    closed 99.97 % of it: the refit's joint had found the baseline's own optimum. The
+    chosen model with its effect dropped fits within the noise, so the verdict is none
+    and the report's baseline is the restarted one."""
+    from model.gap.benchmark import ALL_KEYS, draw_case
+    from model.gap.matrix import _emulated, draw_matrix
+
+    case = next(c for c in draw_matrix(204, 29) if c.case == 16)
+    drawn = draw_case(case.config, case.seed, case.kind, spread=False, pool=ALL_KEYS)
+    trials, _ = _emulated(case, drawn["truth"])
+    doc = diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
+                   [trials["validation"]], seed=case.case).document
+    assert doc["verdict"]["effect"] == "none", doc["verdict"]
+    step = doc["trail"][-1]
+    assert step["step"].startswith("the chosen model with its effect dropped")
+    assert step["candidate"] == "spring_stiffness@pendulum" and not step["still_a_gap"]
+    assert step["effect_kept"] is False
+    assert "restarted from the joint" in doc["baseline"]["method"]
