@@ -44,9 +44,12 @@ PREDICTED_PATH = LIMITS_PATH.parent / "results" / "detection-predicted.json"
 
 
 def _paper_factors(path=None) -> dict:
-    """{config: {"effect@location": predicted factor at the paper's budget}}."""
+    """{config: {"effect@location": predicted factor at the paper's budget}}, without the
+    effects the baseline's own parameters absorb (their ``aliased`` flag: the signature's
+    part the baseline cannot take up is numerically nothing, and its sd says nothing
+    about the data's budget)."""
     data = json.loads(Path(path or PREDICTED_PATH).read_text())
-    return {cfg: {k: v.get("factor") for k, v in p["limits"].items()}
+    return {cfg: {k: v.get("factor") for k, v in p["limits"].items() if not v.get("aliased")}
             for cfg, p in data["predictions"].items()}
 
 
@@ -70,7 +73,7 @@ def case_budget(case, paper: dict, rules: GapRules | None = None) -> dict:
         ratio = (entry["factor"] / ref if entry["factor"] is not None and ref
                  and math.isfinite(entry["factor"]) else None)
         row.update(factor=entry["factor"], paper_factor=ref, ratio=ratio, n_seg=n_seg,
-                   sd=entry["sd"], error=None)
+                   sd=entry["sd"], aliased=entry["aliased"], error=None)
     except Exception as exc:  # a long run records a failed case and goes on
         row.update(factor=None, paper_factor=None, ratio=None, error=f"{type(exc).__name__}: {exc}")
     row["elapsed_s"] = time.perf_counter() - t0
@@ -92,12 +95,13 @@ def budget_ratios(rows, predicted=None) -> dict[int, float]:
     """{case: ratio} of the budget rows that have a predicted factor: the row's factor
     over the paper design's predicted factor as it is now (``predicted``: that file,
     default :data:`PREDICTED_PATH`), so rows computed before a new prediction count
-    against it."""
+    against it. An effect the baseline absorbs (aliased, on either design) has none: its
+    case counts among those whose limit is not known."""
     paper = _paper_factors(predicted)
     out = {}
     for r in rows:
         ref = paper.get(r.get("config"), {}).get(r.get("effect"))
         f = r.get("factor")
-        if f is not None and ref and math.isfinite(f) and f > 0:
+        if f is not None and ref and math.isfinite(f) and f > 0 and not r.get("aliased"):
             out[int(r["case"])] = float(f / ref)
     return out

@@ -320,3 +320,22 @@ def test_the_matrix_output_carries_the_detection_table(capsys):
     out = capsys.readouterr().out
     assert "detection limits at the paper's data budget" in out
     assert "backlash@pendulum" in out and "x lower end" in out
+
+
+def test_an_absorbed_effect_has_no_budget_ratio(tmp_path):
+    """The swing-torque gain in swing is aliased in the paper's prediction (the baseline's
+    parameters absorb it): its sd is numerically arbitrary, so no ratio; an aliased case
+    row has none either."""
+    import json
+
+    from model.gap.budget import budget_ratios
+
+    pred = tmp_path / "pred.json"
+    pred.write_text(json.dumps({"predictions": {"swing": {"limits": {
+        "input_gain@tau_swing": {"factor": 119.0, "aliased": True},
+        "quadratic_drag@swing": {"factor": 0.5, "aliased": False}}}}}))
+    rows = [{"case": 1, "config": "swing", "effect": "input_gain@tau_swing", "factor": 0.9},
+            {"case": 2, "config": "swing", "effect": "quadratic_drag@swing", "factor": 1.0},
+            {"case": 3, "config": "swing", "effect": "quadratic_drag@swing", "factor": 1.0,
+             "aliased": True}]
+    assert budget_ratios(rows, pred) == {2: pytest.approx(2.0)}
