@@ -71,14 +71,17 @@ def _cmd_gap(args) -> int:
 def _cmd_gap_benchmark(args) -> int:
     from ..gap.benchmark import format_benchmark, run_benchmark
 
-    if args.matrix and args.detection:
-        raise IpwecError("--matrix and --detection are separate runs; give one of them")
+    if sum(map(bool, (args.matrix, args.detection, args.outside))) > 1:
+        raise IpwecError("--matrix, --detection and --outside are separate runs; give one "
+                         "of them")
+    if args.catalogue is not None and not args.outside:
+        raise IpwecError("--catalogue is an option of --outside")
     if args.workers < 1:
         raise IpwecError(f"--workers must be at least 1, got {args.workers}")
     if args.reps is not None and not args.detection:
         raise IpwecError("--reps is an option of --detection")
-    if args.json and not args.matrix:
-        raise IpwecError("--json is an option of --matrix")
+    if args.json and not (args.matrix or args.outside):
+        raise IpwecError("--json is an option of --matrix and --outside")
     if args.budget and not args.matrix:
         raise IpwecError("--budget is an option of --matrix")
     if args.save_limits and not args.detection:
@@ -87,8 +90,10 @@ def _cmd_gap_benchmark(args) -> int:
         raise IpwecError("--search is an option of --detection")
     if args.predict and not args.detection:
         raise IpwecError("--predict is an option of --detection")
-    if args.workers != 1 and not (args.matrix or args.detection):
-        raise IpwecError("--workers is an option of --matrix and --detection")
+    if args.workers != 1 and not (args.matrix or args.detection or args.outside):
+        raise IpwecError("--workers is an option of --matrix, --detection and --outside")
+    if args.outside:
+        return _outside(args)
     if args.matrix:
         return _matrix(args)
     if args.detection:
@@ -166,6 +171,39 @@ def _matrix(args) -> int:
               "budget ratio, model.gap.budget):")
         print(format_matrix(summaries["case_budget"]))
     _print_detection_table()
+    return 0
+
+
+def _outside(args) -> int:
+    """``--outside``: the discovery's self-check on forces outside the catalogue."""
+    from ..gap.outside import format_outside, run_outside
+
+    cases = 24 if args.cases is None else args.cases
+    catalogue = 6 if args.catalogue is None else args.catalogue
+    if cases < 1 or catalogue < 0:
+        raise IpwecError("--cases must be at least 1 and --catalogue at least 0")
+    for opt, val in (("--config", args.config), ("--duration", args.duration)):
+        if val is not None:
+            raise IpwecError(f"{opt} is not an option of --outside (the design sets it)")
+    _check_out(args.out)
+    print(f"gap outside: {cases} hidden forces, {catalogue} catalogue cases, seed "
+          f"{args.seed}, {args.workers} worker(s)", file=sys.stderr, flush=True)
+
+    def show(r):
+        what = r["force"] or "catalogue " + "+".join(r.get("truth", []))
+        got = r.get("formula") or "+".join(r.get("verdict", []))
+        print(f"  case {r['case']:4d} {r['config']:8s} {what:28s} -> {got} "
+              + (f"({r['closure_pct']:.0f} %)" if r.get("closure_pct") is not None else "")
+              + (f" error: {r['error']}" if r.get("error") else ""), file=sys.stderr,
+              flush=True)
+
+    with _out_named():
+        res = run_outside(cases, args.seed, catalogue=catalogue, workers=args.workers,
+                          progress=show, out=args.out)
+    if args.json:
+        print(json.dumps(res["summary"], indent=1))
+    else:
+        print(format_outside(res["summary"]))
     return 0
 
 
@@ -312,7 +350,14 @@ def add_gap_commands(sub) -> None:
                    "configuration with N real diagnoses at the predicted limit")
     b.add_argument("--workers", type=int, default=1,
                    help="--matrix/--detection: worker processes, whole cases each")
-    b.add_argument("--json", action="store_true", help="--matrix: print the summary as JSON")
+    b.add_argument("--json", action="store_true",
+                   help="--matrix, --outside: print the summary as JSON")
+    b.add_argument("--outside", action="store_true",
+                   help="the discovery's self-check: hidden forces outside the catalogue "
+                   "(default 24 cases), and catalogue cases diagnosed with and without "
+                   "discovery (--catalogue, default 6)")
+    b.add_argument("--catalogue", type=int,
+                   help="--outside: catalogue cases whose verdicts must not change")
     b.add_argument("--budget", action="store_true",
                    help="--matrix: also judge each case against its own detection limit "
                         "(the paper-budget limit scaled by the screen's predicted limit of "

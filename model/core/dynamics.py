@@ -10,7 +10,9 @@ spring curve (0 = T_peak sin, 1 = PCHIP table as PPoly coefficients). Effect slo
 catalogue (SPEC section 10) act only in the ``nonlinear`` variant and vanish when zero.
 Every function returns (d theta_1, d theta_2, d omega_1, d omega_2), except
 :func:`pto_torque`, the generator torque of a power take-off law closed around the model
-(slots ``PTO_*``; the integrator calls it only when they are not zero).
+(slots ``PTO_*``; the integrator calls it only when they are not zero), and
+:func:`extra_torques`, the extra-torque terms beyond the catalogue (SPEC section 11,
+:mod:`model.core.terms`; the integrator's extra-torque copy adds them to the joints).
 """
 
 from __future__ import annotations
@@ -23,9 +25,10 @@ from .trig import fsin, sincos
 
 from .layout import (B1, BREL, CQ_PD, CQ_SW, COG_A, COG_N, DELTA, DMU_PD, DMU_SW, G, J1, J2,
                      K3, KAVG, KB, LX, LY, M1, M2, MU1, MU2, N1, N2, PTO_C, PTO_K, PTO_TH, R2,
-                     RX, RY, THS, TPEAK, VS_PD, VS_SW, WC)
+                     RX, RY, THS, TPEAK, VS_PD, VS_SW, WC, XC, XJ, XT)
 
-__all__ = ["rhs", "spring_curve", "spring_tau", "friction", "pto_torque"]
+__all__ = ["rhs", "spring_curve", "spring_tau", "friction", "pto_torque", "extra_torques",
+           "term_basis", "joint_gravity"]
 
 SWING, PENDULUM, SYSTEM = 0, 1, 2
 NONLINEAR, LINEAR = 0, 1
@@ -198,3 +201,139 @@ def rhs(model, variant, x1, x2, w1, w2, tau_sw, tau_gen, p, kind, knots, coefs):
     if model == PENDULUM:
         return _pendulum(nl, x2, w2, tau_gen, p, kind, knots, coefs)
     return _system(nl, x1, x2, w1, w2, tau_sw, tau_gen, p, kind, knots, coefs)
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _sign(w, wc):
+    r = w * (1.0 / wc)
+    if r > 20.0:
+        return 1.0
+    if r < -20.0:
+        return -1.0
+    return math.tanh(r)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def term_basis(code, th, om, other, ts, tg, us, ug, tf, wc):
+    """The value of term kind ``code`` (:data:`model.core.terms.KINDS`) for a joint at angle
+    ``th`` and velocity ``om`` (``other``: the other joint's velocity; ``ts`` the spring
+    torque, ``tg`` the joint's gravity torque, ``us``/``ug`` the inputs, ``tf`` t_frac).
+    A code of 100 or more is t_frac x the kind 100 below it (model.core.terms.DRIFT)."""
+    if code >= 100:
+        return tf * _basis(code - 100, th, om, other, ts, tg, us, ug, tf, wc)
+    return _basis(code, th, om, other, ts, tg, us, ug, tf, wc)
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _basis(code, th, om, other, ts, tg, us, ug, tf, wc):
+    if code == 0:
+        return om
+    if code == 1:
+        return om * abs(om)
+    if code == 2:
+        return om * om * om
+    if code == 3:
+        return _sign(om, wc)
+    if code == 4 or code == 5 or code == 6:
+        v = 0.03 if code == 4 else (0.1 if code == 5 else 0.3)
+        r = om / v
+        return _sign(om, wc) * math.exp(-r * r)
+    if code == 7:
+        return abs(ts) * _sign(om, wc)
+    if code == 8:
+        return abs(tg) * _sign(om, wc)
+    if code == 9:
+        return th * th * om
+    if code == 10:
+        return abs(th) * om
+    if code == 11:
+        return math.sin(th)
+    if code == 12:
+        return math.sin(2.0 * th)
+    if code == 13:
+        return math.sin(3.0 * th)
+    if code == 14:
+        return math.cos(th)
+    if code == 15:
+        return th
+    if code == 16:
+        return th * th * th
+    if code == 17:
+        return th * th * th * th * th
+    if code == 18:
+        return ug
+    if code == 19:
+        return us
+    if code == 20:
+        return ug * th
+    if code == 21:
+        return ug * om
+    if code == 22:
+        return us * th
+    if code == 23:
+        return us * om
+    if code == 27:
+        return other
+    if code == 28:
+        return _sign(other, wc)
+    if code == 29:
+        return ts
+    if code == 30:
+        return tg
+    if code == 31:
+        return 1.0
+    if code == 32:
+        return th * th * _sign(om, wc)
+    if code == 33:
+        return abs(th) * _sign(om, wc)
+    if code == 40:
+        r = th / 0.05
+        return math.exp(-r * r) * _sign(om, wc)
+    if code == 41:
+        return (1.0 - math.exp(-3.0 * tf)) * om
+    if code == 42:
+        return math.cos(4.0 * th) * om
+    return 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def joint_gravity(model, x1, x2, p):
+    """(swing, pendulum) gravity torques of the nonlinear model (N m), as in :func:`rhs`."""
+    g = p[G]
+    m2 = p[M2]
+    s2 = math.sin(x2)
+    g2 = m2 * g * p[R2] * s2
+    if model == PENDULUM:
+        return 0.0, g2
+    s1, c1 = math.sin(x1), math.cos(x1)
+    g1 = -p[M1] * g * (p[LY] * s1 - p[LX] * c1)
+    if model == SYSTEM:
+        a = p[LY] - p[RY]
+        g1 -= m2 * g * (a * s1 + p[RX] * c1)
+    return g1, g2
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def extra_torques(model, x1, x2, w1, w2, us, ug, tf, p, kind, knots, coefs):
+    """(swing, pendulum-joint) torques of the term slots of ``p`` at a state (N m): the sum
+    of coefficient x basis per joint. The pendulum joint's torque acts on the relative
+    angle (+ on the pendulum, - on the swing in ``system``)."""
+    e1 = 0.0
+    e2 = 0.0
+    if p[XC] == 0.0 and p[XC + 1] == 0.0 and p[XC + 2] == 0.0 and p[XC + 3] == 0.0:
+        return e1, e2
+    g1, g2 = joint_gravity(model, x1, x2, p)
+    ts = 0.0
+    if model != SWING:
+        ts = spring_tau(x2 - x1, p, kind, knots, coefs, True)
+    wc = p[WC]
+    for i in range(4):
+        c = p[XC + i]
+        if c == 0.0:
+            continue
+        code = int(p[XT + i])
+        if p[XJ + i] == 0.0:
+            e1 += c * term_basis(code, x1, w1, w2 - w1, ts, g1, us, ug, tf, wc)
+        else:
+            e2 += c * term_basis(code, x2 - x1, w2 - w1, w1, ts, g2, us, ug, tf, wc)
+    return e1, e2

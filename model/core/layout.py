@@ -6,8 +6,10 @@ section 10) are zero when the effect is absent, which makes the effect vanish ex
 The power take-off slots (:mod:`model.analysis.power`) are likewise zero unless a PTO law
 is closed around the model: the integrator then evaluates the generator torque
 tau_gen = u_gen - c omega_rel - k_pto (theta_rel - theta_rel,eq) at every RK stage.
-The sensor-side slots (``G_*``, ``TH0_*``) come last and are read only by the Python around
-the integrator: the measured torque is divided by 1 + g, the output angle shifted by theta_0.
+The sensor-side slots (``G_*``, ``TH0_*``) are read only by the Python around the integrator:
+the measured torque is divided by 1 + g, the output angle shifted by theta_0. The term slots
+(``TF0``, ``TFR``, ``XJ``, ``XT``, ``XC``) come last; only the integrator's extra-torque copy
+reads them.
 """
 
 from __future__ import annotations
@@ -27,8 +29,14 @@ PTO_C, PTO_K, PTO_TH = range(33, 36)
 # core, which knows the slots below NP_CORE only (numba freezes these constants into its
 # cache, keyed on the source of the file that compiles them: never renumber a slot).
 G_SW, G_GEN, TH0_SW, TH0_PD = range(36, 40)
+# extra-torque terms beyond the catalogue (SPEC section 11, model.core.terms), coefficient
+# zero = absent; read only by the integrator's extra-torque copy (model.sim.integrate):
+# t_frac at the run's first sample and its increment per sample, then per term slot the
+# joint code, the term code and the coefficient
+TF0, TFR = 40, 41
+XJ, XT, XC = 42, 46, 50  # each the first of MAX_TERMS (4) slots
 
-NP = 40
+NP = 54
 #: the slots the compiled core (model.core.dynamics, model.sim.integrate) reads
 NP_CORE = 36
 

@@ -23,6 +23,7 @@ from .configs import check_config
 from .effects import CATALOGUE, Effect, split_qualified
 from .errors import ParameterError
 from .spring import SpringCurve, k_avg
+from .terms import JOINTS, KINDS, MAX_TERMS, Term, is_term_name, split_term
 
 __all__ = [
     "ParamSpec", "ParamSet", "param_specs", "default_params", "initial_params", "CONSTANTS",
@@ -156,6 +157,8 @@ class ParamSet:
     spring: SpringCurve = field(default_factory=SpringCurve.sine)
     #: unmodelled effects (SPEC section 10); they act in the nonlinear variant only
     effects: tuple[Effect, ...] = ()
+    #: extra-torque terms beyond the catalogue (SPEC section 11); nonlinear variant only
+    terms: tuple[Term, ...] = ()
 
     def __post_init__(self):
         check_config(self.config)
@@ -204,11 +207,19 @@ class ParamSet:
                                      "effects")
             seen.add((e.name, e.location))
         object.__setattr__(self, "effects", effects)
+        object.__setattr__(self, "terms", _checked_terms(self.config, self.terms))
         object.__setattr__(self, "values", MappingProxyType(clean_v))
         object.__setattr__(self, "bounds", MappingProxyType(clean_b))
 
     # ---- access ----------------------------------------------------------------------
     def __getitem__(self, name: str) -> float:
+        if is_term_name(name):
+            joint, kind = split_term(name)
+            for t in self.terms:
+                if t.joint == joint and t.kind == kind:
+                    return t.coefficient
+            raise ParameterError(f"term {kind} on the {joint} joint is not in this parameter "
+                                 f"set", name)
         if ":" in name:  # an effect parameter, NAME:LOCATION:param
             eff, loc, par = split_qualified(name)
             for e in self.effects:
@@ -222,7 +233,11 @@ class ParamSet:
                 f"unknown parameter {name!r} for config {self.config!r}", name) from None
 
     def bound(self, name: str) -> tuple[float, float]:
-        """Bounds of a parameter; an effect parameter's are the catalogue's search range."""
+        """Bounds of a parameter; an effect parameter's are the catalogue's search range, a
+        term coefficient's unbounded."""
+        if is_term_name(name):
+            split_term(name)
+            return (-math.inf, math.inf)
         if ":" in name:
             eff, _, par = split_qualified(name)
             spec = CATALOGUE[eff]
@@ -235,15 +250,25 @@ class ParamSet:
         return tuple(s.name for s in _SPECS[self.config])
 
     def replace(self, spring: SpringCurve | None = None, bounds: Mapping | None = None,
-                effects=None, **values: float) -> "ParamSet":
-        """A new set with some values (and optionally bounds, spring curve or effects)
-        changed."""
+                effects=None, terms=None, **values: float) -> "ParamSet":
+        """A new set with some values (and optionally bounds, spring curve, effects or
+        terms) changed."""
         b = dict(self.bounds)
         b.update(bounds or {})
         v = dict(self.values)
         effects = list(self.effects if effects is None else effects)
+        terms = list(self.terms if terms is None else terms)
         for name, val in values.items():
-            if ":" in name:  # NAME:LOCATION:param of an effect already in the set
+            if is_term_name(name):  # term:JOINT:KIND of a term already in the set
+                joint, kind = split_term(name)
+                for i, t in enumerate(terms):
+                    if t.joint == joint and t.kind == kind:
+                        terms[i] = Term(joint, kind, val)
+                        break
+                else:
+                    raise ParameterError(f"term {kind} on the {joint} joint is not in this "
+                                         f"parameter set; add it with terms=[...]", name)
+            elif ":" in name:  # NAME:LOCATION:param of an effect already in the set
                 eff, loc, par = split_qualified(name)
                 for i, e in enumerate(effects):
                     if e.name == eff and e.location == loc:
@@ -257,7 +282,8 @@ class ParamSet:
                     f"unknown parameter {name!r} for config {self.config!r}", name)
             else:
                 v[name] = val
-        return ParamSet(self.config, v, b, spring or self.spring, tuple(effects))
+        return ParamSet(self.config, v, b, spring or self.spring, tuple(effects),
+                        tuple(terms))
 
     @property
     def k_avg(self) -> float:
@@ -274,6 +300,10 @@ class ParamSet:
         p[layout.KAVG] = self.k_avg
         for e in self.effects:
             e.apply(p)
+        for i, t in enumerate(self.terms):
+            p[layout.XJ + i] = JOINTS[t.joint]
+            p[layout.XT + i] = KINDS[t.kind].code
+            p[layout.XC + i] = t.coefficient
         return p
 
     # ---- JSON ------------------------------------------------------------------------
@@ -286,6 +316,7 @@ class ParamSet:
             "bounds": {n: [_json_num(lo), _json_num(hi)] for n, (lo, hi) in self.bounds.items()},
             "spring": self.spring.to_dict(),
             "effects": [e.to_dict() for e in self.effects],
+            "terms": [t.to_dict() for t in self.terms],
         }
 
     def to_json(self, path: str | Path | None = None) -> str:
@@ -319,7 +350,9 @@ class ParamSet:
                     raise ParameterError(f"bounds of {name} must be [lower, upper]", name)
                 bounds[name] = (_from_json_num(b[0]), _from_json_num(b[1]))
             effects = tuple(Effect.from_dict(e) for e in data.get("effects", []) or [])
-            return cls(cfg, values, bounds, SpringCurve.from_dict(data.get("spring")), effects)
+            terms = tuple(Term.from_dict(t) for t in data.get("terms", []) or [])
+            return cls(cfg, values, bounds, SpringCurve.from_dict(data.get("spring")), effects,
+                       terms)
         if config is None:
             raise ParameterError("a flat parameter mapping needs a config")
         return cls(check_config(config), dict(data), {})
@@ -331,6 +364,24 @@ class ParamSet:
         except json.JSONDecodeError as exc:
             raise ParameterError(f"{path}: not valid JSON ({exc})") from None
         return cls.from_dict(data, config)
+
+
+def _checked_terms(config: str, terms) -> tuple[Term, ...]:
+    """The terms as a tuple, each existing in ``config``, none twice, at most MAX_TERMS."""
+    terms = tuple(terms)
+    if len(terms) > MAX_TERMS:
+        raise ParameterError(f"at most {MAX_TERMS} extra-torque terms, got {len(terms)}",
+                             "terms")
+    seen = set()
+    for t in terms:
+        if not isinstance(t, Term):
+            raise ParameterError("terms must be Term objects", "terms")
+        t.check_config(config)
+        if (t.joint, t.kind) in seen:
+            raise ParameterError(f"term {t.kind} on the {t.joint} joint is given twice",
+                                 "terms")
+        seen.add((t.joint, t.kind))
+    return terms
 
 
 def _json_num(x: float):

@@ -21,7 +21,7 @@ from ..identification.options import IdentifyOptions
 from ..identification.residuals import ResidualProblem, solve
 from .rules import GapRules
 from .profile import profile_problem, profile_start
-from .screen import refit_params
+from .screen import JOINT_PARAMS, refit_params
 
 __all__ = ["RefitData", "RefitJob", "RefitStage", "RefitResult", "refit", "refit_options",
            "SEGMENT_STRIDE", "FTOL"]
@@ -67,6 +67,9 @@ class RefitJob:
     full_iterations: int = 0  # full-length iterations, every baseline parameter free if > 0
     #: a global profile of each effect's parameters first (:mod:`model.gap.profile`)
     profile: bool = False
+    #: extra-torque terms re-identified too (SPEC section 11, :mod:`model.gap.discovery`):
+    #: their coefficients from the values given, with their joints' baseline parameters
+    terms: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -101,16 +104,20 @@ class RefitResult:
                 "profile": list(self.profile)}
 
 
-def _free_names(config, effects, base_free, all_free: bool) -> tuple[list[str], list[str]]:
+def _free_names(config, effects, base_free, all_free: bool,
+                terms=()) -> tuple[list[str], list[str]]:
     """The parameters of the segmented and of the full-length stage: every parameter of
     the effects (shape parameters too: the screen's grid value is only a start) and the
-    baseline parameters of their joints (:func:`model.gap.screen.refit_params`); at full
-    length every baseline one if ``all_free`` (a final refinement)."""
+    baseline parameters of their joints (:func:`model.gap.screen.refit_params`), every
+    term's coefficient and its joint's baseline parameters; at full length every baseline
+    one if ``all_free`` (a final refinement)."""
     free = []
     for e in effects:
         free += [qualified(e.name, e.location, p) for p in e.params]
         free += [n for n in refit_params(config, e.name, e.location)
                  if n in base_free and n not in free]
+    for t in terms:
+        free += [t.name] + [n for n in JOINT_PARAMS[t.joint] if n in base_free and n not in free]
     free_full = free + [n for n in base_free if n not in free] if all_free else free
     return free, free_full
 
@@ -125,9 +132,11 @@ def refit(job: RefitJob, data: RefitData,
     start = job.start or data.baseline
     have = {(e.name, e.location) for e in start.effects}
     current = start.replace(effects=[*start.effects, *[e for e in job.effects
-                                                       if (e.name, e.location) not in have]])
+                                                       if (e.name, e.location) not in have]],
+                            terms=[*start.terms, *[t for t in job.terms if t.name not in
+                                                   {u.name for u in start.terms}]])
     free, free_full = _free_names(data.config, job.effects, data.base_free,
-                                  job.full_iterations > 0)
+                                  job.full_iterations > 0, job.terms)
     records, simulations = [], 0
     for effect in (job.effects if job.profile else ()):
         joint = [n for n in refit_params(data.config, effect.name, effect.location)

@@ -76,3 +76,7 @@ class GapRules:
     #: leaves (a share, not an absolute closure: after a first effect that closes 85 %, no
     #: second could add an absolute 0.15)
     second_closure: float = 0.5
+    #: discovery beyond the catalogue (SPEC section 11, model.gap.discovery) runs on a
+    #: significant gap no accepted effect closes, or the accepted one closes less than this
+    discover: bool = True
+    discover_below: float = 2.0 / 3.0

@@ -95,8 +95,11 @@ class ResidualProblem:
                 ws.append(weights[ch])
             U_sw = np.stack([tr.get("tau_swing")[s:s + seg_n] for s in starts])
             U_gen = np.stack([tr.get("tau_gen")[s:s + seg_n] for s in starts])
+            # t_frac of each segment's first sample and per sample, over its whole trial
+            step = 1.0 / max(tr.n - 1, 1)
+            TF = np.array([[s * step, step] for s in starts])
             self.groups.append({"trial": ti, "X0": X0, "U_sw": U_sw, "U_gen": U_gen,
-                                "ys": ys, "ws": ws, "seg_n": seg_n})
+                                "ys": ys, "ws": ws, "seg_n": seg_n, "TF": TF})
         self.decim = decimate
         self.n_runs = sum(g["X0"].shape[0] for g in self.groups)
         self._set_scaling()
@@ -185,7 +188,8 @@ class ResidualProblem:
                     "seg_n": seg_n, "rows": rows,
                     "U_sw": np.concatenate([self.groups[gi]["U_sw"] for gi in gis]),
                     "U_gen": np.concatenate([self.groups[gi]["U_gen"] for gi in gis]),
-                    "X0": np.concatenate([self.groups[gi]["X0"] for gi in gis])})
+                    "X0": np.concatenate([self.groups[gi]["X0"] for gi in gis]),
+                    "TF": np.concatenate([self.groups[gi]["TF"] for gi in gis])})
         return self._stacked
 
     def _chunk(self, seg_n, n_jobs) -> int:
@@ -210,10 +214,11 @@ class ResidualProblem:
             for c0 in range(0, len(jobs), chunk):
                 self._check_cancel()
                 part = jobs[c0:c0 + chunk]
+                rows = [ri for _, ri in part]
                 out, status = simulate_batch(
                     self.config, [psets[k] for k, _ in part], tau_swing=b["U_sw"],
-                    tau_gen=b["U_gen"], dt=self.dt, x0=b["X0"][[ri for _, ri in part]],
-                    input_index=[ri for _, ri in part])
+                    tau_gen=b["U_gen"], dt=self.dt, x0=b["X0"][rows], input_index=rows,
+                    t_frac=(b["TF"][rows, 0], b["TF"][rows, 1]))
                 self.simulations += len(part)
                 for (k, ri), o, st in zip(part, out, status):
                     outs[(k, *b["rows"][ri])] = (np.ascontiguousarray(o[::self.decim]), st)

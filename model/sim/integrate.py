@@ -24,10 +24,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..core.dynamics import pto_torque, rhs
-from ..core.layout import NP_CORE
+from ..core.dynamics import extra_torques, pto_torque, rhs
+from ..core.layout import N1, NP_CORE, TF0, TFR
 
-__all__ = ["integrate", "integrate_closed_loop", "integrate_batch"]
+__all__ = ["integrate", "integrate_closed_loop", "integrate_batch", "integrate_extra",
+           "integrate_batch_extra"]
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
@@ -75,12 +76,13 @@ def integrate_closed_loop(model, variant, p, kind, knots, coefs, u_sw, u_gen, dt
                          x0, out)
 
 
-def _stage_loop(closed: bool):
-    """The one RK4 stage loop, built open-loop (``closed`` False) or with the PTO law closed.
+def _stage_loop(closed: bool, extra: bool = False):
+    """The one RK4 stage loop, built open-loop (``closed`` False) or with the PTO law closed,
+    and with the extra-torque terms (``extra``; SPEC section 11) or without.
 
-    ``closed`` is a closure constant, which the compiler freezes and prunes on: the open-loop
-    copy compiles only the open branch (as a loop argument, both branches were compiled into
-    every entry, which doubled the first run's compilation).
+    ``closed`` and ``extra`` are closure constants, which the compiler freezes and prunes on:
+    the open-loop copy compiles only the open branch (as a loop argument, both branches were
+    compiled into every entry, which doubled the first run's compilation).
     """
 
     @njit(inline="always", error_model="numpy", fastmath={"contract"})
@@ -96,6 +98,8 @@ def _stage_loop(closed: bool):
         n = out.shape[0]
         h = dt / substeps
         x1, x2, w1, w2 = x0[0], x0[1], x0[2], x0[3]
+        tf0 = p[TF0] if extra else 0.0
+        tfr = p[TFR] if extra else 0.0
         out[0, 0] = x1
         out[0, 1] = x2 - x1
         out[0, 2] = w1
@@ -125,6 +129,14 @@ def _stage_loop(closed: bool):
                         tg = pto_torque(ug, y1, y2, v1, v2, q)
                         da, db, dc, dd = rhs(model, variant, y1, y2, v1, v2, us, tg, p, kind,
                                              knots, coefs)
+                    elif extra:
+                        # the terms' torques enter as input torques: the swing input acts on
+                        # the swing joint, N_1 x the generator input on the relative joint
+                        tf = tf0 + (k + (s + c) / substeps) * tfr
+                        e1, e2 = extra_torques(model, y1, y2, v1, v2, us, ug, tf, p, kind,
+                                               knots, coefs)
+                        da, db, dc, dd = rhs(model, variant, y1, y2, v1, v2, us + e1,
+                                             ug + e2 / q[N1], q, kind, knots, coefs)
                     else:
                         da, db, dc, dd = rhs(model, variant, y1, y2, v1, v2, us, ug, q, kind,
                                              knots, coefs)
@@ -153,6 +165,28 @@ def _stage_loop(closed: bool):
 
 _march_open = _stage_loop(False)
 _march_closed = _stage_loop(True)
+_march_extra = _stage_loop(False, True)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def integrate_extra(model, variant, p, kind, knots, coefs, u_sw, u_gen, dt, substeps, x0, out):
+    """:func:`integrate` with the extra-torque terms of ``p``'s term slots added (t_frac from
+    slots ``TF0`` and ``TFR``). A separate entry, as :func:`integrate_closed_loop`, so that
+    ordinary simulations never compile it."""
+    q = _as_tuple(p)
+    return _march_extra(model, variant, p, q, kind, knots, coefs, u_sw, u_gen, dt, substeps,
+                        x0, out)
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract"})
+def integrate_batch_extra(model, variant, P, kind, knots, coefs, U_sw, U_gen, in_idx, dt,
+                          substeps, X0, out, status):
+    """:func:`integrate_batch` with each run's extra-torque terms."""
+    m = P.shape[0]
+    for i in prange(m):
+        r = in_idx[i]
+        status[i] = integrate_extra(model, variant, P[i], kind, knots, coefs, U_sw[r],
+                                    U_gen[r], dt, substeps, X0[i], out[i])
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract"})

@@ -25,7 +25,8 @@ from ..core import layout as L
 from ..core.configs import MEASURED, OUTPUTS, check_config, check_variant, config_code, variant_code
 from .equilibrium import equilibrium, to_global
 from ..core.errors import ConfigError, SimulationDiverged, TrialError
-from .integrate import integrate, integrate_batch, integrate_closed_loop
+from .integrate import (integrate, integrate_batch, integrate_batch_extra, integrate_closed_loop,
+                        integrate_extra)
 from ..core.params import ParamSet
 
 __all__ = ["SimulationResult", "PTOLaw", "simulate", "simulate_batch", "stability_step",
@@ -184,9 +185,25 @@ class PTOLaw:
                         "theta_rel_eq": self.theta_rel_eq}}
 
 
+def _t_frac(P: np.ndarray, n: int, t_frac) -> None:
+    """Write t_frac's start and per-sample increment into the rows of ``P`` (in place):
+    ``t_frac`` None (each run is a whole trial: 0 to 1 over its n samples) or (start, step),
+    scalars or one per run."""
+    if t_frac is None:
+        start, step = 0.0, 1.0 / max(n - 1, 1)
+    else:
+        start, step = t_frac
+    P[..., L.TF0] = start
+    P[..., L.TFR] = step
+
+
+def _has_terms(P: np.ndarray, variant: str) -> bool:
+    return variant == "nonlinear" and bool(np.any(P[..., L.XC:L.XC + 4] != 0))
+
+
 def simulate(config: str, params: ParamSet, *, tau_swing=None, tau_gen=None, dt: float,
              x0=None, variant: str = "nonlinear", substeps: int = 1, n: int | None = None,
-             t0: float = 0.0, pto: PTOLaw | None = None) -> SimulationResult:
+             t0: float = 0.0, pto: PTOLaw | None = None, t_frac=None) -> SimulationResult:
     """Simulate ``config`` driven by sampled input torques (N m), sample interval ``dt`` (s).
 
     ``x0``: None (the variant's zero-input equilibrium), 4 values in measured layout
@@ -194,7 +211,9 @@ def simulate(config: str, params: ParamSet, *, tau_swing=None, tau_gen=None, dt:
     channels, or a dict by channel name; a given x0 is in measured coordinates (what the
     columns read: any ``angle_offset`` is taken off it). Absent inputs are zero; ``n`` sets
     the length when no input is given. ``pto``: a :class:`PTOLaw` evaluated at every RK
-    stage (the closed loop of :func:`model.sim.integrate.integrate_closed_loop`). Raises
+    stage (the closed loop of :func:`model.sim.integrate.integrate_closed_loop`).
+    ``t_frac``: (value at the first sample, increment per sample) of the time fraction the
+    extra-torque terms may use (default: the run is a whole trial, 0 to 1). Raises
     :class:`SimulationDiverged` on a non-finite state, :class:`ConfigError`,
     :class:`ParameterError` or :class:`TrialError` on bad arguments.
     """
@@ -211,7 +230,13 @@ def simulate(config: str, params: ParamSet, *, tau_swing=None, tau_gen=None, dt:
         vec[L.PTO_C], vec[L.PTO_K], vec[L.PTO_TH] = pto.damping, pto.stiffness, pto.theta_rel_eq
     u_sw, u_gen = _model_inputs(u_sw, u_gen, vec, dt, variant)
     out = np.empty((n, 4))
+    _t_frac(vec, n, t_frac)
     run = integrate if pto is None else integrate_closed_loop
+    if _has_terms(vec, variant):
+        if pto is not None:
+            raise ConfigError("a PTO law cannot be closed around a model with extra-torque "
+                              "terms")
+        run = integrate_extra
     status = run(config_code(config), variant_code(variant), vec, kind,
                  knots, coefs, u_sw, u_gen, float(dt), int(substeps), xg, out)
     t = t0 + dt * np.arange(n)
@@ -266,7 +291,7 @@ def _check_run(config, params, variant, dt, substeps, n, tau_swing, tau_gen):
 
 def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: float, x0=None,
                    variant: str = "nonlinear", substeps: int = 1, n: int | None = None,
-                   input_index=None, raise_on_diverge: bool = False):
+                   input_index=None, raise_on_diverge: bool = False, t_frac=None):
     """Run many independent simulations in parallel on all cores.
 
     ``params``: one ParamSet or a sequence of m. ``tau_swing``/``tau_gen``: (r, n) arrays
@@ -276,6 +301,7 @@ def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: flo
     :func:`simulate`; each run's angle offsets and input gains are its own). Returns
     ``(outputs, status)``: outputs (m, n, 4) in OUTPUTS order and status (m,) with -1 for a
     finite run, else the first non-finite sample (that run's rows are NaN from there).
+    ``t_frac``: as :func:`simulate`'s, (start, step) scalars or length-m arrays.
     """
     check_config(config)
     check_variant(variant)
@@ -283,14 +309,16 @@ def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: flo
     U_sw, U_gen, r, n = _batch_inputs(tau_swing, tau_gen, n)
     plist, m, idx = _batch_runs(plist, r, input_index)
     P = np.ascontiguousarray(np.stack([ps.vector() for ps in plist]))
+    _t_frac(P, n, t_frac)
     U_sw, U_gen, idx = _batch_model_inputs(U_sw, U_gen, P, idx, dt, variant)
     off = np.stack([sensor_offsets(config, row, variant) for row in P])
     X0 = np.ascontiguousarray(to_global(config, _batch_x0(config, plist, variant, x0, off)))
     kind, knots, coefs = plist[0].spring.compiled()
     out = np.empty((m, n, 4))
     status = np.empty(m, dtype=np.int64)
-    integrate_batch(config_code(config), variant_code(variant), P, kind, knots, coefs, U_sw,
-                    U_gen, np.ascontiguousarray(idx), float(dt), int(substeps), X0, out, status)
+    run = integrate_batch_extra if _has_terms(P, variant) else integrate_batch
+    run(config_code(config), variant_code(variant), P, kind, knots, coefs, U_sw, U_gen,
+        np.ascontiguousarray(idx), float(dt), int(substeps), X0, out, status)
     if off.any():
         out += off[:, None, :]  # what the encoders read
     if raise_on_diverge and (status >= 0).any():

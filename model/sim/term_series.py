@@ -1,0 +1,73 @@
+"""Extra-torque terms (:mod:`model.core.terms`) evaluated along a trajectory, vectorised.
+
+The same compiled basis the integrator adds (:func:`model.core.dynamics.term_basis`), run
+over the samples of a trajectory in measured layout: what a found force was along a trial
+(for a report or a plot) and how large a term is on the data (the discovery's signature
+steps).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..core.configs import config_code
+from ..core.dynamics import joint_gravity, spring_tau, term_basis
+from ..core.layout import WC
+from ..core.params import ParamSet
+from ..core.terms import JOINTS, KINDS
+
+__all__ = ["term_series", "force_series"]
+
+
+@njit(cache=True, error_model="numpy")
+def _series(model, code, joint, X, u_sw, u_gen, tf, p, kind, knots, coefs, out):
+    wc = p[WC]
+    for i in range(X.shape[0]):
+        x1 = X[i, 0]
+        x2 = X[i, 0] + X[i, 1]
+        w1 = X[i, 2]
+        w2 = X[i, 2] + X[i, 3]
+        g1, g2 = joint_gravity(model, x1, x2, p)
+        ts = 0.0 if model == 0 else spring_tau(x2 - x1, p, kind, knots, coefs, True)
+        if joint == 0:
+            out[i] = term_basis(code, x1, w1, w2 - w1, ts, g1, u_sw[i], u_gen[i], tf[i], wc)
+        else:
+            out[i] = term_basis(code, x2 - x1, w2 - w1, w1, ts, g2, u_sw[i], u_gen[i], tf[i],
+                                wc)
+
+
+def term_series(config: str, params: ParamSet, joint: str, kind: str, states, *,
+                tau_swing=None, tau_gen=None) -> np.ndarray:
+    """The basis of term ``kind`` on ``joint`` (coefficient 1) at each row of ``states``
+    ((n, 4), measured layout, true coordinates), with the inputs the model saw (zeros if
+    absent) and t_frac running from 0 to 1 over the rows."""
+    X = np.ascontiguousarray(np.asarray(states, dtype=float))
+    n = X.shape[0]
+    u_sw = np.zeros(n) if tau_swing is None else np.ascontiguousarray(tau_swing, dtype=float)
+    u_gen = np.zeros(n) if tau_gen is None else np.ascontiguousarray(tau_gen, dtype=float)
+    if config == "swing":  # the pendulum is locked to the swing
+        X = X.copy()
+        X[:, 1] = 0.0
+        X[:, 3] = 0.0
+    elif config == "pendulum":  # the swing is locked at zero
+        X = X.copy()
+        X[:, 0] = 0.0
+        X[:, 2] = 0.0
+    tf = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(n)
+    kind_c, knots, coefs = params.spring.compiled()
+    out = np.empty(n)
+    _series(config_code(config), KINDS[kind].code, JOINTS[joint], X, u_sw, u_gen, tf,
+            params.vector(), kind_c, knots, coefs, out)
+    return out
+
+
+def force_series(config: str, params: ParamSet, states, *, tau_swing=None,
+                 tau_gen=None) -> dict[str, np.ndarray]:
+    """Joint -> the summed extra torque of ``params``' terms along ``states`` (N m)."""
+    out: dict[str, np.ndarray] = {}
+    for t in params.terms:
+        s = t.coefficient * term_series(config, params, t.joint, t.kind, states,
+                                        tau_swing=tau_swing, tau_gen=tau_gen)
+        out[t.joint] = out.get(t.joint, 0.0) + s
+    return out
