@@ -7,6 +7,10 @@ excitation signals of the paper's protocol, fit/RMSE/THD metrics and trial files
 All quantities are SI (s, m, kg, N m, rad, rad/s).
 """
 
+from ._jit_cache import configure as _configure_jit_cache
+
+_configure_jit_cache()  # before any compiled module is imported
+
 from .core.configs import CONFIGS, INPUTS, MEASURED, OUTPUTS, VARIANTS
 from .sim.equilibrium import equilibrium, total_energy
 from .core.errors import (ConfigError, IpwecError, ParameterError, SimulationDiverged,

@@ -286,6 +286,10 @@ def _basis(code, th, om, other, ts, tg, us, ug, tf, wc):
         return th * th * _sign(om, wc)
     if code == 33:
         return abs(th) * _sign(om, wc)
+    if code == 34 or code == 35 or code == 36:
+        w = 0.03 if code == 34 else (0.1 if code == 35 else 0.3)
+        r = th / w
+        return math.exp(-r * r) * _sign(om, wc)
     if code == 40:
         r = th / 0.05
         return math.exp(-r * r) * _sign(om, wc)

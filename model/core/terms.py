@@ -101,6 +101,10 @@ _ALL = (
     # deflection-dependent Coulomb friction (a preload that varies with the angle)
     _k("theta2_coulomb", 32, "{theta}**2*sign({omega})", dissipative=True),
     _k("abs_theta_coulomb", 33, "abs({theta})*sign({omega})", dissipative=True),
+    # Coulomb friction localised about the zero angle (a rough spot, a belt splice)
+    _k("local_coulomb_0.03", 34, "exp(-({theta}/0.03)**2)*sign({omega})", dissipative=True),
+    _k("local_coulomb_0.1", 35, "exp(-({theta}/0.1)**2)*sign({omega})", dissipative=True),
+    _k("local_coulomb_0.3", 36, "exp(-({theta}/0.3)**2)*sign({omega})", dissipative=True),
     # angle harmonics and odd powers
     _k("sin_theta", 11, "sin({theta})"),
     _k("sin_2theta", 12, "sin(2*{theta})"),

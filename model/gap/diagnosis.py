@@ -776,17 +776,20 @@ def _discovery(run: Run, data: RefitData, base: Baseline, gap: Residuals,
     the baseline, the leading term sets re-identified and scored on the validation trials,
     the chosen one refined, its standard errors and closest catalogue effect."""
     run.report(0.95, "looking for the missing force beyond the catalogue")
+    clock = {}
     problem = _screen_problem(run, data, base.params, "discovery")
     sims = [(gap.sims[k], run.trials.named[k]) for k, role in run.trials.role_of.items()
             if role == "train"]
-    sig, paths = discovery.discover(problem, base.params, sims, run.rules.screen_dbic)
+    with _timed(clock, "signatures_s"):
+        sig, paths = discovery.discover(problem, base.params, sims, run.rules.screen_dbic)
     path_doc = {j: p for j, p in paths.items()}
     sets = discovery.term_sets(sig, paths, run.rules.screen_dbic)
     if not sets:
         return discovery.not_found("no library term passes the screen's threshold", path_doc)
     jobs = discovery.jobs_for(sets, sig.steps, base.params)
-    scored = [(job.terms, s) for job, s in zip(jobs, _evaluate(run, data, gap, jobs,
-                                                               "re-identifying term sets"))]
+    with _timed(clock, "refits_s"):
+        fitted = _evaluate(run, data, gap, jobs, "re-identifying term sets")
+    scored = [(job.terms, s) for job, s in zip(jobs, fitted)]
     tried = [{"joint": j, "terms": [t.kind for t in terms],
               "closure_pct": None if s is None else 100.0 * s.score(by)}
              for (j, _), (terms, s) in zip(sets, scored)]
@@ -796,12 +799,16 @@ def _discovery(run: Run, data: RefitData, base: Baseline, gap: Residuals,
     joint = sets[pick][0]
     terms, s = scored[pick]
     job = discovery.refined_job(s.params.terms, s.params, run.rules.refine_iterations)
-    refined = _evaluate(run, data, gap, [job], "refining the found force")[0]
+    with _timed(clock, "refine_s"):
+        refined = _evaluate(run, data, gap, [job], "refining the found force")[0]
     if refined is not None and refined.score(by) >= s.score(by):
         s = refined
-    stderr = discovery.stderrs(run.config, s.params, data, run.cancel)
-    closest = discovery.closest_effect(sig, problem, base.params, s.params.terms, screened)
-    return discovery.report_entry(joint, (terms, s), stderr, closest, by, path_doc, tried)
+    with _timed(clock, "stderr_s"):
+        stderr = discovery.stderrs(run.config, s.params, data, run.cancel)
+    with _timed(clock, "closest_s"):
+        closest = discovery.closest_effect(sig, problem, base.params, s.params.terms, screened)
+    entry = discovery.report_entry(joint, (terms, s), stderr, closest, by, path_doc, tried)
+    return {**entry, "timings": {k: round(v, 2) for k, v in clock.items()}}
 
 
 def _discovery_line(found: dict) -> dict:

@@ -140,3 +140,63 @@ def test_the_library_holds_what_the_spec_lists_and_hides_the_emulators_own():
     hidden = {k for k, v in KINDS.items() if not v.library}
     assert hidden and not hidden & lib
     assert "abs_tau_s_coulomb" not in {k.name for k in kinds_for("swing", "swing")}
+
+
+def _numpy_value(expr: str, X, params, u_sw, u_gen, tf, ts, tg):
+    """A term's expression text evaluated with numpy (sign = tanh(omega/omega_c)): the
+    documented formula, independent of the compiled basis."""
+    wc = params["omega_c"]
+    env = {"theta_swing": X[:, 0], "theta_rel": X[:, 1], "omega_swing": X[:, 2],
+           "omega_rel": X[:, 3], "tau_swing": u_sw, "tau_gen": u_gen, "t_frac": tf,
+           "tau_s": ts, "tau_g": tg, "abs": np.abs, "sin": np.sin, "cos": np.cos,
+           "exp": np.exp, "sign": lambda w: np.tanh(w / wc)}
+    return eval(expr, {"__builtins__": {}}, env) * np.ones(len(X))  # noqa: S307 - our text
+
+
+@pytest.mark.parametrize("kind", sorted(KINDS))
+def test_every_compiled_term_is_its_expression(kind):
+    """The compiled basis of every kind (the vectorised series and the integrator's) is
+    the expression the report prints: evaluated from the text with numpy, and as the
+    change of one tiny RK4 step's velocity (coefficient / inertia x basis)."""
+    config = "system"
+    joint = "pendulum" if KINDS[kind].exists(config, "pendulum") else "swing"
+    p = model.default_params(config)
+    rng = np.random.default_rng(11)
+    n = 40
+    X = np.column_stack([rng.normal(0, 0.1, n), rng.normal(0, 0.3, n),
+                         rng.normal(0, 0.5, n), rng.normal(0, 1.0, n)])
+    u_sw, u_gen = rng.normal(0, 5, n), rng.normal(0, 2, n)
+    tf = np.linspace(0, 1, n)
+    # the spring and gravity torques from the model's own compiled helpers
+    from model.core.dynamics import joint_gravity, spring_tau
+    kc, knots, coefs = p.spring.compiled()
+    vec = p.vector()
+    ts = np.array([spring_tau(x[1], vec, kc, knots, coefs, True) for x in X])
+    g = np.array([joint_gravity(2, x[0], x[0] + x[1], vec) for x in X])
+    tg = g[:, 1] if joint == "pendulum" else g[:, 0]
+    series = term_series(config, p, joint, kind, X, tau_swing=u_sw, tau_gen=u_gen)
+    ref = _numpy_value(KINDS[kind].expression(joint), X, p, u_sw, u_gen, tf, ts, tg)
+    assert np.allclose(series, ref, rtol=1e-9, atol=1e-12)
+    # the integrator adds coefficient x basis as a torque on the joint, at t_frac = 0
+    i = 7
+    x0, dt, c = X[i], 1e-7, 0.5
+    kw = dict(tau_swing=np.full(2, u_sw[i]), tau_gen=np.full(2, u_gen[i]), dt=dt, x0=x0)
+    plain = simulate(config, p, **kw).outputs[1]
+    with_term = simulate(config, p.replace(terms=[Term(joint, kind, c)]), **kw,
+                         t_frac=(tf[i], 0.0)).outputs[1]
+    # generalised force c b on the joint: the velocity change is dt M^-1 Q
+    from model.core import layout as L
+    a = p["L_y"] - p["r_y"]
+    phi = x0[1]
+    m2, r2 = p["m_2"], p["r_2"]
+    m11 = p["J_1"] + m2 * (a * a + p["r_x"] ** 2)
+    m12 = -m2 * r2 * (a * np.cos(phi) + p["r_x"] * np.sin(phi))
+    M = np.array([[m11, m12], [m12, p["J_2"]]])
+    Q = np.array([0.0, c * ref[i]]) if joint == "pendulum" else np.array([c * ref[i], 0.0])
+    if joint == "pendulum":
+        Q[0] = -c * ref[i]  # the relative joint's torque reacts on the swing
+    dw = dt * np.linalg.solve(M, Q)  # global velocities
+    got = with_term - plain
+    assert got[2] == pytest.approx(dw[0], rel=1e-4, abs=1e-15)
+    assert got[3] == pytest.approx(dw[1] - dw[0], rel=1e-4, abs=1e-15)
+    assert vec[L.XC] == 0.0
