@@ -59,6 +59,9 @@ class TermKind:
     needs_swing: bool = False
     #: the joint it is offered on (None: both)
     joint: str | None = None
+    #: offered alone (False: it is one of the baseline's own terms, b omega or mu sign(omega),
+    #: which the joint's refit frees anyway; only its t_frac copy is in the library)
+    alone: bool = True
 
     def expression(self, joint: str) -> str:
         th, om, ot = _SYMBOLS[joint]
@@ -84,10 +87,10 @@ def _k(name, code, template, **kw) -> TermKind:
 
 _ALL = (
     # velocity powers and friction shapes
-    _k("omega", 0, "{omega}", dissipative=True),
+    _k("omega", 0, "{omega}", dissipative=True, alone=False),
     _k("omega_abs_omega", 1, "{omega}*abs({omega})", dissipative=True),
     _k("omega_cubed", 2, "{omega}**3", dissipative=True),
-    _k("coulomb", 3, "sign({omega})", dissipative=True),
+    _k("coulomb", 3, "sign({omega})", dissipative=True, alone=False),
     _k("stribeck_0.03", 4, "sign({omega})*exp(-({omega}/0.03)**2)", dissipative=True),
     _k("stribeck_0.1", 5, "sign({omega})*exp(-({omega}/0.1)**2)", dissipative=True),
     _k("stribeck_0.3", 6, "sign({omega})*exp(-({omega}/0.3)**2)", dissipative=True),
@@ -149,9 +152,10 @@ KINDS: dict[str, TermKind] = {k.name: k for k in _ALL}
 
 
 def kinds_for(config: str, joint: str, *, library: bool = True) -> list[TermKind]:
-    """The term kinds that exist on ``joint`` in ``config`` (the library's only, by
-    default)."""
-    return [k for k in _ALL if k.exists(config, joint) and (k.library or not library)]
+    """The term kinds that exist on ``joint`` in ``config`` (by default the discovery
+    library's: not the emulator's own, not the baseline's own terms alone)."""
+    return [k for k in _ALL if k.exists(config, joint)
+            and (not library or (k.library and k.alone))]
 
 
 def term_name(joint: str, kind: str) -> str:

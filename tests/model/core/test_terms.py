@@ -133,7 +133,8 @@ def test_bad_terms_are_refused_naming_the_field(make, field):
 
 def test_the_library_holds_what_the_spec_lists_and_hides_the_emulators_own():
     lib = {k.name for k in kinds_for("system", "pendulum")}
-    for need in ("omega_abs_omega", "coulomb", "stribeck_0.1", "abs_tau_s_coulomb",
+    assert "omega" not in lib and "coulomb" not in lib  # the baseline's own: b and mu
+    for need in ("omega_abs_omega", "t_coulomb", "stribeck_0.1", "abs_tau_s_coulomb",
                  "abs_tau_g_coulomb", "theta2_omega", "abs_theta_omega", "sin_2theta",
                  "theta_cubed", "tau_gen_omega", "t_omega", "other_omega"):
         assert need in lib
