@@ -46,6 +46,9 @@ def _cmd_gap(args) -> int:
     for r in v.get("cannot_exclude") or []:
         print(f"cannot exclude: {r['effect']} at {r['location']} (the baseline's "
               f"{', '.join(r['absorbed_by'])} reproduce it exactly)")
+    if doc.get("discovery"):
+        from ..reports.discovery import discovery_sentence
+        print(f"beyond the catalogue: {discovery_sentence(doc['discovery'])}")
     print(f"where: {doc['where'].get('summary', '')}")
     print(f"evidence carried by: {s.get('evidence_channel') or 'no channel'}; stability: "
           f"{doc['where'].get('stability', {}).get('summary', 'n/a')}")

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.configs import CHANNEL_LABELS, CHANNEL_UNITS
+from .discovery import discovery_figure, discovery_section, discovery_sentence
 from .page import Page, table_html
 
 __all__ = ["write_gap_html"]
@@ -201,14 +202,19 @@ def write_gap_html(path, res) -> Path:
     page.add(f"<h1>ipwec: sim-to-real gap of the {html.escape(doc['config'])} model</h1>",
              f"<h2>Verdict: {html.escape(verdict)} (confidence {v['confidence']:.2f})</h2>",
              f"<p>Decided by: {html.escape(v.get('decided_by', 'free-run simulation'))}.</p>",
+             f"<p><b>Beyond the catalogue:</b> "
+             f"{html.escape(discovery_sentence(doc['discovery']))}</p>"
+             if doc.get("discovery") else "",
              f"<p><b>Note:</b> {html.escape(v['note'])}.</p>" if v.get("note") else "",
              _cannot_exclude_html(v), _equivalent_html(v), _matched_html(v),
              f"<p>Where: {html.escape(doc['where'].get('summary', ''))}</p>",
              f"<p>Baseline: {html.escape(doc['baseline']['source'])}. Gap closed on the "
              f"validation trials: {s['closure_pct']:.1f} %.</p>")
-    page.add(_fit_section(s), _candidates_section(doc), _stability_section(doc["where"]))
+    page.add(_fit_section(s), _candidates_section(doc), discovery_section(doc),
+             _stability_section(doc["where"]))
     figs = [_spectra_figure(res, vname), _regime_figure(doc["where"]), _candidates_figure(doc),
-            _trajectory_figure(res, vname)]
+            _trajectory_figure(res, vname), discovery_figure(res, vname)]
     for fig in figs:
-        page.add(page.figure(fig))
+        if fig is not None:
+            page.add(page.figure(fig))
     return page.write(path)

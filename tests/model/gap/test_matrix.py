@@ -262,6 +262,11 @@ def test_detection_limits_file_and_fallback(tmp_path):
     (["--json"], "--json"),
     (["--budget"], "--budget"),
     (["--matrix", "--out", "/no/such/folder/rows.jsonl"], "--out"),
+    (["--outside", "--matrix"], "--outside"),
+    (["--catalogue", "3"], "--catalogue"),
+    (["--outside", "--config", "swing"], "--config"),
+    (["--outside", "--catalogue", "-1"], "--catalogue"),
+    (["--outside", "--out", "/no/such/folder/rows.jsonl"], "--out"),
 ])
 def test_cli_refusals_name_the_option(argv, option, capsys):
     assert main(["gap-benchmark", *argv]) == 2
