@@ -221,6 +221,7 @@ def _sweep(req, store, progress, cancel, ex):
 
 def _gap(req, store, progress, cancel, ex):
     from model.gap.diagnosis import diagnose
+    from model.gap.rules import GapRules
 
     config = req["config"]
     train = _trials(store, req.get("train"), "train")
@@ -228,7 +229,7 @@ def _gap(req, store, progress, cancel, ex):
     base = make_params(config, req["params"]) if req.get("params") else None
     res = diagnose(config, list(train.values()), list(val.values()), baseline=base,
                    effects=req.get("effects"), progress=progress, cancel=cancel,
-                   executor=ex)
+                   executor=ex, rules=GapRules(discover=req.get("discover", "auto")))
     return res.document
 
 

@@ -67,6 +67,9 @@ class GapRequest(BaseModel):
     validate_: list[str] = Field(min_length=1, alias="validate")
     params: dict[str, float] | None = None
     effects: list[str] | None = None
+    #: discovery beyond the catalogue: auto (when no catalogue effect closes two thirds of
+    #: a significant gap), always, never
+    discover: Literal["auto", "always", "never"] = "auto"
 
     model_config = {"populate_by_name": True}
 

@@ -16,6 +16,7 @@ __all__ = ["add_gap_commands"]
 
 def _cmd_gap(args) -> int:
     from ..gap.diagnosis import diagnose
+    from ..gap.rules import GapRules
     from ..reports.gap import write_gap_html
     from ..reports.page import dump_json
 
@@ -29,7 +30,7 @@ def _cmd_gap(args) -> int:
     try:
         res = diagnose(args.config, list(train.values()), list(validate.values()),
                        baseline=baseline, effects=effects, progress=progress_printer(),
-                       executor=ex)
+                       executor=ex, rules=GapRules(discover=args.discover))
     finally:
         ex.close()
     doc = res.document
@@ -320,6 +321,9 @@ def add_gap_commands(sub) -> None:
                    "all): " + ", ".join(CATALOGUE))
     g.add_argument("--out", required=True, help="REPORT.json")
     g.add_argument("--html", help="also write an HTML report with plots")
+    g.add_argument("--discover", choices=("auto", "always", "never"), default="auto",
+                   help="look for a force beyond the catalogue: auto (when no catalogue "
+                   "effect closes two thirds of a significant gap; default), always, never")
     add_scheduler_arg(g)
     g.set_defaults(func=_cmd_gap)
 

@@ -764,10 +764,11 @@ def _polish_baseline(run: Run, base: Baseline, train) -> Polished:
 
 
 def _needs_discovery(rules: GapRules, gap: Residuals, sel: Selection, by: str) -> bool:
-    """Discovery runs on a significant gap no accepted effect closes, or one the accepted
-    effect leaves more than ``1 - rules.discover_below`` of."""
-    return (rules.discover and gap.significant
-            and (not sel.chosen or sel.best.score(by) < rules.discover_below))
+    """Discovery runs always, never, or (``auto``) on a significant gap no accepted effect
+    closes or one the accepted effect leaves more than ``1 - rules.discover_below`` of."""
+    if rules.discover != "auto":
+        return rules.discover == "always"
+    return gap.significant and (not sel.chosen or sel.best.score(by) < rules.discover_below)
 
 
 def _discovery(run: Run, data: RefitData, base: Baseline, gap: Residuals,
@@ -787,8 +788,10 @@ def _discovery(run: Run, data: RefitData, base: Baseline, gap: Residuals,
     if not sets:
         return discovery.not_found("no library term passes the screen's threshold", path_doc)
     jobs = discovery.jobs_for(sets, sig.steps, base.params)
+    capped = replace(data, options=replace(data.options,
+                                           max_iterations=run.rules.discovery_iterations))
     with _timed(clock, "refits_s"):
-        fitted = _evaluate(run, data, gap, jobs, "re-identifying term sets")
+        fitted = _evaluate(run, capped, gap, jobs, "re-identifying term sets")
     scored = [(job.terms, s) for job, s in zip(jobs, fitted)]
     tried = [{"joint": j, "terms": [t.kind for t in terms],
               "closure_pct": None if s is None else 100.0 * s.score(by)}
@@ -798,7 +801,7 @@ def _discovery(run: Run, data: RefitData, base: Baseline, gap: Residuals,
         return discovery.not_found("every re-identified term set diverged", path_doc, tried)
     joint = sets[pick][0]
     terms, s = scored[pick]
-    job = discovery.refined_job(s.params.terms, s.params, run.rules.refine_iterations)
+    job = discovery.refined_job(s.params.terms, s.params, run.rules.discovery_refine)
     with _timed(clock, "refine_s"):
         refined = _evaluate(run, data, gap, [job], "refining the found force")[0]
     if refined is not None and refined.score(by) >= s.score(by):

@@ -50,7 +50,7 @@ STEP_TORQUE = 0.01
 #: at most this many terms in a found force (SPEC section 11)
 MAX_SELECTED = 3
 #: term sets re-identified
-REFIT_SETS = 4
+REFIT_SETS = 3
 #: a set with more terms must close this much more of the validation gap than a smaller one
 PARSIMONY = 0.05
 #: a catalogue effect whose signature has at least this |cosine| with the found force's is

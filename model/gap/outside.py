@@ -144,7 +144,8 @@ def _catalogue_row(case: OutsideCase) -> dict:
     drawn = draw_case(case.config, case.seed)
     trials = bench_trials(case.config, drawn["truth"], seed=case.seed, duration=DURATION)
     on, t_on = _diagnose(case.config, trials, case.case)
-    off, t_off = _diagnose(case.config, trials, case.case, replace(GapRules(), discover=False))
+    off, t_off = _diagnose(case.config, trials, case.case,
+                           replace(GapRules(), discover="never"))
     return {"case": case.case, "config": case.config, "force": None,
             "truth": [f"{e.name}@{e.location}" for e in drawn["effects"]] or ["none"],
             "verdict": _verdict(on), "verdict_without": _verdict(off),

@@ -18,7 +18,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["GapRules"]
+from ..core.errors import ConfigError
+
+__all__ = ["GapRules", "DISCOVER"]
+
+#: when discovery beyond the catalogue runs (GapRules.discover)
+DISCOVER = ("auto", "always", "never")
 
 
 @dataclass(frozen=True)
@@ -76,7 +81,17 @@ class GapRules:
     #: leaves (a share, not an absolute closure: after a first effect that closes 85 %, no
     #: second could add an absolute 0.15)
     second_closure: float = 0.5
-    #: discovery beyond the catalogue (SPEC section 11, model.gap.discovery) runs on a
-    #: significant gap no accepted effect closes, or the accepted one closes less than this
-    discover: bool = True
+    #: discovery beyond the catalogue (SPEC section 11, model.gap.discovery): "auto" on a
+    #: significant gap no accepted effect closes or the accepted one closes less than
+    #: ``discover_below`` of, "always" on every diagnosis, "never" off
+    discover: str = "auto"
     discover_below: float = 2.0 / 3.0
+    #: evaluations of each term set's segmented refit, and full-length iterations of the
+    #: chosen set's refinement
+    discovery_iterations: int = 6
+    discovery_refine: int = 3
+
+    def __post_init__(self):
+        if self.discover not in DISCOVER:
+            raise ConfigError(f"discover must be one of {', '.join(DISCOVER)}, got "
+                              f"{self.discover!r}")

@@ -44,6 +44,16 @@ def test_no_term_enters_on_noise_alone():
     assert select_terms(sig, "pendulum", threshold=10.0) == []
 
 
+def test_a_term_that_does_not_pay_for_itself_is_refused():
+    """A true term whose robust Wald statistic is below ln(segments) + the threshold does
+    not enter; the same term five times larger does."""
+    weak = select_terms(_signatures(truth=((3, 0.001),)), "pendulum", threshold=10.0)
+    assert weak == []
+    strong = select_terms(_signatures(truth=((3, 0.005),)), "pendulum", threshold=10.0)
+    assert [s["entered"] for s in strong] == ["t3"]
+    assert strong[0]["dbic"] > 10.0
+
+
 def test_term_sets_are_the_prefixes_then_the_next_singles():
     sig = _signatures()
     paths = {"pendulum": select_terms(sig, "pendulum", threshold=10.0)}
