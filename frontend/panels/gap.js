@@ -30,6 +30,7 @@ function start() {
   }
   const effects = els.effects.value.split(",").map((s) => s.trim()).filter(Boolean);
   if (effects.length) body.effects = effects;
+  body.discover = els.discover.value;
   view.start(body);
 }
 
@@ -41,6 +42,7 @@ function restoreForm(job) {
   train.set(req.train || []);
   validate.set(req.validate || []);
   els.effects.value = (req.effects || []).join(", ");
+  els.discover.value = req.discover || "auto";
 }
 
 const bandLabel = (b) => `${fmt(b.lo, 3)}–${fmt(b.hi, 3)} Hz`;
@@ -133,6 +135,53 @@ function stabilitySection(st) {
       `${r.param} on ${r.trial}: ${r.reason}`))) : null);
 }
 
+/** The force found beyond the catalogue: in words, its terms, and the residual force the
+ * model leaves (inverse dynamics on the validation trial) against it. */
+function discoverySection(d, plotDiv) {
+  if (!d) return null;
+  if (!d.found) {
+    return el("div", { id: "gap-discovery", "data-testid": "gap-discovery" },
+      el("h3", {}, "Beyond the catalogue"),
+      el("p", {}, `No force beyond the catalogue was found: ${d.reason || ""}.`));
+  }
+  const close = d.closest_effect || {};
+  const near = close.close ? ` It is closest to ${close.effect} at ${close.location} `
+    + `(signature cosine ${fmt(close.cosine, 2)}).` : " No catalogue effect is close to it.";
+  return el("div", { id: "gap-discovery", "data-testid": "gap-discovery" },
+    el("h3", {}, "Beyond the catalogue: the missing force"),
+    el("p", { id: "gap-discovery-sentence" }, `An extra torque on the ${d.joint} joint, `,
+      el("code", { id: "gap-discovery-formula" }, d.formula), `, closes `,
+      el("strong", {}, `${fmt(d.closure_pct, 3)} %`),
+      ` of the validation gap (decided by ${(d.decided_by || "").replace("_", " ")} simulation).`,
+      near),
+    el("div", { class: "table-wrap" }, table([
+      { key: "expression", label: "term" },
+      { key: "coefficient", label: "coefficient", format: (x) => fmt(x, 4) },
+      { key: "stderr", label: "standard error", format: (x) => fmt(x, 2) },
+    ], d.terms || [], { id: "gap-discovery-terms" })),
+    plotDiv);
+}
+
+function discoveryPlot(div, d) {
+  const fc = d?.force_check;
+  if (!fc || !fc.found?.length) return null;
+  const lo = Math.min(...fc.found, ...fc.residual);
+  const hi = Math.max(...fc.found, ...fc.residual);
+  return plot(div, [
+    { type: "scattergl", mode: "markers", x: fc.found, y: fc.residual, name: "samples",
+      marker: { size: 3, color: PALETTE[0], opacity: 0.5 },
+      hovertemplate: "found %{x:.3g} N m<br>residual %{y:.3g} N m<extra></extra>" },
+    { type: "scatter", mode: "lines", x: [lo, hi], y: [lo, hi], name: "equal",
+      line: { color: "#888", dash: "dot" } },
+  ], {
+    title: { text: `Residual force on the ${fc.joint} joint against the found force `
+      + `(${fc.trial}; slope ${fmt(fc.slope, 3)}, correlation ${fmt(fc.correlation, 3)})`,
+    font: { size: 13 } },
+    height: 380, xaxis: { title: { text: "found force (N m)" } },
+    yaxis: { title: { text: "residual force of the model without it (N m)" } },
+  });
+}
+
 async function showResult(result, job) {
   const v = result.verdict || {};
   const where = result.where || {};
@@ -141,7 +190,10 @@ async function showResult(result, job) {
   const regimes = el("div", { class: "plot", id: "gap-regimes", "data-testid": "gap-regimes" });
   const verdictWords = v.effect === "none" ? "no significant gap"
     : v.effect === "unexplained" ? "a significant gap that no allowed effect closes"
+      + (v.discovery?.found ? " (a force beyond the catalogue was found: see below)" : "")
       : `${v.effect} at ${v.location}`;
+  const discPlot = el("div", { class: "plot", id: "gap-discovery-plot",
+    "data-testid": "gap-discovery-plot" });
   const channels = Object.keys(shrink.fit_before || {});
   replace(els.results,
     el("div", { class: "verdict", id: "gap-verdict", "data-testid": "gap-verdict" },
@@ -169,6 +221,7 @@ async function showResult(result, job) {
       v.cannot_exclude.map((r) => `${r.effect} at ${r.location} (by ${r.absorbed_by.join(", ")})`)
         .join("; ")) : null,
     shrinkSection(shrink, channels),
+    discoverySection(result.discovery, discPlot),
     el("h3", {}, "Candidate effects, ranked"),
     el("div", { class: "table-wrap" }, table([
       { key: "rank", label: "#" },
@@ -189,6 +242,7 @@ async function showResult(result, job) {
   await Promise.all([
     barChart(bands, where.bands || [], bandLabel, "Residual by frequency band"),
     barChart(regimes, where.regimes || [], (r) => r.label, "Residual by motion regime"),
+    discoveryPlot(discPlot, result.discovery),
   ]);
 }
 
@@ -199,6 +253,9 @@ export function init(root) {
   validate = new TrialPicker("gap-validate", "validation trials (only scored)");
   els.effects = el("input", { type: "text", id: "gap-effects", placeholder: "all catalogue effects",
     title: "comma-separated effect names, e.g. backlash, input_delay" });
+  els.discover = select(["auto", "always", "never"], "auto", { id: "gap-discover",
+    "data-testid": "gap-discover", title: "look for a force beyond the catalogue: auto when "
+      + "no catalogue effect closes two thirds of a significant gap" });
   els.start = el("button", { type: "button", id: "gap-start", "data-testid": "gap-start",
     onclick: start }, "Diagnose");
   els.errors = el("div", { class: "error-slot" });
@@ -208,7 +265,8 @@ export function init(root) {
   replace(root,
     el("div", { class: "card", "data-error-scope": "" }, el("h2", {}, "Sim-to-real gap"),
       el("div", { class: "row" }, field("configuration", els.config),
-        field("effects to screen", els.effects)),
+        field("effects to screen", els.effects),
+        field("beyond the catalogue", els.discover)),
       el("div", { class: "cols" }, train.node, validate.node),
       el("div", { class: "row" }, els.start), view.node, els.errors),
     el("div", { class: "card" }, el("h2", {}, "Diagnosis"), els.results));

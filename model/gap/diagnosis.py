@@ -52,6 +52,7 @@ from ..identification.residuals import ResidualProblem, default_weights, filtere
 from ..runtime.cancel import check_cancel
 from ..runtime.executor import LocalExecutor
 from . import discovery
+from .force_check import force_check
 from .refit import RefitData, RefitJob, refit, refit_options
 from .rules import GapRules
 from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
@@ -810,7 +811,13 @@ def _discovery(run: Run, data: RefitData, base: Baseline, gap: Residuals,
         stderr = discovery.stderrs(run.config, s.params, data, run.cancel)
     with _timed(clock, "closest_s"):
         closest = discovery.closest_effect(sig, problem, base.params, s.params.terms, screened)
-    entry = discovery.report_entry(joint, (terms, s), stderr, closest, by, path_doc, tried)
+    reason = discovery.refusal(s, by, gap.significant, run.rules.accept_closure)
+    entry = discovery.report_entry(joint, (terms, s), stderr, closest, by, path_doc, tried,
+                                   reason)
+    name, vtrial = next(iter(run.trials.validation.items()))
+    with _timed(clock, "force_check_s"):
+        check = force_check(run.config, s.params, vtrial, joint, name)
+    (entry if reason is None else entry["best"])["force_check"] = check
     return {**entry, "timings": {k: round(v, 2) for k, v in clock.items()}}
 
 

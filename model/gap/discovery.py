@@ -11,9 +11,10 @@ most :data:`MAX_SELECTED` terms of the library (:mod:`model.core.terms`):
    RMS of :data:`STEP_TORQUE` along the baseline's simulation of the training trials.
 2. **Selection.** Per joint, forward stepwise least squares on the signatures: at each step
    the term whose robust Wald statistic (the coefficient over its batch-means standard
-   error over the segments, given the terms already in) is largest enters, if its
-   information criterion LM - ln(segments) exceeds the screen's threshold
-   (``rules.screen_dbic``): each term must pay for itself.
+   error over the segments, given the terms already in; as the chi-square value of its
+   F(1, segments - terms) tail, :func:`calibrated`) is largest enters, if its information
+   criterion LM - ln(segments) exceeds the screen's threshold (``rules.screen_dbic``): each
+   term must pay for itself.
 3. **Re-identification.** The leading term sets (the path's prefixes of the best joint, the
    other joint's path, the next single terms) are re-identified by output error with their
    joint's baseline parameters on the training trials (:func:`model.gap.refit.refit`,
@@ -130,6 +131,22 @@ def _wald(X: np.ndarray, r: np.ndarray, seg: np.ndarray, n_seg: int):
     return c, V, float(e @ e)
 
 
+def calibrated(lm: float, n_seg: int, k: int) -> float:
+    """A batch-means Wald statistic as the chi-square(1) value of the same tail probability:
+    with its variance estimated from ``n_seg`` segment scores and ``k`` coefficients fitted,
+    c / sd is t-distributed with n_seg - k degrees of freedom, so LM = t^2 is F(1, n_seg - k)
+    and far heavier-tailed than chi-square(1) on few segments (4 segments of a short trial
+    let a library term of no effect pass a threshold of 10 at once). Unchanged for many
+    segments."""
+    from scipy.stats import chi2, f
+
+    df = n_seg - k
+    if df < 1:
+        return 0.0
+    p = float(f.sf(lm, 1, df))
+    return float(chi2.isf(p, 1)) if p > 0 else float(lm)
+
+
 def select_terms(sig: Signatures, joint: str, threshold: float) -> list[dict]:
     """The forward-stepwise path on ``joint``'s terms: per step the entering term, the set's
     coefficients (per unit), their robust sd, each term's LM and the entering one's dBIC."""
@@ -148,6 +165,7 @@ def select_terms(sig: Signatures, joint: str, threshold: float) -> list[dict]:
                 continue
             c, V, rss = fit
             lm = c[-1] ** 2 / V[-1, -1] if V[-1, -1] > 0 else 0.0
+            lm = calibrated(lm, lin.n_seg, len(chosen) + 1)
             if best is None or lm > best[1]:
                 best = (i, lm, c, V, rss)
         if best is None or best[1] - pen <= threshold:
@@ -170,7 +188,8 @@ def _singles(sig: Signatures, joint: str) -> list[tuple[str, float, float]]:
             continue
         fit = _wald(sig.S[:, [i]], sig.lin.r_perp, sig.lin.seg, sig.lin.n_seg)
         if fit is not None and fit[1][0, 0] > 0:
-            out.append((kind, float(fit[0][0]), float(fit[0][0] ** 2 / fit[1][0, 0])))
+            lm = calibrated(float(fit[0][0] ** 2 / fit[1][0, 0]), sig.lin.n_seg, 1)
+            out.append((kind, float(fit[0][0]), lm))
     return sorted(out, key=lambda x: -x[2])
 
 
@@ -274,13 +293,33 @@ def closest_effect(sig: Signatures, problem: ResidualProblem, base: ParamSet,
             "close": bool(cos >= CLOSE)}
 
 
+def refusal(s, by: str, significant: bool, accept: float) -> str | None:
+    """Why the best term set is not a finding (None: it is): no significant gap to explain,
+    or it closes less than ``accept`` of it on the validation trials."""
+    if not significant:
+        return ("the validation gap is not significant: there is nothing for a force to "
+                "explain (the best term set is reported under 'best')")
+    if s.score(by) < accept:
+        return (f"the best term set closes only {100 * s.score(by):.1f} % of the validation "
+                f"gap, below the {100 * accept:.0f} % an effect must close (it is reported "
+                f"under 'best')")
+    return None
+
+
 def report_entry(joint: str, chosen, stderr: dict, closest, by: str, path: dict,
-                 tried: list) -> dict:
+                 tried: list, reason: str | None = None) -> dict:
     """The report's ``discovery``: the joint, the terms with coefficients and standard
-    errors, the closures and validation fits, the closest catalogue effect and the path."""
+    errors, the closures and validation fits, the closest catalogue effect and the path;
+    with a ``reason``, the same numbers as the refused ``best`` set."""
     terms, s = chosen
+    entry = _entry(joint, s, stderr, closest, by)
+    if reason is not None:
+        return {"found": False, "reason": reason, "best": entry, "path": path, "tried": tried}
+    return {"found": True, **entry, "path": path, "tried": tried}
+
+
+def _entry(joint: str, s, stderr: dict, closest, by: str) -> dict:
     return {
-        "found": True,
         "joint": joint,
         "terms": [{"kind": t.kind, "expression": t.expression, "coefficient": t.coefficient,
                    "stderr": stderr.get(t.name)} for t in s.params.terms],
@@ -293,8 +332,6 @@ def report_entry(joint: str, chosen, stderr: dict, closest, by: str, path: dict,
         "validation_fit": dict(s.fit),
         "decided_by": by,
         "closest_effect": closest,
-        "path": path,
-        "tried": tried,
         "params": s.params.to_dict(),
     }
 

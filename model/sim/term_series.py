@@ -3,7 +3,8 @@
 The same compiled basis the integrator adds (:func:`model.core.dynamics.term_basis`), run
 over the samples of a trajectory in measured layout: what a found force was along a trial
 (for a report or a plot) and how large a term is on the data (the discovery's signature
-steps).
+steps). :func:`joint_responses` evaluates the model's own accelerations along a trajectory
+and their response to a unit torque on each joint (the inverse dynamics of a residual).
 """
 
 from __future__ import annotations
@@ -12,12 +13,12 @@ import numpy as np
 from numba import njit
 
 from ..core.configs import config_code
-from ..core.dynamics import joint_gravity, spring_tau, term_basis
-from ..core.layout import WC
+from ..core.dynamics import extra_torques, joint_gravity, rhs, spring_tau, term_basis
+from ..core.layout import N1, WC
 from ..core.params import ParamSet
 from ..core.terms import JOINTS, KINDS
 
-__all__ = ["term_series", "force_series"]
+__all__ = ["term_series", "force_series", "joint_responses"]
 
 
 @njit(cache=True, error_model="numpy")
@@ -70,4 +71,55 @@ def force_series(config: str, params: ParamSet, states, *, tau_swing=None,
         s = t.coefficient * term_series(config, params, t.joint, t.kind, states,
                                         tau_swing=tau_swing, tau_gen=tau_gen)
         out[t.joint] = out.get(t.joint, 0.0) + s
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _responses(model, X, u_sw, u_gen, tf, p, kind, knots, coefs, out):
+    n1 = p[N1]
+    for i in range(X.shape[0]):
+        x1 = X[i, 0]
+        x2 = X[i, 0] + X[i, 1]
+        w1 = X[i, 2]
+        w2 = X[i, 2] + X[i, 3]
+        # the terms' torques enter as the integrator adds them (model.sim.integrate)
+        e1, e2 = extra_torques(model, x1, x2, w1, w2, u_sw[i], u_gen[i], tf[i], p, kind,
+                               knots, coefs)
+        us = u_sw[i] + e1
+        ug = u_gen[i] + e2 / n1
+        a = rhs(model, 0, x1, x2, w1, w2, us, ug, p, kind, knots, coefs)
+        b = rhs(model, 0, x1, x2, w1, w2, us + 1.0, ug, p, kind, knots, coefs)
+        c = rhs(model, 0, x1, x2, w1, w2, us, ug + 1.0 / n1, p, kind, knots, coefs)
+        out[i, 0] = a[2]
+        out[i, 1] = a[3]
+        out[i, 2] = b[2] - a[2]
+        out[i, 3] = b[3] - a[3]
+        out[i, 4] = c[2] - a[2]
+        out[i, 5] = c[3] - a[3]
+
+
+def joint_responses(config: str, params: ParamSet, states, *, tau_swing=None,
+                    tau_gen=None) -> np.ndarray:
+    """(n, 6) along ``states`` (measured layout): the nonlinear model's global accelerations
+    (swing, pendulum; rad/s^2; its terms included, t_frac 0 to 1 over the rows) and their
+    changes for a unit torque on the swing joint and on the pendulum joint (the model is
+    linear in its torques, so these are the columns of the inverse mass matrix in the
+    joints' directions)."""
+    X = np.ascontiguousarray(np.asarray(states, dtype=float))
+    n = X.shape[0]
+    u_sw = np.zeros(n) if tau_swing is None else np.ascontiguousarray(tau_swing, dtype=float)
+    u_gen = np.zeros(n) if tau_gen is None else np.ascontiguousarray(tau_gen, dtype=float)
+    if config == "swing":
+        X = X.copy()
+        X[:, 1] = 0.0
+        X[:, 3] = 0.0
+    elif config == "pendulum":
+        X = X.copy()
+        X[:, 0] = 0.0
+        X[:, 2] = 0.0
+    kind_c, knots, coefs = params.spring.compiled()
+    out = np.empty((n, 6))
+    tf = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(n)
+    _responses(config_code(config), X, u_sw, u_gen, tf, params.vector(), kind_c, knots, coefs,
+               out)
     return out
