@@ -11,6 +11,7 @@ import io
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 CHROMIUM = shutil.which("chromium")
@@ -302,9 +303,12 @@ def test_gap_diagnosis(server, stored, watched):
     page.check(f"#gap-train input[value='{stored['train_1']}']")
     page.check(f"#gap-train input[value='{stored['train_2']}']")
     page.check(f"#gap-validate input[value='{stored['validation']}']")
+    page.select_option("#gap-discover", "always")
     page.click("#gap-start")
     _wait_job(page, "gap")
     assert "Verdict" in page.inner_text("#gap-verdict")
+    # discovery asked for on trials without a gap: an honest refusal (issue 20)
+    assert "No force beyond the catalogue" in page.inner_text("#gap-discovery")
     assert page.locator("#gap-candidates tbody tr").count() >= 1
     # the per-channel evidence, the score that decided and the stability test (issue 19)
     assert "Evidence carried by" in page.inner_text("#gap-evidence")
@@ -315,6 +319,55 @@ def test_gap_diagnosis(server, stored, watched):
     assert "Parameter stability" in stability and "too short" in stability
     page.wait_for_function("document.getElementById('gap-regimes').data?.length > 0")
     assert any(t["type"] == "bar" and t["n"] > 3 for t in _plot_data(page, "gap-bands"))
+
+
+def _found_force():
+    """A discovery entry as the model writes it (shape of model.gap.discovery's)."""
+    f = np.linspace(-0.3, 0.3, 400)
+    res = f + 0.02 * np.sin(37.0 * f)
+    return {"found": True, "joint": "pendulum", "formula": "-0.0145*abs(tau_s)*sign(omega_rel)",
+            "terms": [{"kind": "abs_tau_s_coulomb", "expression": "abs(tau_s)*sign(omega_rel)",
+                       "coefficient": -0.0145, "stderr": 0.0004}],
+            "closure_pct": 99.2, "decided_by": "free_run",
+            "closest_effect": {"effect": "stribeck_friction", "location": "pendulum",
+                               "cosine": 0.41, "close": False},
+            "force_check": {"trial": "validation_1", "joint": "pendulum", "found": f.tolist(),
+                            "residual": res.tolist(), "slope": 1.0, "correlation": 0.99}}
+
+
+def test_gap_panel_shows_a_found_force(server, stored, watched):
+    """The panel draws a discovery entry: the formula, its closure, the terms and the
+    residual force against the found one (the entry is put into a real job's result on its
+    way to the page)."""
+    page = watched.open(server, "gap")
+
+    def patch(route):
+        response = route.fetch()
+        try:
+            body = response.json()
+        except Exception:  # noqa: BLE001 - not JSON: pass it through
+            return route.fulfill(response=response)
+        if isinstance(body, dict) and isinstance(body.get("result"), dict) \
+                and "verdict" in body["result"]:
+            body["result"]["discovery"] = _found_force()
+            body["result"]["verdict"]["discovery"] = {"found": True}
+        route.fulfill(response=response, json=body)
+
+    page.route("**/api/jobs/*", patch)
+    page.select_option("#gap-config", "pendulum")
+    page.wait_for_selector(f"#gap-train input[value='{stored['train_1']}']")
+    page.check(f"#gap-train input[value='{stored['train_1']}']")
+    page.check(f"#gap-validate input[value='{stored['validation']}']")
+    page.select_option("#gap-discover", "never")
+    page.click("#gap-start")
+    _wait_job(page, "gap")
+    assert page.inner_text("#gap-discovery-formula") == "-0.0145*abs(tau_s)*sign(omega_rel)"
+    sentence = page.inner_text("#gap-discovery-sentence")
+    assert "pendulum joint" in sentence and "99.2 %" in sentence
+    assert page.locator("#gap-discovery-terms tbody tr").count() == 1
+    page.wait_for_function("document.getElementById('gap-discovery-plot').data?.length === 2")
+    traces = _plot_data(page, "gap-discovery-plot")
+    assert traces[0]["n"] == 400 and traces[1]["name"] == "equal"
 
 
 def test_view3d_connects_and_draws(server, stored, watched):
