@@ -159,6 +159,10 @@ function discoverySection(d, plotDiv) {
       { key: "coefficient", label: "coefficient", format: (x) => fmt(x, 4) },
       { key: "stderr", label: "standard error", format: (x) => fmt(x, 2) },
     ], d.terms || [], { id: "gap-discovery-terms" })),
+    (d.alternatives || []).length ? el("p", { class: "small", id: "gap-discovery-alternatives" },
+      "On these data the found terms also reproduce (R² of their signatures): ",
+      d.alternatives.map((a) => `${a.expression} (${fmt(a.r2, 3)})`).join("; "),
+      ". The data cannot tell these shapes apart.") : null,
     plotDiv);
 }
 

@@ -814,6 +814,8 @@ def _discovery(run: Run, data: RefitData, base: Baseline, gap: Residuals,
     reason = discovery.refusal(s, by, gap.significant, run.rules.accept_closure)
     entry = discovery.report_entry(joint, (terms, s), stderr, closest, by, path_doc, tried,
                                    reason)
+    (entry if reason is None else entry["best"])["alternatives"] = discovery.alternatives(
+        sig, s.params.terms)
     name, vtrial = next(iter(run.trials.validation.items()))
     with _timed(clock, "force_check_s"):
         check = force_check(run.config, s.params, vtrial, joint, name)

@@ -239,6 +239,37 @@ def choose(scored: list, by: str):
     return best
 
 
+#: a library term whose projected signature the found terms' span explains to this share
+#: (R^2) is an alternative way to write the found force on these data
+ALTERNATIVE_R2 = 0.9
+
+
+def alternatives(sig: Signatures, terms) -> list[dict]:
+    """The library terms on the found force's joint that the found terms' signatures
+    reproduce (R^2 of each term's projected signature on their span at least
+    :data:`ALTERNATIVE_R2`), best first: on these data the found force could as well have
+    been written with them (near-collinear shapes such as |tau_s| sign(omega), |tau_g|
+    sign(omega) and |theta| sign(omega)); at most five."""
+    idx = {k: i for i, k in enumerate(sig.keys)}
+    cols = [idx[(t.joint, t.kind)] for t in terms if (t.joint, t.kind) in idx]
+    if not cols:
+        return []
+    Q, _ = np.linalg.qr(sig.S[:, cols])
+    joint = terms[0].joint
+    out = []
+    for i, (j, kind) in enumerate(sig.keys):
+        if j != joint or i in cols:
+            continue
+        s = sig.S[:, i]
+        ss = float(s @ s)
+        proj = Q.T @ s
+        r2 = float(proj @ proj) / ss if ss > 0 else 0.0
+        if r2 >= ALTERNATIVE_R2:
+            out.append({"kind": kind, "expression": KINDS[kind].expression(j),
+                        "r2": round(r2, 4)})
+    return sorted(out, key=lambda r: -r["r2"])[:5]
+
+
 def stderrs(config: str, params: ParamSet, data: RefitData, cancel=None) -> dict:
     """Term name -> robust standard error of its coefficient at ``params`` (segment
     batch-means sandwich of the noise-weighted segmented residual on the training trials),

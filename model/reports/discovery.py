@@ -39,6 +39,12 @@ def discovery_section(doc: dict) -> str:
                  "stderr": t["stderr"]} for t in d["terms"]]
         parts.append(table_html(rows, [("term", "term"), ("coefficient", "coefficient"),
                                        ("stderr", "standard error")]))
+        alt = d.get("alternatives") or []
+        if alt:
+            parts.append("<p>On these data the found terms also reproduce (R<sup>2</sup> of "
+                         "their output-error signatures): " + html.escape("; ".join(
+                             f"{a['expression']} ({a['r2']:.3f})" for a in alt))
+                         + ". The data cannot tell these shapes apart.</p>")
         ch = d.get("closure_per_channel_pct") or {}
         parts.append("<p>Per channel, share of its own gap closed: " + html.escape(", ".join(
             f"{c} {v:.1f} %" for c, v in ch.items() if v is not None)) + ".</p>")

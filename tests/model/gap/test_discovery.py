@@ -11,8 +11,13 @@ import model
 from model.core.terms import Term
 from model.data.bench import bench_trials
 from model.gap import diagnose
-from model.gap.discovery import Signatures, choose, library, select_terms, term_sets
+from model.gap.discovery import (Signatures, alternatives, choose, library, select_terms,
+                                 term_sets)
 from model.gap.screen import _Linearised
+from model.core.terms import kinds_for
+
+#: real library kinds stand in for the synthetic columns
+NAMES = [k.name for k in kinds_for("pendulum", "pendulum")]
 
 
 def _signatures(n_seg=60, per=200, k=8, truth=((2, 0.8), (5, -0.4)), noise=0.05, seed=1):
@@ -27,14 +32,14 @@ def _signatures(n_seg=60, per=200, k=8, truth=((2, 0.8), (5, -0.4)), noise=0.05,
     r += rng.normal(0.0, noise, n)
     seg = np.repeat(np.arange(n_seg), per)
     lin = _Linearised(r, np.zeros((n, 0)), (), np.zeros((n, 0)), r, seg, n_seg)
-    keys = [("pendulum", f"t{j}") for j in range(k)]
+    keys = [("pendulum", NAMES[j]) for j in range(k)]
     return Signatures(keys, S, {key: 1.0 for key in keys}, {}, lin)
 
 
 def test_the_path_finds_the_true_terms_and_stops():
     sig = _signatures()
     path = select_terms(sig, "pendulum", threshold=10.0)
-    assert [step["entered"] for step in path] == ["t2", "t5"]
+    assert [step["entered"] for step in path] == [NAMES[2], NAMES[5]]
     assert path[-1]["coefficients"] == pytest.approx([0.8, -0.4], abs=0.01)
     assert path[-1]["explained"] > 0.99
 
@@ -50,7 +55,7 @@ def test_a_term_that_does_not_pay_for_itself_is_refused():
     weak = select_terms(_signatures(truth=((3, 0.001),)), "pendulum", threshold=10.0)
     assert weak == []
     strong = select_terms(_signatures(truth=((3, 0.005),)), "pendulum", threshold=10.0)
-    assert [s["entered"] for s in strong] == ["t3"]
+    assert [s["entered"] for s in strong] == [NAMES[3]]
     assert strong[0]["dbic"] > 10.0
 
 
@@ -58,7 +63,8 @@ def test_term_sets_are_the_prefixes_then_the_next_singles():
     sig = _signatures()
     paths = {"pendulum": select_terms(sig, "pendulum", threshold=10.0)}
     sets = term_sets(sig, paths, threshold=10.0)
-    assert [tuple(k for k, _ in pairs) for _, pairs in sets][:2] == [("t2",), ("t2", "t5")]
+    assert [tuple(k for k, _ in pairs) for _, pairs in sets][:2] == [(NAMES[2],),
+                                                                     (NAMES[2], NAMES[5])]
     assert all(j == "pendulum" for j, _ in sets)
 
 
@@ -102,3 +108,14 @@ def test_a_load_dependent_coulomb_friction_is_found_beyond_the_catalogue():
         t = d["terms"][0]
         assert t["coefficient"] == pytest.approx(-0.015, rel=0.2)
         assert 0 < t["stderr"] < 0.2 * abs(t["coefficient"])
+
+
+def test_alternatives_are_the_terms_the_found_span_reproduces():
+    sig = _signatures(k=6)
+    # column 4 is nearly column 2: an alternative way to write a force found as t2
+    rng = np.random.default_rng(4)
+    S = sig.S.copy()
+    S[:, 4] = S[:, 2] + 0.05 * rng.normal(0.0, 1.0, S.shape[0])
+    sig = Signatures(sig.keys, S, sig.steps, sig.aliased, sig.lin)
+    alt = alternatives(sig, (Term("pendulum", NAMES[2], 1.0),))
+    assert [a["kind"] for a in alt] == [NAMES[4]] and alt[0]["r2"] > 0.99
