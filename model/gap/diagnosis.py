@@ -51,8 +51,7 @@ from ..identification.options import IdentifyOptions
 from ..identification.residuals import ResidualProblem, default_weights, filtered_inputs
 from ..runtime.cancel import check_cancel
 from ..runtime.executor import LocalExecutor
-from . import discovery
-from .force_check import force_check
+from .discovery_stage import discovery_line, run_discovery
 from .refit import RefitData, RefitJob, refit, refit_options
 from .rules import GapRules
 from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
@@ -233,9 +232,10 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     found = None
     if _needs_discovery(rules, gap, sel, by):
         with _timed(timings, "discovery_s"):
-            found = _discovery(run, replace(data, baseline=base.params), base, gap,
-                               screened.candidates, by)
-        verdict["discovery"] = _discovery_line(found)
+            found = run_discovery(run, replace(data, baseline=base.params), base.params, gap,
+                                  screened.candidates, by, evaluate=_evaluate,
+                                  screen_problem=_screen_problem)
+        verdict["discovery"] = discovery_line(found)
     timings["total_s"] = time.perf_counter() - t_start
     report(1.0, "done")
     best = sel.best
@@ -770,67 +770,6 @@ def _needs_discovery(rules: GapRules, gap: Residuals, sel: Selection, by: str) -
     if rules.discover != "auto":
         return rules.discover == "always"
     return gap.significant and (not sel.chosen or sel.best.score(by) < rules.discover_below)
-
-
-def _discovery(run: Run, data: RefitData, base: Baseline, gap: Residuals,
-               screened: list[Candidate], by: str) -> dict:
-    """The report's ``discovery`` (:mod:`model.gap.discovery`): signatures and paths around
-    the baseline, the leading term sets re-identified and scored on the validation trials,
-    the chosen one refined, its standard errors and closest catalogue effect."""
-    run.report(0.95, "looking for the missing force beyond the catalogue")
-    clock = {}
-    problem = _screen_problem(run, data, base.params, "discovery")
-    sims = [(gap.sims[k], run.trials.named[k]) for k, role in run.trials.role_of.items()
-            if role == "train"]
-    with _timed(clock, "signatures_s"):
-        sig, paths = discovery.discover(problem, base.params, sims, run.rules.screen_dbic)
-    path_doc = {j: p for j, p in paths.items()}
-    sets = discovery.term_sets(sig, paths, run.rules.screen_dbic)
-    if not sets:
-        return discovery.not_found("no library term passes the screen's threshold", path_doc)
-    jobs = discovery.jobs_for(sets, sig.steps, base.params)
-    capped = replace(data, options=replace(data.options,
-                                           max_iterations=run.rules.discovery_iterations))
-    with _timed(clock, "refits_s"):
-        fitted = _evaluate(run, capped, gap, jobs, "re-identifying term sets")
-    scored = [(job.terms, s) for job, s in zip(jobs, fitted)]
-    tried = [{"joint": j, "terms": [t.kind for t in terms],
-              "closure_pct": None if s is None else 100.0 * s.score(by)}
-             for (j, _), (terms, s) in zip(sets, scored)]
-    pick = discovery.choose(scored, by)
-    if pick is None:
-        return discovery.not_found("every re-identified term set diverged", path_doc, tried)
-    joint = sets[pick][0]
-    terms, s = scored[pick]
-    job = discovery.refined_job(s.params.terms, s.params, run.rules.discovery_refine)
-    with _timed(clock, "refine_s"):
-        refined = _evaluate(run, data, gap, [job], "refining the found force")[0]
-    if refined is not None and refined.score(by) >= s.score(by):
-        s = refined
-    with _timed(clock, "stderr_s"):
-        stderr = discovery.stderrs(run.config, s.params, data, run.cancel)
-    with _timed(clock, "closest_s"):
-        closest = discovery.closest_effect(sig, problem, base.params, s.params.terms, screened)
-    reason = discovery.refusal(s, by, gap.significant, run.rules.accept_closure)
-    entry = discovery.report_entry(joint, (terms, s), stderr, closest, by, path_doc, tried,
-                                   reason)
-    (entry if reason is None else entry["best"])["alternatives"] = discovery.alternatives(
-        sig, s.params.terms)
-    name, vtrial = next(iter(run.trials.validation.items()))
-    with _timed(clock, "force_check_s"):
-        check = force_check(run.config, s.params, vtrial, joint, name)
-    (entry if reason is None else entry["best"])["force_check"] = check
-    return {**entry, "timings": {k: round(v, 2) for k, v in clock.items()}}
-
-
-def _discovery_line(found: dict) -> dict:
-    """The verdict's summary of the discovery: what was found, how much it closes."""
-    if not found.get("found"):
-        return {"found": False, "reason": found.get("reason")}
-    return {"found": True, "joint": found["joint"], "formula": found["formula"],
-            "closure_pct": round(found["closure_pct"], 1),
-            "closest_effect": (found["closest_effect"] or {}).get("effect")
-            if (found["closest_effect"] or {}).get("close") else None}
 
 
 def _verdict(rules: GapRules, sel: Selection, ranked, gap: Residuals, by: str) -> dict:
