@@ -176,8 +176,15 @@ def summarise_outside(rows) -> dict:
         for r in hidden:
             by.setdefault(f"{key}={r[key]}", []).append(r)
     closures = [r["closure_pct"] for r in hidden if r["hit"]]
+    two = [r for r in hidden if r["config"] in ("pendulum", "system")]
     return {
         "hidden": len(hidden), "hits": _share(hidden, "hit"),
+        "hits_pendulum_system": _share(two, "hit"),
+        "hits_significant_gap": _share([r for r in hidden if r["gap_significant"]], "hit"),
+        "at_most_3_terms": all(len(r["found_terms"]) <= 3 for r in hidden),
+        "catalogue_named": sum(1 for r in hidden if not r["discovery_ran"]
+                               and r["verdict"][0] not in ("none", "unexplained")),
+        "no_gap": sum(1 for r in hidden if not r["gap_significant"]),
         "right_joint": _share(hidden, "right_joint"),
         "discovery_ran": _share(hidden, "discovery_ran"),
         "median_hit_closure_pct": float(np.median(closures)) if closures else None,
@@ -196,6 +203,11 @@ def format_outside(s: dict) -> str:
 
     lines = [f"out-of-catalogue cases: {s['hidden']}",
              f"  right joint and closure >= {100 * HIT_CLOSURE:.0f} %: {pct(s['hits'])}",
+             f"    on pendulum and system: {pct(s['hits_pendulum_system'])}",
+             f"    where the gap is significant: {pct(s['hits_significant_gap'])}",
+             f"  no significant gap (the force below what the data show): {s['no_gap']}; "
+             f"a catalogue effect accepted instead: {s['catalogue_named']}; every found "
+             f"force at most 3 terms: {s['at_most_3_terms']}",
              f"  right joint: {pct(s['right_joint'])}; discovery ran: "
              f"{pct(s['discovery_ran'])}",
              f"  median closure of the hits: {s['median_hit_closure_pct']}",

@@ -32,15 +32,18 @@ def test_the_summary_counts_hits_and_unchanged_catalogue_verdicts():
     rows = [
         {"force": "load_coulomb", "config": "pendulum", "joint": "pendulum", "library": True,
          "hit": True, "right_joint": True, "discovery_ran": True, "closure_pct": 95.0,
-         "discovery_s": 30.0},
+         "discovery_s": 30.0, "gap_significant": True, "found_terms": ["abs_tau_s_coulomb"],
+         "verdict": ["unexplained"]},
         {"force": "coupling", "config": "system", "joint": "pendulum", "library": True,
-         "hit": False, "right_joint": False, "discovery_ran": True, "closure_pct": 20.0,
-         "discovery_s": 50.0},
+         "hit": False, "right_joint": False, "discovery_ran": False, "closure_pct": None,
+         "discovery_s": None, "gap_significant": True, "found_terms": [],
+         "verdict": ["quadratic_drag@pendulum"]},
         {"force": None, "config": "swing", "same": True, "discovery_ran": False},
         {"force": "coupling", "config": "system", "error": "boom"},
     ]
     s = summarise_outside(rows)
     assert s["hidden"] == 2 and s["hits"] == (1, 2) and s["catalogue_same"] == (1, 1)
     assert s["strata"]["force=coupling"] == (0, 1)
+    assert s["hits_pendulum_system"] == (1, 2) and s["catalogue_named"] == 1
     text = format_outside(s)
     assert "50.0 % of 2" in text and "unchanged with discovery: 100.0 % of 1" in text
