@@ -38,26 +38,32 @@ def _series(model, code, joint, X, u_sw, u_gen, tf, p, kind, knots, coefs, out):
                                 wc)
 
 
+def _prepared(config: str, states, tau_swing, tau_gen):
+    """(states, tau_swing, tau_gen, t_frac) as contiguous arrays: the locked joint's rows
+    zeroed (the pendulum locked to the swing in ``swing``, the swing at zero in
+    ``pendulum``), absent inputs zero, t_frac from 0 to 1 over the rows."""
+    X = np.array(states, dtype=float, order="C")
+    n = X.shape[0]
+    if config == "swing":
+        X[:, 1] = 0.0
+        X[:, 3] = 0.0
+    elif config == "pendulum":
+        X[:, 0] = 0.0
+        X[:, 2] = 0.0
+    u_sw = np.zeros(n) if tau_swing is None else np.ascontiguousarray(tau_swing, dtype=float)
+    u_gen = np.zeros(n) if tau_gen is None else np.ascontiguousarray(tau_gen, dtype=float)
+    tf = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(n)
+    return X, u_sw, u_gen, tf
+
+
 def term_series(config: str, params: ParamSet, joint: str, kind: str, states, *,
                 tau_swing=None, tau_gen=None) -> np.ndarray:
     """The basis of term ``kind`` on ``joint`` (coefficient 1) at each row of ``states``
     ((n, 4), measured layout, true coordinates), with the inputs the model saw (zeros if
     absent) and t_frac running from 0 to 1 over the rows."""
-    X = np.ascontiguousarray(np.asarray(states, dtype=float))
-    n = X.shape[0]
-    u_sw = np.zeros(n) if tau_swing is None else np.ascontiguousarray(tau_swing, dtype=float)
-    u_gen = np.zeros(n) if tau_gen is None else np.ascontiguousarray(tau_gen, dtype=float)
-    if config == "swing":  # the pendulum is locked to the swing
-        X = X.copy()
-        X[:, 1] = 0.0
-        X[:, 3] = 0.0
-    elif config == "pendulum":  # the swing is locked at zero
-        X = X.copy()
-        X[:, 0] = 0.0
-        X[:, 2] = 0.0
-    tf = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(n)
+    X, u_sw, u_gen, tf = _prepared(config, states, tau_swing, tau_gen)
     kind_c, knots, coefs = params.spring.compiled()
-    out = np.empty(n)
+    out = np.empty(X.shape[0])
     _series(config_code(config), KINDS[kind].code, JOINTS[joint], X, u_sw, u_gen, tf,
             params.vector(), kind_c, knots, coefs, out)
     return out
@@ -105,21 +111,9 @@ def joint_responses(config: str, params: ParamSet, states, *, tau_swing=None,
     changes for a unit torque on the swing joint and on the pendulum joint (the model is
     linear in its torques, so these are the columns of the inverse mass matrix in the
     joints' directions)."""
-    X = np.ascontiguousarray(np.asarray(states, dtype=float))
-    n = X.shape[0]
-    u_sw = np.zeros(n) if tau_swing is None else np.ascontiguousarray(tau_swing, dtype=float)
-    u_gen = np.zeros(n) if tau_gen is None else np.ascontiguousarray(tau_gen, dtype=float)
-    if config == "swing":
-        X = X.copy()
-        X[:, 1] = 0.0
-        X[:, 3] = 0.0
-    elif config == "pendulum":
-        X = X.copy()
-        X[:, 0] = 0.0
-        X[:, 2] = 0.0
+    X, u_sw, u_gen, tf = _prepared(config, states, tau_swing, tau_gen)
     kind_c, knots, coefs = params.spring.compiled()
-    out = np.empty((n, 6))
-    tf = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(n)
+    out = np.empty((X.shape[0], 6))
     _responses(config_code(config), X, u_sw, u_gen, tf, params.vector(), kind_c, knots, coefs,
                out)
     return out
