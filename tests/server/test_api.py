@@ -144,6 +144,9 @@ def test_refusals(tmp_path, csvs, make_settings, upload):
         r = c.post("/api/jobs/gap", json={"config": "pendulum", "train": [tid],
                                           "validate": [tid], "effects": ["wobble"]})
         assert r.status_code == 422 and "wobble" in r.json()["detail"]
+        r = c.post("/api/jobs/gap", json={"config": "pendulum", "train": [tid],
+                                          "validate": [tid], "discover": "sometimes"})
+        assert r.status_code == 422 and "discover" in r.json()["detail"]
         assert c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": [0.1],
                                                "frequencies": [0.5]}).status_code == 202
         r = c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": [0.1],
