@@ -184,8 +184,9 @@ def _outside(args) -> int:
 
     cases = 24 if args.cases is None else args.cases
     catalogue = 6 if args.catalogue is None else args.catalogue
-    if cases < 1 or catalogue < 0:
-        raise IpwecError("--cases must be at least 1 and --catalogue at least 0")
+    if cases < 0 or catalogue < 0 or cases + catalogue < 1:
+        raise IpwecError("--cases and --catalogue must be at least 0, and one of them at "
+                         "least 1")
     for opt, val in (("--config", args.config), ("--duration", args.duration)):
         if val is not None:
             raise IpwecError(f"{opt} is not an option of --outside (the design sets it)")

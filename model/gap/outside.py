@@ -11,19 +11,20 @@ discovery on the right joint whose term set closes at least :data:`HIT_CLOSURE` 
 validation gap.
 
 Catalogue cases (:func:`model.gap.benchmark.draw_case`) are diagnosed twice, with discovery
-and without (``GapRules.discover``), the baseline in the same run: their verdicts must not
-change.
+forced on (``discover="always"``: it runs even where ``auto`` would not) and off
+(``"never"``), the baseline in the same run: their verdicts must not change.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
+from ..core.errors import ConfigError
 from ..core.terms import KINDS, Term
 from ..data.bench import bench_trials
 from ..data.evaluate import simulate_trial
@@ -64,6 +65,9 @@ class OutsideCase:
 
 
 def draw_outside(cases: int, seed: int, catalogue: int = 0) -> list[OutsideCase]:
+    if cases < 0 or catalogue < 0 or cases + catalogue < 1:
+        raise ConfigError(f"an outside run needs cases >= 0 and catalogue >= 0, at least one "
+                          f"in all; got {cases} and {catalogue}")
     """``cases`` out-of-catalogue cases cycling over every (force, configuration), sizes
     log-uniform, then ``catalogue`` catalogue cases over the three configurations."""
     rng = np.random.default_rng(seed)
@@ -143,15 +147,16 @@ def _case_row(case: OutsideCase) -> dict:
 def _catalogue_row(case: OutsideCase) -> dict:
     drawn = draw_case(case.config, case.seed)
     trials = bench_trials(case.config, drawn["truth"], seed=case.seed, duration=DURATION)
-    on, t_on = _diagnose(case.config, trials, case.case)
-    off, t_off = _diagnose(case.config, trials, case.case,
-                           replace(GapRules(), discover="never"))
+    on, t_on = _diagnose(case.config, trials, case.case, GapRules(discover="always"))
+    off, t_off = _diagnose(case.config, trials, case.case, GapRules(discover="never"))
     return {"case": case.case, "config": case.config, "force": None,
             "truth": [f"{e.name}@{e.location}" for e in drawn["effects"]] or ["none"],
             "verdict": _verdict(on), "verdict_without": _verdict(off),
             "same": _verdict(on) == _verdict(off)
             and on["shrink"]["closure_pct"] == off["shrink"]["closure_pct"],
-            "discovery_ran": "discovery" in on, "elapsed_s": t_on, "elapsed_without_s": t_off}
+            "discovery_ran": "discovery" in on,
+            "discovery_found": bool((on.get("discovery") or {}).get("found")),
+            "elapsed_s": t_on, "elapsed_without_s": t_off}
 
 
 def run_outside(cases: int, seed: int, *, catalogue: int = 0, workers: int = 1,
@@ -190,6 +195,7 @@ def summarise_outside(rows) -> dict:
         "median_hit_closure_pct": float(np.median(closures)) if closures else None,
         "strata": {k: _share(v, "hit") for k, v in sorted(by.items())},
         "catalogue": len(cat), "catalogue_same": _share(cat, "same"),
+        "catalogue_found": sum(1 for r in cat if r.get("discovery_found")),
         "catalogue_discovery_ran": _share(cat, "discovery_ran"),
         "median_discovery_s": float(np.median([r["discovery_s"] for r in hidden
                                                if r.get("discovery_s")] or [np.nan])),
@@ -214,5 +220,7 @@ def format_outside(s: dict) -> str:
              f"  median discovery time: {s['median_discovery_s']:.1f} s", "  by stratum:"]
     lines += [f"    {k:32s} {pct(v)}" for k, v in s["strata"].items()]
     lines.append(f"catalogue cases: {s['catalogue']}; verdict unchanged with discovery: "
-                 f"{pct(s['catalogue_same'])}; discovery ran on {pct(s['catalogue_discovery_ran'])}")
+                 f"{pct(s['catalogue_same'])}; discovery ran on "
+                 f"{pct(s['catalogue_discovery_ran'])} and found a force on "
+                 f"{s['catalogue_found']}")
     return "\n".join(lines)
