@@ -10,7 +10,7 @@ import pytest
 import model
 from model.core.terms import Term
 from model.data.bench import bench_trials
-from model.gap import diagnose
+from model.gap import GapRules, diagnose
 from model.gap.discovery import (Signatures, alternatives, choose, library, select_terms,
                                  term_sets)
 from model.gap.screen import _Linearised
@@ -119,3 +119,16 @@ def test_alternatives_are_the_terms_the_found_span_reproduces():
     sig = Signatures(sig.keys, S, sig.steps, sig.aliased, sig.lin)
     alt = alternatives(sig, (Term("pendulum", NAMES[2], 1.0),))
     assert [a["kind"] for a in alt] == [NAMES[4]] and alt[0]["r2"] > 0.99
+
+
+@pytest.mark.slow
+def test_discovery_forced_on_a_case_without_a_gap_is_a_refusal():
+    """No hidden force, 60 s trials (seed never tuned on): discovery asked for anyway finds
+    nothing that pays for itself, and says why; the verdict stays none."""
+    tr = bench_trials("pendulum", model.default_params("pendulum"), seed=60311, duration=60.0)
+    doc = diagnose("pendulum", [tr[k] for k in ("train_1", "train_2", "train_3")],
+                   [tr["validation"]], seed=1, rules=GapRules(discover="always")).document
+    assert doc["verdict"]["effect"] == "none"
+    d = doc["discovery"]
+    assert d["found"] is False and d["reason"]
+    assert doc["verdict"]["discovery"] == {"found": False, "reason": d["reason"]}
