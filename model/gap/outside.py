@@ -207,7 +207,7 @@ def format_outside(s: dict) -> str:
         a, b = pair
         return f"{100.0 * a / b:5.1f} % of {b}" if b else "  n/a"
 
-    lines = [f"out-of-catalogue cases: {s['hidden']}",
+    lines = [] if not s["hidden"] else [f"out-of-catalogue cases: {s['hidden']}",
              f"  right joint and closure >= {100 * HIT_CLOSURE:.0f} %: {pct(s['hits'])}",
              f"    on pendulum and system: {pct(s['hits_pendulum_system'])}",
              f"    where the gap is significant: {pct(s['hits_significant_gap'])}",
@@ -218,7 +218,7 @@ def format_outside(s: dict) -> str:
              f"{pct(s['discovery_ran'])}",
              f"  median closure of the hits: {s['median_hit_closure_pct']}",
              f"  median discovery time: {s['median_discovery_s']:.1f} s", "  by stratum:"]
-    lines += [f"    {k:32s} {pct(v)}" for k, v in s["strata"].items()]
+    lines += [f"    {k:32s} {pct(v)}" for k, v in s["strata"].items()] if s["hidden"] else []
     lines.append(f"catalogue cases: {s['catalogue']}; verdict unchanged with discovery: "
                  f"{pct(s['catalogue_same'])}; discovery ran on "
                  f"{pct(s['catalogue_discovery_ran'])} and found a force on "
