@@ -360,6 +360,9 @@ def test_gap_panel_shows_a_found_force(server, stored, watched):
     page.check(f"#gap-validate input[value='{stored['validation']}']")
     page.select_option("#gap-discover", "never")
     page.click("#gap-start")
+    # the panel may show the previous test's finished job until this one is queued
+    page.wait_for_selector("#gap-progress[data-status=queued], "
+                           "#gap-progress[data-status=running]", timeout=30_000)
     _wait_job(page, "gap")
     assert page.inner_text("#gap-discovery-formula") == "-0.0145*abs(tau_s)*sign(omega_rel)"
     sentence = page.inner_text("#gap-discovery-sentence")
