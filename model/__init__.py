@@ -7,7 +7,7 @@ excitation signals of the paper's protocol, fit/RMSE/THD metrics and trial files
 All quantities are SI (s, m, kg, N m, rad, rad/s).
 """
 
-from ._jit_cache import configure as _configure_jit_cache
+from .core.jit_cache import configure as _configure_jit_cache
 
 _configure_jit_cache()  # before any compiled module is imported
 

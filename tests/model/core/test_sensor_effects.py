@@ -11,7 +11,9 @@ from model.core.effects import CATALOGUE, Effect, is_sensor, parse_effect
 
 def test_sensor_slots_are_appended_after_the_core_ones():
     assert (L.G_SW, L.G_GEN, L.TH0_SW, L.TH0_PD) == (36, 37, 38, 39)
-    assert L.NP == 40 and L.NP_CORE == 36 == L.PTO_TH + 1
+    assert L.NP_CORE == 36 == L.PTO_TH + 1
+    # the extra-torque term slots (SPEC section 11) come after the sensor ones
+    assert L.TF0 == L.TH0_PD + 1 and L.NP == L.XC + 4
     p = default_params("system").replace(effects=[
         Effect("input_gain", "tau_swing", {"g": 0.01}), Effect("input_gain", "tau_gen", {"g": -0.02}),
         Effect("angle_offset", "swing", {"theta_0": 0.03}),

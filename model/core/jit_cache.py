@@ -16,7 +16,7 @@ from pathlib import Path
 
 __all__ = ["configure", "source_key"]
 
-_HERE = Path(__file__).resolve().parent
+_HERE = Path(__file__).resolve().parent.parent  # the model package
 _COMPILED = ("core", "sim")
 
 
