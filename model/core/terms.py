@@ -13,8 +13,8 @@ pendulum joint), ``tau_g`` (the joint's gravity torque), ``t_frac`` (time since 
 start over its duration); ``sign`` is section 3.3's tanh(omega/omega_c).
 
 Each term kind is a :class:`TermKind`: its code (a dissipative kind's drifting copy,
-``t_<name>`` = t_frac x it, has its code + :data:`DRIFT`) (never renumber one: the compiled cache keys
-on this file's constants through :mod:`model.core.dynamics`), its expression with the
+``t_<name>`` = t_frac x it, has its code + :data:`DRIFT`; never renumber one: saved
+parameter vectors and the compiled basis of :mod:`model.core.dynamics` use it), its expression with the
 joint's symbols, which joints and configurations it exists for, whether it is dissipative
 (a friction shape, the ones ``t_frac`` multiplies), and whether the discovery library offers
 it (``library``): kinds outside the library exist so that the bench emulator can add forces

@@ -31,7 +31,7 @@ The result is the report's ``discovery`` entry; the verdict is left as it was.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -393,11 +393,3 @@ def discover(problem: ResidualProblem, base: ParamSet, sims, threshold: float) -
     sig = signatures(problem, base, steps)
     joints = sorted({j for j, _ in keys})
     return sig, {j: select_terms(sig, j, threshold) for j in joints}
-
-
-def with_data(data: RefitData, base: ParamSet) -> RefitData:
-    return replace(data, baseline=base)
-
-
-def kind_expression(joint: str, kind: str) -> str:
-    return KINDS[kind].expression(joint)
