@@ -24,6 +24,7 @@ that discovery was not told about.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 from .errors import ParameterError
@@ -192,7 +193,7 @@ class Term:
             raise ParameterError(f"unknown term kind {self.kind!r}; known: "
                                  f"{', '.join(KINDS)}", "kind")
         c = self.coefficient
-        if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
+        if isinstance(c, bool) or not isinstance(c, numbers.Real) or not math.isfinite(c):
             raise ParameterError(f"term {self.kind}: the coefficient must be a finite number",
                                  "coefficient")
         object.__setattr__(self, "coefficient", float(c))

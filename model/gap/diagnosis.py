@@ -232,7 +232,9 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     found = None
     if _needs_discovery(rules, gap, sel, by):
         with _timed(timings, "discovery_s"):
-            found = run_discovery(run, replace(data, baseline=base.params), base.params, gap,
+            # on top of an accepted effect that leaves more than a third: the rest of the gap
+            start = sel.best.params if sel.chosen else base.params
+            found = run_discovery(run, replace(data, baseline=start), start, gap,
                                   screened.candidates, by, evaluate=_evaluate,
                                   screen_problem=_screen_problem)
         verdict["discovery"] = discovery_line(found)

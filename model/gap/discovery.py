@@ -127,7 +127,9 @@ def _wald(X: np.ndarray, r: np.ndarray, seg: np.ndarray, n_seg: int):
     e = r + X @ c
     scores = np.stack([np.bincount(seg, weights=X[:, j] * e, minlength=n_seg)
                        for j in range(X.shape[1])], axis=1)
-    V = Gi @ (scores.T @ scores) @ Gi
+    k = X.shape[1]
+    # the batch-means variance with its small-sample correction (as model.gap.stability)
+    V = Gi @ (scores.T @ scores) @ Gi * (n_seg / max(n_seg - k, 1))
     return c, V, float(e @ e)
 
 
@@ -176,7 +178,7 @@ def select_terms(sig: Signatures, joint: str, threshold: float) -> list[dict]:
         path.append({"terms": [sig.keys[j][1] for j in chosen], "entered": sig.keys[i][1],
                      "coefficients": [float(x) for x in c], "sd": [float(x) for x in sd],
                      "lm": float(lm), "dbic": float(lm - pen),
-                     "explained": 1.0 - rss / float(lin.r_perp @ lin.r_perp)})
+                     "explained": 1.0 - rss / max(float(lin.r_perp @ lin.r_perp), 1e-300)})
     return path
 
 
@@ -285,9 +287,9 @@ def stderrs(config: str, params: ParamSet, data: RefitData, cancel=None) -> dict
     J, r = problem.jac(z), problem.fun(z)
     fit = _wald(J, r, problem.segment_index(), int(problem.segment_index().max()) + 1)
     if fit is None:
-        return {n: float("nan") for n in names}
+        return {n: None for n in names}
     sd = np.sqrt(np.maximum(np.diag(fit[1]), 0.0)) * problem.scale
-    return {n: float(s) for n, s in zip(names, sd[:len(names)])}
+    return {n: float(s) if np.isfinite(s) else None for n, s in zip(names, sd[:len(names)])}
 
 
 def closest_effect(sig: Signatures, problem: ResidualProblem, base: ParamSet,

@@ -87,7 +87,10 @@ def run_discovery(run, data, base_params, gap, screened, by: str, *, evaluate: C
     name, vtrial = next(iter(run.trials.validation.items()))
     with _timed(clock, "force_check_s"):
         body["force_check"] = force_check(run.config, s.params, vtrial, joint, name)
-    return {**entry, "timings": {k: round(v, 2) for k, v in clock.items()}}
+    # the closures are of the baseline's gap by the whole model: any accepted effect in it
+    # (discovery then looks for what that effect leaves) counts too
+    return {**entry, "with_effects": [e.to_dict() for e in base_params.effects],
+            "timings": {k: round(v, 2) for k, v in clock.items()}}
 
 
 def discovery_line(found: dict) -> dict:

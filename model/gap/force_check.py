@@ -21,7 +21,7 @@ from ..core.params import ParamSet
 from ..data.trials import Trial
 from ..sim.term_series import force_series, joint_responses
 
-__all__ = ["residual_torques", "force_check", "WINDOW_S", "POINTS"]
+__all__ = ["residual_torques", "force_check", "smoothed_states", "WINDOW_S", "POINTS"]
 
 #: smoothing window of the derivatives (s)
 WINDOW_S = 0.2
@@ -31,7 +31,7 @@ POINTS = 1500
 OMEGA_MIN = 0.02
 
 
-def _smoothed(trial: Trial, config: str) -> tuple[np.ndarray, np.ndarray]:
+def smoothed_states(trial: Trial, config: str) -> tuple[np.ndarray, np.ndarray]:
     """Measured states (n, 4) smoothed, and the global accelerations (n, 2)."""
     w = max(5, int(round(WINDOW_S / trial.dt)) | 1)
     X = np.zeros((trial.n, 4))
@@ -65,7 +65,7 @@ def residual_torques(config: str, params: ParamSet, trial: Trial) -> dict[str, n
     """Joint -> the torque (N m) the model misses along ``trial``: what, added on that joint,
     makes the model's accelerations the measured ones (both joints solved together in
     ``system``)."""
-    X, acc = _smoothed(trial, config)
+    X, acc = smoothed_states(trial, config)
     r = joint_responses(config, params, X, tau_swing=_inputs_seen(trial, "tau_swing"),
                         tau_gen=_inputs_seen(trial, "tau_gen"))
     da = acc - r[:, :2]
@@ -83,9 +83,11 @@ def residual_torques(config: str, params: ParamSet, trial: Trial) -> dict[str, n
 def force_check(config: str, found: ParamSet, trial: Trial, joint: str, name: str) -> dict:
     """The found force of ``found`` on ``joint`` and the residual torque ``found`` without
     its terms leaves there, along ``trial`` (decimated to :data:`POINTS`), with the
-    least-squares slope of the residual on the found force and their correlation."""
+    least-squares slope of the residual on the found force and their correlation (None
+    where they cannot be had: no moving samples, a found force without spread). The states
+    are the smoothed measured ones (a velocity the trial lacks from its angle)."""
     bare = found.replace(terms=[])
-    X = np.column_stack([trial.get(c) if trial.has(c) else np.zeros(trial.n) for c in OUTPUTS])
+    X, _ = smoothed_states(trial, config)
     f = force_series(config, found, X, tau_swing=trial.get("tau_swing"),
                      tau_gen=trial.get("tau_gen")).get(joint, np.zeros(trial.n))
     res = residual_torques(config, bare, trial)[joint]
@@ -98,8 +100,9 @@ def force_check(config: str, found: ParamSet, trial: Trial, joint: str, name: st
     ok = np.isfinite(f) & np.isfinite(res)
     f, res = f[ok], res[ok]
     ff = float(f @ f)
-    slope = float(f @ res / ff) if ff > 0 else float("nan")
-    corr = float(np.corrcoef(f, res)[0, 1]) if f.size > 2 and np.std(f) > 0 else float("nan")
+    spread = f.size > 2 and float(np.std(f)) > 1e-12 * float(np.max(np.abs(f)))
+    slope = float(f @ res / ff) if ff > 0 else None
+    corr = float(np.corrcoef(f, res)[0, 1]) if spread and np.std(res) > 0 else None
     step = max(1, f.size // POINTS)
     return {"trial": name, "joint": joint, "found": f[::step].round(6).tolist(),
             "residual": res[::step].round(6).tolist(), "slope": slope, "correlation": corr}

@@ -128,6 +128,7 @@ def _case_row(case: OutsideCase) -> dict:
     rep, elapsed = _diagnose(case.config, trials, case.case)
     d = rep.get("discovery") or {}
     found = bool(d.get("found"))
+    best = d if found else (d.get("best") or {})
     closure = d.get("closure_pct") if found else None
     right = found and d["joint"] == term.joint
     return {"case": case.case, "config": case.config, "force": case.force, "joint": term.joint,
@@ -136,7 +137,8 @@ def _case_row(case: OutsideCase) -> dict:
             "verdict": _verdict(rep), "catalogue_closure_pct": rep["shrink"]["closure_pct"],
             "gap_significant": rep["shrink"]["gap_significant"],
             "discovery_ran": bool(d), "found": found,
-            "found_joint": d.get("joint"), "found_terms": [t["kind"] for t in d.get("terms", [])],
+            "found_joint": d.get("joint"),
+            "found_terms": [t["kind"] for t in best.get("terms", [])],
             "formula": d.get("formula"), "closure_pct": closure,
             "closest_effect": (d.get("closest_effect") or {}).get("effect"),
             "right_joint": bool(right),

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import html
 
-import numpy as np
-
 from ..core.configs import OUTPUTS
 from ..core.params import ParamSet
+from ..gap.force_check import smoothed_states
 from ..sim.term_series import force_series
 from .page import table_html
 
@@ -23,7 +22,10 @@ def discovery_sentence(d: dict) -> str:
             f"(signature cosine {close['cosine']:.2f})." if close.get("close") else
             " No catalogue effect is close to it" + (f" (nearest {close['effect']}, cosine "
                                                     f"{close['cosine']:.2f})." if close else "."))
-    return (f"An extra torque on the {d['joint']} joint, {d['formula']} (N m), closes "
+    with_ = d.get("with_effects") or []
+    lead = ("With " + " and ".join(f"{e['effect']} at {e['location']}" for e in with_)
+            + " in the model, an" if with_ else "An")
+    return (f"{lead} extra torque on the {d['joint']} joint, {d['formula']} (N m), closes "
             f"{d['closure_pct']:.1f} % of the validation gap (decided by "
             f"{d['decided_by'].replace('_', ' ')} simulation).{near}")
 
@@ -70,7 +72,7 @@ def discovery_figure(res, name: str):
 
     params = ParamSet.from_dict(d["params"])
     tr = res.trials[name]
-    X = np.column_stack([tr.get(c) if tr.has(c) else np.zeros(tr.n) for c in OUTPUTS])
+    X, _ = smoothed_states(tr, params.config)
     force = force_series(params.config, params, X, tau_swing=tr.get("tau_swing"),
                          tau_gen=tr.get("tau_gen"))[d["joint"]]
     th, om = ("theta_rel", "omega_rel") if d["joint"] == "pendulum" else ("theta_swing",

@@ -1,6 +1,8 @@
 """The residual force from measured states (model.gap.force_check): the torque a model
 misses, recovered by inverse dynamics, lies on the diagonal against the true missing term."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -45,3 +47,21 @@ def test_the_missing_torque_is_recovered_on_its_joint(config, joint, kind, coef)
     moving[:100] = moving[-100:] = False
     missing = np.asarray(check["residual"])
     assert np.median(np.abs(rest[moving])) < 0.15 * np.median(np.abs(missing))
+
+
+def test_an_angle_only_trial_and_a_constant_force_give_no_nan():
+    """A trial without velocity columns (the velocity from the angle) and a found force
+    without spread: the check is still finite JSON (None where a number cannot be had),
+    which the server's store writes with allow_nan=False."""
+    truth = model.default_params("pendulum").replace(
+        terms=[Term("pendulum", "abs_tau_s_coulomb", -0.02)])
+    full = _trial("pendulum", truth)
+    bare = trial_from_arrays(full.t, {"theta_rel": full.get("theta_rel"),
+                                      "tau_gen": full.get("tau_gen")}, config="pendulum")
+    check = force_check("pendulum", truth, bare, "pendulum", "t")
+    assert check["correlation"] > 0.8  # the velocity came from the angle
+    const = truth.replace(terms=[Term("pendulum", "constant", 0.01)])
+    flat = force_check("pendulum", const, full, "pendulum", "t")
+    assert flat["correlation"] is None
+    json.dumps(check, allow_nan=False)
+    json.dumps(flat, allow_nan=False)
