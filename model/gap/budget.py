@@ -26,31 +26,18 @@ were 4-100 times the predicted ones, effect by effect, at one budget).
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from functools import partial
-from pathlib import Path
 from typing import Callable
 
 from .benchmark import ALL_KEYS, draw_case, run_jobs
-from .detection import LIMITS_PATH, _predicted_entry, screen_of_trials
+from .detection import PREDICTED_PATH, _predicted_entry, predicted_factors, screen_of_trials
 from .matrix import _emulated, draw_matrix
 from .rules import GapRules
 
 __all__ = ["PREDICTED_PATH", "case_budget", "run_budgets", "budget_ratios"]
 
-PREDICTED_PATH = LIMITS_PATH.parent / "results" / "detection-predicted.json"
-
-
-def _paper_factors(path=None) -> dict:
-    """{config: {"effect@location": predicted factor at the paper's budget}}, without the
-    effects the baseline's own parameters absorb (their ``aliased`` flag: the signature's
-    part the baseline cannot take up is numerically nothing, and its sd says nothing
-    about the data's budget)."""
-    data = json.loads(Path(path or PREDICTED_PATH).read_text())
-    return {cfg: {k: v.get("factor") for k, v in p["limits"].items() if not v.get("aliased")}
-            for cfg, p in data["predictions"].items()}
 
 
 def case_budget(case, paper: dict, rules: GapRules | None = None) -> dict:
@@ -85,7 +72,7 @@ def run_budgets(cases: int, seed: int, *, workers: int = 1, out=None,
     """The budget row of every effect case of ``draw_matrix(cases, seed)`` (resumable
     JSON lines in ``out``, as :func:`model.gap.matrix.run_matrix`)."""
     design = [c for c in draw_matrix(cases, seed) if c.effect]
-    runner = partial(case_budget, paper=_paper_factors(predicted))
+    runner = partial(case_budget, paper=predicted_factors(predicted))
     return run_jobs(design, runner, key=lambda c: c.case,
                     design={"design": "matrix budget", "cases": int(cases), "seed": int(seed)},
                     workers=workers, progress=progress, out=out)
@@ -97,7 +84,7 @@ def budget_ratios(rows, predicted=None) -> dict[int, float]:
     default :data:`PREDICTED_PATH`), so rows computed before a new prediction count
     against it. An effect the baseline absorbs (aliased, on either design) has none: its
     case counts among those whose limit is not known."""
-    paper = _paper_factors(predicted)
+    paper = predicted_factors(predicted)
     out = {}
     for r in rows:
         ref = paper.get(r.get("config"), {}).get(r.get("effect"))

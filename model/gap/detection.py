@@ -58,10 +58,11 @@ from .refit import RefitData, refit_options
 from .rules import GapRules
 from .screen import SCREEN, screen
 
-__all__ = ["LADDER", "LIMITS_PATH", "FOUND_LEVEL", "DetectionJob", "detection_keys",
+__all__ = ["LADDER", "LIMITS_PATH", "PREDICTED_PATH", "FOUND_LEVEL", "DetectionJob", "detection_keys",
            "ladder_job",
            "detection_jobs", "run_detection_job", "detection_power", "detection_limit",
            "format_detection", "format_limits", "detection_limits", "limit_factor",
+           "predicted_factors",
            "save_limits",
            "PREDICTION_NOTE", "ALIASED_SHARE", "noncentrality_at", "limit_size", "predict_limits",
            "verify_limits", "format_predicted"]
@@ -73,6 +74,8 @@ FOUND_LEVEL = 0.9
 NOT_REACHED = "not reached on the ladder"  # the method of a limit above the ladder
 #: where the best-known limits live (the repository's benchmarks folder)
 LIMITS_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "detection_limits.json"
+#: the screen's predicted limits (benchmarks/detection.py)
+PREDICTED_PATH = LIMITS_PATH.parent / "results" / "detection-predicted.json"
 
 
 @dataclass(frozen=True)
@@ -237,16 +240,63 @@ def detection_limits(path=None) -> dict | None:
     return doc.get("limits", doc)
 
 
-def limit_factor(limits: dict | None, config: str, key) -> tuple[float | None, str]:
+def limit_factor(limits: dict | None, config: str, key,
+                 predicted: dict | None = None) -> tuple[float | None, str]:
     """(limit factor, source) for one effect: the measured limit when ``limits`` has it
     (None when no ladder level was found 90 % of the time: the limit lies above the
-    ladder), else 1.0, the lower end of the realistic range."""
-    entry = ((limits or {}).get(config) or {}).get(f"{key[0]}@{key[1]}")
+    ladder); else the limit measured for the same effect and location in the joint's own
+    configuration, carried over by the ratio of the screen's predicted limits
+    (``predicted``: {config: {"effect@location": factor}}, default the predictions file,
+    :func:`predicted_factors`), the same assumption as :mod:`model.gap.budget`'s (the later
+    stages lose a constant share of the screen's power across designs); else 1.0, the
+    lower end of the realistic range."""
+    label = f"{key[0]}@{key[1]}"
+    entry = ((limits or {}).get(config) or {}).get(label)
     if entry and entry.get("factor") is not None:
         return float(entry["factor"]), "measured"
     if entry and entry.get("method") == NOT_REACHED:
         return None, f"measured: not reached on the ladder (up to x{max(LADDER):g})"
-    return 1.0, "lower end of MAGNITUDES"
+    carried = _carried_limit(limits, config, label,
+                             predicted_factors() if predicted is None else predicted)
+    return carried or (1.0, "lower end of MAGNITUDES")
+
+
+def _carried_limit(limits, config, label, predicted) -> tuple[float, str] | None:
+    """The limit of ``label`` measured in another configuration x predicted(config) /
+    predicted(that configuration), None when no such pair exists."""
+    here = (predicted.get(config) or {}).get(label)
+    if not limits or not here or not math.isfinite(here):
+        return None
+    for other, entries in limits.items():
+        there = (predicted.get(other) or {}).get(label)
+        factor = (entries.get(label) or {}).get("factor")
+        if other != config and factor is not None and there and math.isfinite(there):
+            return (float(factor) * here / there,
+                    f"measured in {other} x the screen's predicted {config}/{other} ratio")
+    return None
+
+
+_PREDICTED_CACHE: dict = {}
+
+
+def predicted_factors(path=None) -> dict:
+    """{config: {"effect@location": predicted factor}} from the predictions file
+    (``benchmarks/results/detection-predicted.json``, written by benchmarks/detection.py),
+    without the effects the baseline absorbs (``aliased``); {} when there is none."""
+    p = Path(path) if path is not None else PREDICTED_PATH
+    if not p.exists():
+        return {}
+    stamp = (str(p), p.stat().st_mtime_ns)
+    if stamp not in _PREDICTED_CACHE:
+        try:
+            doc = json.loads(p.read_text())
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"{p}: not valid JSON ({exc})") from None
+        _PREDICTED_CACHE[stamp] = {
+            cfg: {k: v.get("factor") for k, v in (e.get("limits") or {}).items()
+                  if not v.get("aliased") and v.get("factor") is not None}
+            for cfg, e in (doc.get("predictions") or {}).items()}
+    return _PREDICTED_CACHE[stamp]
 
 
 def format_limits(limits: dict) -> str:

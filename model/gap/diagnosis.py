@@ -52,7 +52,7 @@ from ..identification.residuals import ResidualProblem, default_weights, filtere
 from ..runtime.cancel import check_cancel
 from ..runtime.executor import LocalExecutor
 from .discovery_stage import discovery_line, run_discovery
-from .refit import RefitData, RefitJob, refit, refit_options
+from .refit import RefitData, RefitJob, profile_ratio, refit, refit_options
 from .rules import GapRules
 from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
 from .structural import cannot_exclude, equivalent_keys, equivalent_rows
@@ -613,6 +613,17 @@ def _annotated(verdict: dict, config: str, base: Baseline) -> dict:
     return verdict
 
 
+def blind_leaders(rules: GapRules, candidates, ratios: dict, skip=frozenset()) -> list:
+    """The ``rules.blind_refits`` candidates not in ``skip`` whose profiled ratio
+    (``ratios``: key -> :func:`~model.gap.refit.profile_ratio`) is lowest, among those
+    whose grid lowers the profile's cost at all (ratio < 1). The screen's LM and sign are
+    not used: on a gap the screen is blind to, its linearisation at zero says nothing
+    (a wide dead zone's can point either way)."""
+    ranked = sorted((c for c in candidates if c.key not in skip
+                     and ratios.get(c.key, math.inf) < 1.0), key=lambda c: ratios[c.key])
+    return ranked[:rules.blind_refits]
+
+
 def _blind(run: Run, data: RefitData, gap: Residuals, screened: Screened, trail: list,
            timings: dict, lm: dict, skip=frozenset()) -> Choice | None:
     """A significant gap that a refined baseline still leaves and that no candidate
@@ -620,19 +631,28 @@ def _blind(run: Run, data: RefitData, gap: Residuals, screened: Screened, trail:
     blind to it: a rest angle Coulomb friction holds off its equilibrium, a slow drift)
     or the leaders' refits (``skip``) all failed (the screen's linearisation at zero
     effect misranks an effect that changes the motion qualitatively, a dead zone wider
-    than the pendulum's swing about its rest). The ``rules.blind_refits`` candidates of
-    largest screen LM not yet re-identified are re-identified from the refined baseline
-    (its own parameters at their optimum: what a refit gains is the effect's)."""
-    leaders = sorted((c for c in screened.candidates if c.sign_ok and c.key not in skip),
-                     key=lambda c: -c.lm)[:run.rules.blind_refits]
+    than the pendulum's swing about its rest). Every candidate not yet re-identified is
+    profiled over its whole range (:func:`~model.gap.refit.profile_ratio`), and the
+    ``rules.blind_refits`` whose profile lowers the cost most are re-identified from the
+    refined baseline (its own parameters at their optimum: what a refit gains is the
+    effect's; :func:`blind_leaders`)."""
+    pool = [c for c in screened.candidates if c.key not in skip]
+    with _timed(timings, "blind_rank_s"):
+        ratios = dict(zip((c.key for c in pool), run.executor.map(
+            profile_ratio, [c.as_effect() for c in pool], shared=data,
+            label="gap profiles", cancel=run.cancel)))
+    leaders = blind_leaders(run.rules, pool, ratios)
     with _timed(timings, "blind_refit_s"):
         evaluated = _refit_all(run, data, gap, leaders)
     if not evaluated:
         return None
     why = ("the screen's leaders closed nothing" if skip else "the screen saw no effect")
-    trail.append({"step": f"re-identify the screen's largest candidates ({why}; the refined "
-                          "baseline still leaves a significant gap)",
-                  "candidates": [f"{c.effect}@{c.location}" for c in leaders]})
+    trail.append({"step": f"re-identify the candidates whose profile over their whole range "
+                          f"lowers the segmented cost most ({why}; the refined baseline still "
+                          "leaves a significant gap)",
+                  "candidates": [f"{c.effect}@{c.location}" for c in leaders],
+                  "profiled_ratio": {f"{k[0]}@{k[1]}": round(float(v), 4)
+                                     for k, v in ratios.items() if math.isfinite(v)}})
     return _choose(run, data, gap, evaluated, trail, timings, lm)
 
 

@@ -28,14 +28,13 @@ from typing import Callable
 
 from ..core.errors import ConfigError
 from .benchmark import run_adaptive, size_range
-from .detection import (FOUND_LEVEL, LADDER, LIMITS_PATH, NOT_REACHED, DetectionJob,
+from .detection import (FOUND_LEVEL, LADDER, NOT_REACHED, PREDICTED_PATH, DetectionJob,
                         detection_keys, ladder_job, run_detection_job)
 
 __all__ = ["PREDICTED_PATH", "BISECTION", "UNDECIDED", "Bisection", "start_level", "limit_from_found",
            "limits_from_rows", "detection_bisection"]
 
 #: the screen's predicted limits (benchmarks/detection.py)
-PREDICTED_PATH = LIMITS_PATH.parent / "results" / "detection-predicted.json"
 BISECTION = "bisection on the ladder"
 UNDECIDED = "undecided (the run stopped before a level passed)"
 

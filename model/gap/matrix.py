@@ -270,6 +270,8 @@ def _scored(rep: dict, case: MatrixCase, drawn: dict) -> dict:
             "short_log_odds": (v.get("matched_test") or {}).get("short_log_odds"),
             "matched_by": (v.get("matched_test") or {}).get("by"),
             "gap_in_training": bool(rep["where"].get("gap_in_training")),
+            # whether the blind refits ran (candidates ranked by their profile)
+            "blind": any("profiled_ratio" in step for step in rep.get("trail", [])),
             "leader": next((f"{c['effect']}@{c['location']}" for c in rep["candidates"]
                             if c.get("score") is not None), None)}
 

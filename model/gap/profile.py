@@ -34,7 +34,7 @@ from ..core.effects import Effect
 from ..core.params import ParamSet
 from ..identification.residuals import ResidualProblem, solve
 
-__all__ = ["GRIDS", "profile_grid", "profile_problem", "profile_start"]
+__all__ = ["GRIDS", "profile_grid", "profile_problem", "profile_start", "profiled_ratio"]
 
 
 def _geom(lo, hi, n):
@@ -120,6 +120,25 @@ def profile_start(problem: ResidualProblem, start: ParamSet, effect: Effect,
     return sets[best], {**record, "best": {k: float(v) for k, v in points[best].items()},
                         "cost_vs_screen_estimate": float(costs[best] / screen_cost)
                         if np.isfinite(screen_cost) and screen_cost > 0 else None}
+
+
+def profiled_ratio(problem: ResidualProblem, start: ParamSet, effect: Effect,
+                   joint_free: list[str]) -> float:
+    """How far the effect's grid can lower the profile's segmented cost: the lowest
+    chord-profiled cost over :func:`profile_grid` relative to ``start``'s own (without the
+    effect, its joint profiled the same way), inf when nothing simulates. A ranking of
+    candidates that does not lean on the screen's linearisation at zero: where the screen
+    is blind to a large gap (a dead zone the pendulum rests on either side of), every
+    candidate is looked at over its whole range at the cost of a few batches."""
+    others = [e for e in start.effects if (e.name, e.location) != (effect.name, effect.location)]
+    sets = [start.replace(effects=[*others, Effect(effect.name, effect.location, pt)])
+            for pt in profile_grid(effect)] + [start.replace(effects=others)]
+    res = problem.residuals_for(sets)
+    costs = _costs(res)
+    if joint_free:
+        sets, costs = _chord_steps(problem, sets, costs, res)
+    base, best = costs[-1], float(np.min(costs[:-1]))
+    return best / base if np.isfinite(best) and np.isfinite(base) and base > 0 else math.inf
 
 
 def _refit_leaders(problem: ResidualProblem, sets: list, costs: np.ndarray,

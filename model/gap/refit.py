@@ -20,10 +20,11 @@ from ..data.trials import Trial
 from ..identification.options import IdentifyOptions
 from ..identification.residuals import ResidualProblem, solve
 from .rules import GapRules
-from .profile import profile_problem, profile_start
+from .profile import profile_problem, profile_start, profiled_ratio
 from .screen import JOINT_PARAMS, refit_params
 
 __all__ = ["RefitData", "RefitJob", "RefitStage", "RefitResult", "refit", "refit_options",
+           "profile_ratio",
            "SEGMENT_STRIDE", "FTOL"]
 
 #: the screen and the refits use every k-th segment in their segmented stages (plenty for a
@@ -120,6 +121,18 @@ def _free_names(config, effects, base_free, all_free: bool,
         free += [t.name] + [n for n in JOINT_PARAMS[t.joint] if n in base_free and n not in free]
     free_full = free + [n for n in base_free if n not in free] if all_free else free
     return free, free_full
+
+
+def profile_ratio(effect, data: RefitData, cancel: Callable[[], bool] | None = None) -> float:
+    """:func:`model.gap.profile.profiled_ratio` of one effect (an
+    :class:`~model.core.effects.Effect`) from ``data.baseline``, with its joint's fitted
+    parameters profiled out (a task of :mod:`model.runtime.executor`)."""
+    joint = [n for n in refit_params(data.config, effect.name, effect.location)
+             if n in data.base_free]
+    problem = profile_problem(data.config, effect.name, data.baseline, joint, list(data.train),
+                              data.weights, data.options, cancel=cancel,
+                              label=f"rank {effect.name}")
+    return profiled_ratio(problem, data.baseline, effect, joint)
 
 
 def refit(job: RefitJob, data: RefitData,

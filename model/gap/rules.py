@@ -37,9 +37,11 @@ class GapRules:
     refit_top: int = 3
     refit_share: float = 0.25
     #: on a significant gap no candidate passes the screen for and the refined baseline
-    #: still leaves, this many (by the screen's LM) are re-identified from the refined
-    #: baseline anyway: the screen sees the segmented training residual, blind to a rest
-    #: angle Coulomb friction holds off its equilibrium
+    #: still leaves, this many (those whose profile over their whole range lowers the
+    #: segmented cost most) are re-identified from the refined baseline anyway: the screen
+    #: sees the segmented training residual linearised at zero effect, blind to a rest
+    #: angle Coulomb friction holds off its equilibrium and to a dead zone the pendulum
+    #: rests on either side of
     blind_refits: int = 2
     #: iteration caps of the baseline identification (segmented, full) and of a refit
     baseline_iterations: int = 12

@@ -338,9 +338,10 @@ def test_a_refit_frees_the_effect_and_its_joint_and_adds_the_effect_once():
 
 def test_after_failed_leaders_the_next_candidates_are_tried_and_kept_only_if_chosen(
         monkeypatch):
-    """A significant gap the leaders' refits left: the next two candidates by screen LM
-    (not the leaders again) are re-identified from the refined baseline; their result
-    replaces the leaders' only when one of them is chosen."""
+    """A significant gap the leaders' refits left: the next two candidates by their
+    profiled ratio (not the leaders again, not one whose profile lowers nothing) are
+    re-identified from the refined baseline; their result replaces the leaders' only when
+    one of them is chosen."""
     from types import SimpleNamespace
 
     import model.gap.diagnosis as D
@@ -360,8 +361,12 @@ def test_after_failed_leaders_the_next_candidates_are_tried_and_kept_only_if_cho
 
     monkeypatch.setattr(D, "_refit_all", refit_all)
 
+    from model.core.effects import CATALOGUE
+
     def cand(name, lm, dbic, explained):
-        return Candidate(name, "pendulum", {}, lm, dbic, explained, True)
+        spec = CATALOGUE[name]
+        params = {p: 0.5 * (lo + hi) for p, (lo, hi) in zip(spec.params, spec.search)}
+        return Candidate(name, "pendulum", params, lm, dbic, explained, True)
 
     screened = D.Screened(RefitData("pendulum", base.params, ["J_2"], [], {}, IdentifyOptions()),
                           [cand("spring_stiffness", 19.0, 15.0, 0.02),
@@ -370,7 +375,11 @@ def test_after_failed_leaders_the_next_candidates_are_tried_and_kept_only_if_cho
                            cand("angle_offset", 1.0, -6, 0.0)])
     failed = D.Choice({("spring_stiffness", "pendulum"): object()}, "free_run", [],
                       D.Selection([], None), {})
-    run = SimpleNamespace(rules=GapRules())
+    ratios = {"spring_stiffness": 0.01, "quadratic_drag": 0.02, "backlash": 0.2,
+              "cogging_torque": 0.6, "angle_offset": 1.1}
+    monkeypatch.setattr(D, "profile_ratio", lambda effect, data, cancel: ratios[effect.name])
+    from model.runtime.executor import LocalExecutor
+    run = SimpleNamespace(rules=GapRules(), executor=LocalExecutor(), cancel=None)
     for chosen_next, expect in ((["backlash"], "blind"), ([], "leaders")):
         blind = D.Choice({}, "short", [], D.Selection(chosen_next, None), {"matched": "blind"})
         monkeypatch.setattr(D, "_choose", lambda *a, b=blind: b)
@@ -381,7 +390,8 @@ def test_after_failed_leaders_the_next_candidates_are_tried_and_kept_only_if_cho
         assert out.matched == {"matched": expect}
         assert len(trail) == 1
         assert trail[0]["step"].startswith(
-            "re-identify the screen's largest candidates (the screen's leaders closed nothing"
+            "re-identify the candidates whose profile over their whole range lowers the "
+            "segmented cost most (the screen's leaders closed nothing"
             if expect == "blind" else "re-identified the next candidates by screen LM")
 
 

@@ -175,10 +175,11 @@ def test_budget_ratio_grows_as_the_design_gets_poorer():
     """Real cases: one design near the paper's budget and one far poorer (half the
     excitation, x4 torque noise on a 851 s trial: drag's signature ~ level^2 and the
     torque noise enters as input noise), from the cases' trials without the effect."""
-    from model.gap.budget import _paper_factors, budget_ratios, case_budget
+    from model.gap.budget import budget_ratios, case_budget
+    from model.gap.detection import predicted_factors
 
     cases = {c.case: c for c in M.draw_matrix(204, 23)}
-    paper = _paper_factors()
+    paper = predicted_factors()
     near, poor = case_budget(cases[147], paper), case_budget(cases[39], paper)
     assert near["error"] is None and poor["error"] is None
     assert 0.3 < near["ratio"] < 3.0, near
@@ -247,8 +248,27 @@ def test_detection_limits_file_and_fallback(tmp_path):
     save_limits(res, path)
     lim = detection_limits(path)
     assert limit_factor(lim, "pendulum", ("backlash", "pendulum")) == (0.3, "measured")
-    assert limit_factor(lim, "system", ("backlash", "pendulum"))[1] == "lower end of MAGNITUDES"
+    assert limit_factor(lim, "system", ("backlash", "pendulum"), predicted={})[1] == (
+        "lower end of MAGNITUDES")
     assert json.loads(path.read_text())["limits"]["pendulum"]["backlash@pendulum"]["reps"] == 4
+
+
+def test_limit_carried_to_the_other_configuration_by_the_predicted_ratio():
+    """A configuration without a measured ladder takes the joint's own configuration's
+    limit x the ratio of the screen's predicted limits; a limit above the ladder there,
+    or no prediction, leaves the lower end of the range."""
+    lim = {"swing": {"quadratic_drag@swing": {"factor": 0.4},
+                     "input_gain@tau_swing": {"factor": None, "method": "not reached on the ladder"}}}
+    pred = {"swing": {"quadratic_drag@swing": 0.5, "input_gain@tau_swing": 100.0},
+            "system": {"quadratic_drag@swing": 2.0, "input_gain@tau_swing": 0.05}}
+    f, source = limit_factor(lim, "system", ("quadratic_drag", "swing"), predicted=pred)
+    assert f == pytest.approx(1.6) and "measured in swing" in source
+    assert limit_factor(lim, "system", ("input_gain", "tau_swing"), predicted=pred) == (
+        1.0, "lower end of MAGNITUDES")
+    assert limit_factor(lim, "system", ("quadratic_drag", "swing"), predicted={}) == (
+        1.0, "lower end of MAGNITUDES")
+    assert limit_factor(lim, "swing", ("quadratic_drag", "swing"), predicted=pred) == (
+        0.4, "measured")
 
 
 @pytest.mark.parametrize("argv, option", [

@@ -67,3 +67,47 @@ def test_an_input_delay_keeps_identification_segments(wide_dead_zone):
     delay = profile_problem("pendulum", "input_delay", truth, JOINT, train, w, opts)
     seg = lambda p: p.groups[0]["seg_n"] * p.dt  # noqa: E731
     assert seg(short) == pytest.approx(1.0) and seg(delay) == pytest.approx(opts.segment_s)
+
+
+def test_blind_refits_rank_by_the_profile_not_the_screen():
+    """On a gap the screen is blind to, the candidates re-identified are those whose
+    profile lowers the cost most, whatever their screen LM or sign; a candidate whose grid
+    lowers nothing (ratio >= 1) and skipped keys stay out."""
+    from model.gap.diagnosis import blind_leaders
+    from model.gap.rules import GapRules
+    from model.gap.screen import Candidate
+
+    def cand(effect, loc, lm, sign_ok):
+        return Candidate(effect, loc, {}, lm, 0.0, 0.0, sign_ok)
+
+    cands = [cand("input_delay", "tau_gen", 7.7, True), cand("cogging_torque", "pendulum", 7.5, True),
+             cand("spring_stiffness", "pendulum", 2.5, True), cand("backlash", "pendulum", 1.4, False)]
+    ratios = {("input_delay", "tau_gen"): 1.02, ("cogging_torque", "pendulum"): 0.7,
+              ("spring_stiffness", "pendulum"): 0.9, ("backlash", "pendulum"): 0.01}
+    got = [c.effect for c in blind_leaders(GapRules(blind_refits=2), cands, ratios)]
+    assert got == ["backlash", "cogging_torque"]
+    got = [c.effect for c in blind_leaders(GapRules(blind_refits=3), cands, ratios)]
+    assert got == ["backlash", "cogging_torque", "spring_stiffness"]
+    got = [c.effect for c in blind_leaders(GapRules(blind_refits=2), cands, ratios,
+                                           skip={("backlash", "pendulum")})]
+    assert got == ["cogging_torque", "spring_stiffness"]
+
+
+def test_the_profiled_ratio_ranks_a_wide_dead_zone_first(wide_dead_zone):
+    """From a baseline without the dead zone, the dead zone's grid lowers the profile's
+    cost far more than a smooth effect's (drag, cubic spring), which the screen's
+    linearisation at zero could have ranked ahead."""
+    from model.gap.profile import profiled_ratio
+
+    truth, train, w = wide_dead_zone
+    start = truth.replace(J_2=0.9 * truth["J_2"], b_rel=1.5 * truth["b_rel"], effects=[])
+
+    def ratio(name, params):
+        effect = Effect(name, "pendulum", params)
+        problem = profile_problem("pendulum", name, start, JOINT, train, w, IdentifyOptions())
+        return profiled_ratio(problem, start, effect, JOINT)
+
+    dead = ratio("backlash", {"delta": 0.001})
+    drag = ratio("quadratic_drag", {"c_q": 0.01})
+    spring = ratio("spring_stiffness", {"k_3": 1.0})
+    assert 0.0 < dead < 0.1 * min(drag, spring), (dead, drag, spring)
