@@ -123,7 +123,7 @@ def run(c: httpx.Client, paths: dict, args) -> int:
 
     # a job record for the idle baseline: cancelled at once, so no job runs and no result
     ref = check(c.post("/api/jobs/identify", json=ident), 202).json()["id"]
-    check(c.delete(f"/api/jobs/{ref}"))
+    check(c.post(f"/api/jobs/{ref}/cancel"))
     t0 = time.monotonic()
     while check(c.get(f"/api/jobs/{ref}")).json()["status"] not in TERMINAL:
         if time.monotonic() - t0 > 120:
@@ -157,7 +157,7 @@ def run(c: httpx.Client, paths: dict, args) -> int:
     bad = [j for j in done if j["status"] != "succeeded"]
     for j in states:
         if j["status"] not in TERMINAL:
-            c.delete(f"/api/jobs/{j['id']}")
+            c.post(f"/api/jobs/{j['id']}/cancel")
     wait_idle(c)
 
     print(f"\nbusy phase {t_busy:.1f} s; identification jobs finished during it: {len(done)}"

@@ -115,7 +115,7 @@ def percentiles(latencies, kind: str) -> str:
 
 def lost_uploads(c: httpx.Client, before: set, tally: Tally) -> list[str]:
     """Uploads not listed, listed wrong, or listed twice; trials that should not be there."""
-    listed = {t["id"]: t for t in c.get("/api/trials").json()}
+    listed = {t["id"]: t for t in c.get("/api/trials").json()["items"]}
     bad = [f"{tid} ({name}): {listed.get(tid)}" for tid, name in tally.uploaded
            if tid not in listed or listed[tid]["n"] != SMALL_ROWS
            or listed[tid]["name"] != name]

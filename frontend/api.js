@@ -127,9 +127,18 @@ export function describeError(err) {
 
 export const TERMINAL = ["succeeded", "failed", "cancelled"];
 
-/** Ask the server to stop a job (a running one stops within about a second). */
-export function cancelJob(id) {
-  return api.del(`/api/jobs/${encodeURIComponent(id)}`);
+/**
+ * Ask the server to stop a job (a running one stops within about a second). A job that
+ * finished meanwhile (409) is not an error: its record is returned as it is.
+ */
+export async function cancelJob(id) {
+  const path = `/api/jobs/${encodeURIComponent(id)}`;
+  try {
+    return await api.post(`${path}/cancel`);
+  } catch (err) {
+    if (err instanceof ApiError && err.status === 409) return api.get(path);
+    throw err;
+  }
 }
 
 // Browsers keep about six connections per host: a few event streams at once, then polling.

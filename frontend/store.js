@@ -109,9 +109,9 @@ export function trials() {
   return data.trials;
 }
 
-/** GET /api/trials into the store. */
+/** GET /api/trials (every page: no limit) into the store. */
 export async function refreshTrials() {
-  data.trials = Object.freeze(await api.get("/api/trials"));
+  data.trials = Object.freeze((await api.get("/api/trials")).items);
   emit("trials", data.trials);
   return data.trials;
 }
@@ -193,7 +193,7 @@ export function trackJob(job) {
  * "jobs-loaded" (each panel shows its latest job), else "jobs".
  */
 export async function loadJobs({ startup = false } = {}) {
-  const list = await api.get("/api/jobs");
+  const list = (await api.get("/api/jobs")).items;
   for (const job of list) putJob(job);
   emit(startup ? "jobs-loaded" : "jobs", list);
   for (const job of list) {

@@ -18,6 +18,7 @@ from fastapi.staticfiles import StaticFiles
 from .auth import TokenGuard
 from .errors import add_error_handlers
 from .jobs import JobRunner
+from .openapi import install_openapi
 from .routes import ROUTERS
 from .settings import Settings
 from .store import Store
@@ -41,8 +42,41 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
     add_error_handlers(app)
     for router in ROUTERS:
         app.include_router(router)
+    _method_guards(app)
     _mount_frontend(app)  # last: the API's routes take precedence over the page's files
+    install_openapi(app)
     return app
+
+
+_METHODS = ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS", "TRACE")
+
+
+def _method_guards(app: FastAPI) -> None:
+    """405 with the path's real ``Allow`` for a method no API route of that path serves
+    (else the dashboard's static mount at ``/`` would answer it, allowing GET and HEAD)."""
+    from fastapi.routing import APIRoute
+
+    allowed: dict[str, set[str]] = {}
+    for route in (r for router in ROUTERS for r in router.routes):
+        if isinstance(route, APIRoute):
+            allowed.setdefault(route.path, set()).update(route.methods)
+    for path, methods in allowed.items():
+        if "GET" in methods:
+            methods.add("HEAD")
+        allow = ", ".join(m for m in _METHODS if m in methods)
+
+        app.add_api_route(path, _not_allowed(allow), include_in_schema=False,
+                          methods=[m for m in _METHODS if m not in methods])
+
+
+def _not_allowed(allow: str):
+    from fastapi.responses import JSONResponse
+
+    async def not_allowed():
+        return JSONResponse(status_code=405, content={"detail": "Method Not Allowed"},
+                            headers={"Allow": allow})
+
+    return not_allowed
 
 
 def _lifespan(start_jobs: bool):

@@ -105,13 +105,27 @@ def sample_trials(config: str, seed: int, duration: float, effects: list[str]) -
     return bench_trials(config, truth, seed=seed, duration=duration)
 
 
+def _listed(x) -> list:
+    """A series for JSON: non-finite samples (a diverged run's) as None."""
+    x = np.asarray(x, float)
+    return [None if not math.isfinite(v) else v for v in x.tolist()] \
+        if not np.isfinite(x).all() else x.tolist()
+
+
 def _decimated(res, every: int, channels) -> dict:
     return {"t": res.t[::every].tolist(),
-            **{ch: res.channel(ch)[::every].tolist() for ch in channels}}
+            **{ch: _listed(res.channel(ch)[::every]) for ch in channels}}
 
 
-def _signal_inputs(config: str, spec: dict) -> tuple[float, dict]:
-    kind = spec.get("kind")
+def _given(spec: dict, key: str, default: float) -> float:
+    """``spec[key]`` as a float, ``default`` when it is missing or None."""
+    value = spec.get(key)
+    return default if value is None else float(value)
+
+
+def check_signal(config: str, spec: dict) -> str:
+    """The input a signal drives; ConfigError naming the field when the signal's duration,
+    rate or input cannot be simulated in ``config``."""
     dur = float(spec.get("duration", 60.0))
     if not 0 < dur <= 3600:
         raise ConfigError("signal.duration must be in (0, 3600] s")
@@ -121,14 +135,22 @@ def _signal_inputs(config: str, spec: dict) -> tuple[float, dict]:
     role = spec.get("input") or configs.INPUTS[config][0]
     if role not in configs.INPUTS[config]:
         raise ConfigError(f"signal.input {role!r} does not drive {config!r}")
+    return role
+
+
+def _signal_inputs(config: str, spec: dict) -> tuple[float, dict]:
+    kind = spec.get("kind")
+    role = check_signal(config, spec)
+    dur = float(spec.get("duration", 60.0))
+    rate = float(spec.get("rate", 1000.0))
     if kind == "sine":
         amp, f = float(spec.get("amplitude", 1.0)), float(spec.get("frequency", 0.5))
         t, u = model.sine(amplitude=amp, frequency=f, duration=dur, rate=rate)
     elif kind == "multisine":
-        t, u = model.pink_multisine(rms=float(spec.get("rms", 2.0)), seed=int(spec.get(
+        t, u = model.pink_multisine(rms=_given(spec, "rms", 2.0), seed=int(spec.get(
             "seed", 1)), period=min(300.0, dur), periods=dur / min(300.0, dur), rate=rate)
     elif kind == "noise":
-        t, u = model.filtered_noise(rms=float(spec.get("rms", 0.4)),
+        t, u = model.filtered_noise(rms=_given(spec, "rms", 0.4),
                                     seed=int(spec.get("seed", 1)), duration=dur, rate=rate)
     else:
         raise ConfigError("signal.kind must be sine, multisine or noise")

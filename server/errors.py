@@ -13,9 +13,29 @@ from fastapi.responses import JSONResponse
 
 from model.core.errors import IpwecError
 
+from .schemas import ErrorBody
 from .store import NotFound
 
-__all__ = ["add_error_handlers"]
+__all__ = ["add_error_handlers", "responses"]
+
+#: what each error status means on this API (every one answers an :class:`ErrorBody`)
+MEANING = {
+    400: "the body cannot be decoded at all (not UTF-8 JSON, not multipart form data)",
+    401: "the server has an API token and the request's is missing or wrong",
+    404: "no record with that id (the detail names the field)",
+    409: "the record or the server is in a state that does not allow it (a running job "
+         "cannot be deleted, a finished one not cancelled; no 3D view): the detail says",
+    413: "the upload or trajectory is larger than this server accepts",
+    422: "a field is invalid; the detail names each one and the rule it breaks",
+    429: "the job queue is full; try again when some have run",
+}
+
+
+def responses(*codes: int) -> dict:
+    """The OpenAPI ``responses`` of a route for these error statuses, plus 401 (every
+    /api route answers it when the server has a token)."""
+    return {c: {"model": ErrorBody, "description": MEANING[c]}
+            for c in sorted({401, *codes})}
 
 
 async def _model_error(request: Request, exc: IpwecError) -> JSONResponse:
@@ -30,7 +50,10 @@ async def _invalid(request: Request, exc: RequestValidationError) -> JSONRespons
     parts = []
     for e in exc.errors():
         loc = ".".join(str(x) for x in e.get("loc", ()) if x != "body")
-        parts.append(f"{loc}: {e.get('msg')}")
+        got = e.get("input")
+        shown = (f" (got {got!r})" if isinstance(got, (str, int, float, bool)) and
+                 len(repr(got)) <= 60 and e.get("type") != "missing" else "")
+        parts.append(f"{loc}: {e.get('msg')}{shown}")
     return JSONResponse(status_code=422, content={"detail": "; ".join(parts)})
 
 

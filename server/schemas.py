@@ -7,93 +7,150 @@ fields of the records the store keeps; extra fields a newer store adds pass thro
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, FiniteFloat, Strict, StringConstraints
 
 from model.core.configs import CONFIGS, VARIANTS
 
 __all__ = [
-    "Config", "Variant", "Grid",
+    "Config", "Variant", "Grid", "Name", "Id", "ParamValues", "Signal", "ErrorBody",
     "SimulateRequest", "IdentifyRequest", "SweepRequest", "GapRequest", "PowerRequest",
     "SceneRequest", "ControlRequest",
-    "Health", "ConfigsInfo", "TrialPublic", "JobPublic", "JobWithResult", "View3DInfo",
-    "SceneShown",
+    "Health", "ConfigsInfo", "TrialPublic", "TrialPage", "TrialData", "JobPublic",
+    "JobQueued", "JobPage", "JobWithResult", "View3DInfo", "SceneShown", "ControlState",
+    "ParamsInfo", "ModesInfo", "FrequencyResponse", "SimulateResult",
 ]
 
 Config = Literal[CONFIGS]
 Variant = Literal[VARIANTS]
+#: a parameter, channel or effect name
+Name = Annotated[str, StringConstraints(min_length=1, max_length=64)]
+#: a record id (trial or job)
+Id = Annotated[str, StringConstraints(min_length=1, max_length=64)]
+#: parameter name -> value (a finite number, not a bool or a string; the model checks names
+#: and bounds)
+ParamValues = Annotated[dict[Name, Annotated[float, Strict(), AllowInfNan(False)]],
+                        Field(max_length=64)]
+#: trial ids of one role
+Ids = Annotated[list[Id], Field(max_length=64)]
+
+
+class Request(BaseModel):
+    """A request body: strict types (no false for 0, no "1" for 1), as the schema says."""
+    model_config = ConfigDict(strict=True)
+
+
+class GridRange(Request):
+    """numpy.linspace(lo, hi, n)"""
+    model_config = ConfigDict(extra="forbid", strict=True)
+    lo: FiniteFloat
+    hi: FiniteFloat
+    n: int = Field(ge=1, le=10_000)
+
+
 #: a list of numbers, or {"lo", "hi", "n"} for numpy.linspace(lo, hi, n)
-Grid = list[float] | dict[str, float]
+Grid = Annotated[list[FiniteFloat], Field(min_length=1, max_length=10_000)] | GridRange
+
+
+class ErrorBody(BaseModel):
+    """Every 4xx answer: what is wrong, naming the field, row or column."""
+    detail: str
+
+
+class Signal(Request):
+    """A test signal on one input: a sine, the paper's pink multisine, or band noise."""
+    model_config = ConfigDict(extra="forbid", strict=True)
+    kind: Literal["sine", "multisine", "noise"]
+    duration: float = Field(60.0, gt=0, le=3600, description="s")
+    rate: float = Field(1000.0, ge=1, le=10_000, description="Hz")
+    input: Literal["tau_swing", "tau_gen"] | None = Field(
+        None, description="the driven input (default: the configuration's first)")
+    amplitude: float = Field(1.0, ge=0, le=1000, description="N m (sine)")
+    frequency: float = Field(0.5, gt=0, le=100, description="Hz (sine)")
+    rms: float | None = Field(None, ge=0, le=1000, description="N m (multisine: 2, "
+                              "noise: 0.4 when not given)")
+    seed: int = Field(1, ge=0, le=2**31 - 1)
 
 
 # ---- requests ---------------------------------------------------------------------------
-class SimulateRequest(BaseModel):
+class SimulateRequest(Request):
+    """A stored trial (``trial_id``) or a test signal (``signal``): exactly one of them."""
+    model_config = ConfigDict(strict=True, json_schema_extra={"oneOf": [
+        {"required": ["trial_id"], "not": {"required": ["signal"]}},
+        {"required": ["signal"], "not": {"required": ["trial_id"]}}]})
     config: Config
     variant: Variant = "nonlinear"
-    params: dict[str, float] | None = None
-    trial_id: str | None = None
-    signal: dict[str, Any] | None = Field(None, description="{kind: sine|multisine|noise, "
-                                          "duration, rate, input, amplitude, frequency, rms, "
-                                          "seed}")
+    params: ParamValues | None = None
+    # not nullable: give the one that applies (the schema's oneOf)
+    trial_id: Id = None  # type: ignore[assignment]
+    signal: Signal = None  # type: ignore[assignment]
     decimate: int | None = Field(None, ge=1, le=100_000)
 
 
-class IdentifyRequest(BaseModel):
+class IdentifyRequest(Request):
     config: Config
-    train: list[str] = Field(default_factory=list)
-    train_sets: list[list[str]] | None = Field(
+    train: Ids = Field(default_factory=list)
+    train_sets: list[Annotated[Ids, Field(min_length=1)]] | None = Field(
         None, min_length=1, max_length=64,
         description="a batch: one identification per set of trial ids (instead of train)")
-    validate_: list[str] = Field(default_factory=list, alias="validate")
-    free: list[str] | None = None
-    fixed: list[str] | None = None
-    params: dict[str, float] | None = None
+    validate_: Ids = Field(default_factory=list, alias="validate")
+    free: Annotated[list[Name], Field(max_length=64)] | None = None
+    fixed: Annotated[list[Name], Field(max_length=64)] | None = None
+    params: ParamValues | None = None
 
-    model_config = {"populate_by_name": True}
+    model_config = ConfigDict(populate_by_name=True, strict=True)
 
 
-class SweepRequest(BaseModel):
+class SweepRequest(Request):
     config: Config
     input: Literal["tau_swing", "tau_gen"] | None = None
     amplitudes: Grid
     frequencies: Grid
-    params: dict[str, float] | None = None
+    params: ParamValues | None = None
 
 
-class GapRequest(BaseModel):
+class GapRequest(Request):
     config: Config
-    train: list[str] = Field(min_length=1)
-    validate_: list[str] = Field(min_length=1, alias="validate")
-    params: dict[str, float] | None = None
-    effects: list[str] | None = None
+    train: Ids = Field(min_length=1)
+    validate_: Ids = Field(min_length=1, alias="validate")
+    params: ParamValues | None = None
+    effects: Annotated[list[Annotated[str, StringConstraints(min_length=1, max_length=200)]],
+                       Field(max_length=32)] | None = Field(
+        None, description="effect specs, e.g. quadratic_drag:pendulum or "
+                          "quadratic_drag:pendulum:c_q=0.08")
     #: discovery beyond the catalogue: auto (when no catalogue effect closes two thirds of
     #: a significant gap), always, never
     discover: Literal["auto", "always", "never"] = "auto"
 
-    model_config = {"populate_by_name": True}
+    model_config = ConfigDict(populate_by_name=True, strict=True)
 
 
-class PowerRequest(BaseModel):
+class PowerRequest(Request):
     config: Literal["system"] = "system"
     dampings: Grid
     frequencies: Grid
     amplitude: float = Field(2.0, gt=0, le=200)
-    params: dict[str, float] | None = None
+    params: ParamValues | None = None
 
 
-class SceneRequest(BaseModel):
+#: a trajectory channel: channel name -> samples
+Series = Annotated[dict[Name, Annotated[list[FiniteFloat], Field(max_length=200_000)]],
+                   Field(max_length=16)]
+
+
+class SceneRequest(Request):
     config: Config
-    t: list[float] = Field(min_length=1)
-    simulated: dict[str, list[float]] | None = None
-    measured: dict[str, list[float]] | None = None
-    params: dict[str, float] | None = None
+    t: list[FiniteFloat] = Field(min_length=1, max_length=200_000, description="s")
+    simulated: Series | None = None
+    measured: Series | None = None
+    params: ParamValues | None = None
     title: str | None = Field(None, max_length=200)
 
 
-class ControlRequest(BaseModel):
+class ControlRequest(Request):
     action: Literal["play", "pause"] | None = None
-    time: float | None = None
+    time: FiniteFloat | None = Field(None, ge=0, le=1e6, description="s")
     speed: float | None = Field(None, gt=0, le=100)
 
 
@@ -159,8 +216,89 @@ class JobPublic(_Public):
     elapsed_s: float | None = Field(description="s from start to finish (or to now)")
 
 
+class JobQueued(JobPublic):
+    """A job just queued (202; ``Location`` names it)."""
+    detail: str | None = Field(None, description="why the request became a job")
+
+
 class JobWithResult(JobPublic):
-    result: Any = None
+    result: Any = Field(None, description="the job's result document once it succeeded "
+                        "(its shape is the kind's: see the README)")
+
+
+class Page(BaseModel):
+    total: int = Field(description="how many records match, on every page")
+    limit: int | None
+    offset: int
+
+
+class JobPage(Page):
+    items: list[JobPublic]
+
+
+class TrialPage(Page):
+    items: list[TrialPublic]
+
+
+class TrialData(BaseModel):
+    id: str
+    decimate: int = Field(description="every decimate-th sample")
+    t: list[float] = Field(description="s")
+    columns: dict[str, list[float]] = Field(description="role -> samples, SI units")
+
+
+class ParamInfo(BaseModel):
+    name: str
+    default: float
+    initial: float | None
+    lower: float | None
+    upper: float | None
+    unit: str
+    description: str
+    constant: bool
+    estimable: bool
+
+
+class ParamsInfo(BaseModel):
+    config: str
+    parameters: list[ParamInfo]
+
+
+class Mode(_Public):
+    natural_frequency_hz: float
+    damped_frequency_hz: float
+    damping_ratio: float
+    eigenvalue: list[float] = Field(description="[real, imaginary] (1/s)")
+    oscillatory: bool
+    stable: bool
+
+
+class ModesInfo(BaseModel):
+    config: str
+    modes: list[Mode]
+    equilibrium: dict[str, float]
+
+
+class FrequencyResponse(BaseModel):
+    config: str
+    frequency_hz: list[float]
+    inputs: list[str]
+    outputs: list[str]
+    magnitude: list[list[list[float]]] = Field(description="[frequency][output][input], SI per N m")
+    phase_deg: list[list[list[float]]] = Field(description="[frequency][output][input]")
+    modes: list[Mode]
+
+
+class SimulateResult(_Public):
+    config: str
+    variant: str
+    samples: int
+    decimate: int
+    trajectory: dict[str, list[float | None]] = Field(description="t and each measured channel")
+    x0_policy: str | None
+    diverged: bool
+    scores: dict[str, Any] | None = None
+    measured: dict[str, list[float | None]] | None = None
 
 
 class View3DInfo(_Public):
@@ -172,3 +310,9 @@ class View3DInfo(_Public):
 class SceneShown(BaseModel):
     ok: bool
     frames: int
+
+
+class ControlState(BaseModel):
+    playing: bool
+    time: float
+    speed: float

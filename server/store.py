@@ -110,9 +110,17 @@ class Store:
             d[k] = json.loads(d[k])
         return d
 
-    def trials(self) -> list[dict]:
-        rows = self._conn().execute("SELECT * FROM trials ORDER BY created").fetchall()
-        return [self._trial_rec(r) for r in rows]
+    def trials(self, config: str | None = None, *, limit: int | None = None,
+               offset: int = 0) -> tuple[list[dict], int]:
+        """(trials, total): those of ``config`` (None: any), oldest first, ``limit`` of
+        them from ``offset``; ``total`` counts every match."""
+        cond, args = (" WHERE config=?", [config]) if config else ("", [])
+        c = self._conn()
+        total = int(c.execute("SELECT COUNT(*) FROM trials" + cond, args).fetchone()[0])
+        rows = c.execute("SELECT * FROM trials" + cond + " ORDER BY created, id LIMIT ? "
+                         "OFFSET ?", (*args, -1 if limit is None else int(limit),
+                                      int(offset))).fetchall()
+        return [self._trial_rec(r) for r in rows], total
 
     def trial(self, tid: str) -> dict:
         row = self._conn().execute("SELECT * FROM trials WHERE id=?", (tid,)).fetchone()
@@ -167,10 +175,33 @@ class Store:
             d["result"] = self.result(jid) if d["status"] == "succeeded" else None
         return d
 
-    def jobs(self, status: str | None = None) -> list[dict]:
-        q = "SELECT id FROM jobs" + (" WHERE status=?" if status else "") + " ORDER BY created"
-        rows = self._conn().execute(q, (status,) if status else ()).fetchall()
-        return [self.job(r["id"]) for r in rows]
+    def jobs(self, status: str | None = None, kind: str | None = None, *,
+             limit: int | None = None, offset: int = 0) -> tuple[list[dict], int]:
+        """(jobs, total): those of ``status`` and ``kind`` (None: any), oldest first,
+        ``limit`` of them from ``offset``; ``total`` counts every match."""
+        where, args = [], []
+        for col, val in (("status", status), ("kind", kind)):
+            if val is not None:
+                where.append(f"{col}=?")
+                args.append(val)
+        cond = (" WHERE " + " AND ".join(where)) if where else ""
+        c = self._conn()
+        total = int(c.execute("SELECT COUNT(*) FROM jobs" + cond, args).fetchone()[0])
+        q = ("SELECT id FROM jobs" + cond + " ORDER BY created, id LIMIT ? OFFSET ?")
+        rows = c.execute(q, (*args, -1 if limit is None else int(limit), int(offset))).fetchall()
+        return [self.job(r["id"]) for r in rows], total
+
+    def delete_job(self, jid: str) -> None:
+        """Remove a finished job and its result (NotFound for an unknown id; a job not
+        finished is refused with ValueError: cancel it first)."""
+        job = self.job(jid)
+        if job["status"] not in TERMINAL:
+            raise ValueError(f"job {jid} is {job['status']}")
+        self._conn().execute("DELETE FROM jobs WHERE id=?", (jid,))
+        try:
+            (self.root / "results" / f"{jid}.json").unlink()
+        except FileNotFoundError:
+            pass
 
     def count_jobs(self, statuses) -> int:
         q = f"SELECT COUNT(*) FROM jobs WHERE status IN ({','.join('?' * len(statuses))})"

@@ -43,7 +43,8 @@ def grid_size(spec) -> int:
 
 def check_grid(req, rows: str, cols: str, settings: Settings) -> None:
     """A grid job's size (at most ``settings.max_grid_points``), grids and parameters."""
-    a, b = getattr(req, rows), getattr(req, cols)
+    a, b = (g.model_dump() if hasattr(g, "model_dump") else g
+            for g in (getattr(req, rows), getattr(req, cols)))
     n_rows, n_cols = grid_size(a), grid_size(b)
     if n_rows * n_cols > settings.max_grid_points:
         raise HTTPException(422, f"{rows} x {cols}: {n_rows} x {n_cols} points, more "

@@ -1,4 +1,5 @@
-"""Jobs: submit identify, sweep, gap and power jobs (202), follow, cancel, resubmit.
+"""Jobs: submit identify, sweep, gap and power jobs (202 with ``Location``), list them a
+page at a time, follow, cancel (POST .../cancel), delete a finished one, resubmit.
 
 A job is queued in the store and run by the :class:`server.jobs.JobRunner` in a worker
 process; these routes only check a request (so a bad one fails now, naming the field) and
@@ -9,29 +10,41 @@ from __future__ import annotations
 
 import asyncio
 import json
+from typing import Annotated, Literal
 
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter, HTTPException, Path, Query, Response
 from fastapi.responses import JSONResponse, StreamingResponse
 
 from .. import bridge
 from ..deps import SettingsDep, StoreDep
-from ..schemas import (GapRequest, IdentifyRequest, JobPublic, JobWithResult, PowerRequest,
-                       SweepRequest)
+from ..errors import responses
+from ..schemas import (GapRequest, IdentifyRequest, JobPage, JobPublic, JobQueued,
+                       JobWithResult, PowerRequest, SweepRequest)
 from ..settings import Settings
 from ..store import TERMINAL, Store
 from ..validation import check_grid, check_queue, check_trials
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
-_QUEUED = {202: {"model": JobPublic, "description": "queued"}}
+_QUEUED = {202: {"model": JobQueued, "description": "queued; Location names the job"},
+           **responses(404, 422, 429)}
+Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+Kind = Literal["identify", "sweep", "gap", "power", "simulate"]
+
+
+def queued(job: dict) -> JSONResponse:
+    """202 with the job and its ``Location``."""
+    return JSONResponse(status_code=202, content=job,
+                        headers={"Location": f"/api/jobs/{job['id']}"})
 
 
 def _submit(store: Store, settings: Settings, kind: str, body: dict) -> JSONResponse:
     check_queue(store, settings)
-    return JSONResponse(status_code=202, content=store.add_job(kind, body))
+    return queued(store.add_job(kind, body))
 
 
-@router.post("/identify", status_code=202, responses=_QUEUED)
+@router.post("/identify", status_code=202, responses=_QUEUED, response_model=JobQueued,
+             summary="Queue a parameter identification (one, or a batch of sets)")
 def job_identify(req: IdentifyRequest, settings: SettingsDep, store: StoreDep):
     if bool(req.train) == bool(req.train_sets):
         raise HTTPException(422, "train: give the training trial ids in train, or a "
@@ -46,13 +59,15 @@ def job_identify(req: IdentifyRequest, settings: SettingsDep, store: StoreDep):
     return _submit(store, settings, "identify", req.model_dump(by_alias=True))
 
 
-@router.post("/sweep", status_code=202, responses=_QUEUED)
+@router.post("/sweep", status_code=202, responses=_QUEUED, response_model=JobQueued,
+             summary="Queue a linear-validity sweep over amplitude x frequency")
 def job_sweep(req: SweepRequest, settings: SettingsDep, store: StoreDep):
     check_grid(req, "amplitudes", "frequencies", settings)
     return _submit(store, settings, "sweep", req.model_dump())
 
 
-@router.post("/gap", status_code=202, responses=_QUEUED)
+@router.post("/gap", status_code=202, responses=_QUEUED, response_model=JobQueued,
+             summary="Queue a sim-to-real gap diagnosis")
 def job_gap(req: GapRequest, settings: SettingsDep, store: StoreDep):
     check_trials(store, req.config, req.train, "train")
     check_trials(store, req.config, req.validate_, "validate")
@@ -63,41 +78,65 @@ def job_gap(req: GapRequest, settings: SettingsDep, store: StoreDep):
     return _submit(store, settings, "gap", req.model_dump(by_alias=True))
 
 
-@router.post("/power", status_code=202, responses=_QUEUED)
+@router.post("/power", status_code=202, responses=_QUEUED, response_model=JobQueued,
+             summary="Queue an absorbed-power map over PTO damping x frequency")
 def job_power(req: PowerRequest, settings: SettingsDep, store: StoreDep):
     check_grid(req, "dampings", "frequencies", settings)
     return _submit(store, settings, "power", req.model_dump())
 
 
-@router.get("", response_model=list[JobPublic])
-def jobs(store: StoreDep, status: str | None = None):
-    return store.jobs(status)
+@router.get("", response_model=JobPage, responses=responses(422),
+            summary="List jobs, oldest first, a page at a time")
+def jobs(store: StoreDep, status: Status | None = None, kind: Kind | None = None,
+         limit: int | None = Query(None, ge=1, le=1000), offset: int = Query(0, ge=0,
+                                                                            le=10**9)):
+    items, total = store.jobs(status, kind, limit=limit, offset=offset)
+    return {"items": items, "total": total, "limit": limit, "offset": offset}
 
 
-@router.get("/{jid}", response_model=JobWithResult)
-def job(jid: str, store: StoreDep):
+JobId = Annotated[str, Path(min_length=1, max_length=64)]
+
+
+@router.get("/{jid}", response_model=JobWithResult, responses=responses(404),
+            summary="A job, with its result once it succeeded")
+def job(jid: JobId, store: StoreDep):
     return store.job(jid, with_result=True)
 
 
-@router.delete("/{jid}", response_model=JobPublic)
-def cancel(jid: str, store: StoreDep):
-    """Cancel a job: a queued one at once, a running one at its next check (its worker
-    is terminated if it does not stop within the runner's grace time)."""
+@router.post("/{jid}/cancel", response_model=JobPublic, responses=responses(404, 409),
+             summary="Cancel a queued or running job")
+def cancel(jid: JobId, store: StoreDep):
+    """A queued job is cancelled at once, a running one at its next check (its worker is
+    terminated if it does not stop within the runner's grace time); 409 for a job that
+    has already finished."""
     job = store.job(jid)
     if job["status"] in TERMINAL:
-        return job
+        raise HTTPException(409, f"job {jid} has already {job['status']}; nothing to cancel")
     return store.request_cancel(jid)
 
 
-@router.post("/{jid}/resubmit", status_code=202, responses=_QUEUED)
-def resubmit(jid: str, settings: SettingsDep, store: StoreDep):
+@router.delete("/{jid}", status_code=204, responses=responses(404, 409),
+               summary="Delete a finished job and its result")
+def delete(jid: JobId, store: StoreDep):
+    """Removes the job's record and result; 409 while it is queued or running (cancel it
+    first with POST /api/jobs/{id}/cancel)."""
+    try:
+        store.delete_job(jid)
+    except ValueError as exc:
+        raise HTTPException(409, f"{exc}: cancel it first (POST /api/jobs/{jid}/cancel)") \
+            from None
+    return Response(status_code=204)
+
+
+@router.post("/{jid}/resubmit", status_code=202, responses=_QUEUED | responses(404, 409, 429),
+             response_model=JobQueued, summary="Queue a failed or cancelled job again")
+def resubmit(jid: JobId, settings: SettingsDep, store: StoreDep):
     old = store.job(jid)
     if old["status"] not in ("failed", "cancelled"):
         raise HTTPException(409, f"job {jid} is {old['status']}; only failed or "
                                  "cancelled jobs are resubmitted")
     check_queue(store, settings)
-    return JSONResponse(status_code=202, content=store.add_job(
-        old["kind"], old["request"], resubmitted_from=jid))
+    return queued(store.add_job(old["kind"], old["request"], resubmitted_from=jid))
 
 
 async def _event_stream(store: Store, jid: str):
@@ -115,8 +154,17 @@ async def _event_stream(store: Store, jid: str):
         await asyncio.sleep(0.25)
 
 
-@router.get("/{jid}/events")
-async def events(jid: str, store: StoreDep):
+_EVENT = {"type": "object", "required": ["data"],
+          "properties": {"data": {"type": "string", "description": "JSON: id, status, "
+                                  "progress, message, error"}}}
+_STREAM = {200: {"content": {"text/event-stream": {"schema": _EVENT}},
+                 "description": "data: {id, status, progress, message, error} lines until "
+                                "the job ends"}}
+
+
+@router.get("/{jid}/events", responses=_STREAM | responses(404),
+            response_class=StreamingResponse, summary="Follow a job (server-sent events)")
+async def events(jid: JobId, store: StoreDep):
     """Server-sent events of the job until it ends (``?token=`` when the API has one)."""
     store.job(jid)
     return StreamingResponse(_event_stream(store, jid), media_type="text/event-stream",

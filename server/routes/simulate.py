@@ -8,15 +8,18 @@ from fastapi.responses import JSONResponse
 
 from .. import bridge
 from ..deps import SettingsDep, StoreDep
-from ..schemas import SimulateRequest
+from ..errors import responses
+from ..schemas import JobQueued, SimulateRequest, SimulateResult
 from ..store import Store
 from ..validation import check_queue
+from .jobs import queued
 
 router = APIRouter(prefix="/api/simulate", tags=["simulate"])
 
 
 def _samples(req: SimulateRequest, store: Store) -> float:
-    """How many samples the simulation has (the trial's, or duration x rate)."""
+    """How many samples the simulation has (the trial's, or duration x rate); a signal's
+    input is checked against the configuration here, before any job is queued."""
     if (req.trial_id is None) == (req.signal is None):
         raise HTTPException(422, "give either trial_id or signal")
     if req.trial_id is not None:
@@ -25,21 +28,26 @@ def _samples(req: SimulateRequest, store: Store) -> float:
             raise HTTPException(422, f"trial_id: trial {req.trial_id} is a "
                                      f"{rec['config']} trial, not {req.config}")
         return rec["n"]
-    sig = req.signal or {}
-    try:
-        return float(sig.get("duration", 60.0)) * float(sig.get("rate", 1000.0))
-    except (TypeError, ValueError):
-        raise HTTPException(422, "signal.duration and signal.rate must be numbers") from None
+    assert req.signal is not None
+    bridge.check_signal(req.config, req.signal.model_dump())
+    return req.signal.duration * req.signal.rate
 
 
-@router.post("")
+@router.post("", response_model=SimulateResult,
+             responses={202: {"model": JobQueued, "description": "too long to simulate in "
+                              "the request: queued as a job (Location names it)"},
+                        **responses(404, 422, 429)},
+             summary="Simulate a stored trial or a test signal")
 def simulate(req: SimulateRequest, settings: SettingsDep, store: StoreDep):
+    """Trajectories (decimated to about 2500 points unless ``decimate`` says) and, for a
+    trial, its scores; more than the server's synchronous limit of samples becomes a
+    job (202)."""
     body = req.model_dump()
     n = _samples(req, store)
     if n > settings.sync_samples:
         check_queue(store, settings)
         job = store.add_job("simulate", body)
-        return JSONResponse(status_code=202, content={**job, "detail": (
+        return queued({**job, "detail": (
             f"{int(n)} samples is more than the {settings.sync_samples} simulated "
             "synchronously: follow the job")})
     trial = store.load_trial(req.trial_id) if req.trial_id else None

@@ -1,18 +1,22 @@
-"""Trials: upload a CSV or Parquet file, list, read (decimated, a time window), delete."""
+"""Trials: upload a CSV or Parquet file, list a page at a time, read (decimated, a time
+window), delete."""
 
 from __future__ import annotations
 
 import json
 
 import numpy as np
-from fastapi import APIRouter, File, Form, HTTPException, Query, UploadFile
+from typing import Annotated
+
+from fastapi import APIRouter, File, Form, HTTPException, Path, Query, Response, UploadFile
 from fastapi.concurrency import run_in_threadpool
 
 from model.core.configs import check_config
 
 from .. import bridge
 from ..deps import SettingsDep, StoreDep
-from ..schemas import TrialPublic
+from ..errors import responses
+from ..schemas import Config, TrialData, TrialPage, TrialPublic
 from ..settings import Settings
 
 router = APIRouter(prefix="/api/trials", tags=["trials"])
@@ -42,10 +46,19 @@ def _mapping(text: str | None) -> dict[str, str] | None:
     return mp
 
 
-@router.post("", status_code=201, response_model=TrialPublic)
+TrialId = Annotated[str, Path(min_length=1, max_length=64)]
+
+
+@router.post("", status_code=201, response_model=TrialPublic, responses=responses(413, 422),
+             summary="Upload a trial file (CSV or Parquet)")
 async def upload(settings: SettingsDep, store: StoreDep, file: UploadFile = File(...),
-                 config: str = Form(...), name: str | None = Form(None),
-                 mapping: str | None = Form(None)):
+                 config: Config = Form(...),
+                 name: str | None = Form(None, max_length=200),
+                 mapping: str | None = Form(None, max_length=10_000,
+                                            description="JSON role -> column[unit]")):
+    """The file's columns are mapped to the configuration's channels by name (or
+    ``mapping``), converted to SI units and checked (SPEC section 8); every refusal names
+    the column or row."""
     check_config(config)
     data = await file.read(settings.max_upload_bytes + 1)
     _checked_size(data, settings)
@@ -56,19 +69,26 @@ async def upload(settings: SettingsDep, store: StoreDep, file: UploadFile = File
     return await run_in_threadpool(store.add_trial, trial, label)
 
 
-@router.get("", response_model=list[TrialPublic])
-def trials(store: StoreDep):
-    return store.trials()
+@router.get("", response_model=TrialPage, responses=responses(422),
+            summary="List trials, oldest first, a page at a time")
+def trials(store: StoreDep, config: Config | None = None,
+           limit: int | None = Query(None, ge=1, le=1000),
+           offset: int = Query(0, ge=0, le=10**9)):
+    items, total = store.trials(config, limit=limit, offset=offset)
+    return {"items": items, "total": total, "limit": limit, "offset": offset}
 
 
-@router.get("/{tid}", response_model=TrialPublic)
-def trial(tid: str, store: StoreDep):
+@router.get("/{tid}", response_model=TrialPublic, responses=responses(404),
+            summary="A trial's record")
+def trial(tid: TrialId, store: StoreDep):
     return store.trial(tid)
 
 
-@router.get("/{tid}/data")
-def trial_data(tid: str, store: StoreDep, decimate: int = Query(1, ge=1, le=100_000),
-               t0: float | None = None, t1: float | None = None,
+@router.get("/{tid}/data", response_model=TrialData, responses=responses(404, 422),
+            summary="A trial's samples (a window, decimated)")
+def trial_data(tid: TrialId, store: StoreDep, decimate: int = Query(1, ge=1, le=100_000),
+               t0: float | None = Query(None, ge=-1e9, le=1e9),
+               t1: float | None = Query(None, ge=-1e9, le=1e9),
                max_points: int = Query(200_000, ge=10, le=2_000_000)):
     """The trial's samples between ``t0`` and ``t1`` (s), every ``decimate``-th, at most
     ``max_points`` of them (decimated further if needed)."""
@@ -85,6 +105,8 @@ def trial_data(tid: str, store: StoreDep, decimate: int = Query(1, ge=1, le=100_
             "columns": {k: v[idx].tolist() for k, v in tr.columns.items()}}
 
 
-@router.delete("/{tid}", status_code=204)
-def delete_trial(tid: str, store: StoreDep):
+@router.delete("/{tid}", status_code=204, responses=responses(404),
+               summary="Delete a trial")
+def delete_trial(tid: TrialId, store: StoreDep):
     store.delete_trial(tid)
+    return Response(status_code=204)

@@ -5,14 +5,16 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException, Request
 
 from ..deps import View3DDep, running_view
-from ..schemas import ControlRequest, SceneRequest, SceneShown, View3DInfo
+from ..errors import responses
+from ..schemas import ControlRequest, ControlState, SceneRequest, SceneShown, View3DInfo
 
 router = APIRouter(prefix="/api/view3d", tags=["view3d"])
 
 MAX_SAMPLES = 200_000
 
 
-@router.get("", response_model=View3DInfo)
+@router.get("", response_model=View3DInfo, responses=responses(),
+            summary="Whether the 3D view runs, and where")
 def view3d_info(request: Request, view: View3DDep):
     if view is None:
         return {"enabled": False, "url": None, "port": None,
@@ -21,7 +23,8 @@ def view3d_info(request: Request, view: View3DDep):
             "frames_drawn": view.frames_drawn}
 
 
-@router.post("/scene", response_model=SceneShown)
+@router.post("/scene", response_model=SceneShown, responses=responses(409, 413, 422),
+             summary="Show a trajectory in the 3D view")
 def view3d_scene(req: SceneRequest, view: View3DDep):
     """Show ``simulated`` (and ``measured`` as a ghost) over ``t`` (s); angles in rad."""
     v = running_view(view)
@@ -36,6 +39,7 @@ def view3d_scene(req: SceneRequest, view: View3DDep):
     return {"ok": True, "frames": n}
 
 
-@router.post("/control")
+@router.post("/control", response_model=ControlState, responses=responses(409, 422),
+             summary="Play, pause, seek or set the speed of the 3D view")
 def view3d_control(req: ControlRequest, view: View3DDep):
     return running_view(view).control(req.action, req.time, req.speed)

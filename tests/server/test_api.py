@@ -30,7 +30,7 @@ def test_trials_simulate_and_identify_job(tmp_path, csvs, make_settings, upload,
             assert rec["config"] == "pendulum" and rec["n"] == 40_000
             assert rec["rate_hz"] == pytest.approx(1000.0)
             ids.append(rec["id"])
-        assert [t["id"] for t in c.get("/api/trials").json()] == ids
+        assert [t["id"] for t in c.get("/api/trials").json()["items"]] == ids
         d = c.get(f"/api/trials/{ids[0]}/data", params={"decimate": 100}).json()
         assert len(d["t"]) == 400 and set(d["columns"]) >= {"theta_rel", "tau_gen"}
         d = c.get(f"/api/trials/{ids[0]}/data", params={"t0": 10, "t1": 11}).json()
@@ -73,11 +73,15 @@ def test_cancel_restart_and_resubmit(tmp_path, csvs, make_settings, upload, wait
                                             "frequencies": [0.5]}).json()
         assert wait_job(c, a["id"], until=("running", "succeeded", "failed"))[
             "status"] == "running"
-        assert c.delete(f"/api/jobs/{b['id']}").json()["status"] == "cancelled"
-        assert c.delete(f"/api/jobs/{a['id']}").json()["cancel"] is True
+        assert c.post(f"/api/jobs/{b['id']}/cancel").json()["status"] == "cancelled"
+        assert c.post(f"/api/jobs/{a['id']}/cancel").json()["cancel"] is True
+        r = c.delete(f"/api/jobs/{a['id']}")  # running: refused, nothing removed
+        assert r.status_code == 409 and "cancel it first" in r.json()["detail"]
         job = wait_job(c, a["id"], bound_s=300)
         assert job["status"] == "cancelled" and job["error"] is None, job
         assert job["progress"] < 1.0 and c.get(f"/api/jobs/{a['id']}").json()["result"] is None
+        r = c.post(f"/api/jobs/{a['id']}/cancel")  # finished: nothing to cancel
+        assert r.status_code == 409 and "cancelled" in r.json()["detail"]
     # a job that was "running" when the server went away, and a queued one
     app2 = create_app(make_settings(tmp_path, workers=1), start_jobs=False)
     store = app2.state.store
@@ -86,7 +90,7 @@ def test_cancel_restart_and_resubmit(tmp_path, csvs, make_settings, upload, wait
     store.claim_next()  # the queued sweep q or stuck moves to running
     with TestClient(create_app(make_settings(tmp_path, workers=1))) as c:
         assert c.get(f"/api/trials/{tid}").json()["id"] == tid
-        jobs = {j["id"]: j for j in c.get("/api/jobs").json()}
+        jobs = {j["id"]: j for j in c.get("/api/jobs").json()["items"]}
         assert jobs[a["id"]]["status"] == "cancelled"
         failed = [j for j in jobs.values() if j["status"] == "failed"]
         assert failed and "restart" in failed[0]["message"]
@@ -159,7 +163,7 @@ def test_refusals(tmp_path, csvs, make_settings, upload):
             "content-type": "application/json"})
         assert r.status_code == 422
         # nothing stored was lost or corrupted by the refusals
-        assert [t["id"] for t in c.get("/api/trials").json()] == [tid]
+        assert [t["id"] for t in c.get("/api/trials").json()["items"]] == [tid]
         assert c.post("/api/simulate", json={"config": "pendulum", "trial_id": tid}
                       ).status_code == 200
         json.dumps(c.get("/api/modes/system").json())

@@ -68,7 +68,7 @@ def test_jobs_run_on_dask_with_the_local_result_and_cancel(tmp_path, cluster, ma
                "frequencies": {"lo": 0.1, "hi": 1.5, "n": 60}}
         jid = c.post("/api/jobs/sweep", json=big).json()["id"]
         wait_job(c, jid, until=("running", "succeeded", "failed"))
-        assert c.delete(f"/api/jobs/{jid}").status_code in (200, 202)
+        assert c.post(f"/api/jobs/{jid}/cancel").status_code == 200
         job = wait_job(c, jid)
         assert job["status"] == "cancelled", job
 

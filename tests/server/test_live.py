@@ -82,7 +82,7 @@ def test_restart_keeps_trials_and_jobs(live, csvs, upload, wait_job):
     with httpx.Client(base_url=s.url, timeout=120.0) as c:
         for k in ("train_1", "train_3", "validation", "small"):
             assert upload(c, csvs[k], name=k, filename=f"{k}.csv").status_code == 201
-        trials = c.get("/api/trials").json()
+        trials = c.get("/api/trials").json()["items"]
         r = c.post("/api/jobs/identify", json={"config": "pendulum",
                                                "train": [trials[0]["id"]], "free": ["J_2"]})
         assert r.status_code == 202, r.text
@@ -95,7 +95,7 @@ def test_restart_keeps_trials_and_jobs(live, csvs, upload, wait_job):
 
     s2 = live()
     with httpx.Client(base_url=s2.url, timeout=120.0) as c:
-        assert c.get("/api/trials").json() == trials
+        assert c.get("/api/trials").json()["items"] == trials
         for t in trials:
             assert c.get(f"/api/trials/{t['id']}").json() == t
         assert c.get(f"/api/trials/{trials[1]['id']}/data",
@@ -106,7 +106,7 @@ def test_restart_keeps_trials_and_jobs(live, csvs, upload, wait_job):
         for k in ("id", "kind", "request", "progress", "message", "created", "started",
                   "finished"):
             assert again[k] == job[k], k
-        assert [j["id"] for j in c.get("/api/jobs").json()] == [jid]
+        assert [j["id"] for j in c.get("/api/jobs").json()["items"]] == [jid]
         r = c.post("/api/simulate", json={"config": "pendulum", "trial_id": trials[2]["id"]})
         assert r.status_code == 200, r.text
 
@@ -154,6 +154,6 @@ def test_stop_with_an_event_stream_open(live, tmp_path, upload, eventually):
         job = c.get(f"/api/jobs/{jid}").json()
         # it stopped while the job ran: the job did not finish, the restart failed it
         assert job["status"] == "failed" and "restart" in job["message"], job
-        assert [t["id"] for t in c.get("/api/trials").json()] == ids
+        assert [t["id"] for t in c.get("/api/trials").json()["items"]] == ids
         r = c.post(f"/api/jobs/{jid}/resubmit")
         assert r.status_code == 202 and r.json()["resubmitted_from"] == jid

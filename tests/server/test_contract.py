@@ -1,0 +1,97 @@
+"""The API's contract as a client generator reads it: every route typed, one error model,
+202 with Location, cancel and delete, pages with a total, bounds at the boundary."""
+
+from __future__ import annotations
+
+import pytest
+from fastapi.testclient import TestClient
+
+from server.app import create_app
+
+
+@pytest.fixture
+def csvs(bench_csvs):
+    return bench_csvs("pendulum", seed=5, duration=40.0)
+
+
+def test_every_route_has_a_typed_answer_and_one_error_model(tmp_path, make_settings):
+    doc = create_app(make_settings(tmp_path), start_jobs=False).openapi()
+    schemas = doc["components"]["schemas"]
+    assert "HTTPValidationError" not in schemas and "ErrorBody" in schemas
+    n = 0
+    for path, ops in doc["paths"].items():
+        for method, op in ops.items():
+            n += 1
+            assert op.get("summary") and op.get("tags"), (method, path)
+            ok = [c for c in op["responses"] if c.startswith("2")]
+            assert ok, (method, path)
+            for code in ok:
+                if code == "204":
+                    continue
+                content = op["responses"][code]["content"]
+                schema = next(iter(content.values()))["schema"]
+                assert schema not in ({}, {"type": "object"}), (method, path, code)
+            for code, res in op["responses"].items():
+                if code.startswith("4"):
+                    ref = res["content"]["application/json"]["schema"]["$ref"]
+                    assert ref.endswith("/ErrorBody"), (method, path, code)
+            assert "401" in op["responses"], (method, path)
+    assert n >= 25
+
+
+def test_queued_jobs_pages_cancel_and_delete(tmp_path, make_settings, upload, csvs):
+    with TestClient(create_app(make_settings(tmp_path), start_jobs=False)) as c:
+        tid = upload(c, csvs["train_1"]).json()["id"]
+        ids = []
+        for f in (0.3, 0.5, 0.7):
+            r = c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": [0.1],
+                                                "frequencies": [f]})
+            assert r.status_code == 202 and r.headers["location"] == f"/api/jobs/{r.json()['id']}"
+            ids.append(r.json()["id"])
+        page = c.get("/api/jobs", params={"limit": 2, "offset": 1}).json()
+        assert page["total"] == 3 and [j["id"] for j in page["items"]] == ids[1:]
+        assert c.get("/api/jobs", params={"kind": "gap"}).json() == {
+            "items": [], "total": 0, "limit": None, "offset": 0}
+        for bad in ({"status": "bogus"}, {"kind": "x"}, {"limit": 0}, {"offset": -1}):
+            r = c.get("/api/jobs", params=bad)
+            assert r.status_code == 422 and next(iter(bad)) in r.json()["detail"], bad
+        assert c.get("/api/trials", params={"config": "swing"}).json()["total"] == 0
+        assert c.get("/api/trials", params={"config": "boat"}).status_code == 422
+        r = c.delete(f"/api/jobs/{ids[0]}")  # queued: refused, kept
+        assert r.status_code == 409 and c.get(f"/api/jobs/{ids[0]}").status_code == 200
+        assert c.post(f"/api/jobs/{ids[0]}/cancel").json()["status"] == "cancelled"
+        assert c.post(f"/api/jobs/{ids[0]}/cancel").status_code == 409
+        assert c.delete(f"/api/jobs/{ids[0]}").status_code == 204
+        assert c.get(f"/api/jobs/{ids[0]}").status_code == 404
+        assert c.delete(f"/api/jobs/{ids[0]}").status_code == 404
+        assert c.get("/api/jobs").json()["total"] == 2
+        assert c.get(f"/api/trials/{tid}").status_code == 200  # trials untouched
+
+
+def test_what_a_worker_would_refuse_is_refused_at_the_boundary(tmp_path, make_settings):
+    with TestClient(create_app(make_settings(tmp_path, sync_samples=10), start_jobs=False)) as c:
+        def simulate(signal):
+            return c.post("/api/simulate", json={"config": "pendulum", "signal": signal})
+
+        r = simulate({"kind": "sine", "duration": 1e9, "amplitude": 1, "frequency": 0.5})
+        assert r.status_code == 422 and "signal.duration" in r.json()["detail"]
+        r = simulate({"kind": "sine", "input": "tau_swing"})  # would be a job: checked now
+        assert r.status_code == 422 and "tau_swing" in r.json()["detail"]
+        r = simulate({"kind": "chirp"})
+        assert r.status_code == 422 and "signal.kind" in r.json()["detail"]
+        r = simulate({"kind": "sine", "rate": 1e6})
+        assert r.status_code == 422 and "signal.rate" in r.json()["detail"]
+        r = simulate({"kind": "sine", "wobble": 1})
+        assert r.status_code == 422 and "signal.wobble" in r.json()["detail"]
+        assert c.get("/api/jobs").json()["total"] == 0  # nothing was queued
+        r = simulate({"kind": "sine", "duration": 1.0, "rate": 100})
+        assert r.status_code == 202 and r.headers["location"].startswith("/api/jobs/")
+        r = c.get("/api/frequency-response/system", params={"fmax": 1.7e308})
+        assert r.status_code == 422 and "fmax" in r.json()["detail"]
+        r = c.get("/api/frequency-response/system", params={"fmin": 2, "fmax": 1})
+        assert r.status_code == 422 and "fmin < fmax" in r.json()["detail"]
+        r = c.post("/api/modes/pendulum", json={"b_rel": "inf"})
+        assert r.status_code == 422 and "b_rel" in r.json()["detail"]
+        r = c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": {"lo": 0.1},
+                                            "frequencies": [0.5]})
+        assert r.status_code == 422 and "amplitudes" in r.json()["detail"]
