@@ -1,12 +1,21 @@
-"""Server settings: command-line options, else ``IPWEC_*`` environment variables."""
+"""Server settings: command-line options, else ``IPWEC_*`` environment variables
+(pydantic-settings). A bad value is refused when the server starts, naming the variable
+and the rule it breaks."""
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Annotated
 
-__all__ = ["Settings", "default_data_dir"]
+from pydantic import Field, ValidationError, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from model.core.errors import ConfigError
+
+__all__ = ["Settings", "SettingsError", "default_data_dir"]
+
+Port = Annotated[int, Field(ge=1, le=65535)]
 
 
 def default_data_dir() -> Path:
@@ -15,47 +24,56 @@ def default_data_dir() -> Path:
     return Path(base) / "ipwec"
 
 
-@dataclass
-class Settings:
+class SettingsError(ConfigError):
+    """An ``IPWEC_*`` variable (or option) the server cannot run with."""
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="IPWEC_", extra="forbid",
+                                      validate_default=True)
+
     data_dir: str = ""
-    host: str = "127.0.0.1"
-    port: int = 8000
-    workers: int = 2  # job worker processes at once
-    max_upload_bytes: int = 100_000_000
-    max_rows: int = 5_000_000
-    max_grid_points: int = 2_500
-    max_queue: int = 16  # queued jobs before 429
-    sync_samples: int = 200_000  # simulate synchronously up to this many samples
+    host: str = Field("127.0.0.1", min_length=1)
+    port: Port = 8000
+    workers: int = Field(2, ge=1, le=256, description="job worker processes at once")
+    max_upload_bytes: int = Field(100_000_000, ge=1)
+    max_rows: int = Field(5_000_000, ge=1)
+    max_grid_points: int = Field(2_500, ge=1)
+    max_queue: int = Field(16, ge=1, description="queued jobs before 429")
+    sync_samples: int = Field(200_000, ge=1, description="simulated synchronously up to "
+                              "this many samples")
     load_samples: bool = True  # load the bundled sample trials on first start
     view3d: bool = True  # run the viser 3D view
-    view3d_port: int = 8080  # viser takes the next free port if this one is busy
-    dask_scheduler: str = ""  # tcp://host:8786: run the jobs' tasks on this Dask cluster
+    view3d_port: Port = 8080  # viser takes the next free port if this one is busy
+    dask_scheduler: str = Field("", description="tcp://host:8786: run the jobs' tasks on "
+                                "this Dask cluster", pattern=r"^(|(tcp|tls|ucx|inproc)://\S+)$")
     api_token: str = ""  # when set, every /api call needs it (Authorization: Bearer ...)
 
-    def __post_init__(self):
-        if not self.data_dir:
-            self.data_dir = str(default_data_dir())
+    @field_validator("data_dir")
+    @classmethod
+    def _default_dir(cls, v: str) -> str:
+        return v or str(default_data_dir())
 
     @classmethod
     def from_env(cls, **overrides) -> "Settings":
-        """IPWEC_DATA_DIR, IPWEC_HOST, IPWEC_PORT, IPWEC_WORKERS, IPWEC_MAX_UPLOAD_BYTES,
-        IPWEC_MAX_ROWS, IPWEC_MAX_GRID_POINTS, IPWEC_MAX_QUEUE, IPWEC_SYNC_SAMPLES,
-        IPWEC_LOAD_SAMPLES, IPWEC_VIEW3D, IPWEC_VIEW3D_PORT, IPWEC_DASK_SCHEDULER,
-        IPWEC_API_TOKEN; explicit ``overrides`` (not None) win."""
-        vals = {}
-        for f in fields(cls):
-            env = os.environ.get(f"IPWEC_{f.name.upper()}")
-            if env is not None:
-                if f.type in ("int", int):
-                    vals[f.name] = int(env)
-                elif f.type in ("bool", bool):
-                    vals[f.name] = env.strip().lower() in ("1", "true", "yes", "on")
-                else:
-                    vals[f.name] = env
-        vals.update({k: v for k, v in overrides.items() if v is not None})
-        return cls(**vals)
+        """The ``IPWEC_*`` variables (:meth:`env_names`), explicit ``overrides`` (not None)
+        winning; SettingsError naming the variable (or option) and the rule it breaks."""
+        given = {k: v for k, v in overrides.items() if v is not None}
+        try:
+            return cls(**given)
+        except ValidationError as exc:
+            raise SettingsError("; ".join(_named(e, given) for e in exc.errors())) from None
 
     @classmethod
     def env_names(cls) -> list[str]:
         """Every environment variable the server reads."""
-        return [f"IPWEC_{f.name.upper()}" for f in fields(cls)]
+        return [f"IPWEC_{name.upper()}" for name in cls.model_fields]
+
+
+def _named(error: dict, given: dict) -> str:
+    """One validation error as "IPWEC_PORT: ... (got '80a0')" (or the option's name when
+    the value came from the command line)."""
+    field = str(error["loc"][0]) if error.get("loc") else "?"
+    option = {"dask_scheduler": "scheduler"}.get(field, field).replace("_", "-")
+    where = f"--{option}" if field in given else f"IPWEC_{field.upper()}"
+    return f"{where}: {error['msg']} (got {error.get('input')!r})"
