@@ -11,8 +11,9 @@ COPY pyproject.toml README.md ./
 COPY model model
 COPY server server
 COPY frontend frontend
-# editable, as the README installs it: the server serves frontend/ from beside server/
-RUN pip install -e . \
+# a regular (non-editable) install with the 3D view and Dask: the dashboard's files go to
+# <prefix>/share/ipwec/frontend (pyproject's data-files), where the server finds them
+RUN pip install '.[dask,view3d]' \
     # compile the simulator once at build time (numba caches it beside the sources)
     && python -c "import model; model.simulate('system', model.default_params('system'), \
 tau_swing=[0.0] * 100, tau_gen=[0.0] * 100, dt=1e-3)"

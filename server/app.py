@@ -9,23 +9,19 @@ or column; nothing a user sends reaches a 500 (:mod:`server.errors`). The routes
 from __future__ import annotations
 
 from contextlib import asynccontextmanager
-from pathlib import Path
 
-from fastapi import FastAPI, HTTPException
-from fastapi.responses import FileResponse
-from fastapi.staticfiles import StaticFiles
+from fastapi import FastAPI
 
 from .auth import TokenGuard
 from .errors import add_error_handlers
 from .jobs import JobRunner
 from .openapi import install_openapi
-from .routes import ROUTERS
+from .routes import ROUTERS, add_method_guards
+from .static import mount_frontend
 from .settings import Settings
 from .store import Store
 
 __all__ = ["create_app"]
-
-FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 
 
 def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> FastAPI:
@@ -42,41 +38,10 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
     add_error_handlers(app)
     for router in ROUTERS:
         app.include_router(router)
-    _method_guards(app)
-    _mount_frontend(app)  # last: the API's routes take precedence over the page's files
+    add_method_guards(app)
+    mount_frontend(app, settings)  # last: the API's routes take precedence over the page's files
     install_openapi(app)
     return app
-
-
-_METHODS = ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS", "TRACE")
-
-
-def _method_guards(app: FastAPI) -> None:
-    """405 with the path's real ``Allow`` for a method no API route of that path serves
-    (else the dashboard's static mount at ``/`` would answer it, allowing GET and HEAD)."""
-    from fastapi.routing import APIRoute
-
-    allowed: dict[str, set[str]] = {}
-    for route in (r for router in ROUTERS for r in router.routes):
-        if isinstance(route, APIRoute):
-            allowed.setdefault(route.path, set()).update(route.methods)
-    for path, methods in allowed.items():
-        if "GET" in methods:
-            methods.add("HEAD")
-        allow = ", ".join(m for m in _METHODS if m in methods)
-
-        app.add_api_route(path, _not_allowed(allow), include_in_schema=False,
-                          methods=[m for m in _METHODS if m not in methods])
-
-
-def _not_allowed(allow: str):
-    from fastapi.responses import JSONResponse
-
-    async def not_allowed():
-        return JSONResponse(status_code=405, content={"detail": "Method Not Allowed"},
-                            headers={"Allow": allow})
-
-    return not_allowed
 
 
 def _lifespan(start_jobs: bool):
@@ -113,29 +78,5 @@ def _start_view3d(app: FastAPI, settings: Settings):
         from .view3d import View3D
         return View3D(settings.host, settings.view3d_port)
     except Exception as exc:  # the API works without the 3D view
-        app.state.view3d_error = f"3D view not started: {exc!r}"
+        app.state.view3d_error = f"3D view not started: {exc}"
         return None
-
-
-def _plotly_js() -> Path | None:
-    """plotly.min.js as the plotly package ships it, or None."""
-    try:
-        import plotly
-    except ImportError:
-        return None
-    cand = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
-    return cand if cand.exists() else None
-
-
-def _mount_frontend(app: FastAPI) -> None:
-    """The dashboard's static files at ``/`` and plotly.js at ``/vendor/plotly.min.js``."""
-    plotly_js = _plotly_js()
-
-    @app.get("/vendor/plotly.min.js", include_in_schema=False)
-    def _plotly():
-        if plotly_js is None:
-            raise HTTPException(404, "plotly.js is not installed with the plotly package")
-        return FileResponse(plotly_js, media_type="application/javascript")
-
-    if (FRONTEND / "index.html").exists():
-        app.mount("/", StaticFiles(directory=FRONTEND, html=True), name="frontend")

@@ -5,9 +5,11 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from model.cli.main import build_parser as model_parser
+from model.cli.main import configure_logging
 from model.cli.main import main as model_main
 
 __all__ = ["main", "build_parser"]
@@ -29,8 +31,9 @@ def _cmd_serve(args) -> int:
           file=sys.stderr, flush=True)
     # an open /api/jobs/{id}/events stream ends only with its job: without a graceful
     # timeout a stop (SIGTERM, Ctrl-C) would wait for the job to finish
+    configure_logging(args.log_level)  # the subcommand's option, when given there
     uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level,
-                timeout_graceful_shutdown=5)
+                access_log=args.log_level == "debug", timeout_graceful_shutdown=5)
     return 0
 
 
@@ -48,7 +51,10 @@ def build_parser():
     s.add_argument("--workers", type=int, help="job worker processes at once (default 2)")
     s.add_argument("--scheduler", help="run the jobs' tasks on this Dask scheduler, "
                    "tcp://host:8786 (default: IPWEC_DASK_SCHEDULER; unset: local processes)")
-    s.add_argument("--log-level", default="warning", help="uvicorn's log level")
+    s.add_argument("--log-level", default=argparse.SUPPRESS,
+                   choices=("debug", "info", "warning", "error"),
+                   help="the server's and uvicorn's log level (default warning; info adds "
+                   "a line per job, debug every request)")
     s.set_defaults(func=_cmd_serve)
     return ap
 

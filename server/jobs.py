@@ -18,11 +18,14 @@ import multiprocessing as mp
 import os
 import threading
 import time
+import logging
 import traceback
 
 from .store import Store
 
 __all__ = ["JobRunner", "worker_main"]
+
+log = logging.getLogger(__name__)
 
 
 def worker_main(data_dir: str, job_id: str, scheduler: str = "") -> None:
@@ -60,13 +63,17 @@ def worker_main(data_dir: str, job_id: str, scheduler: str = "") -> None:
                                 executor)
     except IdentificationCancelled:
         store.finish(job_id, "cancelled", message="cancelled")
+        log.info("job %s (%s) cancelled", job_id, job["kind"])
     except IpwecError as exc:
         store.finish(job_id, "failed", error=str(exc), message="failed: " + str(exc)[:150])
+        log.info("job %s (%s) failed: %s", job_id, job["kind"], exc)
     except Exception as exc:  # a bug: record it, never hang the job
+        log.exception("job %s (%s): internal error", job_id, job["kind"])
         store.finish(job_id, "failed", error=f"internal error: {exc!r}\n"
                      + traceback.format_exc(limit=5), message="failed: internal error")
     else:
         _store_result(store, job_id, result)
+        log.info("job %s (%s) succeeded", job_id, job["kind"])
     finally:
         if executor is not None:
             try:
@@ -114,7 +121,7 @@ class JobRunner(threading.Thread):
             try:
                 self._tick()
             except Exception:  # keep the runner alive whatever happens to one job
-                traceback.print_exc()
+                log.exception("job runner: a tick failed; going on")
             self._stop_event.wait(self.poll_s)
 
     def _tick(self) -> None:

@@ -48,6 +48,7 @@ class Settings(BaseSettings):
     dask_scheduler: str = Field("", description="tcp://host:8786: run the jobs' tasks on "
                                 "this Dask cluster", pattern=r"^(|(tcp|tls|ucx|inproc)://\S+)$")
     api_token: str = ""  # when set, every /api call needs it (Authorization: Bearer ...)
+    frontend_dir: str = ""  # the dashboard's files, when not found where the package is
 
     @field_validator("data_dir")
     @classmethod

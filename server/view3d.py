@@ -38,7 +38,12 @@ class View3D:
     """One viser server; :meth:`show` replaces what it animates."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080, fps: float = 30.0):
-        import viser
+        try:
+            import viser
+        except ImportError:
+            raise RuntimeError("the 3D view needs viser, an optional part of ipwec: pip "
+                               "install 'ipwec[view3d]' (the API and the dashboard work "
+                               "without it)") from None
 
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.gui.configure_theme(show_logo=False, show_share_button=False)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from pathlib import Path
 
 from ..core import configs
@@ -45,18 +46,42 @@ def parse_map(items: list[str] | None) -> dict:
     return out
 
 
-def progress_printer(stream=None):
-    """A ``progress(fraction, message)`` callback drawing a bar on ``stream`` (stderr).
+#: a plain (non-terminal) progress log writes a line at every this much of the work
+PLAIN_STEP = 0.1
 
-    It redraws when the fraction moved by 2 % or more, and ends the line at 100 %.
-    """
-    state = {"last": -1.0}
+
+def progress_printer(stream=None):
+    """A ``progress(fraction, message)`` callback on ``stream`` (stderr): a tqdm bar with
+    rate and ETA on a terminal; on anything else (a log file, CI) a plain line at every
+    :data:`PLAIN_STEP` of the work and at the end, with the elapsed time and an ETA."""
+    stream = stream or sys.stderr
+    if getattr(stream, "isatty", lambda: False)():
+        return _tqdm_progress(stream)
+    state = {"last": -1.0, "t0": time.monotonic()}
 
     def show(frac, msg):
-        if frac - state["last"] >= 0.02 or frac >= 1.0:
-            state["last"] = frac
-            print(f"\r  [{'#' * int(30 * frac):30s}] {100 * frac:5.1f} % {msg:40s}",
-                  end="" if frac < 1.0 else "\n", file=stream or sys.stderr, flush=True)
+        if frac - state["last"] < PLAIN_STEP and frac < 1.0:
+            return
+        state["last"] = frac
+        spent = time.monotonic() - state["t0"]
+        eta = f", about {spent * (1 - frac) / frac:.0f} s left" if 0 < frac < 1 else ""
+        print(f"  {100 * frac:5.1f} % after {spent:.0f} s{eta}: {msg}", file=stream,
+              flush=True)
+    return show
+
+
+def _tqdm_progress(stream):
+    from tqdm import tqdm
+
+    bar = tqdm(total=1.0, file=stream, unit="job", leave=True, dynamic_ncols=True,
+               bar_format="  {l_bar}{bar}| {elapsed}<{remaining} {postfix}")
+
+    def show(frac, msg):
+        bar.n = min(max(float(frac), 0.0), 1.0)
+        bar.set_postfix_str(str(msg)[:60], refresh=False)
+        bar.refresh()
+        if frac >= 1.0:
+            bar.close()
     return show
 
 

@@ -11,6 +11,7 @@ assembles the parser and runs a command.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 
 from ..core.errors import IpwecError
@@ -20,7 +21,18 @@ from .power import add_power_commands
 from .simulate import add_demo_command, add_simulate_commands
 from .sweep import add_sweep_commands
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "configure_logging"]
+
+
+def configure_logging(level: str) -> None:
+    """The ``ipwec`` loggers (``model.*``, ``server.*``) at ``level`` on stderr."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    for name in ("model", "server"):
+        logger = logging.getLogger(name)
+        logger.setLevel(level.upper())
+        if not logger.handlers:
+            logger.addHandler(handler)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,6 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ipwec", description=(
         "Models of the inverted-pendulum wave energy converter bench (see SPEC.md). "
         "Units are SI unless a column says otherwise."))
+    ap.add_argument("--log-level", default="warning",
+                    choices=("debug", "info", "warning", "error"),
+                    help="what the ipwec loggers write to stderr (default warning)")
     sub = ap.add_subparsers(dest="command", required=True)
     add_simulate_commands(sub)
     add_identify_commands(sub)
@@ -46,6 +61,7 @@ def main(argv: list[str] | None = None, parser: argparse.ArgumentParser | None =
     """
     ap = parser or build_parser()
     args = ap.parse_args(argv)
+    configure_logging(args.log_level)
     try:
         return args.func(args)
     except (IpwecError, OSError) as exc:

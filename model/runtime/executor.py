@@ -112,8 +112,11 @@ class DaskExecutor:
                  connect_timeout: float = 15.0, poll_s: float = 0.2):
         try:
             from distributed import Client
-        except ImportError as exc:  # pragma: no cover - dask is a dependency
-            raise ExecutorError("the Dask executor needs the 'distributed' package") from exc
+        except ImportError:
+            raise ExecutorError("running jobs on a Dask cluster needs dask.distributed, an "
+                                "optional part of ipwec: pip install 'ipwec[dask]' (or "
+                                "leave IPWEC_DASK_SCHEDULER unset for local processes)") \
+                from None
         self.address = address
         self.no_worker_timeout = float(no_worker_timeout)
         self.poll_s = poll_s

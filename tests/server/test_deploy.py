@@ -135,4 +135,4 @@ def test_readme_documents_every_setting_and_the_deployment():
     assert "docker compose up" in readme and "--scale worker=" in readme
     assert "dask worker tcp://" in readme  # workers on other machines
     dockerfile = (ROOT / "Dockerfile").read_text()
-    assert 'CMD ["ipwec", "serve"]' in dockerfile and "pip install -e ." in dockerfile
+    assert 'CMD ["ipwec", "serve"]' in dockerfile and "RUN pip install '.[dask,view3d]'" in dockerfile
