@@ -10,8 +10,13 @@ and p99 latency of
 
 while two identification jobs run (pendulum, 3 x 120 s training trials, all parameters
 free; more are queued behind them so that two keep running for the whole measurement).
-The baseline in the same run is the same two latencies with no job running. The server is
-shut down at the end, also on error or Ctrl-C.
+The baseline in the same run is the same two latencies with no job running.
+
+Then the data path (``--data-only`` runs it alone): a 750 s ``system`` trial at 1 kHz
+(750 000 rows, seven columns) is uploaded as CSV (target <= 1 s) and read back whole with
+``GET /api/trials/{id}/data?format=arrow`` (target <= 0.5 s), against the JSON answer of
+the same request as the baseline; each the best of ``--data-reps``. The server is shut
+down at the end, also on error or Ctrl-C.
 """
 
 from __future__ import annotations
@@ -85,12 +90,53 @@ def measure(c: httpx.Client, sim_body: dict, job_ids: list[str], gets: int, sims
     return timed(get_job, gets), timed(sim, sims)
 
 
+def data_path(c: httpx.Client, tmp: Path, reps: int) -> None:
+    """Upload and read back a 750 000-row trial: CSV upload, Arrow and JSON reads."""
+    import pyarrow as pa
+
+    trial = bench_trials("system", model.default_params("system"), seed=9,
+                         duration=750.0)["train_1"]
+    path = write_trial(tmp / "long.csv", trial)
+    size = path.stat().st_size / 1e6
+    ups, tid = [], None
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        with path.open("rb") as fh:
+            r = check(c.post("/api/trials", data={"config": "system", "name": "long"},
+                             files={"file": (path.name, fh, "text/csv")}), 201)
+        ups.append(time.perf_counter() - t0)
+        if tid is not None:
+            check(c.delete(f"/api/trials/{r.json()['id']}"), 204)
+        tid = tid or r.json()["id"]
+    reads = {}
+    for fmt in ("arrow", "json"):
+        best = np.inf
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            r = check(c.get(f"/api/trials/{tid}/data", params={
+                "format": fmt, "max_points": 2_000_000}))
+            rows = (pa.ipc.open_stream(r.content).read_all().num_rows if fmt == "arrow"
+                    else len(r.json()["t"]))
+            best = min(best, time.perf_counter() - t0)
+        reads[fmt] = (best, len(r.content) / 1e6, rows)
+    up = min(ups)
+    print(f"\nCSV upload of a {trial.n}-row system trial ({size:.0f} MB): {up:.2f} s "
+          f"(best of {reps}); target <= 1 s: {'met' if up <= 1.0 else 'MISSED'}")
+    (ta, ma, na), (tj, mj, _) = reads["arrow"], reads["json"]
+    print(f"GET /api/trials/{{id}}/data of its {na} rows: Arrow {ta:.2f} s ({ma:.0f} MB), "
+          f"JSON {tj:.2f} s ({mj:.0f} MB): {tj / ta:.1f}x faster; target <= 0.5 s: "
+          f"{'met' if ta <= 0.5 else 'MISSED'}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--gets", type=int, default=500, help="GET /api/jobs/{id} requests")
     ap.add_argument("--sims", type=int, default=30, help="POST /api/simulate requests")
     ap.add_argument("--train-s", type=float, default=120.0, help="training trial length")
+    ap.add_argument("--data-only", action="store_true",
+                    help="only the data path (upload and read back a 750 000-row trial)")
+    ap.add_argument("--data-reps", type=int, default=3, help="repeats of each data request")
     ap.add_argument("--jobs", type=int, default=6,
                     help="identification jobs submitted (2 run at once, the rest queue)")
     args = ap.parse_args()
@@ -108,7 +154,9 @@ def main() -> int:
         server = LiveServer(tmp / "data", workers=2, log=tmp / "server.log", ready_s=60.0)
         try:
             with server, httpx.Client(base_url=server.url, timeout=300.0) as c:
-                return run(c, paths, args)
+                status = 0 if args.data_only else run(c, paths, args)
+                data_path(c, tmp, args.data_reps)
+                return status
         except BaseException:
             print("server log (tail):\n" + server.tail(), file=sys.stderr)
             raise

@@ -105,6 +105,18 @@ def sample_trials(config: str, seed: int, duration: float, effects: list[str]) -
     return bench_trials(config, truth, seed=seed, duration=duration)
 
 
+def arrow_stream(columns: dict, metadata: dict[str, str]) -> bytes:
+    """float64 columns as one Arrow IPC stream (``metadata`` in the schema)."""
+    import pyarrow as pa
+
+    table = pa.table({k: np.asarray(v, float) for k, v in columns.items()})
+    table = table.replace_schema_metadata({k: str(v) for k, v in metadata.items()})
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_stream(sink, table.schema) as writer:
+        writer.write_table(table)
+    return sink.getvalue().to_pybytes()
+
+
 def _listed(x) -> list:
     """A series for JSON: non-finite samples (a diverged run's) as None."""
     x = np.asarray(x, float)

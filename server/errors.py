@@ -38,15 +38,19 @@ def responses(*codes: int) -> dict:
             for c in sorted({401, *codes})}
 
 
-async def _model_error(request: Request, exc: IpwecError) -> JSONResponse:
+# Starlette types a handler as taking any Exception; each is registered for one class only
+async def _model_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, IpwecError)
     return JSONResponse(status_code=422, content={"detail": str(exc)})
 
 
-async def _not_found(request: Request, exc: NotFound) -> JSONResponse:
+async def _not_found(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, NotFound)
     return JSONResponse(status_code=404, content={"detail": f"no record with id {exc}"})
 
 
-async def _invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
+async def _invalid(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, RequestValidationError)
     parts = []
     for e in exc.errors():
         loc = ".".join(str(x) for x in e.get("loc", ()) if x != "body")

@@ -145,11 +145,11 @@ class JobRunner(threading.Thread):
                 elif time.monotonic() - seen > self.grace_s:
                     proc.terminate()
         while len(self.running) < self.workers and not self._stop_event.is_set():
-            job = self.store.claim_next()
-            if job is None:
+            queued = self.store.claim_next()
+            if queued is None:
                 break
             proc = self.ctx.Process(target=worker_main,
-                                    args=(str(self.store.root), job["id"], self.scheduler),
-                                    name=f"ipwec-job-{job['id']}", daemon=True)
+                                    args=(str(self.store.root), queued["id"], self.scheduler),
+                                    name=f"ipwec-job-{queued['id']}", daemon=True)
             proc.start()
-            self.running[job["id"]] = (proc, None)
+            self.running[queued["id"]] = (proc, None)

@@ -19,6 +19,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import IO
 
 __all__ = ["LiveServer", "ServerFailed", "free_port"]
 
@@ -52,9 +53,11 @@ class LiveServer:
     def __init__(self, data_dir: str | Path | None = None, *, workers: int = 2,
                  env: dict[str, str] | None = None, log: str | Path | None = None,
                  ready_s: float = 90.0):
-        self._tmp = (tempfile.TemporaryDirectory(prefix="ipwec-live-")
-                     if data_dir is None else None)
-        self.data_dir = Path(self._tmp.name if self._tmp else data_dir)
+        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        if data_dir is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="ipwec-live-")
+            data_dir = self._tmp.name
+        self.data_dir = Path(data_dir)
         self.log_path = Path(log) if log else self.data_dir / "server.log"
         self.workers, self.ready_s = workers, ready_s
         self.env = {**os.environ, **QUIET_ENV, **(env or {})}
@@ -63,7 +66,7 @@ class LiveServer:
         self.headers = {"Authorization": f"Bearer {token}"} if token else {}
         self.port: int | None = None
         self.proc: subprocess.Popen | None = None
-        self._log = None
+        self._log: IO[bytes] | None = None
 
     @property
     def url(self) -> str:
@@ -92,6 +95,7 @@ class LiveServer:
     def _wait_healthy(self) -> None:
         import httpx
 
+        assert self.proc is not None  # started by start()
         deadline = time.monotonic() + self.ready_s
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:

@@ -10,10 +10,11 @@ first time a data dir is used.
 from __future__ import annotations
 
 import threading
+from typing import Any
 
 __all__ = ["RECIPE", "load_samples", "load_samples_async"]
 
-RECIPE = {"config": "pendulum", "seed": 11, "duration": 120.0,
+RECIPE: dict[str, Any] = {"config": "pendulum", "seed": 11, "duration": 120.0,
           "effects": ["quadratic_drag:pendulum:c_q=0.08"]}
 _MARKER = ".samples-loaded"
 

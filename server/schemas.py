@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, FiniteFloat, Strict, StringConstraints
+from pydantic import (AllowInfNan, BaseModel, ConfigDict, Field, FiniteFloat, Strict,
+                      StringConstraints)
 
 from model.core.configs import CONFIGS, VARIANTS
 

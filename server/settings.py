@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Annotated
 
 from pydantic import Field, ValidationError, field_validator
+from pydantic_core import ErrorDetails
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from model.core.errors import ConfigError
@@ -71,7 +72,7 @@ class Settings(BaseSettings):
         return [f"IPWEC_{name.upper()}" for name in cls.model_fields]
 
 
-def _named(error: dict, given: dict) -> str:
+def _named(error: ErrorDetails, given: dict) -> str:
     """One validation error as "IPWEC_PORT: ... (got '80a0')" (or the option's name when
     the value came from the command line)."""
     field = str(error["loc"][0]) if error.get("loc") else "?"

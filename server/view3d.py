@@ -187,6 +187,7 @@ class View3D:
             swing.wxyz = _rot_y(-th_sw)
             pend.wxyz = _rot_y(-th_rel)
         ang = self.angles["sim"]
+        assert ang is not None  # the simulated trajectory is always there
         k_ = min(k, ang.shape[0] - 1)
         th_mag = self.geom["N_2"] * ang[k_, 1] - self.geom["theta_s"]
         tt = self.t[min(k, self.t.size - 1)] if self.t.size else 0.0

@@ -28,12 +28,12 @@ exactly in another way: in closed loop (:func:`simulate_pto`) the one compiled R
     tau_gen = tau_gen,ext - c omega_rel - k_pto (theta_rel - theta_rel,eq)
 
 at every RK stage (:class:`model.sim.simulate.PTOLaw`: the PTO gains are slots of the
-parameter vector, as the effects are), with the same step and the same zero-order hold of the external
-inputs as :func:`model.simulate`. With k_pto = 0 it agrees with the folded simulation to
-rounding (the tests check this). In the LTI model the PTO is
-state feedback: A_cl = A - B_gen (c C_omega_rel + k_pto C_theta_rel) (:func:`pto_lti`).
-The PTO torque is not subject to an ``input_delay`` effect on tau_gen (that effect delays
-the external tau_gen array only).
+parameter vector, as the effects are), with the same step and the same zero-order hold of
+the external inputs as :func:`model.simulate`. With k_pto = 0 it agrees with the folded
+simulation to rounding (the tests check this). In the LTI model the PTO is state feedback:
+A_cl = A - B_gen (c C_omega_rel + k_pto C_theta_rel) (:func:`pto_lti`). The PTO torque is
+not subject to an ``input_delay`` effect on tau_gen (that effect delays the external
+tau_gen array only).
 
 Power
 -----

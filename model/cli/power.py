@@ -55,8 +55,8 @@ def _cmd_bode(args) -> int:
     return 0
 
 
-_MAP_OPTS = ("dampings", "frequencies", "amplitude")
-_WAVE_OPTS = ("hs", "tp", "duration", "damping")
+_MAP_OPTS: tuple[str, ...] = ("dampings", "frequencies", "amplitude")
+_WAVE_OPTS: tuple[str, ...] = ("hs", "tp", "duration", "damping")
 
 
 def _opt(name: str) -> str:

@@ -54,9 +54,9 @@ _CONFIG_CODES = {"swing": 0, "pendulum": 1, "system": 2}
 _VARIANT_CODES = {"nonlinear": 0, "linear": 1}
 
 
-def check_config(config: str) -> str:
+def check_config(config: str | None) -> str:
     """Return ``config`` if it names a configuration, else raise :class:`ConfigError`."""
-    if config not in _CONFIG_CODES:
+    if config is None or config not in _CONFIG_CODES:
         raise ConfigError(
             f"unknown config {config!r}: expected one of {', '.join(CONFIGS)}"
         )

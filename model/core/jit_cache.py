@@ -45,5 +45,6 @@ def configure() -> str | None:
         path.mkdir(parents=True, exist_ok=True)
     except OSError:
         return None
-    numba.config.CACHE_DIR = str(path)
+    # numba.config sets its options as module globals at run time
+    numba.config.CACHE_DIR = str(path)  # type: ignore[attr-defined]
     return str(path)

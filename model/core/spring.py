@@ -38,7 +38,7 @@ class SpringCurve:
     kind: str = "sine"
     angle: tuple[float, ...] = ()
     torque: tuple[float, ...] = ()
-    _pp: object = field(default=None, repr=False, compare=False)
+    _pp: PchipInterpolator | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
         if self.kind == "sine":
@@ -117,6 +117,7 @@ class SpringCurve:
         th = np.asarray(theta, dtype=float)
         if self.kind == "sine":
             return t_peak * np.sin(th)
+        assert self._pp is not None  # a table curve has its interpolant (__post_init__)
         a = np.abs(th)
         amax = self.angle[-1]
         val = self._pp(np.minimum(a, amax))
@@ -127,6 +128,7 @@ class SpringCurve:
         th = np.asarray(theta, dtype=float)
         if self.kind == "sine":
             return t_peak * np.cos(th)
+        assert self._pp is not None
         a = np.abs(th)
         d = self._pp.derivative()(np.minimum(a, self.angle[-1]))
         return np.where(a > self.angle[-1], 0.0, d)

@@ -14,11 +14,11 @@ start over its duration); ``sign`` is section 3.3's tanh(omega/omega_c).
 
 Each term kind is a :class:`TermKind`: its code (a dissipative kind's drifting copy,
 ``t_<name>`` = t_frac x it, has its code + :data:`DRIFT`; never renumber one: saved
-parameter vectors and the compiled basis of :mod:`model.core.dynamics` use it), its expression with the
-joint's symbols, which joints and configurations it exists for, whether it is dissipative
-(a friction shape, the ones ``t_frac`` multiplies), and whether the discovery library offers
-it (``library``): kinds outside the library exist so that the bench emulator can add forces
-that discovery was not told about.
+parameter vectors and the compiled basis of :mod:`model.core.dynamics` use it), its
+expression with the joint's symbols, which joints and configurations it exists for, whether
+it is dissipative (a friction shape, the ones ``t_frac`` multiplies), and whether the
+discovery library offers it (``library``): kinds outside the library exist so that the
+bench emulator can add forces that discovery was not told about.
 """
 
 from __future__ import annotations
@@ -86,7 +86,7 @@ def _k(name, code, template, **kw) -> TermKind:
     return TermKind(name, code, template, **kw)
 
 
-_ALL = (
+_ALL: tuple[TermKind, ...] = (
     # velocity powers and friction shapes
     _k("omega", 0, "{omega}", dissipative=True, alone=False),
     _k("omega_abs_omega", 1, "{omega}*abs({omega})", dissipative=True),

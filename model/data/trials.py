@@ -27,6 +27,7 @@ import pyarrow.csv as pa_csv
 
 from ..core.configs import CONFIGS, INPUTS, MEASURED, OUTPUTS, check_config
 from ..core.errors import TrialError
+from .formats import binary_table, sniff
 
 __all__ = ["Trial", "read_trial", "write_trial", "ROLES", "UNITS", "trial_from_arrays"]
 
@@ -173,31 +174,62 @@ def _parse_mapping(mapping: Mapping | None) -> dict[str, tuple[str, str | None]]
     return out
 
 
-def _read_text(source) -> tuple[str, str]:
+#: how much of a file's start is decoded for its metadata lines and header checks
+HEAD_BYTES = 65_536
+
+
+def _read_source(source) -> tuple[bytes | str, str]:
+    """The file's content, undecoded (bytes; text as given) and its label for messages."""
     if isinstance(source, (str, Path)) and not (isinstance(source, str) and "\n" in source):
         path = Path(source)
         if not path.exists():
             raise TrialError(f"trial file {path} does not exist")
-        try:
-            return path.read_text(encoding="utf-8-sig"), str(path)
-        except UnicodeDecodeError:
-            raise TrialError(f"{path} is not a UTF-8 text (CSV) file") from None
-    if isinstance(source, bytes):
-        try:
-            return source.decode("utf-8-sig"), "<upload>"
-        except UnicodeDecodeError:
-            raise TrialError("the upload is not a UTF-8 text (CSV) file") from None
+        return path.read_bytes(), str(path)
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        return bytes(source), "<upload>"
     if hasattr(source, "read"):
         data = source.read()
-        if isinstance(data, bytes):
-            return _read_text(data)[0], "<stream>"
-        return str(data), "<stream>"
+        return (bytes(data) if isinstance(data, (bytes, bytearray)) else str(data)), "<stream>"
     return str(source), "<text>"
+
+
+def _head(content: bytes | str, label: str) -> tuple[dict[str, str], int, list[str]]:
+    """(metadata, number of metadata lines, the first lines): from the first
+    :data:`HEAD_BYTES` of ``content``, more when they do not reach two data rows."""
+    size = HEAD_BYTES
+    while True:
+        lines = _head_lines(content, label, size)
+        meta, n_meta = _read_metadata(lines)
+        if n_meta + 3 <= len(lines) or size >= len(content):
+            return meta, n_meta, lines
+        size *= 4
+
+
+def _head_lines(content: bytes | str, label: str, size: int) -> list[str]:
+    """The whole lines within the first ``size`` bytes (characters) of ``content``."""
+    if isinstance(content, str):
+        lines = content[:size].splitlines()
+        return lines[:-1] if len(content) > size and len(lines) > 1 else lines
+    head = content[:size]
+    try:
+        text = head.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(head) - 3:  # not merely a character cut at the boundary
+            raise TrialError(_not_utf8(label)) from None
+        text = head[:exc.start].decode("utf-8-sig")
+    lines = text.splitlines()
+    return lines[:-1] if len(content) > size and len(lines) > 1 else lines
+
+
+def _not_utf8(label: str) -> str:
+    return ("the upload is not a UTF-8 text (CSV) file" if label == "<upload>"
+            else f"{label} is not a UTF-8 text (CSV) file")
 
 
 def read_trial(source, *, config: str | None = None, mapping: Mapping | None = None,
                require_outputs: bool = True) -> Trial:
-    """Read and validate a trial CSV (path, bytes, text or file object).
+    """Read and validate a trial file (path, bytes, text or file object): CSV, Parquet or
+    MATLAB ``.mat`` (:mod:`model.data.formats`), known by its first bytes.
 
     ``config`` checks that the file has what that configuration needs (and agrees with a
     ``# config:`` metadata line); ``require_outputs=False`` accepts input-only files.
@@ -207,9 +239,9 @@ def read_trial(source, *, config: str | None = None, mapping: Mapping | None = N
     """
     if config is not None:
         check_config(config)
-    text, label = _read_text(source)
+    content, label = _read_source(source)
     try:
-        return _parse_trial(text, label, config, mapping, require_outputs)
+        return _parse_trial(content, label, config, mapping, require_outputs)
     except TrialError as exc:
         msg = str(exc)
         if msg.startswith(label) or label.startswith("<"):  # a file is named, text is not
@@ -217,14 +249,16 @@ def read_trial(source, *, config: str | None = None, mapping: Mapping | None = N
         raise TrialError(f"{label}: {msg}", column=exc.column, row=exc.row) from None
 
 
-def _parse_trial(text: str, label: str, config, mapping, require_outputs) -> Trial:
-    lines = text.splitlines()
-    meta, n_meta = _read_metadata(lines)
-    if n_meta >= len(lines) or not lines[n_meta].strip():
-        raise TrialError(f"{label}: no header row after the metadata lines")
+def _parse_trial(content: bytes | str, label: str, config, mapping, require_outputs) -> Trial:
+    kind = sniff(content)
+    if kind == "csv":
+        df, meta, header_line = _csv_table(content, label)
+    else:  # Parquet, MATLAB: data row i is row i of the file's table
+        assert isinstance(content, bytes)
+        (df, meta), header_line = binary_table(kind, content, label), 0
+        if len(df) < 2:
+            raise TrialError(f"{label}: needs at least 2 data rows, found {len(df)}")
     cfg = _trial_config(meta.get("config"), config)
-    df = _read_table(lines[n_meta:], label)
-    header_line = n_meta + 1  # file line of the header; data row i is on line header_line + i
     chosen, ignored = _choose_columns([str(c) for c in df.columns], _parse_mapping(mapping),
                                       label)
     warnings: list[str] = []
@@ -241,6 +275,16 @@ def _parse_trial(text: str, label: str, config, mapping, require_outputs) -> Tri
         warnings.append(resampled)
     return Trial(t=t, columns=data, metadata=meta, warnings=tuple(warnings), config=cfg,
                  source=label)
+
+
+def _csv_table(content: bytes | str, label: str) -> tuple[pd.DataFrame, dict[str, str], int]:
+    """A CSV's table, its ``# key: value`` metadata and the file line of its header (data
+    row i is on line header + i)."""
+    meta, n_meta, lines = _head(content, label)
+    if n_meta >= len(lines) or not lines[n_meta].strip():
+        raise TrialError(f"{label}: no header row after the metadata lines")
+    _check_fields(lines[n_meta:])
+    return _read_table(content, n_meta, label), meta, n_meta + 1
 
 
 def _read_metadata(lines: list[str]) -> tuple[dict[str, str], int]:
@@ -298,13 +342,18 @@ def _check_fields(lines: list[str]) -> None:
         break
 
 
-def _read_table(lines: list[str], label: str) -> pd.DataFrame:
-    """The header and data rows as a DataFrame of at least 2 rows."""
-    _check_fields(lines)
+def _read_table(content: bytes | str, n_meta: int, label: str) -> pd.DataFrame:
+    """The header and data rows (after the ``n_meta`` metadata lines) as a DataFrame of at
+    least 2 rows, parsed by pandas straight from the file's bytes (its C engine: on this
+    2-core machine class it read a 750 000-row trial in about half the time of the pyarrow
+    engine, benchmarks/api.py)."""
+    buf = io.BytesIO(content) if isinstance(content, bytes) else io.StringIO(content)
     try:
         # index_col=False: a trailing delimiter must not shift the columns into an index
-        df = pd.read_csv(io.StringIO("\n".join(lines)), skip_blank_lines=True,
-                         index_col=False)
+        df = pd.read_csv(buf, skiprows=n_meta, skip_blank_lines=True, index_col=False,
+                         encoding="utf-8-sig", low_memory=False)
+    except UnicodeDecodeError:
+        raise TrialError(_not_utf8(label)) from None
     except pd.errors.ParserError as exc:
         raise TrialError(f"{label}: not a well-formed CSV ({exc})") from None
     except pd.errors.EmptyDataError:

@@ -27,9 +27,9 @@ import json
 import multiprocessing
 import time
 from collections import Counter
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, as_completed, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, as_completed, wait
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -45,7 +45,7 @@ __all__ = ["MAGNITUDES", "RIG_KEYS", "ALL_KEYS", "SHAPE_PARAMS", "draw_case", "s
 #: realistic ranges (SI) of each effect's parameters, drawn log-uniform (a random sign for
 #: every signed catalogue parameter); "mu" scales a Stribeck excess by that joint's Coulomb
 #: level
-MAGNITUDES = {
+MAGNITUDES: dict[tuple[str, str], dict[str, Any]] = {
     ("quadratic_drag", "pendulum"): {"c_q": (0.05, 0.3)},
     ("quadratic_drag", "swing"): {"c_q": (0.15, 0.8)},
     ("stribeck_friction", "pendulum"): {"d_mu": ("mu", 0.6, 1.5), "v_s": (0.02, 0.2)},
@@ -375,7 +375,9 @@ def run_adaptive(searches: Sequence, runner: Callable, *, key: Callable, design:
     """
     if int(workers) != workers or workers < 1:
         raise ConfigError(f"workers must be a positive integer, got {workers!r}")
-    rows, order, running = _Rows(out, design, progress), [], {}
+    rows = _Rows(out, design, progress)
+    order: list[dict] = []
+    running: dict[Future, tuple] = {}  # future -> (search, job)
     pool = _pool(workers) if workers > 1 else None
 
     def record(s, job, row):
@@ -386,7 +388,8 @@ def run_adaptive(searches: Sequence, runner: Callable, *, key: Callable, design:
         """The jobs to run now; resumed ones are recorded at once (which may ask for more)."""
         again = True
         while again:
-            per, again = [], False
+            per: list[list[tuple]] = []
+            again = False
             for s in searches:
                 per.append([])
                 for job in s.pending():

@@ -34,10 +34,9 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 from scipy import optimize, stats
@@ -58,8 +57,8 @@ from .refit import RefitData, refit_options
 from .rules import GapRules
 from .screen import SCREEN, screen
 
-__all__ = ["LADDER", "LIMITS_PATH", "PREDICTED_PATH", "FOUND_LEVEL", "DetectionJob", "detection_keys",
-           "ladder_job",
+__all__ = ["LADDER", "LIMITS_PATH", "PREDICTED_PATH", "FOUND_LEVEL", "DetectionJob",
+           "detection_keys", "ladder_job",
            "detection_jobs", "run_detection_job", "detection_power", "detection_limit",
            "format_detection", "format_limits", "detection_limits", "limit_factor",
            "predicted_factors",
@@ -315,7 +314,8 @@ def format_limits(limits: dict) -> str:
 def save_limits(result: dict, path=None) -> Path:
     """Merge one config's limits into the limits file (created if absent)."""
     p = Path(path) if path is not None else LIMITS_PATH
-    doc = {"limits": detection_limits(p) or {}} if p.exists() else {"limits": {}}
+    doc: dict[str, Any] = ({"limits": detection_limits(p) or {}} if p.exists()
+                           else {"limits": {}})
     doc["note"] = ("detection limits of the gap diagnosis: magnitude factor x the lower end "
                    "of model.gap.benchmark.MAGNITUDES found in >= 90 % of cases at the "
                    "paper's data budget (ipwec gap-benchmark --detection)")
@@ -432,12 +432,11 @@ def screen_of_trials(config: str, trials: dict, seed: int, rules: GapRules, pair
               for i, (k, t) in enumerate(run.trials.named.items())
               if run.trials.role_of[k] == "train"}
     options = refit_options(rules)
+    assert options.input_filter_hz is not None  # refit_options keeps the default filter
     ftrain = [filtered_inputs(t, options.input_filter_hz) for t in train]
     chans = [c for c in MEASURED[config] if any(t.has(c) for t in ftrain)]
-    # _noise_weights reads only the floors of the "where" stage's residuals
     data = RefitData(config, base.params, base.free, ftrain, default_weights(ftrain, chans),
-                     options, screen_weights=_noise_weights(run, SimpleNamespace(floors=floors),
-                                                            chans))
+                     options, screen_weights=_noise_weights(run, floors, chans))
     problem = _screen_problem(run, data, base.params, "screen")
     rows = screen(problem, base.params, run.pairs, every_row=True)
     timings["screen_s"] = time.perf_counter() - t0
@@ -540,9 +539,10 @@ def verify_limits(config: str, predicted: dict, *, keys=None, n_keys: int = 2, r
             raise ConfigError(f"{lab}: the prediction has no finite limit to verify")
     if int(reps) != reps or reps < 1:
         raise ConfigError(f"reps must be a positive integer, got {reps!r}")
-    jobs = [DetectionJob(config, *lab.split("@"), 0, float(limits[lab]["factor"]), r,
+    jobs = [DetectionJob(config, effect, location, 0, float(limits[lab]["factor"]), r,
                          seed * 1_000_000 + i * 10_000 + r)
-            for i, lab in enumerate(labels) for r in range(int(reps))]
+            for i, lab in enumerate(labels) for effect, location in [lab.split("@")]
+            for r in range(int(reps))]
     design = {"design": "detection-verify", "config": config, "reps": int(reps), "seed": seed,
               "factors": {lab: round(float(limits[lab]["factor"]), 6) for lab in labels}}
     t0 = time.perf_counter()

@@ -37,7 +37,7 @@ import time
 import warnings
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, replace
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -50,13 +50,14 @@ from ..identification.fit import identify
 from ..identification.options import IdentifyOptions
 from ..identification.residuals import ResidualProblem, default_weights, filtered_inputs
 from ..runtime.cancel import check_cancel
-from ..runtime.executor import LocalExecutor
+from ..runtime.executor import DaskExecutor, LocalExecutor
 from .discovery_stage import discovery_line, run_discovery
 from .refit import RefitData, RefitJob, profile_ratio, refit, refit_options
 from .rules import GapRules
 from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
 from .structural import cannot_exclude, equivalent_keys, equivalent_rows
-from .verdict import (Scored, candidate_rows, channel_closures, closure, log_odds, effect_verdict, energies, fits,
+from .verdict import (Scored, candidate_rows, channel_closures, closure, log_odds,
+                      effect_verdict, energies, fits,
                       no_gap_verdict, weighted, second_accepted, share_of_the_rest,
                       shrink_entry, unexplained_verdict)
 from .floor import noise_floor
@@ -175,7 +176,7 @@ class Run:
     pairs: list[Key]  # the catalogue (effect, location) pairs screened
     report: Callable[[float, str], None]
     cancel: Callable[[], bool] | None
-    executor: object
+    executor: LocalExecutor | DaskExecutor
 
 
 def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *,
@@ -191,7 +192,9 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     (:mod:`model.runtime.executor`; default local, in this process).
     Raises ConfigError for a bad request, ParameterError for an unknown effect,
     Cancelled when ``cancel()`` turns true."""
-    t_start, timings, trail = time.perf_counter(), {}, []
+    t_start = time.perf_counter()
+    timings: dict[str, float] = {}
+    trail: list[dict] = []
     rules = rules or GapRules()
     pairs = _check_request(config, train, validation, effects)
     report = _reporter(progress)
@@ -220,6 +223,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
             # restarted baseline
             base, gap = restart
             matched = _matched(rules, gap, chosen.ranked, lm)
+            assert chosen.selection.best is not None  # chosen effects come with their model
             keep = matched["significant"] and _closes(rules, gap, chosen.selection.best,
                                                       chosen.by, matched)
             chosen = replace(chosen, matched=matched,
@@ -233,7 +237,10 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     if _needs_discovery(rules, gap, sel, by):
         with _timed(timings, "discovery_s"):
             # on top of an accepted effect that leaves more than a third: the rest of the gap
-            start = sel.best.params if sel.chosen else base.params
+            start = base.params
+            if sel.chosen:
+                assert sel.best is not None  # chosen effects come with their model
+                start = sel.best.params
             found = run_discovery(run, replace(data, baseline=start), start, gap,
                                   screened.candidates, by, evaluate=_evaluate,
                                   screen_problem=_screen_problem)
@@ -303,8 +310,8 @@ def _matched(rules: GapRules, gap: Residuals, ranked, lm: dict) -> dict:
     statistic LM, a likelihood ratio on the training trials' segments, with LM / 2 above
     the threshold): an effect the baseline absorbs at the training trials' amplitudes,
     not the baseline's extrapolation from data that do not determine it."""
-    out = {"log_odds": None, "short_log_odds": None, "threshold": None,
-           "significant": False, "by": None, "passing": []}
+    out: dict[str, Any] = {"log_odds": None, "short_log_odds": None, "threshold": None,
+                           "significant": False, "by": None, "passing": []}
     if not ranked:
         return out
     key, best = ranked[0]
@@ -444,12 +451,13 @@ def _screen_problem(run: Run, data: RefitData, params: ParamSet, label: str):
                                         cancel=run.cancel, label=label)
 
 
-def _noise_weights(run: Run, gap: Residuals, channels) -> dict:
-    """Channel -> 1 / (RMS of its noise floor over the training trials)."""
+def _noise_weights(run: Run, floors: dict, channels) -> dict:
+    """Channel -> 1 / (RMS of its noise floor over the training trials); ``floors``: the
+    "where" stage's (:attr:`Residuals.floors`)."""
     out = {}
     for ch in channels:
-        v = [gap.floors[k][ch]["variance"] for k, role in run.trials.role_of.items()
-             if role == "train" and ch in gap.floors[k]]
+        v = [floors[k][ch]["variance"] for k, role in run.trials.role_of.items()
+             if role == "train" and ch in floors[k]]
         out[ch] = 1.0 / float(np.sqrt(np.mean(v))) if v and np.mean(v) > 0 else 0.0
     return out
 
@@ -460,11 +468,12 @@ def _screen_catalogue(run: Run, base: Baseline, gap: Residuals, train) -> Screen
     the refits keep identification's weights (the baseline's objective)."""
     run.report(0.5, "screening the effect catalogue")
     options = refit_options(run.rules)
+    assert options.input_filter_hz is not None  # refit_options keeps the default filter
     ftrain = [filtered_inputs(t, options.input_filter_hz) for t in train]
     chans = [c for c in MEASURED[run.config] if any(t.has(c) for t in ftrain)]
     data = RefitData(run.config, base.params, base.free, ftrain,
                      default_weights(ftrain, chans), options,
-                     screen_weights=_noise_weights(run, gap, chans))
+                     screen_weights=_noise_weights(run, gap.floors, chans))
     screened = screen(_screen_problem(run, data, base.params, "screen"), base.params, run.pairs)
     return Screened(data, screened)
 
@@ -482,7 +491,7 @@ def _evaluate(run: Run, data: RefitData, gap: Residuals, jobs: list[RefitJob],
     e0, f0 = gap.energy, gap.floor
     s0, sf = weighted(gap.short_energy)
     shorts = gap.short.energies([r.params for r in fitted])
-    out = []
+    out: list[Scored | None] = []
     for job, result, short in zip(jobs, fitted, shorts):
         p = result.params
         try:
@@ -574,6 +583,7 @@ def _restarted(run: Run, base: Baseline, gap: Residuals, sel: Selection, trail: 
     clearly still a gap; otherwise the Where test decides, with the restarted model's
     own floors."""
     keys = set(sel.chosen)
+    assert sel.best is not None  # restarted only from a chosen model
     params = sel.best.params.replace(effects=[e for e in sel.best.params.effects
                                               if (e.name, e.location) not in keys])
     vtrials = run.trials.validation
@@ -714,7 +724,7 @@ def _refine_leader(run: Run, data: RefitData, gap: Residuals,
                + " on full-length simulations")
     jobs = [RefitJob(_effects_at(v.params, k), "refine", start=v.params, segmented=False,
                      full_iterations=run.rules.refine_iterations) for k, v in pairs]
-    steps = []
+    steps: list[dict] = []
     for (key, lead), polished in zip(pairs, _evaluate(run, data, gap, jobs, "refine")):
         if polished is None:  # the refinement diverged: the segmented estimate stays
             continue
@@ -744,6 +754,7 @@ def _second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection) 
     baseline parameter free); keep the pair if :func:`second_accepted`. Returns the
     selection and the trail entry (None when no second candidate)."""
     rules, (key,), best = run.rules, first.chosen, first.best
+    assert best is not None  # a first effect was chosen
     run.report(0.9, "looking for a second effect")
     p1 = best.params
     second = [c for c in screen(_screen_problem(run, data, p1, "screen 2"), p1, run.pairs)
@@ -791,12 +802,16 @@ def _needs_discovery(rules: GapRules, gap: Residuals, sel: Selection, by: str) -
     closes or one the accepted effect leaves more than ``1 - rules.discover_below`` of."""
     if rules.discover != "auto":
         return rules.discover == "always"
-    return gap.significant and (not sel.chosen or sel.best.score(by) < rules.discover_below)
+    if not sel.chosen:
+        return gap.significant
+    assert sel.best is not None  # chosen effects come with their model
+    return gap.significant and sel.best.score(by) < rules.discover_below
 
 
 def _verdict(rules: GapRules, sel: Selection, ranked, gap: Residuals, by: str) -> dict:
     """The chosen effects, ``none`` without a significant gap, else ``unexplained``."""
     if sel.chosen:
+        assert sel.best is not None  # chosen effects come with their model
         base = gap.channel_energy if by == "free_run" else gap.short_energy
         twins = {o for k in sel.chosen for o in equivalent_keys(gap.where["config"], k)}
         # a gap Where does not find significant is too small for its closure to mean much

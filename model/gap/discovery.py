@@ -199,7 +199,7 @@ def term_sets(sig: Signatures, paths: dict, threshold: float) -> list[tuple[str,
     """The (joint, ((kind, start coefficient), ...)) sets to re-identify: the best joint's
     path prefixes, the other joint's whole path, then the best joint's next single terms."""
     order = sorted((j for j in paths if paths[j]), key=lambda j: -paths[j][0]["lm"])
-    sets = []
+    sets: list[tuple[str, tuple]] = []
     if not order:
         return sets
     lead = order[0]
@@ -293,7 +293,7 @@ def stderrs(config: str, params: ParamSet, data: RefitData, cancel=None) -> dict
 
 
 def closest_effect(sig: Signatures, problem: ResidualProblem, base: ParamSet,
-                   found: Term | tuple, screened: list[Candidate]) -> dict | None:
+                   found: tuple[Term, ...], screened: list[Candidate]) -> dict | None:
     """The screened catalogue candidate whose projected signature is most nearly parallel
     to the found force's (its terms' signatures with the found coefficients)."""
     idx = {k: i for i, k in enumerate(sig.keys)}

@@ -13,10 +13,13 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 from dataclasses import replace
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from . import discovery
 from .force_check import force_check
+
+if TYPE_CHECKING:
+    from .verdict import Scored
 
 __all__ = ["run_discovery", "discovery_line"]
 
@@ -35,7 +38,7 @@ def _refit_sets(run, data, gap, jobs, by: str, evaluate: Callable) -> list:
     closes at least 1 - PARSIMONY of the gap (the rest are not run: None for them)."""
     capped = replace(data, options=replace(data.options,
                                            max_iterations=run.rules.discovery_iterations))
-    out = []
+    out: list[tuple[tuple, Scored | None]] = []
     for job in jobs:
         if any(s is not None and s.score(by) >= 1.0 - discovery.PARSIMONY for _, s in out):
             break

@@ -171,7 +171,8 @@ def _floor_runs(trial, sim, config, params, x0, start_sd: dict, rng):
         X0[lead + n_draw + 2 * i, j] += sd
         X0[lead + n_draw + 2 * i + 1, j] -= sd
     outs, status = simulate_batch(config, [params] * rows, dt=trial.dt, x0=X0, n=n,
-                                  variant=sim.variant, substeps=sim.substeps, **inputs)
+                                  variant=sim.variant, substeps=sim.substeps,
+                                  tau_swing=inputs.get("tau_swing"), tau_gen=inputs.get("tau_gen"))
     if not reuse and status[0] >= 0:
         raise SimulationDiverged("the noise-floor simulation of the baseline diverged",
                                  t=float(trial.t[status[0]]), index=int(status[0]))

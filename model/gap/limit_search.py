@@ -31,8 +31,8 @@ from .benchmark import run_adaptive, size_range
 from .detection import (FOUND_LEVEL, LADDER, NOT_REACHED, PREDICTED_PATH, DetectionJob,
                         detection_keys, ladder_job, run_detection_job)
 
-__all__ = ["PREDICTED_PATH", "BISECTION", "UNDECIDED", "Bisection", "start_level", "limit_from_found",
-           "limits_from_rows", "detection_bisection"]
+__all__ = ["PREDICTED_PATH", "BISECTION", "UNDECIDED", "Bisection", "start_level",
+           "limit_from_found", "limits_from_rows", "detection_bisection"]
 
 #: the screen's predicted limits (benchmarks/detection.py)
 BISECTION = "bisection on the ladder"

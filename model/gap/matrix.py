@@ -111,7 +111,7 @@ def _imbalance(cols) -> int:
     """Spread (max - min) of the pairwise cross tables of the categorical strata."""
     total = 0
     for a, b in (("config", "excitation"), ("config", "rate"), ("excitation", "rate")):
-        counts = {}
+        counts: dict[tuple, int] = {}
         for x, y in zip(cols[a], cols[b]):
             counts[(x, y)] = counts.get((x, y), 0) + 1
         cells = [counts.get((x, y), 0) for x in set(cols[a]) for y in set(cols[b])]
@@ -208,7 +208,8 @@ def run_case(case: MatrixCase, limits: dict | None = None) -> dict:
             stage, t1 = "diagnosis", time.perf_counter()
             rep = diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
                            [trials["validation"]], seed=case.case).document
-            row.update(levels, **_scored(rep, case, drawn), truth=[e.label for e in drawn["effects"]],
+            row.update(levels, **_scored(rep, case, drawn),
+                       truth=[e.label for e in drawn["effects"]],
                        diagnose_s=time.perf_counter() - t1, error=None)
         except Exception as exc:  # a long run records a failed case and goes on
             row.update(truth=None, verdict=["error"], confidence=None, top1_location=False,

@@ -87,6 +87,7 @@ def draw_outside(cases: int, seed: int, catalogue: int = 0) -> list[OutsideCase]
 
 def hidden_truth(case: OutsideCase):
     """The case's truth (perturbed defaults plus the hidden force) and its Term."""
+    assert case.force is not None  # a case with a hidden force
     kind, joint, _, sign = FORCES[case.force]
     truth = _perturbed_truth(np.random.default_rng(case.seed), case.config)
     plain = bench_trials(case.config, truth, seed=case.seed, duration=DURATION)["validation"]
@@ -178,7 +179,7 @@ def _share(rows, key) -> tuple[int, int]:
 def summarise_outside(rows) -> dict:
     hidden = [r for r in rows if r.get("force") is not None and "error" not in r]
     cat = [r for r in rows if r.get("force") is None and "error" not in r]
-    by = {}
+    by: dict[str, list[dict]] = {}
     for key in ("force", "config", "joint", "library"):
         for r in hidden:
             by.setdefault(f"{key}={r[key]}", []).append(r)

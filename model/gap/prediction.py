@@ -78,7 +78,7 @@ class ShortSims:
         out = {c: 0.0 for c in self.channels}
         white = {c: [0.0, 0] for c in self.channels}  # energy, samples
         smooth = {c: [0.0, 0] for c in self.channels}  # energy, segments
-        for pr, g in ((pr, g) for pr in self.problems for g in pr.groups):
+        for pr, g in ((p, g) for p in self.problems for g in p.groups):
             tr = pr.trials[g["trial"]]
             sd = self._levels(tr)
             clean = self._run(tr, params, g["X0"], g["U_sw"], g["U_gen"])

@@ -108,7 +108,7 @@ def profile_start(problem: ResidualProblem, start: ParamSet, effect: Effect,
             for pt in points]
     res = problem.residuals_for(sets)
     costs = _costs(res)
-    refitted = []
+    refitted: list[int] = []
     if joint_free:
         sets, costs = _chord_steps(problem, sets, costs, res)
         sets, costs, refitted = _refit_leaders(problem, sets, costs)

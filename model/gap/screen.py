@@ -40,7 +40,7 @@ __all__ = ["Candidate", "SCREEN", "candidate_list", "screen", "JOINT_PARAMS", "E
            "refit_params", "ALIAS_NOTES"]
 
 #: per effect: the amplitude parameter, its signature step, and grids for shape parameters
-SCREEN = {
+SCREEN: dict[str, tuple[str, float, dict[str, tuple[float, ...]]]] = {
     "quadratic_drag": ("c_q", 0.02, {}),
     "stribeck_friction": ("d_mu", 0.02, {"v_s": (0.01, 0.03, 0.1, 0.3)}),
     "backlash": ("delta", 0.004, {}),
@@ -167,7 +167,7 @@ def _signature_sets(baseline: ParamSet, pairs):
         if (name, loc) in present:
             continue
         amp, h, grids = SCREEN[name]
-        combos = [{}]
+        combos: list[dict[str, float]] = [{}]
         for gname, values in grids.items():
             combos = [{**c, gname: v} for c in combos for v in values]
         for combo in combos:

@@ -20,8 +20,8 @@ The trend of one parameter is the weighted least-squares line (weights 1/stderr^
 the window estimates against the window centre as a fraction of the trial (0..1): its slope
 is the change over the whole trial, its standard error the WLS one from the windows' own
 standard errors (inflated by the scatter about the line when that is larger), and
-z = slope/stderr is referred to the normal distribution (two-sided). A parameter drifts when p is below
-0.01 / (number of (trial, parameter) tests), a Bonferroni bound on the chance that any
+z = slope/stderr is referred to the normal distribution (two-sided). A parameter drifts when
+p is below 0.01 / (number of (trial, parameter) tests), a Bonferroni bound on the chance that any
 constant parameter is called drifting.
 """
 

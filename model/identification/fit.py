@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
@@ -48,6 +48,9 @@ from .options import IdentifyOptions
 from .residuals import ResidualProblem, default_weights, filtered_inputs, solve
 from .uncertainty import (Uncertainty, combination_estimates, intervals, sandwich_covariance,
                           summarise, with_consider)
+
+if TYPE_CHECKING:
+    from scipy.optimize import OptimizeResult
 
 #: a mass-move probe cut off at its cap runs on when it lowered the cost by this share
 MOVE_PAYS = 0.01
@@ -140,7 +143,7 @@ class StageOutcome:
     the record reported in :attr:`IdentifyResult.stages`."""
 
     params: ParamSet
-    sol: object
+    sol: OptimizeResult
     problem: ResidualProblem
     record: dict
 
@@ -277,7 +280,7 @@ def _holds(setup: FitSetup) -> Holds:
 
 def _stage_plan(opts: IdentifyOptions, ridge_held: bool) -> list[StagePlan]:
     """The method's stages; a last full-length stage may follow if masses are held."""
-    specs = []
+    specs: list[tuple[str, float | None, int]] = []
     if opts.method in ("segmented+full", "segmented"):
         specs.append(("segmented", opts.segment_s, opts.max_iterations))
     if opts.method in ("segmented+full", "full"):
@@ -335,6 +338,7 @@ def _fit_stages(setup: FitSetup, holds: Holds) -> FitOutcome:
             out = moves.kept
             records.extend(moves.records)
         current = out.params
+    assert out is not None  # the plan has at least one stage
     if holds.ridge and _lengths_at_bound(setup.config, holds.optimised, out):
         opts = setup.options
         step = StagePlan(len(plan), plan[0].of, "full, masses released",
@@ -349,8 +353,8 @@ def _fit_stages(setup: FitSetup, holds: Holds) -> FitOutcome:
 def _lengths_at_bound(config: str, names, out: StageOutcome) -> list[str]:
     """The ridge parameters among ``names`` that ended a stage on (or next to) a bound."""
     lo, hi = out.problem.bounds
-    return [n for n, z, l, h in zip(names, out.sol.x, lo, hi)
-            if n in HIDDEN[config] and min(z - l, h - z) < 1e-6 * max(1.0, abs(z))]
+    return [n for n, z, low, h in zip(names, out.sol.x, lo, hi)
+            if n in HIDDEN[config] and min(z - low, h - z) < 1e-6 * max(1.0, abs(z))]
 
 
 def _move_masses(setup: FitSetup, holds: Holds, step: StagePlan,

@@ -81,12 +81,12 @@ def _held(flags, config, initial, params, free, holds, released, hidden) -> None
 def _directions(flags, free, unc, hidden) -> None:
     """Near-singular directions and near-perfect correlations (outside the ridges)."""
     sv, Vt, corr = unc.singular_values, unc.directions, unc.correlation
-    for i in np.flatnonzero(sv <= SINGULAR_RATIO * sv[0]):
-        v = Vt[i]
+    for k in np.flatnonzero(sv <= SINGULAR_RATIO * sv[0]):
+        v = Vt[k]
         members = [free[j] for j in np.argsort(-np.abs(v)) if abs(v[j]) > 0.2]
         if not set(members) <= hidden:
             flags.flag(members, f"near-singular direction (singular value ratio "
-                                f"{sv[i] / sv[0]:.1e}) involving {', '.join(members)}")
+                                f"{sv[k] / sv[0]:.1e}) involving {', '.join(members)}")
     for i in range(len(free)):
         for j in range(i + 1, len(free)):
             a, b = free[i], free[j]

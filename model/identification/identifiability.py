@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
@@ -17,7 +18,7 @@ __all__ = ["COMBINATIONS", "REFERENCE", "HIDDEN", "Holds", "combination_values",
 
 #: Structural parameter combinations: what the equations of each configuration depend on
 #: when the listed parameters are all free. name -> (function of values, members).
-COMBINATIONS = {
+COMBINATIONS: dict[str, dict[str, tuple[Callable[[Any], float], tuple[str, ...]]]] = {
     "swing": {
         "m_tot*L_y": (lambda v: v["m_tot"] * v["L_y"], ("m_tot", "L_y")),
         "m_tot*L_x": (lambda v: v["m_tot"] * v["L_x"], ("m_tot", "L_x")),

@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from ..core.configs import MEASURED
-from ..core.errors import ConfigError, IdentificationCancelled
+from ..core.errors import ConfigError
 from ..core.params import ParamSet
 from ..sim.simulate import simulate_batch
 from ..data.trials import Trial
@@ -147,7 +147,8 @@ class ResidualProblem:
 
     def params_at(self, z) -> ParamSet:
         vals = {n: float(v) for n, v in zip(self.free, z * self.scale)}
-        return self.base.replace(**vals)
+        # mypy matches **vals against spring= and bounds= too; the keys are parameter names
+        return self.base.replace(**vals)  # type: ignore[arg-type]
 
     def _check_cancel(self):
         check_cancel(self.cancel)
@@ -222,7 +223,7 @@ class ResidualProblem:
                 self.simulations += len(part)
                 for (k, ri), o, st in zip(part, out, status):
                     outs[(k, *b["rows"][ri])] = (np.ascontiguousarray(o[::self.decim]), st)
-        res = [[] for _ in psets]
+        res: list[list[np.ndarray]] = [[] for _ in psets]
         for gi, g in enumerate(self.groups):
             m = g["X0"].shape[0]
             for k in range(len(psets)):

@@ -134,7 +134,8 @@ def power_figure(map_result: dict):
     F = np.asarray(map_result["frequencies"], dtype=float)
     C = np.asarray(map_result["dampings"], dtype=float)
     P = np.asarray(map_result["power_w"], dtype=float)
-    z = np.where(np.isfinite(P), P, None).tolist()
+    # an object array, None where not finite (plotly's gaps); numpy's stubs refuse None
+    z = np.where(np.isfinite(P), P, None).tolist()  # type: ignore[call-overload]
     fig = go.Figure()
     fig.add_trace(go.Heatmap(x=F, y=C, z=z, colorscale="Viridis", name="mean power",
                              colorbar=dict(title="mean absorbed power [W]"),

@@ -11,6 +11,7 @@ from __future__ import annotations
 import html
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,9 +38,10 @@ def _trial_scores(config, params, trial: Trial, name: str):
 
 def fit_tables(config, params, train: dict[str, Trial], validate: dict[str, Trial]) -> dict:
     """{"train": [...], "validation": [...], "average_train": {...}} of fit % and RMSE."""
-    out = {"train": [_trial_scores(config, params, t, n) for n, t in train.items()],
-           "validation": [_trial_scores(config, params, t, n) for n, t in validate.items()]}
-    avg = {}
+    out: dict[str, Any] = {
+        "train": [_trial_scores(config, params, t, n) for n, t in train.items()],
+        "validation": [_trial_scores(config, params, t, n) for n, t in validate.items()]}
+    avg: dict[str, dict[str, dict]] = {}
     for variant in ("nonlinear", "linear"):
         for ch in MEASURED[config]:
             vals = [r[variant][ch] for r in out["train"] if ch in r.get(variant, {})]

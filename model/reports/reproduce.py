@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from ..data.bench import bench_trials
-from ..identification.fit import identify
+from ..identification.fit import IdentifyResult, identify
 from ..core.params import initial_params
 from .identify import result_document, write_html_report
 from .page import dump_json
@@ -45,7 +45,8 @@ def reproduce(out_dir, *, seed: int = 1, duration: float | None = None, progress
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    sections, docs, results = [], {}, {}
+    sections, docs = [], {}
+    results: dict[str, IdentifyResult] = {}
     plan = ["swing", "pendulum", "system"]
     for k, config in enumerate(plan):
         trials = bench_trials(config, seed=seed + 100 * k, duration=duration)

@@ -28,10 +28,13 @@ import os
 import time
 import uuid
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 from ..core.errors import ExecutorError
 from .cancel import check_cancel
+
+if TYPE_CHECKING:
+    from distributed import Future
 
 __all__ = ["LocalExecutor", "DaskExecutor", "make_executor", "ENV_SCHEDULER"]
 
@@ -90,7 +93,7 @@ class _DaskMap:
     label: str
     event_name: str
     key_prefix: str
-    shared_ref: object = None
+    shared_ref: Future | None = None
     futures: list = field(init=False)
     item_refs: list = field(init=False)
     results: list = field(init=False)

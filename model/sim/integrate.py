@@ -90,10 +90,11 @@ def _stage_loop(closed: bool, extra: bool = False):
         """The RK4 stage loop of :func:`integrate` (``p`` the parameter array, ``q`` the same as
         a tuple).
 
-        The open-loop copy compiles exactly as if the PTO did not exist (the held generator input stays loop-invariant:
-        every ordinary simulation is bitwise what it was). The closed-loop copy reads the
-        parameters from the array, as the separate PTO integrator this replaces did: the
-        compiler then contracts the same multiply-adds, and PTO runs keep their last bits too.
+        The open-loop copy compiles exactly as if the PTO did not exist (the held generator
+        input stays loop-invariant: every ordinary simulation is bitwise what it was). The
+        closed-loop copy reads the parameters from the array, as the separate PTO integrator
+        this replaces did: the compiler then contracts the same multiply-adds, and PTO runs
+        keep their last bits too.
         """
         n = out.shape[0]
         h = dt / substeps

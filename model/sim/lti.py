@@ -62,7 +62,7 @@ def lti(config: str, params: ParamSet) -> LTIModel:
         J = p[L.J1]
         A = np.array([[0.0, 1.0], [-k / J, -p[L.B1] / J]])
         B = np.array([[0.0], [1.0 / J]])
-        states = ("theta_swing", "omega_swing")
+        states: tuple[str, ...] = ("theta_swing", "omega_swing")
     elif config == "pendulum":
         th = eq[1]
         k = -(p[L.M2] * g * p[L.R2] * np.cos(th) + _spring_slope(p, params, th))

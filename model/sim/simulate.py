@@ -1,4 +1,5 @@
-"""Simulation entry points: one run (:func:`simulate`) and many in parallel (:func:`simulate_batch`).
+"""Simulation entry points: one run (:func:`simulate`) and many in parallel
+(:func:`simulate_batch`).
 
 Inputs are sampled torques (N m) held over each sample interval; outputs are the measured
 channels in SI. Integration is fixed-step RK4 with ``substeps`` steps per sample interval

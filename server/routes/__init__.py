@@ -21,6 +21,7 @@ def add_method_guards(app: FastAPI) -> None:
     allowed: dict[str, set[str]] = {}
     for route in (r for router in ROUTERS for r in router.routes):
         if isinstance(route, APIRoute):
+            assert route.methods is not None  # an APIRoute has its methods (GET by default)
             allowed.setdefault(route.path, set()).update(route.methods)
     for path, methods in allowed.items():
         if "GET" in methods:

@@ -1,4 +1,4 @@
-"""Trials: upload a CSV or Parquet file, list a page at a time, read (decimated, a time
+"""Trials: upload a CSV, Parquet or MATLAB file, list a page at a time, read (decimated, a time
 window), delete."""
 
 from __future__ import annotations
@@ -6,9 +6,11 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from typing import Annotated
+from typing import Annotated, Literal
 
-from fastapi import APIRouter, File, Form, HTTPException, Path, Query, Response, UploadFile
+from fastapi import (APIRouter, File, Form, HTTPException, Path, Query, Request, Response,
+                     UploadFile)
+from fastapi.responses import JSONResponse
 from fastapi.concurrency import run_in_threadpool
 
 from model.core.configs import check_config
@@ -50,7 +52,7 @@ TrialId = Annotated[str, Path(min_length=1, max_length=64)]
 
 
 @router.post("", status_code=201, response_model=TrialPublic, responses=responses(413, 422),
-             summary="Upload a trial file (CSV or Parquet)")
+             summary="Upload a trial file (CSV, Parquet or MATLAB .mat)")
 async def upload(settings: SettingsDep, store: StoreDep, file: UploadFile = File(...),
                  config: Config = Form(...),
                  name: str | None = Form(None, max_length=200),
@@ -84,14 +86,28 @@ def trial(tid: TrialId, store: StoreDep):
     return store.trial(tid)
 
 
-@router.get("/{tid}/data", response_model=TrialData, responses=responses(404, 422),
-            summary="A trial's samples (a window, decimated)")
-def trial_data(tid: TrialId, store: StoreDep, decimate: int = Query(1, ge=1, le=100_000),
+ARROW = "application/vnd.apache.arrow.stream"
+_JSON_DATA = {"schema": {"$ref": "#/components/schemas/TrialData"}}
+_DATA = {200: {"content": {"application/json": _JSON_DATA,
+                           ARROW: {"schema": {"type": "string", "format": "binary"}}},
+               "description": "the samples: JSON, or an Arrow IPC stream (format=arrow or "
+                              f"Accept: {ARROW}) with a column t and one per role"}}
+
+
+@router.get("/{tid}/data", response_model=TrialData, responses=_DATA | responses(404, 422),
+            summary="A trial's samples (a window, decimated), as JSON or Arrow")
+def trial_data(request: Request, tid: TrialId, store: StoreDep,
+               decimate: int = Query(1, ge=1, le=100_000),
                t0: float | None = Query(None, ge=-1e9, le=1e9),
                t1: float | None = Query(None, ge=-1e9, le=1e9),
-               max_points: int = Query(200_000, ge=10, le=2_000_000)):
+               max_points: int = Query(200_000, ge=10, le=2_000_000),
+               format: Literal["json", "arrow"] | None = Query(
+                   None, description="the answer's format (default: the Accept header's, "
+                                     "else JSON)")):
     """The trial's samples between ``t0`` and ``t1`` (s), every ``decimate``-th, at most
-    ``max_points`` of them (decimated further if needed)."""
+    ``max_points`` of them (decimated further if needed). Arrow (IPC stream, float64
+    columns, SI units; the schema's metadata has ``decimate``) is the fast path for long
+    trials: no number is written as text."""
     tr = store.load_trial(tid)
     sel = np.ones(tr.n, bool)
     if t0 is not None:
@@ -101,8 +117,14 @@ def trial_data(tid: TrialId, store: StoreDep, decimate: int = Query(1, ge=1, le=
     idx = np.flatnonzero(sel)
     every = max(decimate, int(np.ceil(idx.size / max_points)))
     idx = idx[::every]
-    return {"id": tid, "decimate": every, "t": tr.t[idx].tolist(),
-            "columns": {k: v[idx].tolist() for k, v in tr.columns.items()}}
+    if format == "arrow" or (format is None and ARROW in request.headers.get("accept", "")):
+        return Response(bridge.arrow_stream({"t": tr.t[idx], **{k: v[idx] for k, v in
+                                                               tr.columns.items()}},
+                                            {"id": tid, "decimate": str(every)}),
+                        media_type=ARROW)
+    # plain json.dumps: FastAPI's encoder walks every float
+    return JSONResponse({"id": tid, "decimate": every, "t": tr.t[idx].tolist(),
+                         "columns": {k: v[idx].tolist() for k, v in tr.columns.items()}})
 
 
 @router.delete("/{tid}", status_code=204, responses=responses(404),

@@ -181,3 +181,23 @@ def test_a_noisy_velocity_of_a_slow_motion_is_not_taken_for_degrees(pendulum_csv
     rows = [(t, u, 0.1 * a, w * 0.1 + rng.normal(0.0, 0.5)) for t, u, a, w in rows]
     tr = read_trial(pendulum_csv(rows), config="pendulum")  # velocity noise 25x its motion
     assert tr.n == 2000
+
+
+def test_a_file_is_parsed_from_its_bytes_with_only_its_start_decoded(monkeypatch, tmp_path):
+    """The metadata and header checks read the file's first bytes only; a character cut at
+    that boundary is not an error, and a file that is not UTF-8 further on still is."""
+    import model.data.trials as T
+
+    t = np.arange(2000) * 1e-3
+    cols = {"tau_gen": np.sin(t), "theta_rel": 0.01 * np.sin(t), "omega_rel": 0.01 * np.cos(t)}
+    path = write_trial(tmp_path / "t.csv", t=t, columns=cols, metadata={"operator": "Zoë"})
+    data = path.read_bytes()
+    cut = data.index("ë".encode()) + 1  # in the middle of the two bytes of ë
+    monkeypatch.setattr(T, "HEAD_BYTES", cut)
+    tr = read_trial(data, config="pendulum")
+    assert tr.metadata["operator"].startswith("Zo") and tr.n == 2000
+    assert np.allclose(tr.get("theta_rel"), cols["theta_rel"])
+    monkeypatch.setattr(T, "HEAD_BYTES", 65_536)
+    bad = data[:-200] + b"\xff\xfe" + data[-198:]
+    with pytest.raises(TrialError, match="not a UTF-8"):
+        read_trial(bad, config="pendulum")
