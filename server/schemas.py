@@ -7,7 +7,7 @@ fields of the records the store keeps; extra fields a newer store adds pass thro
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import (AllowInfNan, BaseModel, ConfigDict, Field, FiniteFloat, Strict,
                       StringConstraints)
@@ -23,8 +23,10 @@ __all__ = [
     "ParamsInfo", "ModesInfo", "FrequencyResponse", "SimulateResult",
 ]
 
-Config = Literal[CONFIGS]
-Variant = Literal[VARIANTS]
+Config = Literal["swing", "pendulum", "system"]
+Variant = Literal["nonlinear", "linear"]
+# written out for the type checker; kept in step with the model's constants
+assert get_args(Config) == tuple(CONFIGS) and get_args(Variant) == tuple(VARIANTS)
 #: a parameter, channel or effect name
 Name = Annotated[str, StringConstraints(min_length=1, max_length=64)]
 #: a record id (trial or job)
