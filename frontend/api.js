@@ -82,7 +82,7 @@ function eventsUrl(id) {
  * `json` is sent as a JSON body, `form` (a FormData) as multipart.
  */
 export async function request(method, path, opts = {}, retried = false) {
-  const { json, form, signal } = opts;
+  const { json, form, raw, signal } = opts;
   const init = { method, signal, headers: { Accept: "application/json" } };
   const token = storedToken();
   if (token) init.headers.Authorization = `Bearer ${token}`;
@@ -91,6 +91,9 @@ export async function request(method, path, opts = {}, retried = false) {
     init.body = JSON.stringify(json);
   } else if (form !== undefined) {
     init.body = form;  // the browser sets the multipart boundary
+  } else if (raw !== undefined) {
+    init.headers["Content-Type"] = "application/octet-stream";
+    init.body = raw;
   }
   let response;
   try {
@@ -115,6 +118,8 @@ export const api = {
   post: (path, json, opts = {}) => request("POST", path, { ...opts, json }),
   del: (path, opts) => request("DELETE", path, opts),
   upload: (path, form, opts = {}) => request("POST", path, { ...opts, form }),
+  /** POST a file (a Blob) as the request body itself. */
+  uploadRaw: (path, blob, opts = {}) => request("POST", path, { ...opts, raw: blob }),
 };
 
 /** A sentence for any error a panel catches. */

@@ -144,6 +144,9 @@ def check_signal(config: str, spec: dict) -> str:
     rate = float(spec.get("rate", 1000.0))
     if not 1 <= rate <= 10_000:
         raise ConfigError("signal.rate must be in [1, 10000] Hz")
+    if dur * rate < 2:
+        raise ConfigError(f"signal.duration: {dur:g} s at signal.rate {rate:g} Hz is fewer "
+                          "than 2 samples")
     role = spec.get("input") or configs.INPUTS[config][0]
     if role not in configs.INPUTS[config]:
         raise ConfigError(f"signal.input {role!r} does not drive {config!r}")

@@ -108,15 +108,14 @@ async function upload() {
     showError(els.uploadBtn, err, "upload");
     return;
   }
-  const form = new FormData();
-  form.append("file", chosenFile, chosenFile.name);
-  form.append("config", els.config.value);
-  if (els.name.value.trim()) form.append("name", els.name.value.trim());
-  if (mapping) form.append("mapping", JSON.stringify(mapping));
+  // the file as the request body (POST /api/trials/raw): no multipart parsing on the server
+  const query = new URLSearchParams({ config: els.config.value,
+    name: els.name.value.trim() || chosenFile.name });
+  if (mapping) query.set("mapping", JSON.stringify(mapping));
   els.uploadBtn.disabled = true;
   replace(els.result, el("p", { class: "muted" }, `uploading ${chosenFile.name}…`));
   try {
-    const rec = await api.upload("/api/trials", form);
+    const rec = await api.uploadRaw(`/api/trials/raw?${query}`, chosenFile);
     replace(els.result, el("div", { "data-testid": "upload-result", dataset: { trialId: rec.id } },
       el("p", { class: "note" }, `Stored “${rec.name}” (${rec.config}): ${rec.n} samples at `,
         `${fmt(rec.rate_hz)} Hz, ${fmt(rec.duration_s)} s; columns ${rec.columns.join(", ")}.`),

@@ -23,7 +23,8 @@ def add_method_guards(app: FastAPI) -> None:
         if isinstance(route, APIRoute):
             assert route.methods is not None  # an APIRoute has its methods (GET by default)
             allowed.setdefault(route.path, set()).update(route.methods)
-    for path, methods in allowed.items():
+    # literal paths first: /api/trials/raw before /api/trials/{tid}, which would match it
+    for path, methods in sorted(allowed.items(), key=lambda kv: "{" in kv[0]):
         if "GET" in methods:
             methods.add("HEAD")
         allow = ", ".join(m for m in _METHODS if m in methods)

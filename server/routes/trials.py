@@ -61,13 +61,45 @@ async def upload(settings: SettingsDep, store: StoreDep, file: UploadFile = File
     """The file's columns are mapped to the configuration's channels by name (or
     ``mapping``), converted to SI units and checked (SPEC section 8); every refusal names
     the column or row."""
-    check_config(config)
     data = await file.read(settings.max_upload_bytes + 1)
+    return await _stored(data, settings, store, config, name or file.filename or "trial",
+                         mapping)
+
+
+_RAW_BODY = {"requestBody": {"required": True, "description": "the file's bytes, as is",
+                             "content": {"application/octet-stream": {
+                                 "schema": {"type": "string", "format": "binary"}},
+                                 "text/csv": {"schema": {"type": "string"}}}}}
+
+
+@router.post("/raw", status_code=201, response_model=TrialPublic,
+             responses=responses(400, 413, 422), openapi_extra=_RAW_BODY,
+             summary="Upload a trial file as the request body (the fast path)")
+async def upload_raw(request: Request, settings: SettingsDep, store: StoreDep,
+                     config: Config, name: str | None = Query(None, max_length=200),
+                     mapping: str | None = Query(None, max_length=10_000,
+                                                 description="JSON role -> column[unit]")):
+    """The same as the form upload, the file being the body itself (``Content-Type``
+    ``text/csv`` or ``application/octet-stream``; CSV, Parquet or MATLAB, known by its
+    bytes): no multipart parsing, which took most of the time of a 100 MB upload."""
+    data = bytearray()
+    async for chunk in request.stream():
+        data += chunk
+        if len(data) > settings.max_upload_bytes:
+            break
+    if not data:
+        raise HTTPException(422, "body: empty; send the trial file's bytes as the body")
+    return await _stored(bytes(data), settings, store, config, name or "trial", mapping)
+
+
+async def _stored(data: bytes, settings: Settings, store, config: str, name: str,
+                  mapping: str | None) -> dict:
+    """Check, parse and store one uploaded file (CPU work off the event loop)."""
+    check_config(config)
     _checked_size(data, settings)
     mp = _mapping(mapping)
-    # parsing and storing are CPU work: off the event loop, so other requests go on
     trial = await run_in_threadpool(bridge.read_trial, data, config, mp)
-    label = (name or file.filename or "trial").strip()[:120] or "trial"
+    label = name.strip()[:120] or "trial"
     return await run_in_threadpool(store.add_trial, trial, label)
 
 

@@ -95,3 +95,35 @@ def test_what_a_worker_would_refuse_is_refused_at_the_boundary(tmp_path, make_se
         r = c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": {"lo": 0.1},
                                             "frequencies": [0.5]})
         assert r.status_code == 422 and "amplitudes" in r.json()["detail"]
+
+
+def test_a_trial_as_the_raw_body_is_stored_as_the_form_upload_is(tmp_path, make_settings, csvs):
+    size = len(csvs["train_1"])
+    with TestClient(create_app(make_settings(tmp_path, max_upload_bytes=3 * size),
+                               start_jobs=False)) as c:
+        data = csvs["train_1"]
+        r = c.post("/api/trials/raw", params={"config": "pendulum", "name": "raw one"},
+                   content=data, headers={"Content-Type": "text/csv"})
+        assert r.status_code == 201, r.text
+        rec = r.json()
+        assert rec["name"] == "raw one" and rec["n"] > 1000
+        form = c.post("/api/trials", data={"config": "pendulum"},
+                      files={"file": ("t.csv", data, "text/csv")}).json()
+        assert form["sha256"] == rec["sha256"]  # the same stored data either way
+        r = c.post("/api/trials/raw", params={"config": "pendulum"},
+                   content=data.replace(b"theta_rel", b"theta_rel[furlong]", 1))
+        assert r.status_code == 422 and "furlong" in r.json()["detail"]
+        r = c.post("/api/trials/raw", params={"config": "pendulum"}, content=data * 4)
+        assert r.status_code == 413 and "bytes" in r.json()["detail"]
+        r = c.post("/api/trials/raw", params={"config": "boat"}, content=data)
+        assert r.status_code == 422 and "boat" in r.json()["detail"]
+        assert c.get("/api/trials").json()["total"] == 2  # the refused ones stored nothing
+        assert c.options("/api/trials/raw").headers["allow"] == "POST"
+
+
+def test_a_signal_of_fewer_than_two_samples_is_refused(tmp_path, make_settings):
+    """Found by the fuzz run: a 2e-311 s noise signal was a 500."""
+    with TestClient(create_app(make_settings(tmp_path), start_jobs=False)) as c:
+        r = c.post("/api/simulate", json={"config": "swing", "variant": "linear",
+                                          "signal": {"kind": "noise", "duration": 2.2e-311}})
+        assert r.status_code == 422 and "fewer than 2 samples" in r.json()["detail"]

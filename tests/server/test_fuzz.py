@@ -18,8 +18,11 @@ from server.launch import LiveServer
 pytestmark = pytest.mark.slow
 
 HERE = Path(__file__).resolve().parent
-#: the run's time budget (s); the checks are every one but those schemathesis.toml turns off
+#: the run's time budget (s) and seed (the same cases in every run, so that CI does not
+#: depend on luck; change it to look elsewhere); the checks are every one but those
+#: schemathesis.toml turns off
 MAX_TIME_S = 150
+SEED = 20261217
 
 
 def _cli() -> list[str]:
@@ -42,7 +45,8 @@ def _records(server: LiveServer, csv: bytes) -> dict[str, str]:
 
 def run_fuzz(server: LiveServer, env: dict[str, str], max_time_s: int = MAX_TIME_S):
     cmd = [*_cli(), "--config-file", str(HERE / "schemathesis.toml"), "run",
-           f"{server.url}/openapi.json", "--max-time", str(max_time_s), "--workers", "1", "--request-timeout", "60",
+           f"{server.url}/openapi.json", "--max-time", str(max_time_s), "--seed", str(SEED),
+           "--workers", "1", "--request-timeout", "60",
            "--no-color"]
     return subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, **env},
                           timeout=max_time_s + 600)
