@@ -8,6 +8,7 @@ unchanged; the API turns them into 4xx answers naming the field.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -172,30 +173,44 @@ def _signal_inputs(config: str, spec: dict) -> tuple[float, dict]:
     return float(t[1] - t[0]), {role: u}
 
 
-def simulate(request: dict, trial=None) -> dict:
-    """Simulate a stored trial (``trial``) or a signal; trajectories and, for a trial, scores."""
+def _simulated(request: dict, trial=None):
+    """(config, variant, the result, scores or None, samples) of a simulate request."""
     config = request["config"]
     variant = request.get("variant", "nonlinear")
     params = make_params(config, request.get("params"))
-    chans = model.MEASURED[config]
     if trial is not None:
         res = model.simulate_trial(trial, config, params, variant=variant)
-        scores = model.score(trial, res)
-        n = trial.n
-    else:
-        dt, inputs = _signal_inputs(config, request.get("signal") or {})
-        res = model.simulate(config, params, dt=dt, variant=variant, **inputs)
-        scores = None
-        n = res.t.size
+        return config, variant, res, model.score(trial, res), trial.n
+    dt, inputs = _signal_inputs(config, request.get("signal") or {})
+    res = model.simulate(config, params, dt=dt, variant=variant, **inputs)
+    return config, variant, res, None, res.t.size
+
+
+def simulate(request: dict, trial=None, *, arrow: bool = False) -> dict | bytes:
+    """Simulate a stored trial (``trial``) or a signal; trajectories and, for a trial, scores
+    (decimated to about 2500 points unless ``request["decimate"]`` says). ``arrow``: one
+    Arrow IPC stream instead, columns t, each channel and, for a trial, ``measured_<channel>``;
+    the rest (config, variant, samples, decimate, x0_policy, diverged, scores as JSON) in
+    the schema's metadata."""
+    config, variant, res, scores, n = _simulated(request, trial)
+    chans = model.MEASURED[config]
     every = max(1, int(request.get("decimate") or math.ceil(n / 2500)))
-    out = {"config": config, "variant": variant, "samples": n, "decimate": every,
-           "trajectory": _decimated(res, every, chans), "x0_policy": res.info.get("x0_policy"),
-           "diverged": bool(res.info.get("diverged", False))}
+    head = {"config": config, "variant": variant, "samples": n, "decimate": every,
+            "x0_policy": res.info.get("x0_policy"),
+            "diverged": bool(res.info.get("diverged", False))}
+    measured = ({ch: trial.get(ch)[::every] for ch in chans if trial.has(ch)}
+                if trial is not None else {})
+    if arrow:
+        cols = {"t": res.t[::every], **{ch: res.channel(ch)[::every] for ch in chans},
+                **{f"measured_{ch}": v for ch, v in measured.items()}}
+        meta = {k: json.dumps(v) if not isinstance(v, str) else v
+                for k, v in {**head, "scores": scores}.items()}
+        return arrow_stream(cols, meta)
+    out = {**head, "trajectory": _decimated(res, every, chans)}
     if trial is not None:
         out["scores"] = scores
         out["measured"] = {"t": trial.t[::every].tolist(),
-                           **{ch: trial.get(ch)[::every].tolist() for ch in chans
-                              if trial.has(ch)}}
+                           **{ch: _listed(v) for ch, v in measured.items()}}
     return out
 
 

@@ -3,7 +3,9 @@ small, else as a job (202)."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException
+from typing import Literal
+
+from fastapi import APIRouter, HTTPException, Query, Request, Response
 from fastapi.responses import JSONResponse
 
 from .. import bridge
@@ -33,12 +35,20 @@ def _samples(req: SimulateRequest, store: Store) -> float:
     return req.signal.duration * req.signal.rate
 
 
-@router.post("", response_model=SimulateResult,
-             responses={202: {"model": JobQueued, "description": "too long to simulate in "
-                              "the request: queued as a job (Location names it)"},
-                        **responses(404, 422, 429)},
+ARROW = "application/vnd.apache.arrow.stream"
+_ANSWERS = {200: {"content": {ARROW: {"schema": {"type": "string", "format": "binary"}}},
+                  "description": "the trajectories (JSON, or an Arrow IPC stream with "
+                                 "format=arrow or Accept: " + ARROW + ")"},
+            202: {"model": JobQueued, "description": "too long to simulate in the request: "
+                  "queued as a job (Location names it)"}}
+
+
+@router.post("", response_model=SimulateResult, responses=_ANSWERS | responses(404, 422, 429),
              summary="Simulate a stored trial or a test signal")
-def simulate(req: SimulateRequest, settings: SettingsDep, store: StoreDep):
+def simulate(req: SimulateRequest, request: Request, settings: SettingsDep, store: StoreDep,
+             format: Literal["json", "arrow"] | None = Query(
+                 None, description="the answer's format (default: the Accept header's, "
+                                   "else JSON)")):
     """Trajectories (decimated to about 2500 points unless ``decimate`` says) and, for a
     trial, its scores; more than the server's synchronous limit of samples becomes a
     job (202)."""
@@ -51,5 +61,7 @@ def simulate(req: SimulateRequest, settings: SettingsDep, store: StoreDep):
             f"{int(n)} samples is more than the {settings.sync_samples} simulated "
             "synchronously: follow the job")})
     trial = store.load_trial(req.trial_id) if req.trial_id else None
+    if format == "arrow" or (format is None and ARROW in request.headers.get("accept", "")):
+        return Response(bridge.simulate(body, trial, arrow=True), media_type=ARROW)
     # plain json.dumps: FastAPI's encoder walks every float of the trajectories
     return JSONResponse(bridge.simulate(body, trial))

@@ -127,3 +127,34 @@ def test_a_signal_of_fewer_than_two_samples_is_refused(tmp_path, make_settings):
         r = c.post("/api/simulate", json={"config": "swing", "variant": "linear",
                                           "signal": {"kind": "noise", "duration": 2.2e-311}})
         assert r.status_code == 422 and "fewer than 2 samples" in r.json()["detail"]
+
+
+def test_simulation_and_trial_data_as_arrow(tmp_path, make_settings, upload, csvs):
+    import json
+
+    import numpy as np
+    import pyarrow as pa
+
+    with TestClient(create_app(make_settings(tmp_path), start_jobs=False)) as c:
+        tid = upload(c, csvs["train_1"]).json()["id"]
+        body = {"config": "pendulum", "trial_id": tid, "decimate": 10}
+        as_json = c.post("/api/simulate", json=body).json()
+        r = c.post("/api/simulate", json=body, params={"format": "arrow"})
+        assert r.headers["content-type"] == "application/vnd.apache.arrow.stream"
+        tab = pa.ipc.open_stream(r.content).read_all()
+        meta = {k.decode(): v.decode() for k, v in tab.schema.metadata.items()}
+        assert json.loads(meta["scores"]) == as_json["scores"]
+        assert int(meta["decimate"]) == as_json["decimate"] == 10
+        assert np.allclose(tab.column("theta_rel").to_numpy(),
+                           as_json["trajectory"]["theta_rel"])
+        assert np.allclose(tab.column("measured_theta_rel").to_numpy(),
+                           as_json["measured"]["theta_rel"])
+        data = c.get(f"/api/trials/{tid}/data").json()
+        r = c.get(f"/api/trials/{tid}/data",
+                  headers={"Accept": "application/vnd.apache.arrow.stream"})
+        tab = pa.ipc.open_stream(r.content).read_all()
+        assert tab.num_rows == len(data["t"]) and np.array_equal(
+            tab.column("t").to_numpy(), np.array(data["t"]))
+        doc = c.get("/openapi.json").json()
+        content = doc["paths"]["/api/simulate"]["post"]["responses"]["200"]["content"]
+        assert {"application/json", "application/vnd.apache.arrow.stream"} <= set(content)
