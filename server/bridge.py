@@ -81,12 +81,14 @@ def grid(spec, name: str) -> np.ndarray:
     return parse_grid(spec, name)
 
 
-def read_trial(data: bytes, config: str, mapping: dict | None = None):
-    """An uploaded file's bytes as a validated ``model.data.trials.Trial`` (TrialError
-    naming the row or column otherwise)."""
-    from model.data.trials import read_trial as _read
+def read_trial(data: bytes, config: str, mapping: dict | None = None,
+               split_gaps: bool = False) -> list:
+    """An uploaded file's bytes as validated ``model.data.trials.Trial`` s: one, or with
+    ``split_gaps`` one per stretch between empty (NaN) cells (TrialError naming the row or
+    column otherwise)."""
+    from model.data.trials import read_trial_parts
 
-    return _read(data, config=config, mapping=mapping)
+    return read_trial_parts(data, config=config, mapping=mapping, split_gaps=split_gaps)
 
 
 def check_effects(config: str, effects: list[str]) -> None:

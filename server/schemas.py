@@ -201,6 +201,8 @@ class TrialPublic(_Public):
     warnings: list[str]
     sha256: str
     created: float
+    parts: list[str] | None = Field(None, description="an upload split at its empty cells "
+                                    "(split_gaps): every part's id, this one first")
 
 
 class JobPublic(_Public):

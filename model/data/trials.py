@@ -29,7 +29,8 @@ from ..core.configs import CONFIGS, INPUTS, MEASURED, OUTPUTS, check_config
 from ..core.errors import TrialError
 from .formats import binary_table, sniff
 
-__all__ = ["Trial", "read_trial", "write_trial", "ROLES", "UNITS", "trial_from_arrays"]
+__all__ = ["Trial", "read_trial", "read_trial_parts", "write_trial", "ROLES", "UNITS",
+           "trial_from_arrays", "MIN_PART_ROWS"]
 
 #: role -> physical quantity
 ROLES = {
@@ -237,11 +238,20 @@ def read_trial(source, *, config: str | None = None, mapping: Mapping | None = N
     with a warning). Raises :class:`TrialError` naming the file, and the column and row of
     the problem.
     """
+    return read_trial_parts(source, config=config, mapping=mapping,
+                            require_outputs=require_outputs)[0]
+
+
+def read_trial_parts(source, *, config: str | None = None, mapping: Mapping | None = None,
+                     require_outputs: bool = True, split_gaps: bool = False) -> list[Trial]:
+    """:func:`read_trial`, and with ``split_gaps`` a file whose rows have empty (NaN) cells
+    in places is split there instead of refused: one trial per stretch of at least
+    :data:`MIN_PART_ROWS` rows between them, each with a warning naming the gap's rows."""
     if config is not None:
         check_config(config)
     content, label = _read_source(source)
     try:
-        return _parse_trial(content, label, config, mapping, require_outputs)
+        return _parse_trial(content, label, config, mapping, require_outputs, split_gaps)
     except TrialError as exc:
         msg = str(exc)
         if msg.startswith(label) or label.startswith("<"):  # a file is named, text is not
@@ -249,7 +259,10 @@ def read_trial(source, *, config: str | None = None, mapping: Mapping | None = N
         raise TrialError(f"{label}: {msg}", column=exc.column, row=exc.row) from None
 
 
-def _parse_trial(content: bytes | str, label: str, config, mapping, require_outputs) -> Trial:
+def _parse_trial(content: bytes | str, label: str, config, mapping, require_outputs,
+                 split_gaps: bool = False) -> list[Trial]:
+    """The file's trial, or with ``split_gaps`` one per stretch between rows with an empty
+    (NaN) cell, each at least :data:`MIN_PART_ROWS` long, with a warning that says where."""
     kind = sniff(content)
     if kind == "csv":
         df, meta, header_line = _csv_table(content, label)
@@ -266,13 +279,48 @@ def _parse_trial(content: bytes | str, label: str, config, mapping, require_outp
         warnings.append(f"ignored column(s) not in the trial format: {', '.join(ignored)}")
     if cfg is not None:
         warnings += _check_needed_columns(chosen, cfg, require_outputs)
+    parts = _gap_parts(df, chosen, header_line) if split_gaps else [(0, len(df), None)]
+    return [_trial_of(df.iloc[a:b].reset_index(drop=True), chosen, cfg, meta,
+                      warnings + ([note] if note else []), header_line + a, label)
+            for a, b, note in parts]
+
+
+#: the shortest stretch between NaN gaps kept as a trial of its own
+MIN_PART_ROWS = 100
+
+
+def _gap_parts(df: pd.DataFrame, chosen, header_line: int) -> list[tuple[int, int, str | None]]:
+    """(first row, end row, warning) of each stretch between rows with a NaN cell in a
+    column the trial uses; the whole table (and no warning) when there is no such row."""
+    raw = df[[col for col, _ in chosen.values()]]
+    words = raw.astype(str).apply(lambda c: c.str.strip().str.lower())
+    # empty or NaN cells; other text stays an error, named by its row
+    gap = (raw.isna() | words.isin(["", "nan"])).any(axis=1).to_numpy()
+    if not gap.any():
+        return [(0, len(df), None)]
+    edges = np.flatnonzero(np.diff(np.r_[1, gap.astype(int), 1]))
+    runs = [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]  # non-gap stretches
+    kept = [(a, b) for a, b in runs if b - a >= MIN_PART_ROWS]
+    if not kept:
+        raise TrialError(f"no stretch of {MIN_PART_ROWS} rows between the empty (NaN) cells "
+                         f"(rows {_row_ranges(np.flatnonzero(gap))})")
+    where = _row_ranges(np.flatnonzero(gap))
+    return [(a, b, f"split at the empty (NaN) cells of rows {where}: part {k + 1} of "
+                   f"{len(kept)}, rows {a + 1}-{b} (file lines {header_line + a + 1}-"
+                   f"{header_line + b})")
+            for k, (a, b) in enumerate(kept)]
+
+
+def _trial_of(df: pd.DataFrame, chosen, cfg, meta, warnings: list[str], header_line: int,
+              label: str) -> Trial:
+    """The chosen columns of ``df`` as a checked trial in SI units on a uniform grid."""
     data = {role: _column_si(df[col], role, col, unit, header_line)
             for role, (col, unit) in chosen.items()}
     t = data.pop("t")
     _check_rates(t, data, chosen)
     t, data, resampled = _uniform_grid(t, data, chosen["t"][0], header_line)
     if resampled:
-        warnings.append(resampled)
+        warnings = [*warnings, resampled]
     return Trial(t=t, columns=data, metadata=meta, warnings=tuple(warnings), config=cfg,
                  source=label)
 

@@ -49,6 +49,8 @@ def _mapping(text: str | None) -> dict[str, str] | None:
 
 
 TrialId = Annotated[str, Path(min_length=1, max_length=64)]
+_SPLIT = ("rows with empty (NaN) cells: refused naming them (false), or the trial split "
+          "there into parts of at least 100 rows, each stored with a warning (true)")
 
 
 @router.post("", status_code=201, response_model=TrialPublic, responses=responses(413, 422),
@@ -57,13 +59,14 @@ async def upload(settings: SettingsDep, store: StoreDep, file: UploadFile = File
                  config: Config = Form(...),
                  name: str | None = Form(None, max_length=200),
                  mapping: str | None = Form(None, max_length=10_000,
-                                            description="JSON role -> column[unit]")):
+                                            description="JSON role -> column[unit]"),
+                 split_gaps: bool = Form(False, description=_SPLIT)):
     """The file's columns are mapped to the configuration's channels by name (or
     ``mapping``), converted to SI units and checked (SPEC section 8); every refusal names
     the column or row."""
     data = await file.read(settings.max_upload_bytes + 1)
     return await _stored(data, settings, store, config, name or file.filename or "trial",
-                         mapping)
+                         mapping, split_gaps)
 
 
 _RAW_BODY = {"requestBody": {"required": True, "description": "the file's bytes, as is",
@@ -78,7 +81,8 @@ _RAW_BODY = {"requestBody": {"required": True, "description": "the file's bytes,
 async def upload_raw(request: Request, settings: SettingsDep, store: StoreDep,
                      config: Config, name: str | None = Query(None, max_length=200),
                      mapping: str | None = Query(None, max_length=10_000,
-                                                 description="JSON role -> column[unit]")):
+                                                 description="JSON role -> column[unit]"),
+                     split_gaps: bool = Query(False, description=_SPLIT)):
     """The same as the form upload, the file being the body itself (``Content-Type``
     ``text/csv`` or ``application/octet-stream``; CSV, Parquet or MATLAB, known by its
     bytes): no multipart parsing, which took most of the time of a 100 MB upload."""
@@ -89,18 +93,24 @@ async def upload_raw(request: Request, settings: SettingsDep, store: StoreDep,
             break
     if not data:
         raise HTTPException(422, "body: empty; send the trial file's bytes as the body")
-    return await _stored(bytes(data), settings, store, config, name or "trial", mapping)
+    return await _stored(bytes(data), settings, store, config, name or "trial", mapping,
+                         split_gaps)
 
 
 async def _stored(data: bytes, settings: Settings, store, config: str, name: str,
-                  mapping: str | None) -> dict:
-    """Check, parse and store one uploaded file (CPU work off the event loop)."""
+                  mapping: str | None, split_gaps: bool = False) -> dict:
+    """Check, parse and store one uploaded file (CPU work off the event loop); split at
+    its empty cells into parts when asked, the first part's record answered with every
+    part's id in ``parts``."""
     check_config(config)
     _checked_size(data, settings)
     mp = _mapping(mapping)
-    trial = await run_in_threadpool(bridge.read_trial, data, config, mp)
+    trials = await run_in_threadpool(bridge.read_trial, data, config, mp, split_gaps)
     label = name.strip()[:120] or "trial"
-    return await run_in_threadpool(store.add_trial, trial, label)
+    recs = [await run_in_threadpool(store.add_trial, tr,
+                                    label if len(trials) == 1 else f"{label} ({k + 1})")
+            for k, tr in enumerate(trials)]
+    return {**recs[0], "parts": [r["id"] for r in recs]} if split_gaps else recs[0]
 
 
 @router.get("", response_model=TrialPage, responses=responses(422),

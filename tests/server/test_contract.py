@@ -158,3 +158,25 @@ def test_simulation_and_trial_data_as_arrow(tmp_path, make_settings, upload, csv
         doc = c.get("/openapi.json").json()
         content = doc["paths"]["/api/simulate"]["post"]["responses"]["200"]["content"]
         assert {"application/json", "application/vnd.apache.arrow.stream"} <= set(content)
+
+
+def test_an_upload_with_nan_gaps_is_refused_or_split_on_request(tmp_path, make_settings):
+    import numpy as np
+
+    from model.data.trials import write_trial
+
+    t = np.arange(1000) * 1e-3
+    cols = {"tau_gen": np.sin(t), "theta_rel": 0.01 * np.sin(t), "omega_rel": 0.01 * np.cos(t)}
+    cols["theta_rel"][500:505] = np.nan
+    data = write_trial(tmp_path / "gaps.csv", t=t, columns=cols).read_bytes()
+    with TestClient(create_app(make_settings(tmp_path / "d"), start_jobs=False)) as c:
+        r = c.post("/api/trials/raw", params={"config": "pendulum"}, content=data)
+        assert r.status_code == 422 and "501-505" in r.json()["detail"]
+        r = c.post("/api/trials", data={"config": "pendulum", "split_gaps": "true",
+                                        "name": "g"}, files={"file": ("g.csv", data)})
+        assert r.status_code == 201, r.text
+        rec = r.json()
+        assert len(rec["parts"]) == 2 and rec["parts"][0] == rec["id"] and rec["n"] == 500
+        assert "part 1 of 2" in rec["warnings"][-1]
+        second = c.get(f"/api/trials/{rec['parts'][1]}").json()
+        assert second["n"] == 495 and second["name"] == "g (2)"

@@ -201,3 +201,22 @@ def test_a_file_is_parsed_from_its_bytes_with_only_its_start_decoded(monkeypatch
     bad = data[:-200] + b"\xff\xfe" + data[-198:]
     with pytest.raises(TrialError, match="not a UTF-8"):
         read_trial(bad, config="pendulum")
+
+
+def test_nan_gaps_are_refused_or_on_request_split_with_warnings(tmp_path):
+    from model.data.trials import read_trial_parts
+
+    t = np.arange(1000) * 1e-3
+    cols = {"tau_gen": np.sin(t), "theta_rel": 0.01 * np.sin(t), "omega_rel": 0.01 * np.cos(t)}
+    cols["theta_rel"][400:403] = np.nan
+    cols["omega_rel"][700] = np.nan
+    path = write_trial(tmp_path / "gaps.csv", t=t, columns=cols)
+    with pytest.raises(TrialError, match="401"):
+        read_trial(path, config="pendulum")
+    parts = read_trial_parts(path, config="pendulum", split_gaps=True)
+    assert [p.n for p in parts] == [400, 297, 299]
+    assert parts[1].t[0] == pytest.approx(0.403) and np.isfinite(parts[1].get("theta_rel")).all()
+    assert "rows 401-403" in parts[0].warnings[-1] and "part 2 of 3" in parts[1].warnings[-1]
+    bad = path.read_text().replace("\n0.5,", "\n0.5x,", 1)  # text is still an error
+    with pytest.raises(TrialError):
+        read_trial_parts(bad.encode(), config="pendulum", split_gaps=True)
