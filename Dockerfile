@@ -15,7 +15,7 @@ COPY frontend frontend
 # <prefix>/share/ipwec/frontend (pyproject's data-files), where the server finds them
 RUN pip install '.[dask,view3d]' \
     # compile the simulator once at build time (numba caches it beside the sources)
-    && python -c "import model; model.simulate('system', model.default_params('system'), \
+    && cd / && python -c "import model; model.simulate('system', model.default_params('system'), \
 tau_swing=[0.0] * 100, tau_gen=[0.0] * 100, dt=1e-3)"
 
 # the data dir (trials, jobs, results); docker-compose.yml mounts a named volume here

@@ -131,7 +131,7 @@ def start_jobs(c: httpx.Client, files: dict[str, bytes]) -> tuple[list[str], set
     run. Returns the job ids and the trial ids stored before the clients start."""
     train = [[upload(c, files[k], f"job{j}-{k}").json()["id"]
               for k in ("train_1", "train_2", "train_3")] for j in range(2)]
-    before = {t["id"] for t in c.get("/api/trials").json()}
+    before = {t["id"] for t in c.get("/api/trials").json()["items"]}
     jids = [c.post("/api/jobs/identify", json={"config": "pendulum", "train": ids}).json()["id"]
             for ids in train]
     deadline = time.monotonic() + 300

@@ -82,13 +82,14 @@ def grid(spec, name: str) -> np.ndarray:
 
 
 def read_trial(data: bytes, config: str, mapping: dict | None = None,
-               split_gaps: bool = False) -> list:
+               split_gaps: bool = False, max_rows: int | None = None) -> list:
     """An uploaded file's bytes as validated ``model.data.trials.Trial`` s: one, or with
     ``split_gaps`` one per stretch between empty (NaN) cells (TrialError naming the row or
     column otherwise)."""
     from model.data.trials import read_trial_parts
 
-    return read_trial_parts(data, config=config, mapping=mapping, split_gaps=split_gaps)
+    return read_trial_parts(data, config=config, mapping=mapping, split_gaps=split_gaps,
+                            max_rows=max_rows)
 
 
 def check_effects(config: str, effects: list[str]) -> None:
@@ -118,6 +119,18 @@ def arrow_stream(columns: dict, metadata: dict[str, str]) -> bytes:
     with pa.ipc.new_stream(sink, table.schema) as writer:
         writer.write_table(table)
     return sink.getvalue().to_pybytes()
+
+
+def _finite(doc):
+    """``doc`` with every non-finite float as None (a fit of a constant channel is NaN),
+    so that it is valid JSON."""
+    if isinstance(doc, dict):
+        return {k: _finite(v) for k, v in doc.items()}
+    if isinstance(doc, (list, tuple)):
+        return [_finite(v) for v in doc]
+    if isinstance(doc, float) and not math.isfinite(doc):
+        return None
+    return doc
 
 
 def _listed(x) -> list:
@@ -182,7 +195,7 @@ def _simulated(request: dict, trial=None):
     params = make_params(config, request.get("params"))
     if trial is not None:
         res = model.simulate_trial(trial, config, params, variant=variant)
-        return config, variant, res, model.score(trial, res), trial.n
+        return config, variant, res, _finite(model.score(trial, res)), trial.n
     dt, inputs = _signal_inputs(config, request.get("signal") or {})
     res = model.simulate(config, params, dt=dt, variant=variant, **inputs)
     return config, variant, res, None, res.t.size

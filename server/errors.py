@@ -11,7 +11,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
-from model.core.errors import IpwecError
+from model.core.errors import IpwecError, TrialTooLarge
 
 from .schemas import ErrorBody
 from .store import NotFound
@@ -41,7 +41,8 @@ def responses(*codes: int) -> dict:
 # Starlette types a handler as taking any Exception; each is registered for one class only
 async def _model_error(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, IpwecError)
-    return JSONResponse(status_code=422, content={"detail": str(exc)})
+    status = 413 if isinstance(exc, TrialTooLarge) else 422
+    return JSONResponse(status_code=status, content={"detail": str(exc)})
 
 
 async def _not_found(request: Request, exc: Exception) -> JSONResponse:

@@ -21,7 +21,7 @@ import time
 import logging
 import traceback
 
-from .store import Store
+from .store import NotFound, Store
 
 __all__ = ["JobRunner", "worker_main"]
 
@@ -129,7 +129,11 @@ class JobRunner(threading.Thread):
             if not proc.is_alive():
                 proc.join()
                 self.running.pop(jid)
-                job = self.store.job(jid)
+                try:
+                    job = self.store.job(jid)
+                except NotFound:  # deleted once it had finished
+                    continue
+                log.info("job %s (%s): %s", jid, job["kind"], job["status"])
                 if job["status"] == "running":
                     if job["cancel"]:
                         self.store.finish(jid, "cancelled", message="cancelled")

@@ -40,8 +40,9 @@ Ids = Annotated[list[Id], Field(max_length=64)]
 
 
 class Request(BaseModel):
-    """A request body: strict types (no false for 0, no "1" for 1), as the schema says."""
-    model_config = ConfigDict(strict=True)
+    """A request body: strict types (no false for 0, no "1" for 1), as the schema says, and
+    no field it does not know (a misspelt "validation" is refused, not ignored)."""
+    model_config = ConfigDict(strict=True, extra="forbid")
 
 
 class GridRange(Request):
@@ -79,7 +80,7 @@ class Signal(Request):
 # ---- requests ---------------------------------------------------------------------------
 class SimulateRequest(Request):
     """A stored trial (``trial_id``) or a test signal (``signal``): exactly one of them."""
-    model_config = ConfigDict(strict=True, json_schema_extra={"oneOf": [
+    model_config = ConfigDict(strict=True, extra="forbid", json_schema_extra={"oneOf": [
         {"required": ["trial_id"], "not": {"required": ["signal"]}},
         {"required": ["signal"], "not": {"required": ["trial_id"]}}]})
     config: Config
@@ -102,7 +103,7 @@ class IdentifyRequest(Request):
     fixed: Annotated[list[Name], Field(max_length=64)] | None = None
     params: ParamValues | None = None
 
-    model_config = ConfigDict(populate_by_name=True, strict=True)
+    model_config = ConfigDict(populate_by_name=True, strict=True, extra="forbid")
 
 
 class SweepRequest(Request):
@@ -126,7 +127,7 @@ class GapRequest(Request):
     #: a significant gap), always, never
     discover: Literal["auto", "always", "never"] = "auto"
 
-    model_config = ConfigDict(populate_by_name=True, strict=True)
+    model_config = ConfigDict(populate_by_name=True, strict=True, extra="forbid")
 
 
 class PowerRequest(Request):

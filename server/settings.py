@@ -5,6 +5,7 @@ and the rule it breaks."""
 from __future__ import annotations
 
 import os
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Annotated
 
@@ -17,6 +18,8 @@ from model.core.errors import ConfigError
 __all__ = ["Settings", "SettingsError", "default_data_dir"]
 
 Port = Annotated[int, Field(ge=1, le=65535)]
+#: set while :meth:`Settings.from_env` builds its settings
+_FROM_ENV: ContextVar[bool] = ContextVar("ipwec_settings_from_env", default=False)
 
 
 def default_data_dir() -> Path:
@@ -57,14 +60,24 @@ class Settings(BaseSettings):
         return v or str(default_data_dir())
 
     @classmethod
+    def settings_customise_sources(cls, settings_cls, init_settings, env_settings,
+                                   dotenv_settings, file_secret_settings):
+        """Only :meth:`from_env` reads the ``IPWEC_*`` variables: ``Settings(...)`` is
+        what it is given (tests and library callers do not pick up a shell's token)."""
+        return (init_settings, env_settings) if _FROM_ENV.get() else (init_settings,)
+
+    @classmethod
     def from_env(cls, **overrides) -> "Settings":
         """The ``IPWEC_*`` variables (:meth:`env_names`), explicit ``overrides`` (not None)
         winning; SettingsError naming the variable (or option) and the rule it breaks."""
         given = {k: v for k, v in overrides.items() if v is not None}
+        token = _FROM_ENV.set(True)
         try:
             return cls(**given)
         except ValidationError as exc:
             raise SettingsError("; ".join(_named(e, given) for e in exc.errors())) from None
+        finally:
+            _FROM_ENV.reset(token)
 
     @classmethod
     def env_names(cls) -> list[str]:

@@ -233,16 +233,19 @@ class Store:
         self._conn().execute("UPDATE jobs SET progress=?, message=? WHERE id=? AND "
                              "status='running'", (float(fraction), str(message)[:200], jid))
 
-    def request_cancel(self, jid: str) -> dict:
-        job = self.job(jid)
-        if job["status"] == "queued":
-            self._conn().execute("UPDATE jobs SET status='cancelled', finished=?, message="
-                                 "'cancelled before it started' WHERE id=? AND status='queued'",
-                                 (time.time(), jid))
-        elif job["status"] == "running":
-            self._conn().execute("UPDATE jobs SET cancel=1, message='cancelling' WHERE id=?",
-                                 (jid,))
-        return self.job(jid)
+    def request_cancel(self, jid: str) -> dict | None:
+        """Cancel a queued job at once, flag a running one; each step a guarded update, so
+        that a job the runner claims or finishes meanwhile is handled by the state it is
+        in. None when it had already finished (NotFound for an unknown id)."""
+        self.job(jid)
+        c = self._conn()
+        done = c.execute("UPDATE jobs SET status='cancelled', finished=?, message="
+                         "'cancelled before it started' WHERE id=? AND status='queued'",
+                         (time.time(), jid)).rowcount
+        if not done:
+            done = c.execute("UPDATE jobs SET cancel=1, message='cancelling' WHERE id=? AND "
+                             "status='running'", (jid,)).rowcount
+        return self.job(jid) if done else None
 
     def cancel_requested(self, jid: str) -> bool:
         row = self._conn().execute("SELECT cancel FROM jobs WHERE id=?", (jid,)).fetchone()
@@ -261,8 +264,10 @@ class Store:
             (status, time.time(), error, message or status, status, jid))
 
     def result(self, jid: str):
-        path = self.root / "results" / f"{jid}.json"
-        return json.loads(path.read_text()) if path.exists() else None
+        try:
+            return json.loads((self.root / "results" / f"{jid}.json").read_text())
+        except FileNotFoundError:  # none, or the job was deleted meanwhile
+            return None
 
     def recover(self) -> list[str]:
         """After a restart: jobs that were running are failed, with the reason."""

@@ -110,7 +110,7 @@ async function upload() {
   }
   // the file as the request body (POST /api/trials/raw): no multipart parsing on the server
   const query = new URLSearchParams({ config: els.config.value,
-    name: els.name.value.trim() || chosenFile.name });
+    name: (els.name.value.trim() || chosenFile.name).slice(0, 200) });
   if (mapping) query.set("mapping", JSON.stringify(mapping));
   els.uploadBtn.disabled = true;
   replace(els.result, el("p", { class: "muted" }, `uploading ${chosenFile.name}…`));
@@ -210,7 +210,7 @@ async function preview(id) {
 
 export function init(root) {
   els.fileInput = el("input", { type: "file", id: "trial-file", "data-testid": "trial-file",
-    accept: ".csv,.txt,text/csv", onchange: () => chooseFile(els.fileInput.files[0] || null) });
+    accept: ".csv,.txt,text/csv,.parquet,.mat", onchange: () => chooseFile(els.fileInput.files[0] || null) });
   els.fileName = el("span", { class: "file-name", id: "trial-file-name" }, "no file chosen");
   els.sniffed = el("div", { class: "muted small", id: "trial-sniffed" });
   els.drop = el("div", { class: "drop", id: "trial-drop", "data-testid": "trial-drop",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 __all__ = [
+    "TrialTooLarge",
     "IpwecError",
     "ParameterError",
     "ConfigError",
@@ -39,6 +40,10 @@ class TrialError(IpwecError):
         super().__init__(message)
         self.column = column
         self.row = row
+
+
+class TrialTooLarge(TrialError):
+    """A trial file with more rows than the reader was allowed to take (``max_rows``)."""
 
 
 class SimulationDiverged(IpwecError):

@@ -14,7 +14,7 @@ import io
 import numpy as np
 import pandas as pd
 
-from ..core.errors import TrialError
+from ..core.errors import TrialError, TrialTooLarge
 
 __all__ = ["sniff", "binary_table"]
 
@@ -33,33 +33,48 @@ def sniff(content: bytes | str) -> str:
     return "csv"
 
 
-def binary_table(kind: str, content: bytes, label: str) -> tuple[pd.DataFrame, dict[str, str]]:
-    """The table and metadata of a Parquet (``kind`` "parquet") or MATLAB ("mat") file."""
-    return (_parquet if kind == "parquet" else _mat)(content, label)
+def binary_table(kind: str, content: bytes, label: str,
+                 max_rows: int | None = None) -> tuple[pd.DataFrame, dict[str, str]]:
+    """The table and metadata of a Parquet (``kind`` "parquet") or MATLAB ("mat") file;
+    TrialTooLarge, before anything is decoded, for more than ``max_rows`` rows."""
+    return (_parquet if kind == "parquet" else _mat)(content, label, max_rows)
 
 
-def _parquet(content: bytes, label: str) -> tuple[pd.DataFrame, dict[str, str]]:
+def _too_many(label: str, rows: int, max_rows: int | None) -> None:
+    if max_rows is not None and rows > max_rows:
+        raise TrialTooLarge(f"{label}: {rows} rows, more than the {max_rows} allowed")
+
+
+def _parquet(content: bytes, label: str, max_rows: int | None) -> tuple[pd.DataFrame, dict]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     try:
+        meta_rows = pq.ParquetFile(pa.BufferReader(content)).metadata.num_rows
+        _too_many(label, meta_rows, max_rows)
         table = pq.read_table(pa.BufferReader(content))
-    except (pa.ArrowInvalid, OSError) as exc:
+    except TrialError:
+        raise
+    except Exception as exc:  # whatever a damaged file makes pyarrow raise
         raise TrialError(f"{label}: not a readable Parquet file ({exc})") from None
     meta = {k.decode(errors="replace"): v.decode(errors="replace")
             for k, v in (table.schema.metadata or {}).items() if not k.startswith(b"pandas")}
     return table.to_pandas(), meta
 
 
-def _mat(content: bytes, label: str) -> tuple[pd.DataFrame, dict[str, str]]:
-    from scipy.io import loadmat
+def _mat(content: bytes, label: str, max_rows: int | None) -> tuple[pd.DataFrame, dict]:
+    from scipy.io import loadmat, whosmat
 
     if _HDF5 in (content[512:520], content[:8]):
         raise TrialError(f"{label}: a MATLAB v7.3 (HDF5) file; save it with "
                          "save(..., '-v7') or export a CSV")
     try:
+        sizes = [int(np.prod(shape)) for _, shape, _ in whosmat(io.BytesIO(content))]
+        _too_many(label, max(sizes, default=0), max_rows)
         mat = loadmat(io.BytesIO(content), squeeze_me=True, struct_as_record=False)
-    except (ValueError, TypeError, NotImplementedError) as exc:
+    except TrialError:
+        raise
+    except Exception as exc:  # whatever a damaged file makes scipy raise
         raise TrialError(f"{label}: not a readable MATLAB file ({exc})") from None
     columns, meta = {}, {}
     for name, value in mat.items():

@@ -26,7 +26,7 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 
 from ..core.configs import CONFIGS, INPUTS, MEASURED, OUTPUTS, check_config
-from ..core.errors import TrialError
+from ..core.errors import TrialError, TrialTooLarge
 from .formats import binary_table, sniff
 
 __all__ = ["Trial", "read_trial", "read_trial_parts", "write_trial", "ROLES", "UNITS",
@@ -243,15 +243,18 @@ def read_trial(source, *, config: str | None = None, mapping: Mapping | None = N
 
 
 def read_trial_parts(source, *, config: str | None = None, mapping: Mapping | None = None,
-                     require_outputs: bool = True, split_gaps: bool = False) -> list[Trial]:
+                     require_outputs: bool = True, split_gaps: bool = False,
+                     max_rows: int | None = None) -> list[Trial]:
     """:func:`read_trial`, and with ``split_gaps`` a file whose rows have empty (NaN) cells
     in places is split there instead of refused: one trial per stretch of at least
-    :data:`MIN_PART_ROWS` rows between them, each with a warning naming the gap's rows."""
+    :data:`MIN_PART_ROWS` rows between them, each with a warning naming the gap's rows.
+    ``max_rows``: a file with more rows is refused (TrialTooLarge) without reading them all."""
     if config is not None:
         check_config(config)
     content, label = _read_source(source)
     try:
-        return _parse_trial(content, label, config, mapping, require_outputs, split_gaps)
+        return _parse_trial(content, label, config, mapping, require_outputs, split_gaps,
+                            max_rows)
     except TrialError as exc:
         msg = str(exc)
         if msg.startswith(label) or label.startswith("<"):  # a file is named, text is not
@@ -260,15 +263,15 @@ def read_trial_parts(source, *, config: str | None = None, mapping: Mapping | No
 
 
 def _parse_trial(content: bytes | str, label: str, config, mapping, require_outputs,
-                 split_gaps: bool = False) -> list[Trial]:
+                 split_gaps: bool = False, max_rows: int | None = None) -> list[Trial]:
     """The file's trial, or with ``split_gaps`` one per stretch between rows with an empty
     (NaN) cell, each at least :data:`MIN_PART_ROWS` long, with a warning that says where."""
     kind = sniff(content)
     if kind == "csv":
-        df, meta, header_line = _csv_table(content, label)
+        df, meta, header_line = _csv_table(content, label, max_rows)
     else:  # Parquet, MATLAB: data row i is row i of the file's table
         assert isinstance(content, bytes)
-        (df, meta), header_line = binary_table(kind, content, label), 0
+        (df, meta), header_line = binary_table(kind, content, label, max_rows), 0
         if len(df) < 2:
             raise TrialError(f"{label}: needs at least 2 data rows, found {len(df)}")
     cfg = _trial_config(meta.get("config"), config)
@@ -292,10 +295,12 @@ MIN_PART_ROWS = 100
 def _gap_parts(df: pd.DataFrame, chosen, header_line: int) -> list[tuple[int, int, str | None]]:
     """(first row, end row, warning) of each stretch between rows with a NaN cell in a
     column the trial uses; the whole table (and no warning) when there is no such row."""
-    raw = df[[col for col, _ in chosen.values()]]
-    words = raw.astype(str).apply(lambda c: c.str.strip().str.lower())
-    # empty or NaN cells; other text stays an error, named by its row
-    gap = (raw.isna() | words.isin(["", "nan"])).any(axis=1).to_numpy()
+    gap = np.zeros(len(df), bool)
+    for col, _ in chosen.values():  # empty or NaN cells; other text stays an error
+        c = df[col]
+        gap |= c.isna().to_numpy()
+        if not pd.api.types.is_numeric_dtype(c):
+            gap |= c.astype(str).str.strip().str.lower().isin(["", "nan"]).to_numpy()
     if not gap.any():
         return [(0, len(df), None)]
     edges = np.flatnonzero(np.diff(np.r_[1, gap.astype(int), 1]))
@@ -303,9 +308,9 @@ def _gap_parts(df: pd.DataFrame, chosen, header_line: int) -> list[tuple[int, in
     kept = [(a, b) for a, b in runs if b - a >= MIN_PART_ROWS]
     if not kept:
         raise TrialError(f"no stretch of {MIN_PART_ROWS} rows between the empty (NaN) cells "
-                         f"(rows {_row_ranges(np.flatnonzero(gap))})")
+                         f"({_row_ranges(np.flatnonzero(gap))})")
     where = _row_ranges(np.flatnonzero(gap))
-    return [(a, b, f"split at the empty (NaN) cells of rows {where}: part {k + 1} of "
+    return [(a, b, f"split at the empty (NaN) cells of {where}: part {k + 1} of "
                    f"{len(kept)}, rows {a + 1}-{b} (file lines {header_line + a + 1}-"
                    f"{header_line + b})")
             for k, (a, b) in enumerate(kept)]
@@ -325,14 +330,15 @@ def _trial_of(df: pd.DataFrame, chosen, cfg, meta, warnings: list[str], header_l
                  source=label)
 
 
-def _csv_table(content: bytes | str, label: str) -> tuple[pd.DataFrame, dict[str, str], int]:
+def _csv_table(content: bytes | str, label: str,
+               max_rows: int | None = None) -> tuple[pd.DataFrame, dict[str, str], int]:
     """A CSV's table, its ``# key: value`` metadata and the file line of its header (data
     row i is on line header + i)."""
     meta, n_meta, lines = _head(content, label)
     if n_meta >= len(lines) or not lines[n_meta].strip():
         raise TrialError(f"{label}: no header row after the metadata lines")
     _check_fields(lines[n_meta:])
-    return _read_table(content, n_meta, label), meta, n_meta + 1
+    return _read_table(content, n_meta, label, max_rows), meta, n_meta + 1
 
 
 def _read_metadata(lines: list[str]) -> tuple[dict[str, str], int]:
@@ -390,7 +396,8 @@ def _check_fields(lines: list[str]) -> None:
         break
 
 
-def _read_table(content: bytes | str, n_meta: int, label: str) -> pd.DataFrame:
+def _read_table(content: bytes | str, n_meta: int, label: str,
+                max_rows: int | None = None) -> pd.DataFrame:
     """The header and data rows (after the ``n_meta`` metadata lines) as a DataFrame of at
     least 2 rows, parsed by pandas straight from the file's bytes (its C engine: on this
     2-core machine class it read a 750 000-row trial in about half the time of the pyarrow
@@ -399,13 +406,16 @@ def _read_table(content: bytes | str, n_meta: int, label: str) -> pd.DataFrame:
     try:
         # index_col=False: a trailing delimiter must not shift the columns into an index
         df = pd.read_csv(buf, skiprows=n_meta, skip_blank_lines=True, index_col=False,
-                         encoding="utf-8-sig", low_memory=False)
+                         encoding="utf-8-sig", low_memory=False,
+                         nrows=None if max_rows is None else max_rows + 1)
     except UnicodeDecodeError:
         raise TrialError(_not_utf8(label)) from None
     except pd.errors.ParserError as exc:
         raise TrialError(f"{label}: not a well-formed CSV ({exc})") from None
     except pd.errors.EmptyDataError:
         raise TrialError(f"{label}: the file is empty") from None
+    if max_rows is not None and len(df) > max_rows:
+        raise TrialTooLarge(f"{label}: more than the {max_rows} rows allowed")
     if len(df) < 2:
         raise TrialError(f"{label}: needs at least 2 data rows, found {len(df)}")
     return df

@@ -25,8 +25,6 @@ def add_method_guards(app: FastAPI) -> None:
             allowed.setdefault(route.path, set()).update(route.methods)
     # literal paths first: /api/trials/raw before /api/trials/{tid}, which would match it
     for path, methods in sorted(allowed.items(), key=lambda kv: "{" in kv[0]):
-        if "GET" in methods:
-            methods.add("HEAD")
         allow = ", ".join(m for m in _METHODS if m in methods)
 
         app.add_api_route(path, _not_allowed(allow), include_in_schema=False,

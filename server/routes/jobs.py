@@ -21,12 +21,14 @@ from ..errors import responses
 from ..schemas import (GapRequest, IdentifyRequest, JobPage, JobPublic, JobQueued,
                        JobWithResult, PowerRequest, SweepRequest)
 from ..settings import Settings
-from ..store import TERMINAL, Store
+from ..store import TERMINAL, NotFound, Store
 from ..validation import check_grid, check_queue, check_trials
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
-_QUEUED = {202: {"model": JobQueued, "description": "queued; Location names the job"},
+LOCATION = {"Location": {"description": "the job: /api/jobs/{id}", "schema": {"type": "string"}}}
+_QUEUED = {202: {"model": JobQueued, "description": "queued; Location names the job",
+                 "headers": LOCATION},
            **responses(404, 422, 429)}
 Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 Kind = Literal["identify", "sweep", "gap", "power", "simulate"]
@@ -109,10 +111,11 @@ def cancel(jid: JobId, store: StoreDep):
     """A queued job is cancelled at once, a running one at its next check (its worker is
     terminated if it does not stop within the runner's grace time); 409 for a job that
     has already finished."""
-    job = store.job(jid)
-    if job["status"] in TERMINAL:
-        raise HTTPException(409, f"job {jid} has already {job['status']}; nothing to cancel")
-    return store.request_cancel(jid)
+    job = store.request_cancel(jid)
+    if job is None:
+        raise HTTPException(409, f"job {jid} has already {store.job(jid)['status']}; nothing "
+                                 "to cancel")
+    return job
 
 
 @router.delete("/{jid}", status_code=204, responses=responses(404, 409),
@@ -143,7 +146,10 @@ async def _event_stream(store: Store, jid: str):
     """``data: {...}`` lines whenever the job's status, progress or message changes."""
     last = None
     while True:
-        j = store.job(jid)
+        try:
+            j = store.job(jid)
+        except NotFound:  # deleted (it had finished): the stream ends
+            return
         state = (j["status"], round(j["progress"] or 0.0, 3), j["message"])
         if state != last:
             last = state

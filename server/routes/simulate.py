@@ -14,7 +14,7 @@ from ..errors import responses
 from ..schemas import JobQueued, SimulateRequest, SimulateResult
 from ..store import Store
 from ..validation import check_queue
-from .jobs import queued
+from .jobs import LOCATION, queued
 
 router = APIRouter(prefix="/api/simulate", tags=["simulate"])
 
@@ -40,7 +40,7 @@ _ANSWERS = {200: {"content": {ARROW: {"schema": {"type": "string", "format": "bi
                   "description": "the trajectories (JSON, or an Arrow IPC stream with "
                                  "format=arrow or Accept: " + ARROW + ")"},
             202: {"model": JobQueued, "description": "too long to simulate in the request: "
-                  "queued as a job (Location names it)"}}
+                  "queued as a job (Location names it)", "headers": LOCATION}}
 
 
 @router.post("", response_model=SimulateResult, responses=_ANSWERS | responses(404, 422, 429),

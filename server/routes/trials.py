@@ -105,7 +105,8 @@ async def _stored(data: bytes, settings: Settings, store, config: str, name: str
     check_config(config)
     _checked_size(data, settings)
     mp = _mapping(mapping)
-    trials = await run_in_threadpool(bridge.read_trial, data, config, mp, split_gaps)
+    trials = await run_in_threadpool(bridge.read_trial, data, config, mp, split_gaps,
+                                     settings.max_rows)
     label = name.strip()[:120] or "trial"
     recs = [await run_in_threadpool(store.add_trial, tr,
                                     label if len(trials) == 1 else f"{label} ({k + 1})")

@@ -180,3 +180,46 @@ def test_an_upload_with_nan_gaps_is_refused_or_split_on_request(tmp_path, make_s
         assert "part 1 of 2" in rec["warnings"][-1]
         second = c.get(f"/api/trials/{rec['parts'][1]}").json()
         assert second["n"] == 495 and second["name"] == "g (2)"
+
+
+def test_review_findings_stay_fixed(tmp_path, make_settings, upload, csvs):
+    """Binary uploads are held to the row limit before decoding; a damaged .mat, a constant
+    channel's NaN fit, an unknown field and HEAD are answered, not a 500; a finished job's
+    cancel is refused by the store itself."""
+    import io
+
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from scipy.io import savemat
+
+    with TestClient(create_app(make_settings(tmp_path, max_rows=1000), start_jobs=False)) as c:
+        t = np.arange(5000) * 1e-3
+        sink = pa.BufferOutputStream()
+        pq.write_table(pa.table({"t": t, "tau_gen": 0 * t, "theta_rel": 0 * t}), sink)
+        r = c.post("/api/trials/raw", params={"config": "pendulum"},
+                   content=sink.getvalue().to_pybytes())
+        assert r.status_code == 413 and "5000 rows" in r.json()["detail"]
+        buf = io.BytesIO()
+        savemat(buf, {"t": t[:500], "theta_rel": 0 * t[:500], "tau_gen": 0 * t[:500]})
+        r = c.post("/api/trials/raw", params={"config": "pendulum"},
+                   content=buf.getvalue()[:200])
+        assert r.status_code == 422 and "MATLAB" in r.json()["detail"]
+        r = c.post("/api/trials/raw", params={"config": "pendulum"},
+                   content=buf.getvalue().replace(b"theta_rel", b"theta_rex"))
+        assert r.status_code == 422
+        # a trial whose measured angle is constant: its fit is NaN, answered as null
+        const = buf.getvalue()
+        tid = c.post("/api/trials/raw", params={"config": "pendulum"}, content=const).json()["id"]
+        r = c.post("/api/simulate", json={"config": "pendulum", "trial_id": tid})
+        assert r.status_code == 200, r.text
+        r = c.post("/api/jobs/identify", json={"config": "pendulum", "train": [tid],
+                                               "validation": [tid]})
+        assert r.status_code == 422 and "validation" in r.json()["detail"]
+        assert c.head("/api/health").status_code == 405
+        jid = c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": [0.1],
+                                              "frequencies": [0.5]}).json()["id"]
+        store = c.app.state.store
+        store.finish(jid, "succeeded", result={"ok": True})
+        assert store.request_cancel(jid) is None
+        assert store.job(jid)["status"] == "succeeded" and not store.job(jid)["cancel"]

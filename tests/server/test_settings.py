@@ -38,3 +38,8 @@ def test_serve_refuses_a_bad_variable_before_starting(monkeypatch, capsys):
     assert main(["serve"]) == 2
     err = capsys.readouterr().err
     assert "IPWEC_PORT" in err and "80a0" in err
+
+
+def test_only_from_env_reads_the_environment(monkeypatch):
+    monkeypatch.setenv("IPWEC_API_TOKEN", "s3cret")
+    assert Settings().api_token == "" and Settings.from_env().api_token == "s3cret"
