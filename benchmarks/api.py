@@ -13,7 +13,8 @@ free; more are queued behind them so that two keep running for the whole measure
 The baseline in the same run is the same two latencies with no job running.
 
 Then the data path (``--data-only`` runs it alone): a 750 s ``system`` trial at 1 kHz
-(750 000 rows, seven columns) is uploaded as CSV (target <= 1 s) and read back whole with
+(750 000 rows, seven columns) is uploaded as CSV, as the body of ``POST /api/trials/raw``
+(target <= 1 s; the multipart form upload beside it), and read back whole with
 ``GET /api/trials/{id}/data?format=arrow`` (target <= 0.5 s), against the JSON answer of
 the same request as the baseline; each the best of ``--data-reps``. The server is shut
 down at the end, also on error or Ctrl-C.
@@ -98,16 +99,22 @@ def data_path(c: httpx.Client, tmp: Path, reps: int) -> None:
                          duration=750.0)["train_1"]
     path = write_trial(tmp / "long.csv", trial)
     size = path.stat().st_size / 1e6
-    ups, tid = [], None
+    ups: dict[str, list[float]] = {"raw": [], "form": []}
+    tid = None
+    body = path.read_bytes()
     for _ in range(reps):
-        t0 = time.perf_counter()
-        with path.open("rb") as fh:
-            r = check(c.post("/api/trials", data={"config": "system", "name": "long"},
-                             files={"file": (path.name, fh, "text/csv")}), 201)
-        ups.append(time.perf_counter() - t0)
-        if tid is not None:
-            check(c.delete(f"/api/trials/{r.json()['id']}"), 204)
-        tid = tid or r.json()["id"]
+        for how in ups:
+            t0 = time.perf_counter()
+            if how == "raw":  # the file as the body, as the dashboard sends it
+                r = check(c.post("/api/trials/raw", params={"config": "system", "name": "long"},
+                                 content=body, headers={"Content-Type": "text/csv"}), 201)
+            else:
+                r = check(c.post("/api/trials", data={"config": "system", "name": "long"},
+                                 files={"file": (path.name, body, "text/csv")}), 201)
+            ups[how].append(time.perf_counter() - t0)
+            if tid is not None:
+                check(c.delete(f"/api/trials/{r.json()['id']}"), 204)
+            tid = tid or r.json()["id"]
     reads = {}
     for fmt in ("arrow", "json"):
         best = np.inf
@@ -119,9 +126,10 @@ def data_path(c: httpx.Client, tmp: Path, reps: int) -> None:
                     else len(r.json()["t"]))
             best = min(best, time.perf_counter() - t0)
         reads[fmt] = (best, len(r.content) / 1e6, rows)
-    up = min(ups)
-    print(f"\nCSV upload of a {trial.n}-row system trial ({size:.0f} MB): {up:.2f} s "
-          f"(best of {reps}); target <= 1 s: {'met' if up <= 1.0 else 'MISSED'}")
+    up, form = min(ups["raw"]), min(ups["form"])
+    print(f"\nCSV upload of a {trial.n}-row system trial ({size:.0f} MB), best of {reps}: "
+          f"POST /api/trials/raw {up:.2f} s, multipart POST /api/trials {form:.2f} s "
+          f"({form / up:.1f}x); target <= 1 s: {'met' if up <= 1.0 else 'MISSED'}")
     (ta, ma, na), (tj, mj, _) = reads["arrow"], reads["json"]
     print(f"GET /api/trials/{{id}}/data of its {na} rows: Arrow {ta:.2f} s ({ma:.0f} MB), "
           f"JSON {tj:.2f} s ({mj:.0f} MB): {tj / ta:.1f}x faster; target <= 0.5 s: "
