@@ -31,15 +31,33 @@ def _error(code: int) -> dict:
             "content": {"application/json": {"schema": _ERROR_REF}}}
 
 
+#: what uvicorn answers, before the app sees it, to a request it cannot parse (a
+#: request line or header over its limits, bytes that are not HTTP): 400 with the text
+#: "Invalid HTTP request received." as text/plain, on any route
+_UNPARSED = ("a request the HTTP server itself cannot parse (a request line or header over "
+             "its limits), answered as text/plain before the app sees it")
+
+
+def _bad_request(has_body: bool) -> dict:
+    """400: the error model for a body that cannot be decoded, and on every route the
+    HTTP server's own text/plain answer."""
+    res = _error(400) if has_body else {"content": {}}
+    res["description"] = f"{MEANING[400]}; or {_UNPARSED}" if has_body else \
+        _UNPARSED[0].upper() + _UNPARSED[1:]
+    res["content"]["text/plain"] = {"schema": {"type": "string"}}
+    return res
+
+
 def _typed(doc: dict) -> dict:
-    """``doc`` with FastAPI's list-shaped 422 replaced by the error model."""
+    """``doc`` with FastAPI's list-shaped 422 replaced by the error model, and the 400
+    every route can give documented."""
     for ops in doc.get("paths", {}).values():
         for op in ops.values():
             res = op.get("responses", {})
             if "422" in res:
                 res["422"] = _error(422)
-            if "requestBody" in op:  # a body that cannot be decoded at all
-                res["400"] = _error(400)
+            # a body that cannot be decoded at all (JSON error), or an unparsable request
+            res["400"] = _bad_request("requestBody" in op)
     schemas = doc.get("components", {}).get("schemas", {})
     for name in ("HTTPValidationError", "ValidationError"):
         schemas.pop(name, None)

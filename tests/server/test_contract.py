@@ -32,9 +32,11 @@ def test_every_route_has_a_typed_answer_and_one_error_model(tmp_path, make_setti
                 schema = next(iter(content.values()))["schema"]
                 assert schema not in ({}, {"type": "object"}), (method, path, code)
             for code, res in op["responses"].items():
-                if code.startswith("4"):
+                if code.startswith("4") and (code != "400" or "requestBody" in op):
                     ref = res["content"]["application/json"]["schema"]["$ref"]
                     assert ref.endswith("/ErrorBody"), (method, path, code)
+            # uvicorn's own answer to a request it cannot parse, on every route
+            assert "text/plain" in op["responses"]["400"]["content"], (method, path)
             assert "401" in op["responses"], (method, path)
     assert n >= 25
 
