@@ -23,6 +23,8 @@ down at the end, also on error or Ctrl-C.
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
 import sys
 import tempfile
 import time
@@ -99,22 +101,16 @@ def data_path(c: httpx.Client, tmp: Path, reps: int) -> None:
                          duration=750.0)["train_1"]
     path = write_trial(tmp / "long.csv", trial)
     size = path.stat().st_size / 1e6
-    ups: dict[str, list[float]] = {"raw": [], "form": []}
+    ups: dict[str, list[float]] = {"raw": [], "form": [], "curl": []}
     tid = None
-    body = path.read_bytes()
     for _ in range(reps):
         for how in ups:
             t0 = time.perf_counter()
-            if how == "raw":  # the file as the body, as the dashboard sends it
-                r = check(c.post("/api/trials/raw", params={"config": "system", "name": "long"},
-                                 content=body, headers={"Content-Type": "text/csv"}), 201)
-            else:
-                r = check(c.post("/api/trials", data={"config": "system", "name": "long"},
-                                 files={"file": (path.name, body, "text/csv")}), 201)
+            rec = _upload_once(c, how, path)
             ups[how].append(time.perf_counter() - t0)
             if tid is not None:
-                check(c.delete(f"/api/trials/{r.json()['id']}"), 204)
-            tid = tid or r.json()["id"]
+                check(c.delete(f"/api/trials/{rec['id']}"), 204)
+            tid = tid or rec["id"]
     reads = {}
     for fmt in ("arrow", "json"):
         best = np.inf
@@ -126,14 +122,37 @@ def data_path(c: httpx.Client, tmp: Path, reps: int) -> None:
                     else len(r.json()["t"]))
             best = min(best, time.perf_counter() - t0)
         reads[fmt] = (best, len(r.content) / 1e6, rows)
-    up, form = min(ups["raw"]), min(ups["form"])
+    up, form, curl = min(ups["raw"]), min(ups["form"]), min(ups["curl"])
     print(f"\nCSV upload of a {trial.n}-row system trial ({size:.0f} MB), best of {reps}: "
-          f"POST /api/trials/raw {up:.2f} s, multipart POST /api/trials {form:.2f} s "
-          f"({form / up:.1f}x); target <= 1 s: {'met' if up <= 1.0 else 'MISSED'}")
+          f"POST /api/trials/raw {up:.2f} s (curl, the same request: {curl:.2f} s), "
+          f"multipart POST /api/trials {form:.2f} s ({form / up:.1f}x); target <= 1 s: "
+          f"{'met' if up <= 1.0 else 'MISSED'}")
     (ta, ma, na), (tj, mj, _) = reads["arrow"], reads["json"]
     print(f"GET /api/trials/{{id}}/data of its {na} rows: Arrow {ta:.2f} s ({ma:.0f} MB), "
           f"JSON {tj:.2f} s ({mj:.0f} MB): {tj / ta:.1f}x faster; target <= 0.5 s: "
           f"{'met' if ta <= 0.5 else 'MISSED'}")
+
+
+def _upload_once(c: httpx.Client, how: str, path: Path) -> dict:
+    """Upload ``path`` once: ``raw`` (the file as the body, streamed from disk in chunks as
+    a browser's fetch or curl sends it), ``form`` (multipart) or ``curl`` (the raw request
+    by curl, a client outside Python). A ``bytes`` body is not used: httpcore's send loop
+    re-slices the remaining bytes after every partial write, which costs seconds for
+    100 MB and would be measured as the server's time."""
+    params = {"config": "system", "name": "long"}
+    if how == "curl":
+        url = f"{str(c.base_url).rstrip('/')}/api/trials/raw?config=system&name=long"
+        out = subprocess.run(["curl", "-sS", "--fail-with-body", "-H", "Content-Type: text/csv",
+                              "--data-binary", f"@{path}", url], capture_output=True,
+                             check=True)
+        return json.loads(out.stdout)
+    with open(path, "rb") as fh:
+        if how == "raw":
+            r = c.post("/api/trials/raw", params=params, content=fh,
+                       headers={"Content-Type": "text/csv"})
+        else:
+            r = c.post("/api/trials", data=params, files={"file": (path.name, fh, "text/csv")})
+    return check(r, 201).json()
 
 
 def main() -> int:

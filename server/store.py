@@ -1,9 +1,12 @@
-"""The data dir: SQLite for records, Parquet for trial data, JSON files for job results.
+"""The data dir: SQLite for records, Arrow IPC files for trial data, JSON files for job
+results.
 
 Layout under the data dir::
 
     ipwec.sqlite           trials and jobs (WAL mode, safe for the API and the workers)
-    trials/<id>.parquet    trial columns in SI, with a SHA-256 checksum in the database
+    trials/<id>.arrow      trial columns in SI (an Arrow IPC file, float64, uncompressed),
+                           with a SHA-256 checksum in the database; trials stored by
+                           earlier versions are trials/<id>.parquet, read as well
     results/<id>.json      a finished job's result
 
 Every file is written to a temporary name and renamed into place, so a crash never leaves
@@ -46,7 +49,8 @@ class NotFound(KeyError):
     """No record with that id."""
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
+def _atomic_write(path: Path, data) -> None:
+    """``data`` (bytes or a buffer) at ``path``, durably: a temporary file, fsync, rename."""
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
     with open(tmp, "wb") as fh:
         fh.write(data)
@@ -81,21 +85,20 @@ class Store:
     def add_trial(self, trial, name: str) -> dict:
         """Store a validated model.data.trials.Trial; returns its record."""
         import pyarrow as pa
-        import pyarrow.parquet as pq
 
         tid = uuid.uuid4().hex[:12]
         cols = {"t": np.asarray(trial.t, float)}
         cols.update({k: np.asarray(v, float) for k, v in trial.columns.items()})
         table = pa.table(cols)
         sink = pa.BufferOutputStream()
-        # float samples: dictionary encoding and statistics cost most of the write and
-        # save nothing; lz4 is the fastest codec (a 750 000-row trial: 0.16 s, against
-        # 0.6 s for the defaults with zstd)
-        pq.write_table(table, sink, compression="lz4", use_dictionary=False,
-                       write_statistics=False)
-        data = sink.getvalue().to_pybytes()
-        digest = hashlib.sha256(data).hexdigest()
-        _atomic_write(self.root / "trials" / f"{tid}.parquet", data)
+        # an Arrow IPC file, uncompressed: a 750 000-row trial is written in 0.015 s
+        # (Parquet with lz4, no dictionary, no statistics: 0.17 s), and noisy float
+        # samples compress by only 10 % (lz4) anyway
+        with pa.ipc.new_file(sink, table.schema) as writer:
+            writer.write_table(table)
+        data = sink.getvalue()  # written and hashed in place, not copied to bytes
+        digest = hashlib.sha256(memoryview(data)).hexdigest()
+        _atomic_write(self._trial_path(tid, new=True), data)
         rec = {"id": tid, "name": name, "config": trial.config, "n": int(trial.n),
                "rate_hz": float(trial.rate_hz), "duration_s": float(trial.duration),
                "columns": list(trial.columns), "metadata": dict(trial.metadata),
@@ -132,6 +135,13 @@ class Store:
             raise NotFound(tid)
         return self._trial_rec(row)
 
+    def _trial_path(self, tid: str, new: bool = False) -> Path:
+        """Where trial ``tid``'s data are: ``<id>.arrow``, or the ``<id>.parquet`` an earlier
+        version stored (``new``: where a new trial goes)."""
+        path = self.root / "trials" / f"{tid}.arrow"
+        old = path.with_suffix(".parquet")
+        return old if not new and not path.exists() and old.exists() else path
+
     def load_trial(self, tid: str):
         """The stored trial as a model.data.trials.Trial, checksum verified."""
         import pyarrow as pa
@@ -140,10 +150,12 @@ class Store:
         from model.data.trials import Trial
 
         rec = self.trial(tid)
-        data = (self.root / "trials" / f"{tid}.parquet").read_bytes()
+        path = self._trial_path(tid)
+        data = path.read_bytes()
         if hashlib.sha256(data).hexdigest() != rec["sha256"]:
             raise IOError(f"trial {tid}: stored data fail their checksum")
-        table = pq.read_table(pa.BufferReader(data))
+        table = (pq.read_table(pa.BufferReader(data)) if path.suffix == ".parquet"
+                 else pa.ipc.open_file(pa.BufferReader(data)).read_all())
         cols = {k: table.column(k).to_numpy() for k in table.column_names}
         t = cols.pop("t")
         return Trial(t, cols, rec["metadata"], tuple(rec["warnings"]), rec["config"],
@@ -153,7 +165,7 @@ class Store:
         self.trial(tid)
         self._conn().execute("DELETE FROM trials WHERE id=?", (tid,))
         try:
-            (self.root / "trials" / f"{tid}.parquet").unlink()
+            self._trial_path(tid).unlink()
         except FileNotFoundError:
             pass
 

@@ -399,10 +399,10 @@ def _check_fields(lines: list[str]) -> None:
 def _read_table(content: bytes | str, n_meta: int, label: str,
                 max_rows: int | None = None) -> pd.DataFrame:
     """The header and data rows (after the ``n_meta`` metadata lines) as a DataFrame of at
-    least 2 rows, parsed by pandas straight from the file's bytes: its pyarrow engine
-    (0.30 s for a 750 000-row trial on this 2-core machine class, the C engine with the
-    options below 0.68 s), else, for what that engine refuses (a trailing delimiter,
-    bytes that are not UTF-8), the C engine, whose errors name the problem."""
+    least 2 rows, parsed straight from the file's bytes by pyarrow's multithreaded CSV
+    reader (0.25 s for a 750 000-row trial on this 2-core machine class, pandas' C engine
+    with the options below 0.68 s), else, for what pyarrow refuses (a trailing delimiter,
+    bytes that are not UTF-8), by pandas' C engine, whose errors name the problem."""
     df = _pyarrow_table(content, n_meta)
     if df is None:
         df = _c_table(content, n_meta, label, max_rows)
@@ -414,14 +414,18 @@ def _read_table(content: bytes | str, n_meta: int, label: str,
 
 
 def _pyarrow_table(content: bytes | str, n_meta: int) -> pd.DataFrame | None:
-    """The table by pandas' pyarrow engine, None when that engine refuses the file."""
+    """The table by pyarrow's CSV reader, None when it refuses the file."""
     raw = content.encode() if isinstance(content, str) else content
     if raw.startswith(b"\xef\xbb\xbf"):
         raw = raw[3:]
-    try:
-        return pd.read_csv(io.BytesIO(raw), skiprows=n_meta, engine="pyarrow")
+    import pyarrow as pa
+    import pyarrow.csv as pc
+
+    try:  # pyarrow itself, as pandas' pyarrow engine calls it, less a copy (0.25 s, not 0.3)
+        table = pc.read_csv(pa.py_buffer(raw), read_options=pc.ReadOptions(skip_rows=n_meta))
     except Exception:  # the C engine reads it again and says what is wrong
         return None
+    return table.to_pandas(split_blocks=True, self_destruct=True)
 
 
 def _c_table(content: bytes | str, n_meta: int, label: str,
@@ -542,7 +546,8 @@ def _check_rates(t: np.ndarray, data: dict, chosen: Mapping) -> None:
             continue
         dt = float(np.median(np.diff(t)))
         k = max(1, int(round(0.02 / dt))) if dt > 0 else 1
-        smooth = np.convolve(data[ang], np.ones(k) / k, mode="valid")
+        c = np.concatenate(([0.0], np.cumsum(data[ang])))  # a moving mean of k samples
+        smooth = (c[k:] - c[:-k]) / k
         if smooth.size < 3:
             continue
         d = np.gradient(smooth, dt)

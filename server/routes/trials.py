@@ -4,6 +4,8 @@ window), delete."""
 from __future__ import annotations
 
 import json
+import logging
+import time
 
 import numpy as np
 from typing import Annotated, Literal
@@ -22,17 +24,16 @@ from ..schemas import Config, TrialData, TrialPage, TrialPublic
 from ..settings import Settings
 
 router = APIRouter(prefix="/api/trials", tags=["trials"])
+log = logging.getLogger(__name__)
 
 
 def _checked_size(data: bytes, settings: Settings) -> None:
-    """413 for a file over the byte or row limit (``data`` is read one byte past it)."""
+    """413 for a file over the byte limit (``data`` is read one byte past it); the row
+    limit is the reader's (a CSV's rows counted as parsed, a binary file's before it is
+    decoded), a 413 as well."""
     if len(data) > settings.max_upload_bytes:
         raise HTTPException(413, f"file: larger than the {settings.max_upload_bytes} "
                                  f"bytes this server accepts")
-    rows = data.count(b"\n")
-    if rows > settings.max_rows + 50:
-        raise HTTPException(413, f"file: {rows} rows, more than the {settings.max_rows} "
-                                 f"this server accepts")
 
 
 def _mapping(text: str | None) -> dict[str, str] | None:
@@ -86,14 +87,18 @@ async def upload_raw(request: Request, settings: SettingsDep, store: StoreDep,
     """The same as the form upload, the file being the body itself (``Content-Type``
     ``text/csv`` or ``application/octet-stream``; CSV, Parquet or MATLAB, known by its
     bytes): no multipart parsing, which took most of the time of a 100 MB upload."""
-    data = bytearray()
+    t0, chunks, size = time.perf_counter(), [], 0
     async for chunk in request.stream():
-        data += chunk
-        if len(data) > settings.max_upload_bytes:
+        chunks.append(chunk)
+        size += len(chunk)
+        if size > settings.max_upload_bytes:
             break
+    data = b"".join(chunks)  # one copy, and bytes from here on (the reader copies none)
+    del chunks
     if not data:
         raise HTTPException(422, "body: empty; send the trial file's bytes as the body")
-    return await _stored(bytes(data), settings, store, config, name or "trial", mapping,
+    log.debug("upload: %d bytes received in %.3f s", len(data), time.perf_counter() - t0)
+    return await _stored(data, settings, store, config, name or "trial", mapping,
                          split_gaps)
 
 
@@ -105,12 +110,17 @@ async def _stored(data: bytes, settings: Settings, store, config: str, name: str
     check_config(config)
     _checked_size(data, settings)
     mp = _mapping(mapping)
+    t0 = time.perf_counter()
     trials = await run_in_threadpool(bridge.read_trial, data, config, mp, split_gaps,
                                      settings.max_rows)
+    t1 = time.perf_counter()
     label = name.strip()[:120] or "trial"
     recs = [await run_in_threadpool(store.add_trial, tr,
                                     label if len(trials) == 1 else f"{label} ({k + 1})")
             for k, tr in enumerate(trials)]
+    log.info("trial %s stored: %d rows, %d bytes, read and checked in %.3f s, stored in "
+             "%.3f s", recs[0]["id"], sum(r["n"] for r in recs), len(data), t1 - t0,
+             time.perf_counter() - t1)
     return {**recs[0], "parts": [r["id"] for r in recs]} if split_gaps else recs[0]
 
 

@@ -225,3 +225,46 @@ def test_review_findings_stay_fixed(tmp_path, make_settings, upload, csvs):
         store.finish(jid, "succeeded", result={"ok": True})
         assert store.request_cancel(jid) is None
         assert store.job(jid)["status"] == "succeeded" and not store.job(jid)["cancel"]
+
+
+def test_the_store_reads_both_layouts_and_refuses_damaged_data(tmp_path, csvs):
+    """Trials are stored as Arrow IPC files; a data dir of an earlier version has Parquet
+    files, read the same; a damaged file fails its checksum instead of loading."""
+    import hashlib
+    import sqlite3
+
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from model.data.trials import read_trial
+    from server.store import Store
+
+    store = Store(tmp_path)
+    trial = read_trial(csvs["train_1"], config="pendulum")
+    new = store.add_trial(trial, "new")
+    path = tmp_path / "trials" / f"{new['id']}.arrow"
+    assert path.exists() and not path.with_suffix(".parquet").exists()
+    back = store.load_trial(new["id"])
+    assert np.array_equal(back.t, trial.t) and back.columns.keys() == trial.columns.keys()
+    assert all(np.array_equal(back.columns[k], v) for k, v in trial.columns.items())
+    # the layout of an earlier version: the same record, its data as Parquet
+    old = store.add_trial(trial, "old")
+    table = pa.table({"t": trial.t, **trial.columns})
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    data = sink.getvalue().to_pybytes()
+    (tmp_path / "trials" / f"{old['id']}.arrow").unlink()
+    (tmp_path / "trials" / f"{old['id']}.parquet").write_bytes(data)
+    with sqlite3.connect(tmp_path / "ipwec.sqlite") as db:
+        db.execute("UPDATE trials SET sha256=? WHERE id=?",
+                   (hashlib.sha256(data).hexdigest(), old["id"]))
+    again = store.load_trial(old["id"])
+    assert np.array_equal(again.columns["theta_rel"], trial.columns["theta_rel"])
+    raw = bytearray(path.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    path.write_bytes(bytes(raw))
+    with pytest.raises(IOError, match="checksum"):
+        store.load_trial(new["id"])
+    store.delete_trial(old["id"])
+    assert not (tmp_path / "trials" / f"{old['id']}.parquet").exists()
