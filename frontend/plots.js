@@ -3,7 +3,7 @@
 // (rad, rad/s), and plots show deg, deg/s like the paper: that conversion is a display
 // concern and lives here.
 
-import { channelMeta } from "./store.js";
+import { channelMeta, cursorTime, on, setCursor } from "./store.js";
 
 const DEG = 180 / Math.PI;
 
@@ -79,6 +79,7 @@ export function resizeIn(root) {
   for (const div of root.querySelectorAll(".js-plotly-plot")) {
     if (div.offsetParent !== null) window.Plotly.Plots.resize(div);
   }
+  schedule();
 }
 
 /**
@@ -114,4 +115,62 @@ export function overlayFigure(channels, series, { title = "", height } = {}) {
       matches: i === 0 ? undefined : "x" };
   });
   return { traces, layout };
+}
+
+// ---- the time cursor on trajectory plots ------------------------------------------------------
+const linked = new Set();   // plot divs that show the page's time cursor
+let pending = false;
+
+function cursorShape(t) {
+  return { type: "line", name: "cursor", xref: "x", yref: "paper", x0: t, x1: t, y0: 0, y1: 1,
+    line: { color: "#c0392b", width: 1.5 } };
+}
+
+/** Put the cursor line on one plot (relayout of that shape only: cheap). */
+function moveCursor(div, t) {
+  const shapes = div.layout?.shapes || [];
+  const k = shapes.findIndex((s) => s.name === "cursor");
+  if (k < 0) return window.Plotly.relayout(div, { shapes: [...shapes, cursorShape(t)] });
+  if (shapes[k].x0 === t) return null;
+  return window.Plotly.relayout(div, { [`shapes[${k}].x0`]: t, [`shapes[${k}].x1`]: t });
+}
+
+/** Redraw the cursor on the linked plots that are on screen, once per animation frame;
+ * the others are brought up to date when they are shown (resizeIn). */
+function schedule() {
+  if (pending || !hasPlotly()) return;
+  pending = true;
+  requestAnimationFrame(() => {
+    pending = false;
+    const t = cursorTime();
+    for (const div of linked) {
+      if (!div.isConnected) linked.delete(div);
+      else if (div.offsetParent !== null && t != null) moveCursor(div, t);
+    }
+  });
+}
+on("cursor", schedule);
+
+/**
+ * Link a drawn trajectory plot to the time cursor: it shows the cursor as a vertical line,
+ * and hovering it moves the cursor (source "hover"), and with it the 3D view.
+ */
+export function linkCursor(div) {
+  if (!hasPlotly() || !div?.on) return;
+  div.dataset.cursor = "linked";
+  if (!linked.has(div)) {
+    linked.add(div);
+    div.on("plotly_hover", (ev) => {
+      const x = Number(ev?.points?.[0]?.x);
+      if (Number.isFinite(x)) setCursor(x, "hover");
+    });
+  }
+  const t = cursorTime();
+  if (t != null && div.offsetParent !== null) moveCursor(div, t);
+}
+
+/** The cursor's time as drawn on `div` (null without one): what the browser tests read. */
+export function cursorOn(div) {
+  const s = (div?.layout?.shapes || []).find((x) => x.name === "cursor");
+  return s ? s.x0 : null;
 }

@@ -3,7 +3,7 @@
 // the 3D view animates.
 
 import { api } from "./api.js";
-import { channelInfo, COLORS, overlayFigure, plot } from "./plots.js";
+import { channelInfo, COLORS, linkCursor, overlayFigure, plot } from "./plots.js";
 import { angleChannels, jobResult, measuredChannels, trackJob, variantNames } from "./store.js";
 import { el, fmt, table } from "./ui.js";
 
@@ -40,18 +40,21 @@ function measuredOf(results) {
   return Object.values(results).find((r) => r.measured)?.measured || null;
 }
 
-/** Measured vs nonlinear vs linear, one subplot per channel. */
-export function drawOverlay(div, config, results, title = "") {
+/** Measured vs nonlinear vs linear, one subplot per channel (`names` relabels the two). */
+export function drawOverlay(div, config, results, title = "", names = {}) {
   const measured = measuredOf(results);
   const series = [];
   if (measured) series.push({ name: "measured", color: COLORS.measured, t: measured.t,
     data: measured, width: 1.6 });
-  if (results.nonlinear) series.push({ name: "nonlinear", color: COLORS.nonlinear,
+  if (results.nonlinear) series.push({ name: names.nonlinear || "nonlinear", color: COLORS.nonlinear,
     t: results.nonlinear.trajectory.t, data: results.nonlinear.trajectory });
-  if (results.linear) series.push({ name: "linear", color: COLORS.linear, dash: "dash",
+  if (results.linear) series.push({ name: names.linear || "linear", color: COLORS.linear, dash: "dash",
     t: results.linear.trajectory.t, data: results.linear.trajectory });
   const { traces, layout } = overlayFigure(measuredChannels(config), series, { title });
-  return plot(div, traces, layout);
+  return plot(div, traces, layout).then((d) => {
+    linkCursor(div);
+    return d;
+  });
 }
 
 /** Fit % and RMSE per channel and variant (only for a simulated trial). */
@@ -73,8 +76,9 @@ export function scoresTable(config, results, attrs = {}) {
   return table(cols, rows, attrs);
 }
 
-/** The body of POST /api/view3d/scene for these results (angles in rad). */
-export function sceneTrajectory(config, results, params, title) {
+/** The body of POST /api/view3d/scene for these results (angles in rad; the inputs, and
+ * as each angle's noise floor the trial's sensor noise unless `floor` gives one). */
+export function sceneTrajectory(config, results, params, title, floor = null) {
   const sim = results.nonlinear || results.linear;
   if (!sim) return null;
   const pick = (src) => {
@@ -85,6 +89,14 @@ export function sceneTrajectory(config, results, params, title) {
   const t = sim.trajectory.t;
   const measured = measuredOf(results);
   const meas = measured && measured.t.length === t.length ? pick(measured) : null;
+  const inputs = {};
+  for (const [k, v] of Object.entries(sim.inputs || {})) {
+    if (v?.length === t.length && v.every((x) => x != null)) inputs[k] = v;
+  }
+  const noise = floor || Object.fromEntries(angleChannels()
+    .filter((ch) => Number.isFinite(sim.noise_sd?.[ch])).map((ch) => [ch, sim.noise_sd[ch]]));
   return { config, params, title, t, simulated: pick(sim.trajectory),
-    measured: meas && Object.keys(meas).length ? meas : null };
+    measured: meas && Object.keys(meas).length ? meas : null,
+    inputs: Object.keys(inputs).length ? inputs : null,
+    floor: meas && Object.keys(noise).length ? noise : null };
 }

@@ -12,6 +12,8 @@
 //   "jobs-loaded"  the job list of start-up (detail: the list); panels show their latest job
 //   "trajectories" a trajectory the 3D view can follow was added (detail: {key, trajectory})
 //   "tab"          the shown tab changed (detail: its name)
+//   "cursor"       the page's time cursor moved (detail: {t, source}); the 3D view and every
+//                  trajectory plot follow it, and move it (source "view3d", "hover", "slider")
 
 import { api, describeError, TERMINAL, watchJob } from "./api.js";
 
@@ -266,4 +268,18 @@ export function currentTab() {
 export function setTab(name) {
   data.tab = name;
   emit("tab", name);
+}
+
+// ---- the page's time cursor (one for the 3D view and every trajectory plot) -----------------
+let cursor = { t: null, source: "" };
+
+/** Move the time cursor to `t` (s); `source` says who moved it (a follower skips its own). */
+export function setCursor(t, source) {
+  if (!Number.isFinite(t)) return;
+  cursor = { t, source };
+  emit("cursor", cursor);
+}
+
+export function cursorTime() {
+  return cursor.t;
 }

@@ -189,16 +189,29 @@ def _signal_inputs(config: str, spec: dict) -> tuple[float, dict]:
 
 
 def _simulated(request: dict, trial=None):
-    """(config, variant, the result, scores or None, samples) of a simulate request."""
+    """(config, variant, the result, scores or None, samples, the inputs by role) of a
+    simulate request."""
     config = request["config"]
     variant = request.get("variant", "nonlinear")
-    params = make_params(config, request.get("params"))
+    params = _with_effects(config, make_params(config, request.get("params")),
+                           request.get("effects"))
     if trial is not None:
         res = model.simulate_trial(trial, config, params, variant=variant)
-        return config, variant, res, _finite(model.score(trial, res)), trial.n
+        inputs = {r: trial.get(r) for r in configs.INPUTS[config] if trial.has(r)}
+        return config, variant, res, _finite(model.score(trial, res)), trial.n, inputs
     dt, inputs = _signal_inputs(config, request.get("signal") or {})
     res = model.simulate(config, params, dt=dt, variant=variant, **inputs)
-    return config, variant, res, None, res.t.size
+    return config, variant, res, None, res.t.size, inputs
+
+
+def _with_effects(config: str, params, specs):
+    """``params`` with the effects ``specs`` (NAME:LOCATION:param=value,...) in them."""
+    if not specs:
+        return params
+    from model.core.effects import parse_effect
+
+    return params.replace(effects=[parse_effect(s if s.count(":") == 2 else f"{s}:")
+                                   for s in specs])
 
 
 def simulate(request: dict, trial=None, *, arrow: bool = False) -> dict | bytes:
@@ -207,12 +220,14 @@ def simulate(request: dict, trial=None, *, arrow: bool = False) -> dict | bytes:
     Arrow IPC stream instead, columns t, each channel and, for a trial, ``measured_<channel>``;
     the rest (config, variant, samples, decimate, x0_policy, diverged, scores as JSON) in
     the schema's metadata."""
-    config, variant, res, scores, n = _simulated(request, trial)
+    config, variant, res, scores, n, inputs = _simulated(request, trial)
     chans = model.MEASURED[config]
     every = max(1, int(request.get("decimate") or math.ceil(n / 2500)))
     head = {"config": config, "variant": variant, "samples": n, "decimate": every,
             "x0_policy": res.info.get("x0_policy"),
             "diverged": bool(res.info.get("diverged", False))}
+    if trial is not None:
+        head["noise_sd"] = _noise_sd(trial, chans)
     measured = ({ch: trial.get(ch)[::every] for ch in chans if trial.has(ch)}
                 if trial is not None else {})
     if arrow:
@@ -221,12 +236,23 @@ def simulate(request: dict, trial=None, *, arrow: bool = False) -> dict | bytes:
         meta = {k: json.dumps(v) if not isinstance(v, str) else v
                 for k, v in {**head, "scores": scores}.items()}
         return arrow_stream(cols, meta)
-    out = {**head, "trajectory": _decimated(res, every, chans)}
+    out = {**head, "trajectory": _decimated(res, every, chans),
+           "inputs": {r: _listed(np.asarray(u, float)[::every]) for r, u in inputs.items()}}
     if trial is not None:
         out["scores"] = scores
         out["measured"] = {"t": trial.t[::every].tolist(),
                            **{ch: _listed(v) for ch, v in measured.items()}}
     return out
+
+
+def _noise_sd(trial, chans) -> dict:
+    """Each measured channel's white sensor noise (standard deviation, SI), None where
+    the trial is sampled too slowly to read it (under 100 Hz)."""
+    from model.gap.floor import white_sd
+
+    if trial.dt > 0.01 or trial.n < 4000:
+        return {ch: None for ch in chans if trial.has(ch)}
+    return {ch: white_sd(trial.get(ch), trial.dt) for ch in chans if trial.has(ch)}
 
 
 def modes(config: str, values: dict | None) -> dict:

@@ -90,6 +90,9 @@ class SimulateRequest(Request):
     trial_id: Id = None  # type: ignore[assignment]
     signal: Signal = None  # type: ignore[assignment]
     decimate: int | None = Field(None, ge=1, le=100_000)
+    effects: EffectSpecs | None = Field(
+        None, description="catalogue effects in the simulated model, as the gap diagnosis "
+                          "writes them, e.g. quadratic_drag:pendulum:c_q=0.08")
 
 
 class IdentifyRequest(Request):
@@ -119,8 +122,7 @@ class GapRequest(Request):
     train: Ids = Field(min_length=1)
     validate_: Ids = Field(min_length=1, alias="validate")
     params: ParamValues | None = None
-    effects: Annotated[list[Annotated[str, StringConstraints(min_length=1, max_length=200)]],
-                       Field(max_length=32)] | None = Field(
+    effects: EffectSpecs | None = Field(
         None, description="effect specs, e.g. quadratic_drag:pendulum or "
                           "quadratic_drag:pendulum:c_q=0.08")
     #: discovery beyond the catalogue: auto (when no catalogue effect closes two thirds of
@@ -139,6 +141,9 @@ class PowerRequest(Request):
 
 
 #: a trajectory channel: channel name -> samples
+#: effect specs NAME:LOCATION[:param=value,...]
+EffectSpecs = Annotated[list[Annotated[str, StringConstraints(min_length=1, max_length=200)]],
+                        Field(max_length=32)]
 Series = Annotated[dict[Name, Annotated[list[FiniteFloat], Field(max_length=200_000)]],
                    Field(max_length=16)]
 
@@ -146,8 +151,14 @@ Series = Annotated[dict[Name, Annotated[list[FiniteFloat], Field(max_length=200_
 class SceneRequest(Request):
     config: Config
     t: list[FiniteFloat] = Field(min_length=1, max_length=200_000, description="s")
-    simulated: Series | None = None
-    measured: Series | None = None
+    simulated: Series | None = Field(None, description="theta_swing, theta_rel (rad)")
+    measured: Series | None = Field(None, description="the measured angles (rad): the ghost")
+    inputs: Series | None = Field(None, description="tau_swing, tau_gen (N m): the drive "
+                                                    "and the generator are coloured by them")
+    floor: dict[Literal["theta_swing", "theta_rel"],
+                Annotated[float, Field(ge=0, le=10)]] | None = Field(
+        None, description="each angle's noise-floor standard deviation (rad): the ghost is "
+                          "highlighted where it parts from the model by more than 3 of them")
     params: ParamValues | None = None
     title: str | None = Field(None, max_length=200)
 
@@ -305,6 +316,11 @@ class SimulateResult(_Public):
     diverged: bool
     scores: dict[str, Any] | None = None
     measured: dict[str, list[float | None]] | None = None
+    inputs: dict[str, list[float | None]] | None = Field(
+        None, description="the inputs simulated (N m), decimated as the trajectory")
+    noise_sd: dict[str, float | None] | None = Field(
+        None, description="for a trial: each measured channel's white sensor noise, "
+                          "standard deviation in SI units (None when sampled under 100 Hz)")
 
 
 class View3DInfo(_Public):
@@ -320,5 +336,8 @@ class SceneShown(BaseModel):
 
 class ControlState(BaseModel):
     playing: bool
-    time: float
+    time: float = Field(description="the view's time, s")
     speed: float
+    t_start: float = Field(description="the trajectory's first time, s")
+    t_end: float = Field(description="its last time, s")
+    frames: int = Field(description="its samples")

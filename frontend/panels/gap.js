@@ -5,7 +5,8 @@
 import { clearError, showError } from "../errors.js";
 import { JobView } from "../jobview.js";
 import { channelInfo, plot, purge } from "../plots.js";
-import { configNames } from "../store.js";
+import { drawOverlay, sceneTrajectory, simulateVariants } from "../simulation.js";
+import { addTrajectory, angleChannels, configNames, showIn3d } from "../store.js";
 import { TrialPicker } from "../trialpick.js";
 import { download, el, field, fmt, replace, select, table } from "../ui.js";
 
@@ -75,6 +76,86 @@ function barChart(div, items, labelOf, title) {
       line: { color: "#888", dash: "dot", width: 1 } }],
     margin: { b: 90 },
   });
+}
+
+/** A regime's short label (the full range is in the hover). */
+function regimeShort(r) {
+  const v = (r.var || "").replace("theta_mag", "θmag").replace("omega_rel", "ωrel")
+    .replace("omega_swing", "ωswing").replace("tau_gen", "τgen").replace("tau_swing", "τswing");
+  if (r.var === "reversal") return `reversal < ${fmt(r.hi, 2)} s`;
+  if (!Number.isFinite(r.hi)) return `${v} > ${fmt(r.lo, 3)}`;
+  return `${v} ${fmt(r.lo, 3)}–${fmt(r.hi, 3)}`;
+}
+
+/** Horizontal bars, one row per regime (short labels, the full one on hover): its share of
+ * the residual energy and its excess over the floor, one colour per channel. */
+function regimeChart(div, items) {
+  const channels = [...new Set(items.map((b) => b.channel))];
+  const traces = [];
+  channels.forEach((ch, k) => {
+    const mine = items.filter((b) => b.channel === ch);
+    const y = mine.map(regimeShort);
+    const text = mine.map((b) => `${b.label}: ${b.significant ? "significant" : "within the floor"}`);
+    const marker = { color: PALETTE[k % PALETTE.length],
+      line: { color: "#000", width: mine.map((b) => (b.significant ? 2 : 0)) } };
+    traces.push({ type: "bar", orientation: "h", name: channelInfo(ch).label, legendgroup: ch,
+      y, x: mine.map((b) => b.energy_share), text, textposition: "none", marker,
+      hovertemplate: "%{text}<br>energy share %{x:.3f}<extra>%{fullData.name}</extra>" });
+    traces.push({ type: "bar", orientation: "h", name: channelInfo(ch).label, legendgroup: ch,
+      showlegend: false, y, x: mine.map((b) => b.excess), text, textposition: "none",
+      xaxis: "x2", yaxis: "y2", marker,
+      hovertemplate: "%{text}<br>excess over the floor %{x:.3g}<extra>%{fullData.name}</extra>" });
+  });
+  const rows = new Set(items.map(regimeShort)).size;
+  return plot(div, traces, {
+    title: { text: "Residual by motion regime", font: { size: 13 } }, barmode: "group",
+    height: Math.max(300, 26 * rows * Math.max(channels.length, 1) + 120),
+    grid: { rows: 1, columns: 2, pattern: "independent" },
+    xaxis: { title: { text: "energy share" } },
+    xaxis2: { title: { text: "excess (residual / floor)" } },
+    yaxis: { automargin: true, autorange: "reversed" },
+    yaxis2: { matches: "y", showticklabels: false, autorange: "reversed" },
+    shapes: [{ type: "line", yref: "y2 domain", y0: 0, y1: 1, xref: "x2", x0: 1, x1: 1,
+      line: { color: "#888", dash: "dot", width: 1 } }],
+  });
+}
+
+const JOINTS = { swing: "swing joint", pendulum: "pendulum joint" };
+
+/** Where an effect sits, in words: a joint, or a channel (a sensor-side effect). */
+function placeWords(loc) {
+  if (JOINTS[loc]) return `on the ${JOINTS[loc]}`;
+  return `on ${channelInfo(loc).label || loc}`;
+}
+
+/** The verdict as one sentence: what, where, how much of the gap it closes. */
+function verdictSentence(v, shrink) {
+  const closed = `${fmt(shrink.closure_pct ?? 0, 3)} %`;
+  if (v.effect === "none") {
+    return ["No significant gap: the model reproduces the validation trials to within their "
+      + "noise floor."];
+  }
+  if (v.effect === "unexplained") {
+    return ["A significant gap that no catalogue effect closes",
+      v.discovery?.found ? " (a force beyond the catalogue was found: see below)." : "."];
+  }
+  const name = (v.effect || "").replaceAll("_", " ");
+  return [el("strong", {}, `${name[0].toUpperCase()}${name.slice(1)} ${placeWords(v.location)}`),
+    " closes ", el("strong", {}, closed), " of the validation gap."];
+}
+
+/** Confidence in words, beside the number, so that a low one on a full closure reads right. */
+function confidenceWords(v) {
+  const pct = `${fmt(100 * (v.confidence ?? 0), 3)} %`;
+  if (v.effect === "none") {
+    return `Confidence ${pct}: how far every channel's residual stays below its significance `
+      + "threshold (100 % far below it, 0 % at it).";
+  }
+  const rival = v.rival ? ` The closest rival is ${String(v.rival).replace("@", " at ")}.` : "";
+  return `Confidence ${pct}: not how much of the gap is closed, but how surely the data pick `
+    + "this explanation over the next best one and over no effect (the closure times "
+    + "tanh(L/2), L the validation log-likelihood ratio); it is low when another effect "
+    + `explains the validation trials nearly as well.${rival}`;
 }
 
 function paramsText(p) {
@@ -192,21 +273,15 @@ async function showResult(result, job) {
   const shrink = result.shrink || {};
   const bands = el("div", { class: "plot", id: "gap-bands", "data-testid": "gap-bands" });
   const regimes = el("div", { class: "plot", id: "gap-regimes", "data-testid": "gap-regimes" });
-  const verdictWords = v.effect === "none" ? "no significant gap"
-    : v.effect === "unexplained" ? "a significant gap that no allowed effect closes"
-      + (v.discovery?.found ? " (a force beyond the catalogue was found: see below)" : "")
-      : `${v.effect} at ${v.location}`;
   const discPlot = el("div", { class: "plot", id: "gap-discovery-plot",
     "data-testid": "gap-discovery-plot" });
   const channels = Object.keys(shrink.fit_before || {});
   replace(els.results,
     el("div", { class: "verdict", id: "gap-verdict", "data-testid": "gap-verdict" },
-      "Verdict: ", el("strong", {}, verdictWords), ` (confidence ${fmt(100 * (v.confidence ?? 0), 3)} %)`,
-      el("span", { class: "muted small", title: "for an effect: the share of the gap it closes "
-        + "times tanh(L/2), L the validation log-likelihood ratio of the chosen model over the "
-        + "best rival and over the baseline (0 when the data cannot tell them apart); for none: "
-        + "how far every channel's residual is below its significance threshold" },
-      " what is confidence?")),
+      el("p", { id: "gap-verdict-sentence", "data-testid": "gap-verdict-sentence" },
+        "Verdict: ", ...verdictSentence(v, shrink)),
+      el("p", { class: "small", id: "gap-confidence", "data-testid": "gap-confidence" },
+        confidenceWords(v))),
     (v.effects || []).length ? el("ul", {}, v.effects.map((e) => el("li", {},
       `${e.effect} at ${e.location}: ${paramsText(e.params)}`))) : null,
     el("p", { id: "gap-summary" }, "Where: ", where.summary || "—"),
@@ -240,14 +315,80 @@ async function showResult(result, job) {
     ], (result.candidates || []).map((c, i) => ({ ...c, rank: i + 1 })),
     { id: "gap-candidates", "data-testid": "gap-candidates" })),
     stabilitySection(where.stability),
+    linkedSection(result, job),
     el("h3", {}, "Where the residual is"), bands, regimes,
     el("button", { type: "button", class: "secondary", onclick: () => download(
       `gap-${job.id}.json`, JSON.stringify(result, null, 1)) }, "Download JSON"));
   await Promise.all([
     barChart(bands, where.bands || [], bandLabel, "Residual by frequency band"),
-    barChart(regimes, where.regimes || [], (r) => r.label, "Residual by motion regime"),
+    regimeChart(regimes, where.regimes || []),
     discoveryPlot(discPlot, result.discovery),
   ]);
+}
+
+// ---- the diagnosed gap in time: the validation trial with and without the effect -----------
+function effectSpec(e) {
+  const ps = Object.entries(e.params || {}).map(([k, x]) => `${k}=${x}`).join(",");
+  return `${e.effect}:${e.location}:${ps}`;
+}
+
+/** The validation trial simulated by the baseline and by the model with the chosen
+ * effect, on the page's time cursor, and sent to the 3D view on request. */
+function linkedSection(result, job) {
+  const tid = (job.request?.validate || [])[0];
+  if (!tid || !result.baseline?.params) return null;
+  const div = el("div", { class: "plot", id: "gap-linked-plot", "data-testid": "gap-linked-plot" });
+  const status = el("span", { class: "muted small", id: "gap-linked-status" }, "simulating…");
+  const btn = el("button", { type: "button", class: "secondary", id: "gap-show3d",
+    "data-testid": "gap-show3d", disabled: true, onclick: () => {
+      clearError(btn);
+      showIn3d("gap").then((r) => replace(status, `in the 3D view (${r.frames} frames): `
+        + "open the 3D view tab, or hover this plot to move the rig"))
+        .catch((err) => showError(btn, err, "3D view"));
+    } }, "Show in 3D");
+  drawLinked(result, tid, div, status, btn);
+  return el("div", { id: "gap-linked", "data-testid": "gap-linked" },
+    el("h3", {}, "The gap in time (first validation trial)"),
+    el("p", { class: "small muted" }, "Measured, the baseline and the model with the chosen ",
+      "effect; the red line is the page's time cursor (hover to move it and the 3D rig)."),
+    el("div", { class: "row" }, btn, status), div);
+}
+
+async function drawLinked(result, tid, div, status, btn) {
+  const config = result.config;
+  const base = result.baseline.params.values || {};
+  const aug = result.augmented;
+  try {
+    const runs = [["baseline", { params: base }]];
+    if (aug?.effects?.length) {
+      runs.push(["with effect", { params: aug.values, effects: aug.effects.map(effectSpec) }]);
+    }
+    const answers = await Promise.all(runs.map(([, extra]) => simulateVariants(
+      { config, trial_id: tid, ...extra }, ["nonlinear"])));
+    const results = {};
+    answers.forEach((a, i) => {
+      const r = a.results.nonlinear;
+      if (!r) throw a.errors.nonlinear;
+      results[i === 0 ? "linear" : "nonlinear"] = r;  // drawn dashed (baseline) and solid
+    });
+    if (!results.nonlinear) {
+      results.nonlinear = results.linear;
+      delete results.linear;
+    }
+    await drawOverlay(div, config, results, "", runs.length > 1
+      ? { linear: "baseline", nonlinear: "with the effect" } : { nonlinear: "baseline" });
+    div.dataset.drawn = "true";
+    const floor = Object.fromEntries((result.where?.channels || [])
+      .filter((r) => r.role !== "train" && angleChannels().includes(r.channel) && r.floor_rms > 0)
+      .map((r) => [r.channel, r.floor_rms]));
+    addTrajectory("gap", { label: `Gap: ${config}, validation trial`, scene: sceneTrajectory(
+      config, results, aug?.values || base, "diagnosed gap", Object.keys(floor).length ? floor : null) });
+    btn.disabled = false;
+    replace(status, "");
+  } catch (err) {
+    replace(status, "");
+    showError(btn, err, "simulate");
+  }
 }
 
 export function init(root) {

@@ -21,7 +21,7 @@ from ..core.errors import SimulationDiverged
 from ..data.evaluate import initial_state
 from ..sim.simulate import simulate_batch
 
-__all__ = ["FLOOR_DRAWS", "SEGMENT_S", "noise_floor", "welch", "white_level"]
+__all__ = ["FLOOR_DRAWS", "SEGMENT_S", "noise_floor", "welch", "white_level", "white_sd"]
 
 SEGMENT_S = 20.0  # Welch segment length, s
 WHITE_BAND = (50.0, 400.0)  # Hz, where the floor is read as white
@@ -61,6 +61,13 @@ def white_level(x, dt):
         sel = f >= 0.5 * nyq
     nu = 1.5 * k  # dof of a 50 %-overlap Hann Welch estimate
     return float(np.median(p[sel]) / (stats.chi2.median(nu) / nu))
+
+
+def white_sd(x, dt) -> float:
+    """The standard deviation of a white sensor noise of :func:`white_level` (its one-sided
+    PSD integrated to Nyquist): what a measured channel's own noise is, read off its
+    spectrum above 50 Hz where the rig's motion has no energy."""
+    return float(np.sqrt(white_level(x, dt) * 0.5 / dt))
 
 
 def noise_floor(trial, sim, config, params, *, seed=0, method="auto") -> dict:

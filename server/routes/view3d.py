@@ -1,4 +1,5 @@
-"""The viser 3D view: where it is, show a trajectory in it, play or pause it."""
+"""The viser 3D view: where it is, show a trajectory in it, play, pause or seek it,
+and read where it is in time."""
 
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ def view3d_scene(req: SceneRequest, view: View3DDep):
                                  "trajectory")
     try:
         n = v.show(req.config, req.t, req.simulated or {}, req.measured, req.params,
-                   req.title or "")
+                   req.title or "", inputs=req.inputs, floor=req.floor)
     except ValueError as exc:
         raise HTTPException(422, str(exc)) from None
     return {"ok": True, "frames": n}
@@ -43,3 +44,9 @@ def view3d_scene(req: SceneRequest, view: View3DDep):
              summary="Play, pause, seek or set the speed of the 3D view")
 def view3d_control(req: ControlRequest, view: View3DDep):
     return running_view(view).control(req.action, req.time, req.speed)
+
+
+@router.get("/state", response_model=ControlState, responses=responses(409),
+            summary="Where the 3D view is in time (the page's plots follow it)")
+def view3d_state(view: View3DDep):
+    return running_view(view).state()

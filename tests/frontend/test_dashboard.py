@@ -306,7 +306,9 @@ def test_gap_diagnosis(server, stored, watched):
     page.select_option("#gap-discover", "always")
     page.click("#gap-start")
     _wait_job(page, "gap")
-    assert "Verdict" in page.inner_text("#gap-verdict")
+    # the verdict in words first, confidence explained beside it (issue 22)
+    assert page.inner_text("#gap-verdict-sentence").startswith("Verdict:")
+    assert "Confidence" in page.inner_text("#gap-confidence")
     # discovery asked for on trials without a gap: an honest refusal (issue 20)
     assert "No force beyond the catalogue" in page.inner_text("#gap-discovery")
     assert page.locator("#gap-candidates tbody tr").count() >= 1
@@ -319,6 +321,18 @@ def test_gap_diagnosis(server, stored, watched):
     assert "Parameter stability" in stability and "too short" in stability
     page.wait_for_function("document.getElementById('gap-regimes').data?.length > 0")
     assert any(t["type"] == "bar" and t["n"] > 3 for t in _plot_data(page, "gap-bands"))
+    # regimes as horizontal bars with short labels, the full range on hover
+    regimes = page.evaluate("""() => document.getElementById('gap-regimes').data.map(t => ({
+        orientation: t.orientation, labels: t.y, text: t.text}))""")
+    assert all(t["orientation"] == "h" for t in regimes)
+    assert max(len(x) for t in regimes for x in t["labels"]) <= 28
+    assert all(len(tx) > len(lab) for t in regimes for tx, lab in zip(t["text"], t["labels"]))
+    # the validation trial in time: measured and the baseline, on the page's cursor
+    page.wait_for_selector("#gap-linked-plot[data-drawn=true]", timeout=60_000)
+    assert page.get_attribute("#gap-linked-plot", "data-cursor") == "linked"
+    assert "measured" in {t["name"] for t in _plot_data(page, "gap-linked-plot")}
+    assert page.is_enabled("#gap-show3d")
+    _shot(page, "gap", "#panel-gap")
 
 
 def _found_force():
@@ -371,6 +385,66 @@ def test_gap_panel_shows_a_found_force(server, stored, watched):
     page.wait_for_function("document.getElementById('gap-discovery-plot').data?.length === 2")
     traces = _plot_data(page, "gap-discovery-plot")
     assert traces[0]["n"] == 400 and traces[1]["name"] == "equal"
+
+
+_CURSOR = """id => { const s = (document.getElementById(id).layout?.shapes || [])
+    .find(x => x.name === 'cursor'); return s ? s.x0 : null; }"""
+
+
+def _view_time(server):
+    return httpx.get(f"{server}/api/view3d/state", timeout=10).json()["time"]
+
+
+def test_one_time_cursor_for_the_3d_view_and_the_plots(server, stored, watched):
+    """Scrub the 3D view's time: the rig seeks and every trajectory plot's cursor moves
+    (the one beside the view and the simulate panel's); hover a plot: the 3D time changes;
+    play: the plots follow the view."""
+    info = httpx.get(f"{server}/api/view3d", timeout=10)
+    if info.status_code != 200 or not info.json().get("enabled"):
+        pytest.skip(f"the server has no 3D view: {info.status_code} {info.text[:200]}")
+    page = watched.open(server, "simulate")
+    page.wait_for_selector(f"#sim-trial option[value='{stored['validation']}']", state="attached")
+    page.check("#sim-source-trial")
+    page.select_option("#sim-trial", stored["validation"])
+    page.select_option("#sim-variant", "nonlinear")
+    page.click("#sim-run")
+    page.wait_for_selector("#sim-plot[data-drawn=true]", timeout=60_000)
+    page.click("#sim-show3d")
+    page.wait_for_function(
+        "document.getElementById('sim-status3d').textContent.includes('frames')")
+    page.click("#tab-view3d")
+    page.wait_for_selector("#view3d-plot[data-drawn=true]", timeout=30_000)
+    page.click("#view3d-pause")
+    # scrub: the page's 3D time slider to 12.5 s
+    page.eval_on_selector("#view3d-time", """s => { s.value = '12.5';
+        s.dispatchEvent(new Event('input', { bubbles: true })); }""")
+    page.wait_for_function(f"({_CURSOR})('view3d-plot') === 12.5", timeout=10_000)
+    deadline = 50
+    while abs(_view_time(server) - 12.5) > 1e-6 and deadline:
+        page.wait_for_timeout(100)
+        deadline -= 1
+    assert abs(_view_time(server) - 12.5) < 1e-6, "the 3D view did not seek"
+    page.click("#tab-simulate")
+    page.wait_for_function(f"({_CURSOR})('sim-plot') === 12.5", timeout=10_000)
+    # hover the simulate plot near its right end: the cursor and the 3D time move there
+    box = page.locator("#sim-plot .nsewdrag").first.bounding_box()
+    page.mouse.move(box["x"] + 0.9 * box["width"], box["y"] + 0.5 * box["height"])
+    page.wait_for_function(f"({_CURSOR})('sim-plot') > 25", timeout=10_000)
+    hovered = page.evaluate(f"({_CURSOR})('sim-plot')")
+    deadline = 50
+    while abs(_view_time(server) - hovered) > 1e-6 and deadline:
+        page.wait_for_timeout(100)
+        deadline -= 1
+    assert abs(_view_time(server) - hovered) < 1e-6, "hovering a plot did not move the rig"
+    # play from the start: the view's own clock moves the plots' cursor
+    page.click("#tab-view3d")
+    page.click("#view3d-rewind")
+    page.click("#view3d-play")
+    page.wait_for_function(f"({_CURSOR})('view3d-plot') > 1.0", timeout=20_000)
+    first = page.evaluate(f"({_CURSOR})('view3d-plot')")
+    page.wait_for_timeout(1500)
+    assert page.evaluate(f"({_CURSOR})('view3d-plot')") > first + 0.5
+    page.click("#view3d-pause")
 
 
 def test_view3d_connects_and_draws(server, stored, watched):

@@ -186,6 +186,17 @@ def test_view3d_scene_and_frontend(tmp_path, make_settings):
         assert r.status_code == 422 and "samples" in r.json()["detail"]
         assert c.post("/api/view3d/control", json={"action": "pause", "time": 1.0}).json()[
             "playing"] is False
+        state = c.get("/api/view3d/state").json()
+        assert state["time"] == 1.0 and state["t_end"] == pytest.approx(1.99)
+        # inputs colour the drive and the generator; a floor lights up the ghost
+        r = c.post("/api/view3d/scene", json={
+            "config": "system", "t": t, "simulated": {"theta_rel": [0.2] * 200},
+            "measured": {"theta_rel": [0.25] * 200}, "inputs": {"tau_gen": [1.0] * 200},
+            "floor": {"theta_rel": 0.01}})
+        assert r.status_code == 200, r.text
+        r = c.post("/api/view3d/scene", json={"config": "system", "t": t,
+                                              "floor": {"omega_rel": 0.01}})
+        assert r.status_code == 422 and "floor" in r.json()["detail"]
         before = c.get("/api/view3d").json()["frames_drawn"]
         time.sleep(0.3)
         assert c.get("/api/view3d").json()["frames_drawn"] > before
