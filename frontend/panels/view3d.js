@@ -21,7 +21,7 @@ let polling = null;
 let seekTimer = null;
 let seeking = 0;        // seeks sent and not answered: the view's state is stale until then
 
-const CAMERA = "initialCameraPosition=0.75,-1.45,0.15&initialCameraLookAt=-0.12,0.0,-0.3";
+const CAMERA = "initialCameraPosition=0.85,-0.95,0.0&initialCameraLookAt=0.2,0.0,-0.3";
 
 function frameUrl(url) {
   const u = new URL(url, location.href);
@@ -135,6 +135,7 @@ function viewTime() {
 function startClock() {
   if (polling) return;
   let last = 0;
+  let drawn = 0;
   const tick = (now) => {
     if (!following) {
       polling = null;
@@ -146,7 +147,11 @@ function startClock() {
         poll();
       }
       const t = viewTime();
-      if (clock?.state.playing && t != null) setCursor(t, "view3d");
+      // twenty cursor moves a second: smooth to the eye, a third of the plots' redraws
+      if (clock?.state.playing && t != null && now - drawn >= 50) {
+        drawn = now;
+        setCursor(t, "view3d");
+      }
     }
     polling = requestAnimationFrame(tick);
   };

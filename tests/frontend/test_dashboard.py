@@ -395,10 +395,9 @@ def _view_time(server):
     return httpx.get(f"{server}/api/view3d/state", timeout=10).json()["time"]
 
 
-def test_one_time_cursor_for_the_3d_view_and_the_plots(server, stored, watched):
-    """Scrub the 3D view's time: the rig seeks and every trajectory plot's cursor moves
-    (the one beside the view and the simulate panel's); hover a plot: the 3D time changes;
-    play: the plots follow the view."""
+def _simulated_in_3d(server, stored, watched):
+    """The validation trial simulated on the simulate panel and sent to the 3D view, the
+    3D tab open (skips on a server without a 3D view)."""
     info = httpx.get(f"{server}/api/view3d", timeout=10)
     if info.status_code != 200 or not info.json().get("enabled"):
         pytest.skip(f"the server has no 3D view: {info.status_code} {info.text[:200]}")
@@ -413,6 +412,14 @@ def test_one_time_cursor_for_the_3d_view_and_the_plots(server, stored, watched):
     page.wait_for_function(
         "document.getElementById('sim-status3d').textContent.includes('frames')")
     page.click("#tab-view3d")
+    return page
+
+
+def test_one_time_cursor_for_the_3d_view_and_the_plots(server, stored, watched):
+    """Scrub the 3D view's time: the rig seeks and every trajectory plot's cursor moves
+    (the one beside the view and the simulate panel's); hover a plot: the 3D time changes;
+    play: the plots follow the view."""
+    page = _simulated_in_3d(server, stored, watched)
     page.wait_for_selector("#view3d-plot[data-drawn=true]", timeout=30_000)
     page.click("#view3d-pause")
     # scrub: the page's 3D time slider to 12.5 s
@@ -448,20 +455,7 @@ def test_one_time_cursor_for_the_3d_view_and_the_plots(server, stored, watched):
 
 
 def test_view3d_connects_and_draws(server, stored, watched):
-    info = httpx.get(f"{server}/api/view3d", timeout=10)
-    if info.status_code != 200 or not info.json().get("enabled"):
-        pytest.skip(f"the server has no 3D view: {info.status_code} {info.text[:200]}")
-    page = watched.open(server, "simulate")
-    page.wait_for_selector(f"#sim-trial option[value='{stored['validation']}']", state="attached")
-    page.check("#sim-source-trial")
-    page.select_option("#sim-trial", stored["validation"])
-    page.select_option("#sim-variant", "nonlinear")
-    page.click("#sim-run")
-    page.wait_for_selector("#sim-plot[data-drawn=true]", timeout=60_000)
-    page.click("#sim-show3d")
-    page.wait_for_function(
-        "document.getElementById('sim-status3d').textContent.includes('frames')")
-    page.click("#tab-view3d")
+    page = _simulated_in_3d(server, stored, watched)
     frame = page.wait_for_selector("#view3d-frame").content_frame()
     frame.wait_for_selector("canvas", timeout=60_000)
     frame.wait_for_function("""() => [...document.querySelectorAll('canvas')].some(c => {

@@ -30,7 +30,7 @@ def test_the_belt_is_tangent_to_both_pulleys_and_the_spring_turns_n2_times():
         d = np.array([x2 - x1, z2 - z1])
         for (cx, cz), r in centres:
             # the distance from each centre to the run's line is that pulley's radius
-            dist = abs(np.cross(d, np.array([cx - x1, cz - z1]))) / np.linalg.norm(d)
+            dist = abs(d[0] * (cz - z1) - d[1] * (cx - x1)) / np.linalg.norm(d)
             assert dist == pytest.approx(r, rel=1e-9)
 
 
