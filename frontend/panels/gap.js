@@ -80,9 +80,10 @@ function barChart(div, items, labelOf, title) {
 
 /** A regime's short label (the full range is in the hover). */
 function regimeShort(r) {
-  const v = (r.var || "").replace("theta_mag", "θmag").replace("omega_rel", "ωrel")
+  const name = r.variable || "";
+  const v = name.replace("theta_mag", "θmag").replace("omega_rel", "ωrel")
     .replace("omega_swing", "ωswing").replace("tau_gen", "τgen").replace("tau_swing", "τswing");
-  if (r.var === "reversal") return `reversal < ${fmt(r.hi, 2)} s`;
+  if (name === "reversal") return `reversal < ${fmt(r.hi, 2)} s`;
   if (!Number.isFinite(r.hi)) return `${v} > ${fmt(r.lo, 3)}`;
   return `${v} ${fmt(r.lo, 3)}–${fmt(r.hi, 3)}`;
 }

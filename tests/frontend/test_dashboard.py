@@ -326,6 +326,7 @@ def test_gap_diagnosis(server, stored, watched):
         orientation: t.orientation, labels: t.y, text: t.text}))""")
     assert all(t["orientation"] == "h" for t in regimes)
     assert max(len(x) for t in regimes for x in t["labels"]) <= 28
+    assert all(x.startswith(("|", "reversal")) for t in regimes for x in t["labels"])
     assert all(len(tx) > len(lab) for t in regimes for tx, lab in zip(t["text"], t["labels"]))
     # the validation trial in time: measured and the baseline, on the page's cursor
     page.wait_for_selector("#gap-linked-plot[data-drawn=true]", timeout=60_000)
