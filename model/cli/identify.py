@@ -72,7 +72,7 @@ def _cmd_reproduce(args) -> int:
     from ..reports.reproduce import reproduce
 
     reproduce(args.out_dir, seed=args.seed, duration=args.duration,
-              progress=progress_printer())
+              progress=progress_printer(), levels=args.levels)
     return 0
 
 
@@ -101,4 +101,7 @@ def add_identify_commands(sub) -> None:
     r.add_argument("--out-dir", required=True)
     r.add_argument("--seed", type=int, default=1)
     r.add_argument("--duration", type=float, help="shorter trials for a quick look, s")
+    r.add_argument("--levels", choices=("paper", "default"), default="paper",
+                   help="trial levels: calibrated to the output levels the paper's Tables "
+                        "A.2 and A.3 imply (default), or the protocol's unscaled signals")
     r.set_defaults(func=_cmd_reproduce)

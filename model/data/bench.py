@@ -193,14 +193,19 @@ def _spring_scale(config, truth, tau_gen, tau_swing=None, target=np.deg2rad(40.0
 
 
 def protocol_inputs(config: str, *, seed: int = 1, duration: float | None = None,
-                    truth: ParamSet | None = None, rms: dict | None = None):
+                    truth: ParamSet | None = None, rms: dict | None = None,
+                    levels: dict | None = None):
     """The four command-torque sets of the paper's protocol: list of (name, inputs dict).
 
     Multisine trials last 2.5 periods (period 300 s, or ``duration``/2.5 when shorter);
-    noise trials last ``duration`` (600 s by default).
+    noise trials last ``duration`` (600 s by default). ``levels``: role -> (gain of the
+    first signal, gain of the second): multisine A (train_1, and x 1.25 train_3) and B
+    (train_2, and x 0.75 the validation trial), or for noise trials the training trials and
+    the validation trial; the 5:4 and 3:4 gains between trials are kept.
     """
     check_config(config)
     rms = {**DEFAULT_RMS, **(rms or {})}
+    levels = levels or {}
     truth = truth or default_params(config)
     sets = []
     if config in ("swing", "system"):
@@ -211,7 +216,7 @@ def protocol_inputs(config: str, *, seed: int = 1, duration: float | None = None
             for k in range(2):
                 _, u = pink_multisine(rms=rms[role], seed=seed + 10 * j + k, period=period,
                                       periods=dur / period)
-                sig[(role, k)] = u
+                sig[(role, k)] = levels.get(role, (1.0, 1.0))[k] * u
         recipe = [(0, 1.0), (1, 1.0), (0, 1.25), (1, 0.75)]
         for name, (k, gain) in zip(TRIAL_NAMES, recipe):
             sets.append((name, {role: gain * sig[(role, k)] for role in INPUTS[config]},
@@ -227,6 +232,7 @@ def protocol_inputs(config: str, *, seed: int = 1, duration: float | None = None
     dur = 600.0 if duration is None else float(duration)
     for k, name in enumerate(TRIAL_NAMES):
         _, u = filtered_noise(rms=rms["tau_gen"], seed=seed + k, duration=dur)
+        u = levels.get("tau_gen", (1.0, 1.0))[int(name == "validation")] * u
         g = _spring_scale(config, truth, u)
         sets.append((name, {"tau_gen": g * u},
                      {"signal": f"filtered noise seed {seed + k}", "gain": f"{g:.4g}"}))
@@ -234,14 +240,16 @@ def protocol_inputs(config: str, *, seed: int = 1, duration: float | None = None
 
 
 def bench_trials(config: str, truth: ParamSet | None = None, *, seed: int = 1,
-                 duration: float | None = None, sensor: SensorModel = SensorModel()):
-    """The protocol's four emulated trials as {name: Trial}."""
+                 duration: float | None = None, sensor: SensorModel = SensorModel(),
+                 levels: dict | None = None):
+    """The protocol's four emulated trials as {name: Trial} (``levels``: of
+    :func:`protocol_inputs`)."""
     truth = truth or default_params(config)
     if truth.config != config:
         raise ConfigError(f"truth parameters are for {truth.config!r}, not {config!r}")
     out = {}
-    for i, (name, inputs, meta) in enumerate(protocol_inputs(config, seed=seed,
-                                                             duration=duration, truth=truth)):
+    for i, (name, inputs, meta) in enumerate(protocol_inputs(
+            config, seed=seed, duration=duration, truth=truth, levels=levels)):
         out[name] = emulate(config, truth, seed=seed * 1000 + i, sensor=sensor,
                             metadata={"trial": name, **meta}, **inputs)
     return out

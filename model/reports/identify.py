@@ -193,6 +193,11 @@ def write_html_report(path, sections: list[dict]) -> Path:
             ("model", "model"), ("output", "output"), ("fit_train_avg", "fit % train avg"),
             ("fit_validation", "fit % validation"), ("rmse_train_avg", "RMSE train avg"),
             ("rmse_validation", "RMSE validation"), ("unit", "unit")]))
+        for extra in sec.get("extra", []):
+            page.add(f"<h3>{html.escape(extra['heading'])}</h3>"
+                     + table_html(extra["rows"], extra["cols"]))
+            if extra.get("text"):
+                page.add(f"<p>{html.escape(extra['text'])}</p>")
         fig = _overlay_figure(sec["config"], sec["params"], sec["validation"],
                               f"{sec['title']}: validation trial, measured vs models")
         page.add(page.figure(fig))

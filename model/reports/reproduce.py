@@ -9,6 +9,12 @@
    system's bounds;
 3. ``system`` is identified, and the three tables are written as JSON and as one
    self-contained HTML report with the validation overlays (the paper's Figures 6, 9, 12).
+
+With ``levels="paper"`` (the default) each configuration's trials are first calibrated:
+the base gains of its signals are chosen so that the trials' output standard deviations
+match those the paper's Tables A.2 and A.3 imply (:mod:`model.reports.paper`,
+:mod:`model.data.levels`), and the report puts the paper's numbers beside ipwec's, row by
+row, with what remains explained per configuration.
 """
 
 from __future__ import annotations
@@ -17,11 +23,16 @@ import json
 import time
 from pathlib import Path
 
-from ..data.bench import bench_trials
+import numpy as np
+
+from ..core.configs import MEASURED
+from ..core.params import default_params, initial_params
+from ..data.bench import TRIAL_NAMES, bench_trials
+from ..data.levels import DRIVES, calibrate_levels
 from ..identification.fit import IdentifyResult, identify
-from ..core.params import initial_params
 from .identify import result_document, write_html_report
 from .page import dump_json
+from .paper import implied_rows, implied_sd, side_by_side
 
 __all__ = ["reproduce", "seed_system"]
 
@@ -40,16 +51,57 @@ def seed_system(swing_params, pendulum_params):
     return base.replace(**vals)
 
 
-def reproduce(out_dir, *, seed: int = 1, duration: float | None = None, progress=None) -> dict:
-    """Run the workflow; writes tables.json, <config>.json and report.html in ``out_dir``."""
+#: how close an emulated trial's output level is asked to be to the paper's, and the linear
+#: rows' fit (points) and RMSE (ratio) to the paper's
+LEVEL_TOL, FIT_POINTS, RMSE_TOL = 0.10, 15.0, 0.30
+
+
+def _level_rows(config: str, sd: dict, targets: dict) -> list[dict]:
+    """Per channel and part: the paper-implied standard deviation, the emulated trials',
+    their ratio, and whether the channel's input was calibrated on it."""
+    rows = []
+    for ch in MEASURED[config]:
+        train = float(np.mean([sd[n][ch] for n in TRIAL_NAMES if n != "validation"]))
+        for part, got in (("train avg", train), ("validation", sd["validation"][ch])):
+            want = targets[ch]["train" if part == "train avg" else "validation"]
+            unit, f = ("deg", np.degrees(1.0)) if ch.startswith("theta") else \
+                ("deg/s", np.degrees(1.0))
+            rows.append({"output": ch, "part": part, "paper_sd": want * f, "ipwec_sd": got * f,
+                         "ratio": got / want, "unit": unit,
+                         "within_10pct": abs(got / want - 1.0) <= LEVEL_TOL,
+                         "calibrated_on": ch in DRIVES.values()})
+    return rows
+
+
+def _calibrated(config: str, seed: int, duration: float | None):
+    """The levels, their check rows, and the four trials at those levels."""
+    truth = default_params(config)
+    targets = implied_sd(config)
+    levels, sd = calibrate_levels(config, truth, targets, seed=seed, duration=duration)
+    trials = bench_trials(config, truth, seed=seed, duration=duration, levels=levels)
+    return levels, _level_rows(config, sd, targets), trials
+
+
+def reproduce(out_dir, *, seed: int = 1, duration: float | None = None, progress=None,
+              levels: str = "paper") -> dict:
+    """Run the workflow; writes tables.json, <config>.json and report.html in ``out_dir``.
+    ``levels``: "paper" (trials calibrated to the paper's output levels) or "default" (the
+    protocol's unscaled signals)."""
+    if levels not in ("paper", "default"):
+        raise ValueError(f"levels must be paper or default, not {levels!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     sections, docs = [], {}
     results: dict[str, IdentifyResult] = {}
     plan = ["swing", "pendulum", "system"]
+    calib: dict[str, dict] = {}
     for k, config in enumerate(plan):
-        trials = bench_trials(config, seed=seed + 100 * k, duration=duration)
+        if levels == "paper":
+            lv, rows, trials = _calibrated(config, seed + 100 * k, duration)
+            calib[config] = {"levels": {r: list(g) for r, g in lv.items()}, "rows": rows}
+        else:
+            trials = bench_trials(config, seed=seed + 100 * k, duration=duration)
         train = {n: trials[n] for n in ("train_1", "train_2", "train_3")}
         validate = {"validation": trials["validation"]}
         init = (seed_system(results["swing"].params, results["pendulum"].params)
@@ -70,17 +122,103 @@ def reproduce(out_dir, *, seed: int = 1, duration: float | None = None, progress
         sections.append({"title": f"{config} model", "doc": doc, "params": res.params,
                          "config": config, "validation": trials["validation"],
                          "note": f"Emulated bench trials (seed {seed + 100 * k}; the truth is "
-                                 f"the paper's Table A.1 estimate). {note}"})
+                                 f"the paper's Table A.1 estimate). {note}",
+                         "extra": _paper_sections(config, doc, calib.get(config))})
     tables = {c: {"table_a1": d["table"], "combinations": d["combinations"],
                   "table_a2_fit": {"train_average": d["fit_average_train"],
                                    "validation": d["fit"]["validation"]},
-                  "table_a3_rmse": d["rmse"], "warnings": d["warnings"]}
+                  "table_a3_rmse": d["rmse"], "warnings": d["warnings"],
+                  "paper_side_by_side": side_by_side(c, d),
+                  "levels": calib.get(c)}
               for c, d in docs.items()}
     (out / "tables.json").write_text(json.dumps(tables, indent=2) + "\n")
     write_html_report(out / "report.html", sections)
     elapsed = time.perf_counter() - t0
     if progress is not None:
         progress(1.0, f"done in {elapsed:.0f} s")
+    for config in plan:
+        print_side_by_side(config, tables[config])
     print(f"reproduced the paper's workflow in {elapsed:.0f} s -> {out}/report.html, "
           f"{out}/tables.json")
     return {"tables": tables, "elapsed_s": elapsed}
+
+
+def _paper_sections(config: str, doc: dict, calib: dict | None) -> list[dict]:
+    """The report's paper-beside-ipwec parts of one configuration: the level inference,
+    the levels reached, Tables A.2/A.3 side by side, and what remains, in words."""
+    rows = side_by_side(config, doc)
+    out = [{"heading": "The paper's output levels, inferred (sd = RMSE / (1 - fit/100))",
+            "rows": implied_rows(config),
+            "cols": [("channel", "output"), ("part", "trials"), ("model", "row of"),
+                     ("fit", "paper fit %"), ("rmse", "paper RMSE"),
+                     ("implied_sd", "implied sd (deg, deg/s)")]}]
+    if calib is not None:
+        out.append({"heading": "Emulated trial levels against the paper's (calibrated on "
+                               "the angles each input drives)",
+                    "rows": calib["rows"],
+                    "cols": [("output", "output"), ("part", "trials"),
+                             ("paper_sd", "paper sd"), ("ipwec_sd", "ipwec sd"),
+                             ("ratio", "ratio"), ("unit", "unit"),
+                             ("within_10pct", "within 10 %"),
+                             ("calibrated_on", "calibrated on")]})
+    out.append({"heading": "Tables A.2 and A.3: the paper beside ipwec", "rows": rows,
+                "cols": [("output", "output"), ("model", "model"), ("part", "trials"),
+                         ("paper_fit", "paper fit %"), ("ipwec_fit", "ipwec fit %"),
+                         ("fit_diff", "difference, points"), ("paper_rmse", "paper RMSE"),
+                         ("ipwec_rmse", "ipwec RMSE"), ("rmse_ratio", "RMSE ratio"),
+                         ("unit", "unit")],
+                "text": remaining_text(config, rows, calib)})
+    return out
+
+
+def remaining_text(config: str, rows: list[dict], calib: dict | None) -> str:
+    """What remains between the paper's numbers and ipwec's, from the rows themselves."""
+    nl = [r for r in rows if r["model"] == "nonlinear" and r["ipwec_fit"] is not None]
+    lin = [r for r in rows if r["model"] == "linear" and r["ipwec_fit"] is not None]
+    parts = []
+    if nl:
+        mine = np.mean([r["ipwec_fit"] for r in nl])
+        paper = np.mean([r["paper_fit"] for r in nl])
+        parts.append(
+            f"Nonlinear rows: ipwec's fits average {mine:.1f} % against the paper's "
+            f"{paper:.1f} %. The emulated rig is the nonlinear model itself with sensor "
+            "noise (no unmodelled effect), so its nonlinear fits sit at the noise ceiling; "
+            "the paper's carry its own sim-to-real gap (ipwec reproduce --effects looks "
+            "for the effect magnitudes that would give them).")
+    if lin:
+        off = [r for r in lin if abs(r["fit_diff"]) > FIT_POINTS
+               or abs(r["rmse_ratio"] - 1.0) > RMSE_TOL]
+        if not off:
+            parts.append(f"Every linear row is within {FIT_POINTS:g} fit points and "
+                         f"{100 * RMSE_TOL:g} % RMSE of the paper's.")
+        else:
+            parts.append("Linear rows outside 15 fit points or 30 % RMSE of the paper's: "
+                         + "; ".join(f"{r['output']} {r['part']} ({r['ipwec_fit']:.1f} % "
+                                     f"against {r['paper_fit']:.1f} %, RMSE x"
+                                     f"{r['rmse_ratio']:.2f})" for r in off) + ".")
+    if calib is not None:
+        bad = [r for r in calib["rows"] if not r["within_10pct"]]
+        if bad:
+            parts.append("Levels not within 10 % of the paper's: " + "; ".join(
+                f"{r['output']} {r['part']} x{r['ratio']:.2f}" for r in bad)
+                + ". One gain per signal sets the driven angle; the other channels follow "
+                  "from the emulated rig's own response (its velocity-to-angle ratio and, in "
+                  "system, the swing's drive of the pendulum), which differ from the "
+                  "paper's rig.")
+    return " ".join(parts)
+
+
+def print_side_by_side(config: str, table: dict) -> None:
+    """The paper beside ipwec on stdout: levels, then Tables A.2/A.3 row by row."""
+    print(f"\n{config}")
+    for r in (table.get("levels") or {}).get("rows", []):
+        print(f"  level {r['output']:12s} {r['part']:10s} paper {r['paper_sd']:7.2f} "
+              f"ipwec {r['ipwec_sd']:7.2f} {r['unit']:5s} x{r['ratio']:.2f}"
+              f"{'' if r['within_10pct'] else '  (not within 10 %)'}")
+    for r in table["paper_side_by_side"]:
+        fit = "   --  " if r["ipwec_fit"] is None else f"{r['ipwec_fit']:7.2f}"
+        diff = "  --  " if r["fit_diff"] is None else f"{r['fit_diff']:+7.2f}"
+        rm = "  --  " if r["ipwec_rmse"] is None else f"{r['ipwec_rmse']:6.2f}"
+        print(f"  {r['output']:12s} {r['model']:9s} {r['part']:10s} fit paper "
+              f"{r['paper_fit']:7.2f} ipwec {fit} ({diff})  RMSE paper {r['paper_rmse']:6.2f}"
+              f" ipwec {rm} {r['unit']}")
