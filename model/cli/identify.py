@@ -72,8 +72,14 @@ def _cmd_reproduce(args) -> int:
     from ..reports.reproduce import reproduce
 
     reproduce(args.out_dir, seed=args.seed, duration=args.duration,
-              progress=progress_printer(), levels=args.levels)
+              progress=progress_printer(), levels=args.levels,
+              effects=[e for e in (args.effects or "").split(",") if e] or None)
     return 0
+
+
+#: what the paper's discussion suspects (model.reports.effect_match.DEFAULT_EFFECTS)
+_DEFAULT_EFFECTS = ("spring_stiffness:pendulum", "backlash:pendulum", "quadratic_drag:pendulum",
+                    "quadratic_drag:swing")
 
 
 def add_identify_commands(sub) -> None:
@@ -104,4 +110,8 @@ def add_identify_commands(sub) -> None:
     r.add_argument("--levels", choices=("paper", "default"), default="paper",
                    help="trial levels: calibrated to the output levels the paper's Tables "
                         "A.2 and A.3 imply (default), or the protocol's unscaled signals")
+    r.add_argument("--effects", nargs="?", const=",".join(_DEFAULT_EFFECTS),
+                   help="comma-separated NAME:LOCATION effects whose magnitudes that give the "
+                        "paper's nonlinear fits are searched per configuration (alone: "
+                        + ", ".join(_DEFAULT_EFFECTS) + ")")
     r.set_defaults(func=_cmd_reproduce)

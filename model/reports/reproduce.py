@@ -83,10 +83,12 @@ def _calibrated(config: str, seed: int, duration: float | None):
 
 
 def reproduce(out_dir, *, seed: int = 1, duration: float | None = None, progress=None,
-              levels: str = "paper") -> dict:
+              levels: str = "paper", effects: list[str] | None = None) -> dict:
     """Run the workflow; writes tables.json, <config>.json and report.html in ``out_dir``.
     ``levels``: "paper" (trials calibrated to the paper's output levels) or "default" (the
-    protocol's unscaled signals)."""
+    protocol's unscaled signals). ``effects``: NAME:LOCATION specs whose magnitudes that
+    give the paper's nonlinear fits are searched per configuration
+    (:mod:`model.reports.effect_match`)."""
     if levels not in ("paper", "default"):
         raise ValueError(f"levels must be paper or default, not {levels!r}")
     out = Path(out_dir)
@@ -113,6 +115,10 @@ def reproduce(out_dir, *, seed: int = 1, duration: float | None = None, progress
 
         res = identify(config, list(train.values()), init=init, progress=stage_progress)
         results[config] = res
+        if effects:
+            calib.setdefault(config, {})["effect_match"] = _matches(
+                config, effects, res.params, seed + 100 * k, duration,
+                (calib.get(config) or {}).get("levels"))
         doc = result_document(res, train, validate)
         docs[config] = doc
         dump_json(out / f"{config}.json", doc)
@@ -129,7 +135,8 @@ def reproduce(out_dir, *, seed: int = 1, duration: float | None = None, progress
                                    "validation": d["fit"]["validation"]},
                   "table_a3_rmse": d["rmse"], "warnings": d["warnings"],
                   "paper_side_by_side": side_by_side(c, d),
-                  "levels": calib.get(c)}
+                  "levels": calib.get(c) if levels == "paper" else None,
+                  "effect_match": (calib.get(c) or {}).get("effect_match")}
               for c, d in docs.items()}
     (out / "tables.json").write_text(json.dumps(tables, indent=2) + "\n")
     write_html_report(out / "report.html", sections)
@@ -208,6 +215,29 @@ def remaining_text(config: str, rows: list[dict], calib: dict | None) -> str:
     return " ".join(parts)
 
 
+def _matches(config, effects, base, seed, duration, levels) -> list[dict]:
+    from .effect_match import match_effect
+
+    lv = {r: tuple(g) for r, g in levels.items()} if levels else None
+    return [m for m in (match_effect(config, e, base, seed=seed, duration=duration, levels=lv,
+                                     progress=lambda msg: print(f"  {msg}", flush=True))
+                        for e in effects) if m["applies"]]
+
+
+def match_sentence(config: str, m: dict) -> str:
+    """"The paper's 55.2 % pendulum angle fit is what a backlash of 0.012 gives" or the
+    statement that the effect cannot."""
+    name, loc = m["effect"].split(":")[:2]
+    paper = ", ".join(f"{c} {v:.1f} %" for c, v in m["paper_fit"].items())
+    if not m.get("found"):
+        return f"{config}: the paper's nonlinear fits ({paper}): {m['statement']}."
+    got = ", ".join(f"{c} {v:.1f} %" for c, v in m["fits_refit"].items())
+    verdict = ("within 5 points on every channel" if m["within"] else
+               "within 5 points on the mean" if m["mean_within"] else "not within 5 points")
+    return (f"{config}: the paper's nonlinear fits ({paper}) are what {name} at {loc} with "
+            f"{m['size_param']} = {m['magnitude']:.4g} gives: refit fits {got} ({verdict})")
+
+
 def print_side_by_side(config: str, table: dict) -> None:
     """The paper beside ipwec on stdout: levels, then Tables A.2/A.3 row by row."""
     print(f"\n{config}")
@@ -215,6 +245,8 @@ def print_side_by_side(config: str, table: dict) -> None:
         print(f"  level {r['output']:12s} {r['part']:10s} paper {r['paper_sd']:7.2f} "
               f"ipwec {r['ipwec_sd']:7.2f} {r['unit']:5s} x{r['ratio']:.2f}"
               f"{'' if r['within_10pct'] else '  (not within 10 %)'}")
+    for m in table.get("effect_match") or []:
+        print("  " + match_sentence(config, m))
     for r in table["paper_side_by_side"]:
         fit = "   --  " if r["ipwec_fit"] is None else f"{r['ipwec_fit']:7.2f}"
         diff = "  --  " if r["fit_diff"] is None else f"{r['fit_diff']:+7.2f}"
