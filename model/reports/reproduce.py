@@ -73,6 +73,27 @@ def _level_rows(config: str, sd: dict, targets: dict) -> list[dict]:
     return rows
 
 
+_COULOMB = {"swing": ("mu_1",), "pendulum": ("mu_2",), "system": ("mu_1", "mu_2")}
+
+
+def coulomb_check(config: str, seed: int, duration: float | None, levels) -> dict:
+    """The linear model's validation fit on trials of the emulated rig as it is, and of
+    the rig with its Coulomb friction at the lower bound (the same levels): how much of the
+    linear rows' shortfall is the Coulomb level."""
+    from ..data.evaluate import score, simulate_trial
+
+    truth = default_params(config)
+    lows: dict = {m: truth.bounds[m][0] for m in _COULOMB[config]}
+    low = truth.replace(**lows)
+    out: dict = {}
+    for label, rig in (("as identified", truth), ("Coulomb at its lower bound", low)):
+        tr = bench_trials(config, rig, seed=seed, duration=duration, levels=levels)["validation"]
+        fits = score(tr, simulate_trial(tr, config, rig, variant="linear"))
+        out[label] = {ch: float(v["fit_percent"]) for ch, v in fits.items()}
+    out["coulomb"] = {m: [truth[m], low[m]] for m in _COULOMB[config]}
+    return out
+
+
 def _calibrated(config: str, seed: int, duration: float | None):
     """The levels, their check rows, and the four trials at those levels."""
     truth = default_params(config)
@@ -101,7 +122,9 @@ def reproduce(out_dir, *, seed: int = 1, duration: float | None = None, progress
     for k, config in enumerate(plan):
         if levels == "paper":
             lv, rows, trials = _calibrated(config, seed + 100 * k, duration)
-            calib[config] = {"levels": {r: list(g) for r, g in lv.items()}, "rows": rows}
+            calib[config] = {"levels": {r: list(g) for r, g in lv.items()}, "rows": rows,
+                             "coulomb_check": coulomb_check(config, seed + 100 * k,
+                                                            duration, lv)}
         else:
             trials = bench_trials(config, seed=seed + 100 * k, duration=duration)
         train = {n: trials[n] for n in ("train_1", "train_2", "train_3")}
@@ -203,6 +226,29 @@ def remaining_text(config: str, rows: list[dict], calib: dict | None) -> str:
                          + "; ".join(f"{r['output']} {r['part']} ({r['ipwec_fit']:.1f} % "
                                      f"against {r['paper_fit']:.1f} %, RMSE x"
                                      f"{r['rmse_ratio']:.2f})" for r in off) + ".")
+    check = (calib or {}).get("coulomb_check")
+    if check and lin:
+        names = ", ".join(f"{m} {a:.3g} -> {b:.3g} N m" for m, (a, b) in check["coulomb"].items())
+        now = ", ".join(f"{c} {v:.1f} %" for c, v in check["as identified"].items())
+        low = ", ".join(f"{c} {v:.1f} %" for c, v in check["Coulomb at its lower bound"].items())
+        paper = {r["output"]: r["paper_fit"] for r in lin if r["part"] == "validation"}
+        now_v, low_v = check["as identified"], check["Coulomb at its lower bound"]
+        between = [c for c in paper if c in now_v and min(now_v[c], low_v[c]) - FIT_POINTS
+                   <= paper[c] <= max(now_v[c], low_v[c]) + FIT_POINTS]
+        others = [c for c in paper if c in now_v and c not in between]
+        parts.append(
+            f"Measured on the emulated validation trial: the linear model fits {now} of the "
+            f"rig as identified, and {low} of the same rig with its Coulomb friction at the "
+            f"lower bound ({names}). "
+            + (f"The paper's linear fits of {', '.join(between)} lie within that span (or "
+               f"{FIT_POINTS:g} points of it): the Coulomb level of the paper's own estimates "
+               "accounts for the difference; the paper's rig behaves as if less of its "
+               "friction were Coulomb, or its linear rows come from parameters tuned for "
+               "that model. " if between else "")
+            + (f"For {', '.join(others)} the Coulomb level does not account for it: the "
+               "emulated rig's linear error differs from the paper's rig's in kind (the "
+               "paper's linear model over-predicts at resonance, where the emulated rig's "
+               "spring and damping are the model's own)." if others else ""))
     if calib is not None:
         bad = [r for r in calib["rows"] if not r["within_10pct"]]
         if bad:
@@ -247,6 +293,11 @@ def print_side_by_side(config: str, table: dict) -> None:
               f"{'' if r['within_10pct'] else '  (not within 10 %)'}")
     for m in table.get("effect_match") or []:
         print("  " + match_sentence(config, m))
+    check = (table.get("levels") or {}).get("coulomb_check")
+    if check:
+        for label in ("as identified", "Coulomb at its lower bound"):
+            print(f"  linear model on the validation trial, rig {label}: " + ", ".join(
+                f"{c} {v:.1f} %" for c, v in check[label].items()))
     for r in table["paper_side_by_side"]:
         fit = "   --  " if r["ipwec_fit"] is None else f"{r['ipwec_fit']:7.2f}"
         diff = "  --  " if r["fit_diff"] is None else f"{r['fit_diff']:+7.2f}"

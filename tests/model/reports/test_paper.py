@@ -54,3 +54,65 @@ def test_calibrated_levels_meet_their_targets_and_keep_the_protocols_gains():
                                                       levels=levels))
     assert np.allclose(sets["train_3"]["tau_swing"], 1.25 * sets["train_1"]["tau_swing"])
     assert np.allclose(sets["validation"]["tau_swing"], 0.75 * sets["train_2"]["tau_swing"])
+
+
+def test_effect_match_builds_effects_and_says_what_it_found():
+    from model.cli.identify import _DEFAULT_EFFECTS
+    from model.reports.effect_match import DEFAULT_EFFECTS, _effect, _range, paper_target
+    from model.reports.reproduce import match_sentence
+
+    assert tuple(_DEFAULT_EFFECTS) == tuple(DEFAULT_EFFECTS)
+    truth = model.default_params("pendulum")
+    eff, size = _effect("backlash", "pendulum", 0.02, truth)
+    assert size == "delta" and eff.params == {"delta": 0.02}
+    eff, size = _effect("stribeck_friction", "pendulum", 1.0, truth)
+    assert size == "d_mu" and eff.params["d_mu"] == pytest.approx(truth["mu_2"])
+    lo, hi = _range("backlash", "pendulum")
+    assert lo < 0.006 and hi > 0.03
+    assert paper_target("pendulum") == {"theta_rel": 55.22, "omega_rel": 65.15}
+    found = {"effect": "backlash:pendulum", "found": True, "magnitude": 0.0377,
+             "size_param": "delta", "paper_fit": paper_target("pendulum"),
+             "fits_refit": {"theta_rel": 56.0, "omega_rel": 64.0}, "within": True,
+             "mean_within": True}
+    text = match_sentence("pendulum", found)
+    assert "backlash at pendulum with delta = 0.0377" in text and "every channel" in text
+    none = {"effect": "quadratic_drag:swing", "found": False, "statement": "no drag reaches",
+            "paper_fit": paper_target("swing")}
+    assert "no drag reaches" in match_sentence("swing", none)
+
+
+@pytest.mark.slow
+def test_a_backlash_magnitude_brings_the_pendulum_fit_down_to_the_papers():
+    """On short trials (60 s, the protocol's levels): the search finds a dead zone whose
+    refit fits are within 5 points of the paper's on the mean, and says which magnitude."""
+    from model.core.params import initial_params
+    from model.data.bench import bench_trials
+    from model.identification.fit import identify
+    from model.reports.effect_match import match_effect
+
+    tr = bench_trials("pendulum", model.default_params("pendulum"), seed=101, duration=60.0)
+    base = identify("pendulum", [tr[n] for n in ("train_1", "train_2", "train_3")],
+                    init=initial_params("pendulum")).params
+    m = match_effect("pendulum", "backlash:pendulum", base, seed=101, duration=60.0,
+                     levels=None)
+    assert m["found"] and m["mean_within"] and m["size_param"] == "delta"
+    assert 0.006 < m["magnitude"] < 0.2
+    mean = np.mean(list(m["fits_refit"].values()))
+    assert abs(mean - np.mean([55.22, 65.15])) <= 5.0
+    assert not match_effect("pendulum", "quadratic_drag:swing", base, seed=101,
+                            duration=60.0, levels=None)["applies"]
+
+
+@pytest.mark.slow
+def test_reproduce_puts_the_papers_tables_beside_its_own(tmp_path):
+    from model.reports.reproduce import reproduce
+
+    out = reproduce(tmp_path, duration=60.0)
+    for config in ("swing", "pendulum", "system"):
+        table = out["tables"][config]
+        rows = table["paper_side_by_side"]
+        assert len(rows) == 4 * len({r["output"] for r in rows})
+        assert all(r["ipwec_fit"] is not None for r in rows)
+        driven = [r for r in table["levels"]["rows"] if r["calibrated_on"]]
+        assert driven and all(0.8 < r["ratio"] < 1.25 for r in driven)
+    assert "the paper beside ipwec" in (tmp_path / "report.html").read_text()
