@@ -119,7 +119,8 @@ def match_effect(config: str, spec: str, base: ParamSet, *, seed: int, duration,
     target = paper_target(config)
     goal = float(np.mean(list(target.values())))
     lo, hi = _range(name, loc)
-    out: dict = {"effect": spec, "applies": True, "paper_fit": target, "search": [lo, hi]}
+    out: dict = {"effect": spec, "applies": True, "paper_fit": target, "search": [lo, hi],
+                 "realistic": [lo * SPAN, hi / SPAN]}
     found = _search(config, name, loc, base, seed, duration, levels, goal, lo, hi)
     if found is None:
         out.update(found=False, statement=(

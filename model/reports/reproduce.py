@@ -280,8 +280,17 @@ def match_sentence(config: str, m: dict) -> str:
     got = ", ".join(f"{c} {v:.1f} %" for c, v in m["fits_refit"].items())
     verdict = ("within 5 points on every channel" if m["within"] else
                "within 5 points on the mean" if m["mean_within"] else "not within 5 points")
+    from .effect_match import SPAN, _range
+
+    lo, hi = m.get("realistic") or [x * f for x, f in zip(_range(name, loc), (SPAN, 1 / SPAN))]
+    where = (
+        f"; inside the realistic range {lo:.3g}-{hi:.3g}" if lo <= m["magnitude"] <= hi else
+        f"; {m['magnitude'] / hi:.2g} x the top of the realistic range {lo:.3g}-{hi:.3g}: not "
+        "a plausible explanation alone" if m["magnitude"] > hi else
+        f"; below the realistic range {lo:.3g}-{hi:.3g}")
     return (f"{config}: the paper's nonlinear fits ({paper}) are what {name} at {loc} with "
-            f"{m['size_param']} = {m['magnitude']:.4g} gives: refit fits {got} ({verdict})")
+            f"{m['size_param']} = {m['magnitude']:.4g} gives: refit fits {got} ({verdict}"
+            f"{where})")
 
 
 def print_side_by_side(config: str, table: dict) -> None:
