@@ -245,10 +245,9 @@ def remaining_text(config: str, rows: list[dict], calib: dict | None) -> str:
                "accounts for the difference; the paper's rig behaves as if less of its "
                "friction were Coulomb, or its linear rows come from parameters tuned for "
                "that model. " if between else "")
-            + (f"For {', '.join(others)} the Coulomb level does not account for it: the "
-               "emulated rig's linear error differs from the paper's rig's in kind (the "
-               "paper's linear model over-predicts at resonance, where the emulated rig's "
-               "spring and damping are the model's own)." if others else ""))
+            + (f"For {', '.join(others)} the Coulomb level does not account for it (the "
+               "paper reports its linear model over-predicting at the pendulum's resonance; "
+               "the emulated rig does not reproduce an error that large)." if others else ""))
     if calib is not None:
         bad = [r for r in calib["rows"] if not r["within_10pct"]]
         if bad:
