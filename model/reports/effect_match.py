@@ -145,7 +145,10 @@ def match_effect(config: str, spec: str, base: ParamSet, *, seed: int, duration,
         else:
             (x0, f0, _), (x1, f1, _) = tried[-2], tried[-1]
             nxt = x1 + (goal - f1) * (x1 - x0) / (f1 - f0) if f1 != f0 else x1 + 0.3
-        m = math.exp(min(max(nxt, math.log(lo)), math.log(hi)))
+        nxt = min(max(nxt, math.log(lo)), math.log(hi))
+        if any(abs(nxt - x) < 1e-9 for x, _, _ in tried):  # held at an end of the range
+            break
+        m = math.exp(nxt)
     log_m, mean, fits = min(tried, key=lambda r: abs(r[1] - goal))
     _, size = _effect(name, loc, 1.0, default_params(config))
     out.update(found=True, magnitude=math.exp(log_m), size_param=size,
