@@ -360,23 +360,17 @@ async function drawLinked(result, tid, div, status, btn) {
   const base = result.baseline.params.values || {};
   const aug = result.augmented;
   try {
-    const runs = [["baseline", { params: base }]];
-    if (aug?.effects?.length) {
-      runs.push(["with effect", { params: aug.values, effects: aug.effects.map(effectSpec) }]);
-    }
-    const answers = await Promise.all(runs.map(([, extra]) => simulateVariants(
+    const runs = [{ params: base }];  // the baseline, and the model with the effect
+    if (aug?.effects?.length) runs.push({ params: aug.values, effects: aug.effects.map(effectSpec) });
+    const answers = await Promise.all(runs.map((extra) => simulateVariants(
       { config, trial_id: tid, ...extra }, ["nonlinear"])));
-    const results = {};
-    answers.forEach((a, i) => {
-      const r = a.results.nonlinear;
-      if (!r) throw a.errors.nonlinear;
-      results[i === 0 ? "linear" : "nonlinear"] = r;  // drawn dashed (baseline) and solid
+    const [baseRun, fx] = answers.map((a) => {
+      if (!a.results.nonlinear) throw a.errors.nonlinear;
+      return a.results.nonlinear;
     });
-    if (!results.nonlinear) {
-      results.nonlinear = results.linear;
-      delete results.linear;
-    }
-    await drawOverlay(div, config, results, "", runs.length > 1
+    // drawn as the overlay's two slots: the model with the effect solid, the baseline dashed
+    const results = fx ? { nonlinear: fx, linear: baseRun } : { nonlinear: baseRun };
+    await drawOverlay(div, config, results, "", fx
       ? { linear: "baseline", nonlinear: "with the effect" } : { nonlinear: "baseline" });
     div.dataset.drawn = "true";
     const floor = Object.fromEntries((result.where?.channels || [])
