@@ -100,11 +100,23 @@ def _search(config, name, loc, base, seed, duration, levels, goal, lo, hi, steps
     return m, mean_fit(m)[1]
 
 
-def _refit(config, name, loc, m, base, seed, duration, levels) -> dict[str, float]:
-    """The fits of the baseline identified again on the effect's trials at magnitude m."""
+def _refit(config, name, loc, m, base, seed, duration, levels):
+    """The fits of the baseline identified again on the effect's trials at magnitude m,
+    and its linear model's rows (Tables A.2/A.3's linear lines) on the same trials."""
     trials = _trials(config, name, loc, m, seed, duration, levels)
     train = [trials[n] for n in TRIAL_NAMES if n != "validation"]
-    return _fits(config, identify(config, train, init=base).params, trials)
+    params = identify(config, train, init=base).params
+    return _fits(config, params, trials), linear_rows(config, params, trials)
+
+
+def linear_rows(config, params, trials) -> dict[str, dict[str, float]]:
+    """channel -> {"train_avg", "validation"}: the linear model's fit % with ``params``."""
+    per = {n: score(trials[n], simulate_trial(trials[n], config, params, variant="linear"))
+           for n in TRIAL_NAMES}
+    train = [per[n] for n in TRIAL_NAMES if n != "validation"]
+    return {ch: {"train_avg": float(np.mean([p[ch]["fit_percent"] for p in train])),
+                 "validation": float(per["validation"][ch]["fit_percent"])}
+            for ch in MEASURED[config]}
 
 
 def match_effect(config: str, spec: str, base: ParamSet, *, seed: int, duration, levels,
@@ -128,11 +140,11 @@ def match_effect(config: str, spec: str, base: ParamSet, *, seed: int, duration,
             f"{goal:.1f} %"))
         return out
     m, cheap = found
-    tried: list[tuple[float, float, dict]] = []  # (log m, mean refit fit, fits)
+    tried: list[tuple[float, float, dict, dict]] = []  # (log m, mean fit, fits, linear)
     for k in range(refits):
-        fits = _refit(config, name, loc, m, base, seed, duration, levels)
+        fits, linear = _refit(config, name, loc, m, base, seed, duration, levels)
         mean = float(np.mean(list(fits.values())))
-        tried.append((math.log(m), mean, fits))
+        tried.append((math.log(m), mean, fits, linear))
         if progress is not None:
             progress(f"{config}: {spec} at {m:.4g}: refit mean fit {mean:.1f} % (the "
                      f"paper's {goal:.1f} %)")
@@ -143,16 +155,17 @@ def match_effect(config: str, spec: str, base: ParamSet, *, seed: int, duration,
                             goal - (mean - float(np.mean(list(cheap.values())))), lo, hi)
             nxt = math.log(again[0]) if again else math.log(hi)
         else:
-            (x0, f0, _), (x1, f1, _) = tried[-2], tried[-1]
+            (x0, f0, _, _), (x1, f1, _, _) = tried[-2], tried[-1]
             nxt = x1 + (goal - f1) * (x1 - x0) / (f1 - f0) if f1 != f0 else x1 + 0.3
         nxt = min(max(nxt, math.log(lo)), math.log(hi))
-        if any(abs(nxt - x) < 1e-9 for x, _, _ in tried):  # held at an end of the range
+        if any(abs(nxt - x) < 1e-9 for x, _, _, _ in tried):  # held at an end of the range
             break
         m = math.exp(nxt)
-    log_m, mean, fits = min(tried, key=lambda r: abs(r[1] - goal))
+    log_m, mean, fits, linear = min(tried, key=lambda r: abs(r[1] - goal))
     _, size = _effect(name, loc, 1.0, default_params(config))
     out.update(found=True, magnitude=math.exp(log_m), size_param=size,
-               fits_baseline=cheap, fits_refit=fits, refits=len(tried),
+               fits_baseline=cheap, fits_refit=fits, linear_refit=linear,
+               refits=len(tried),
                within=bool(all(abs(fits[c] - target[c]) <= TOLERANCE for c in target)),
                mean_within=bool(abs(mean - goal) <= TOLERANCE))
     return out

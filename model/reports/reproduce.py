@@ -32,7 +32,7 @@ from ..data.levels import DRIVES, calibrate_levels
 from ..identification.fit import IdentifyResult, identify
 from .identify import result_document, write_html_report
 from .page import dump_json
-from .paper import implied_rows, implied_sd, side_by_side
+from .paper import PAPER, implied_rows, implied_sd, side_by_side
 
 __all__ = ["reproduce", "seed_system"]
 
@@ -198,6 +198,40 @@ def _paper_sections(config: str, doc: dict, calib: dict | None) -> list[dict]:
                          ("ipwec_rmse", "ipwec RMSE"), ("rmse_ratio", "RMSE ratio"),
                          ("unit", "unit")],
                 "text": remaining_text(config, rows, calib)})
+    matches = (calib or {}).get("effect_match") or []
+    if matches:
+        out.append({"heading": "Effect magnitudes that give the paper's nonlinear fits "
+                               "(ipwec reproduce --effects), and the linear rows there",
+                    "rows": effect_rows(config, matches),
+                    "cols": [("effect", "effect"), ("magnitude", "magnitude"),
+                             ("output", "output"), ("paper_nl", "paper nonlinear fit %"),
+                             ("refit_nl", "refit nonlinear fit %"),
+                             ("paper_lin_train", "paper linear train %"),
+                             ("lin_train", "linear train %"),
+                             ("paper_lin_val", "paper linear validation %"),
+                             ("lin_val", "linear validation %")],
+                    "text": " ".join(match_sentence(config, m) + "." for m in matches)})
+    return out
+
+
+def effect_rows(config: str, matches: list[dict]) -> list[dict]:
+    """One row per found effect and channel: the refit's nonlinear fit and the linear
+    model's rows at that magnitude, beside the paper's (the linear rows at a magnitude
+    that gives the paper's nonlinear fits say whether the same effect explains them)."""
+    out = []
+    for m in matches:
+        if not m.get("found"):
+            continue
+        lin = m.get("linear_refit") or {}
+        for ch, fit in m["fits_refit"].items():
+            p_lin = PAPER.get((config, ch, "linear"))
+            row = {"effect": m["effect"], "magnitude": f"{m['size_param']} = "
+                   f"{m['magnitude']:.4g}", "output": ch, "paper_nl": m["paper_fit"][ch],
+                   "refit_nl": fit, "paper_lin_train": p_lin[0] if p_lin else None,
+                   "paper_lin_val": p_lin[1] if p_lin else None,
+                   "lin_train": (lin.get(ch) or {}).get("train_avg"),
+                   "lin_val": (lin.get(ch) or {}).get("validation")}
+            out.append(row)
     return out
 
 
@@ -301,6 +335,11 @@ def print_side_by_side(config: str, table: dict) -> None:
               f"{'' if r['within_10pct'] else '  (not within 10 %)'}")
     for m in table.get("effect_match") or []:
         print("  " + match_sentence(config, m))
+    for r in effect_rows(config, table.get("effect_match") or []):
+        if r["lin_val"] is not None:
+            print(f"    {r['effect']} {r['magnitude']}: {r['output']} linear fit train "
+                  f"{r['lin_train']:.1f} % (paper {r['paper_lin_train']:.1f}), validation "
+                  f"{r['lin_val']:.1f} % (paper {r['paper_lin_val']:.1f})")
     check = (table.get("levels") or {}).get("coulomb_check")
     if check:
         for label in ("as identified", "Coulomb at its lower bound"):

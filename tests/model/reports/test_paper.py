@@ -79,6 +79,14 @@ def test_effect_match_builds_effects_and_says_what_it_found():
     none = {"effect": "quadratic_drag:swing", "found": False, "statement": "no drag reaches",
             "paper_fit": paper_target("swing")}
     assert "no drag reaches" in match_sentence("swing", none)
+    from model.reports.reproduce import effect_rows
+
+    found["linear_refit"] = {"theta_rel": {"train_avg": 3.0, "validation": -2.0},
+                             "omega_rel": {"train_avg": 1.0, "validation": 0.5}}
+    rows = effect_rows("pendulum", [found, none])
+    assert [r["output"] for r in rows] == ["theta_rel", "omega_rel"]
+    assert rows[0]["lin_val"] == -2.0 and rows[0]["paper_lin_train"] == 7.63
+    assert rows[1]["refit_nl"] == 64.0 and rows[1]["paper_nl"] == 65.15
 
 
 @pytest.mark.slow
@@ -99,6 +107,8 @@ def test_a_backlash_magnitude_brings_the_pendulum_fit_down_to_the_papers():
     assert 0.006 < m["magnitude"] < 0.2
     mean = np.mean(list(m["fits_refit"].values()))
     assert abs(mean - np.mean([55.22, 65.15])) <= 5.0
+    assert set(m["linear_refit"]) == {"theta_rel", "omega_rel"}
+    assert all(np.isfinite(v["validation"]) for v in m["linear_refit"].values())
     assert not match_effect("pendulum", "quadratic_drag:swing", base, seed=101,
                             duration=60.0, levels=None)["applies"]
 
