@@ -34,7 +34,7 @@ from ..core.effects import Effect
 from ..core.params import ParamSet
 from ..identification.residuals import ResidualProblem, solve
 
-__all__ = ["GRIDS", "profile_grid", "profile_problem", "profile_start", "profiled_ratio"]
+__all__ = ["GRIDS", "RELATIVE", "profile_grid", "profile_problem", "profile_start", "profiled_ratio"]
 
 
 def _geom(lo, hi, n):
@@ -46,10 +46,11 @@ def _signed(lo, hi, n):
     return tuple(-v for v in reversed(pos)) + pos
 
 
-#: per effect: the grid of every parameter (SI), over the realistic range and beyond
+#: per effect: the grid of every parameter (SI, or relative to :data:`RELATIVE`'s
+#: parameter), over the realistic range and beyond
 GRIDS = {
     "quadratic_drag": {"c_q": _geom(0.01, 5.0, 10)},
-    "stribeck_friction": {"d_mu": _geom(0.01, 2.0, 7), "v_s": _geom(0.005, 0.5, 7)},
+    "stribeck_friction": {"d_mu": _geom(0.1, 10.0, 7), "v_s": _geom(0.005, 0.5, 7)},
     "backlash": {"delta": _geom(0.002, 0.15, 14)},
     "spring_stiffness": {"k_3": _signed(0.3, 30.0, 6)},
     "input_delay": {"d": _geom(0.002, 0.15, 14)},
@@ -57,6 +58,11 @@ GRIDS = {
     "input_gain": {"g": _signed(0.005, 0.3, 7)},
     "angle_offset": {"theta_0": _signed(0.001, 0.1, 8)},
 }
+
+#: grids in units of a baseline parameter of the effect's joint: a Stribeck excess in units
+#: of that joint's Coulomb level (the swing's is a third of the pendulum's, and an absolute
+#: grid put the swing's realistic excess, 0.6-1.5 of it, at the grid's bottom point)
+RELATIVE = {("stribeck_friction", "d_mu"): {"swing": "mu_1", "pendulum": "mu_2"}}
 
 #: the profile's segment length (s) and the samples it simulates at most per evaluation
 SEGMENT_S = 1.0
@@ -84,13 +90,26 @@ def profile_problem(config: str, effect: str, start: ParamSet, joint_free: list[
                            decimate=options.decimate, stride=stride, cancel=cancel, label=label)
 
 
-def profile_grid(effect: Effect) -> list[dict]:
-    """The parameter points of ``effect`` the profile evaluates: the grid, then the
-    effect's own values (the screen's estimate)."""
-    grid = GRIDS.get(effect.name, {})
+def profile_grid(effect: Effect, base: ParamSet | None = None) -> list[dict]:
+    """The parameter points of ``effect`` the profile evaluates: the grid (a
+    :data:`RELATIVE` one scaled by ``base``'s value of its parameter), then the effect's
+    own values (the screen's estimate)."""
+    grid = {p: _scaled(effect, p, vals, base) for p, vals in GRIDS.get(effect.name, {}).items()}
     names = [p for p in effect.params if p in grid]
     points = [dict(zip(names, vals)) for vals in itertools.product(*(grid[p] for p in names))]
     return [{**dict(effect.params), **pt} for pt in points] + [dict(effect.params)]
+
+
+def _scaled(effect: Effect, param: str, values: tuple, base: ParamSet | None) -> tuple:
+    """``values`` in SI: a :data:`RELATIVE` grid times ``base``'s value of its joint's
+    parameter (1 where there is none: a set without that parameter, or a zero level)."""
+    unit = RELATIVE.get((effect.name, param), {}).get(effect.location)
+    if unit is None:
+        return values
+    scale = float(base[unit]) if base is not None and unit in base.values else 0.0
+    if not scale > 0.0:
+        scale = 1.0
+    return tuple(v * scale for v in values)
 
 
 def profile_start(problem: ResidualProblem, start: ParamSet, effect: Effect,
@@ -102,7 +121,7 @@ def profile_start(problem: ResidualProblem, start: ParamSet, effect: Effect,
     them; ``start`` itself when no point simulates) and a record for the report (the
     point, its profiled cost relative to the screen estimate's, the number of points, the
     points whose joint was re-identified)."""
-    points = profile_grid(effect)
+    points = profile_grid(effect, start)
     others = [e for e in start.effects if (e.name, e.location) != (effect.name, effect.location)]
     sets = [start.replace(effects=[*others, Effect(effect.name, effect.location, pt)])
             for pt in points]
@@ -132,7 +151,7 @@ def profiled_ratio(problem: ResidualProblem, start: ParamSet, effect: Effect,
     candidate is looked at over its whole range at the cost of a few batches."""
     others = [e for e in start.effects if (e.name, e.location) != (effect.name, effect.location)]
     sets = [start.replace(effects=[*others, Effect(effect.name, effect.location, pt)])
-            for pt in profile_grid(effect)] + [start.replace(effects=others)]
+            for pt in profile_grid(effect, start)] + [start.replace(effects=others)]
     res = problem.residuals_for(sets)
     costs = _costs(res)
     if joint_free:

@@ -111,3 +111,29 @@ def test_the_profiled_ratio_ranks_a_wide_dead_zone_first(wide_dead_zone):
     drag = ratio("quadratic_drag", {"c_q": 0.01})
     spring = ratio("spring_stiffness", {"k_3": 1.0})
     assert 0.0 < dead < 0.1 * min(drag, spring), (dead, drag, spring)
+
+
+@pytest.mark.parametrize("config,location,mu", [("swing", "swing", "mu_1"),
+                                                  ("pendulum", "pendulum", "mu_2"),
+                                                  ("system", "swing", "mu_1"),
+                                                  ("system", "pendulum", "mu_2")])
+def test_the_stribeck_grid_spans_the_realistic_excess_of_each_joint(config, location, mu):
+    """A Stribeck excess is gridded in units of its joint's Coulomb level: the realistic
+    excess (0.6-1.5 of it), over the matrix's whole span of magnitudes, lies inside the grid on
+    every joint,
+    whatever that joint's level (the swing's is a third of the pendulum's), and scaling the
+    level scales the grid."""
+    from model.gap.benchmark import MAGNITUDES, size_range
+    from model.gap.matrix import HIGH_FACTOR, LOW_FACTOR
+    from model.gap.profile import profile_grid
+    base = model.default_params(config)
+    effect = Effect("stribeck_friction", location, {"d_mu": 0.01, "v_s": 0.05})
+    d_mu = sorted({p["d_mu"] for p in profile_grid(effect, base)[:-1]})
+    lo, hi = size_range(("stribeck_friction", location))
+    assert MAGNITUDES[("stribeck_friction", location)]["d_mu"][0] == "mu"
+    assert d_mu[0] <= LOW_FACTOR * lo * base[mu] and d_mu[-1] >= HIGH_FACTOR * hi * base[mu]
+    doubled = sorted({p["d_mu"]
+                      for p in profile_grid(effect, base.replace(**{mu: 2 * base[mu]}))[:-1]})
+    assert np.allclose(doubled, 2 * np.array(d_mu))
+    # the screen's own estimate is the last point, unscaled
+    assert profile_grid(effect, base)[-1] == {"d_mu": 0.01, "v_s": 0.05}
