@@ -34,7 +34,8 @@ from ..core.effects import Effect
 from ..core.params import ParamSet
 from ..identification.residuals import ResidualProblem, solve
 
-__all__ = ["GRIDS", "RELATIVE", "profile_grid", "profile_problem", "profile_start", "profiled_ratio"]
+__all__ = ["GRIDS", "RELATIVE", "profile_grid", "profile_problem", "profile_start",
+           "profiled_ratio"]
 
 
 def _geom(lo, hi, n):

@@ -51,12 +51,17 @@ SCREEN: dict[str, tuple[str, float, dict[str, tuple[float, ...]]]] = {
     "angle_offset": ("theta_0", 0.002, {}),
 }
 
-#: the baseline parameters re-fitted with an effect, by the joint the effect acts on
+#: the baseline parameters re-fitted with an effect, by the joint the effect acts on: its
+#: inertia, gravity lever, dissipation and rest angle (theta_s on the pendulum, L_x on the
+#: swing). A baseline fitted without the effect absorbs part of it in all of them (a
+#: swing's quadratic drag biased the rest angle term m_tot L_x by 3 % on one trial set), so
+#: a refit that held the rest angle could not undo that part, and the candidate that could
+#: (the encoder offset, which is that rest angle in swing) won by it.
 JOINT_PARAMS = {
     "pendulum": ("J_2", "r_2", "b_rel", "mu_2", "theta_s", "k_backlash"),
     "tau_gen": ("J_2", "r_2", "b_rel", "mu_2", "theta_s", "k_backlash"),
-    "swing": ("J_1", "J_tot", "L_y", "b_1", "mu_1"),
-    "tau_swing": ("J_1", "J_tot", "L_y", "b_1", "mu_1"),
+    "swing": ("J_1", "J_tot", "L_y", "L_x", "b_1", "mu_1"),
+    "tau_swing": ("J_1", "J_tot", "L_y", "L_x", "b_1", "mu_1"),
 }
 
 #: baseline parameters re-fitted with an effect besides its joint's, by (config, effect,
@@ -87,17 +92,16 @@ ALIAS_NOTES = {
     ("angle_offset", "swing"): (
         "An encoder offset on the swing angle rotates the swing's centre-of-mass vector "
         "(L_y, L_x) by theta_0 in its gravity torque, exactly, so in swing it cannot be told "
-        "apart when L_y and L_x are both fitted (an identified baseline fits L_x; a given "
-        "baseline's free set and JOINT_PARAMS hold it, and the offset is then, to first "
-        "order, the change L_x -> L_x + L_y theta_0 of the rest angle that the baseline cannot "
-        "make), while in system the pendulum's gravity m_2 g r_2 sin(theta_1 + theta_rel) "
-        "also sees it."),
+        "apart when L_y and L_x are both fitted (an identified baseline fits L_x, and every "
+        "refit of a swing effect frees it: the offset is then exactly a change of the rest "
+        "angle term L_x -> L_x + L_y theta_0, which a refit without the offset makes too), "
+        "while in system the pendulum's gravity m_2 g r_2 sin(theta_1 + theta_rel) also "
+        "sees it."),
     ("input_gain", "tau_swing"): (
         "An input gain on the swing torque is in swing exactly a common scale 1 + g of J_tot, "
         "b_1, mu_1 and the gravity torque (m_tot L_y, m_tot L_x), so it is structurally "
         "unidentifiable when J_tot, L_y, L_x, b_1 and mu_1 are all fitted (m_tot only enters "
-        "through those products) and is told apart only by what the identification holds "
-        "(L_x outside an identified baseline), and in system also by the unscaled generator "
+        "through those products), and in system told apart only by the unscaled generator "
         "torque, the fixed spring curve and the masses held on the ridges."),
     ("input_gain", "tau_gen"): (
         "An input gain on the generator torque is in pendulum a common scale 1 + g of J_2, "

@@ -88,3 +88,22 @@ def test_a_torque_calibration_error_is_a_sensor_effect_not_a_spring():
                     SensorModel().scaled(theta_rel=2.0, omega_rel=0.5))
     assert _found(doc)[:1] == [("input_gain", "tau_gen")], doc["verdict"]
     assert doc["verdict"]["effects"][0]["params"]["g"] == pytest.approx(0.06, abs=0.02)
+
+
+def test_a_swing_drag_refit_undoes_a_baseline_rest_angle_the_offset_would_mimic():
+    """A swing quadratic drag diagnosed from a baseline whose rest-angle term m_tot L_x is
+    1 % off and whose damping absorbed the drag (an identified one's was 3 % off on matrix
+    seed 41, case 56): every refit of a swing effect frees L_x, so the drag's refit undoes
+    the error and is named, not the encoder offset (which in swing is exactly that rest
+    angle; with L_x held its refit won, confidence 0.99)."""
+    truth = model.default_params("swing").replace(
+        effects=[Effect("quadratic_drag", "swing", {"c_q": 0.3})])
+    trials = bench_trials("swing", truth, seed=9190011, duration=DURATION,
+                          sensor=SensorModel().scaled(theta_swing=2.0, tau_swing=0.5))
+    start = truth.replace(effects=[], L_x=1.01 * truth["L_x"], b_1=2.0 * truth["b_1"])
+    doc = diagnose("swing", [trials[k] for k in ("train_1", "train_2", "train_3")],
+                   [trials["validation"]], seed=9190011, baseline=start).document
+    assert _found(doc) == [("quadratic_drag", "swing")], doc["verdict"]
+    assert doc["verdict"]["effects"][0]["params"]["c_q"] == pytest.approx(0.3, rel=0.15)
+    assert doc["augmented"]["values"]["L_x"] == pytest.approx(truth["L_x"], rel=0.003)
+    assert doc["shrink"]["closure_pct"] > 90
