@@ -282,7 +282,9 @@ def remaining_text(config: str, rows: list[dict], calib: dict | None) -> str:
             + (f"For {', '.join(others)} the Coulomb level does not account for it (the "
                "paper reports its linear model over-predicting at the pendulum's resonance; "
                "the emulated rig does not reproduce an error that large)." if others else ""))
-    if calib is not None:
+    if calib is not None and calib.get("effect_match"):
+        parts.append(_effect_linear_text(config, calib["effect_match"]))
+    if calib is not None and calib.get("rows"):
         bad = [r for r in calib["rows"] if not r["within_10pct"]]
         if bad:
             parts.append("Levels not within 10 % of the paper's: " + "; ".join(
@@ -292,6 +294,29 @@ def remaining_text(config: str, rows: list[dict], calib: dict | None) -> str:
                   "system, the swing's drive of the pendulum), which differ from the "
                   "paper's rig.")
     return " ".join(parts)
+
+
+def _effect_linear_text(config: str, matches: list[dict]) -> str:
+    """Per effect found by ``--effects``: which linear rows (channel and part) at its
+    magnitude come within ``FIT_POINTS`` of the paper's, so the report says whether the
+    effect that gives the paper's nonlinear fits also gives its linear ones."""
+    out = []
+    for m in matches:
+        pairs = [(r["output"], part, r[f"lin_{key}"], r[f"paper_lin_{key}"])
+                 for r in effect_rows(config, [m])
+                 for part, key in (("training", "train"), ("validation", "val"))
+                 if r[f"lin_{key}"] is not None and r[f"paper_lin_{key}"] is not None]
+        if not pairs:
+            continue
+        near = [f"{ch} {part} ({v:.1f} % against {p:.1f} %)" for ch, part, v, p in pairs
+                if abs(v - p) <= FIT_POINTS]
+        worst = max(abs(v - p) for _, _, v, p in pairs)
+        mag = effect_rows(config, [m])[0]["magnitude"]
+        out.append(f"At {m['effect']} with {mag} (from --effects) the linear rows within "
+                   f"{FIT_POINTS:g} points of the paper's: "
+                   + (", ".join(near) if near else "none")
+                   + f" (of {len(pairs)}; the largest difference {worst:.0f} points).")
+    return " ".join(out)
 
 
 def _matches(config, effects, base, seed, duration, levels) -> list[dict]:

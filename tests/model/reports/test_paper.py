@@ -87,6 +87,14 @@ def test_effect_match_builds_effects_and_says_what_it_found():
     assert [r["output"] for r in rows] == ["theta_rel", "omega_rel"]
     assert rows[0]["lin_val"] == -2.0 and rows[0]["paper_lin_train"] == 7.63
     assert rows[1]["refit_nl"] == 64.0 and rows[1]["paper_nl"] == 65.15
+    from model.reports.reproduce import _effect_linear_text
+
+    # paper: theta_rel 7.63 / 6.38, omega_rel 4.60 / 4.53; within 15 points: all but one
+    found["linear_refit"]["omega_rel"]["validation"] = 40.0
+    text = _effect_linear_text("pendulum", [found, none])
+    assert "theta_rel training (3.0 % against 7.6 %)" in text
+    assert "omega_rel validation" not in text and "(of 4; the largest difference 35 points)" in text
+    assert _effect_linear_text("pendulum", [none]) == ""
 
 
 @pytest.mark.slow
