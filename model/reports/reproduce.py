@@ -27,7 +27,7 @@ import numpy as np
 
 from ..core.configs import MEASURED
 from ..core.params import default_params, initial_params
-from ..data.bench import TRIAL_NAMES, bench_trials
+from ..data.bench import TRIAL_NAMES, bench_trials, emulate, protocol_inputs
 from ..data.levels import DRIVES, calibrate_levels
 from ..identification.fit import IdentifyResult, identify
 from .identify import result_document, write_html_report
@@ -76,10 +76,12 @@ def _level_rows(config: str, sd: dict, targets: dict) -> list[dict]:
 _COULOMB = {"swing": ("mu_1",), "pendulum": ("mu_2",), "system": ("mu_1", "mu_2")}
 
 
-def coulomb_check(config: str, seed: int, duration: float | None, levels) -> dict:
+def coulomb_check(config: str, seed: int, duration: float | None, levels,
+                  validation=None) -> dict:
     """The linear model's validation fit on trials of the emulated rig as it is, and of
     the rig with its Coulomb friction at the lower bound (the same levels): how much of the
-    linear rows' shortfall is the Coulomb level."""
+    linear rows' shortfall is the Coulomb level. ``validation``: the rig's own validation
+    trial at these levels and seed, when it is at hand (it is not emulated again)."""
     from ..data.evaluate import score, simulate_trial
 
     truth = default_params(config)
@@ -87,11 +89,21 @@ def coulomb_check(config: str, seed: int, duration: float | None, levels) -> dic
     low = truth.replace(**lows)
     out: dict = {}
     for label, rig in (("as identified", truth), ("Coulomb at its lower bound", low)):
-        tr = bench_trials(config, rig, seed=seed, duration=duration, levels=levels)["validation"]
+        tr = (validation if rig is truth and validation is not None else
+              _validation_trial(config, rig, seed, duration, levels))
         fits = score(tr, simulate_trial(tr, config, rig, variant="linear"))
         out[label] = {ch: float(v["fit_percent"]) for ch, v in fits.items()}
     out["coulomb"] = {m: [truth[m], low[m]] for m in _COULOMB[config]}
     return out
+
+
+def _validation_trial(config: str, rig, seed: int, duration: float | None, levels):
+    """The protocol's validation trial of ``rig`` alone, as :func:`bench_trials` emulates
+    it (same inputs, same noise seed)."""
+    sets = protocol_inputs(config, seed=seed, duration=duration, truth=rig, levels=levels)
+    i, (name, inputs, meta) = next((i, s) for i, s in enumerate(sets) if s[0] == "validation")
+    return emulate(config, rig, seed=seed * 1000 + i, metadata={"trial": name, **meta},
+                   **inputs)
 
 
 def _calibrated(config: str, seed: int, duration: float | None):
@@ -124,7 +136,8 @@ def reproduce(out_dir, *, seed: int = 1, duration: float | None = None, progress
             lv, rows, trials = _calibrated(config, seed + 100 * k, duration)
             calib[config] = {"levels": {r: list(g) for r, g in lv.items()}, "rows": rows,
                              "coulomb_check": coulomb_check(config, seed + 100 * k,
-                                                            duration, lv)}
+                                                            duration, lv,
+                                                            trials["validation"])}
         else:
             trials = bench_trials(config, seed=seed + 100 * k, duration=duration)
         train = {n: trials[n] for n in ("train_1", "train_2", "train_3")}

@@ -134,3 +134,23 @@ def test_reproduce_puts_the_papers_tables_beside_its_own(tmp_path):
         driven = [r for r in table["levels"]["rows"] if r["calibrated_on"]]
         assert driven and all(0.8 < r["ratio"] < 1.25 for r in driven)
     assert "the paper beside ipwec" in (tmp_path / "report.html").read_text()
+
+
+def test_the_coulomb_check_emulates_the_same_validation_trial_as_the_bench():
+    """The check emulates only the validation trial (and reuses the rig's own): the one it
+    emulates is the bench's, sample for sample, so the check's fits are those of the trial
+    the identification is scored on."""
+    import numpy as np
+
+    from model.data.bench import bench_trials
+    from model.reports.reproduce import _validation_trial, coulomb_check
+
+    rig = model.default_params("system").replace(mu_1=0.005, mu_2=0.01)
+    lv = {"tau_swing": (1.3, 0.8), "tau_gen": (0.9, 1.1)}
+    mine = _validation_trial("system", rig, 7, 20.0, lv)
+    bench = bench_trials("system", rig, seed=7, duration=20.0, levels=lv)["validation"]
+    for ch in ("theta_swing", "theta_rel", "tau_swing", "tau_gen"):
+        assert np.array_equal(mine.get(ch), bench.get(ch)), ch
+    own = bench_trials("pendulum", seed=3, duration=20.0)["validation"]
+    assert coulomb_check("pendulum", 3, 20.0, None, own) == coulomb_check("pendulum", 3, 20.0,
+                                                                            None)
