@@ -53,10 +53,10 @@ SCREEN: dict[str, tuple[str, float, dict[str, tuple[float, ...]]]] = {
 
 #: the baseline parameters re-fitted with an effect, by the joint the effect acts on: its
 #: inertia, gravity lever, dissipation and rest angle (theta_s on the pendulum, L_x on the
-#: swing). A baseline fitted without the effect absorbs part of it in all of them (a
-#: swing's quadratic drag biased the rest angle term m_tot L_x by 3 % on one trial set), so
-#: a refit that held the rest angle could not undo that part, and the candidate that could
-#: (the encoder offset, which is that rest angle in swing) won by it.
+#: swing). A baseline fitted without the effect can be off in any of them (an identified
+#: swing baseline's rest angle term m_tot L_x was 2.7 % off on matrix seed 41, case 56, a
+#: swing drag), so a refit that held the rest angle could not undo that part, and the
+#: candidate that could (the encoder offset, which is that rest angle in swing) won by it.
 JOINT_PARAMS = {
     "pendulum": ("J_2", "r_2", "b_rel", "mu_2", "theta_s", "k_backlash"),
     "tau_gen": ("J_2", "r_2", "b_rel", "mu_2", "theta_s", "k_backlash"),

@@ -92,7 +92,7 @@ def test_a_torque_calibration_error_is_a_sensor_effect_not_a_spring():
 
 def test_a_swing_drag_refit_undoes_a_baseline_rest_angle_the_offset_would_mimic():
     """A swing quadratic drag diagnosed from a baseline whose rest-angle term m_tot L_x is
-    1 % off and whose damping absorbed the drag (an identified one's was 3 % off on matrix
+    1 % off and whose damping absorbed the drag (an identified one's was 2.7 % off on matrix
     seed 41, case 56): every refit of a swing effect frees L_x, so the drag's refit undoes
     the error and is named, not the encoder offset (which in swing is exactly that rest
     angle; with L_x held its refit won, confidence 0.99)."""
