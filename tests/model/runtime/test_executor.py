@@ -130,10 +130,21 @@ def test_gap_refits_are_the_same_on_dask_as_local(dask_ex):
     train, val = [tr["train_1"], tr["train_2"], tr["train_3"]], [tr["validation"]]
     a = diagnose("pendulum", train, val).document
     b = diagnose("pendulum", train, val, executor=dask_ex).document
-    assert a["verdict"] == b["verdict"]
+    va, vb = a["verdict"]["effects"], b["verdict"]["effects"]
+    assert [(e["effect"], e["location"]) for e in va] == [(e["effect"], e["location"]) for e in vb]
+    for x, y in zip(va, vb):
+        assert x["params"] == pytest.approx(y["params"], rel=1e-6)
     assert a["verdict"]["effect"] == "quadratic_drag"
-    assert [(c["effect"], c["location"], c["score"]) for c in a["candidates"]] == [
-        (c["effect"], c["location"], c["score"]) for c in b["candidates"]]
+    assert [(c["effect"], c["location"]) for c in a["candidates"]] == [
+        (c["effect"], c["location"]) for c in b["candidates"]]
+    # the same refits, to rounding: Dask's nanny starts its workers with one BLAS thread
+    # (distributed.yaml: OMP/OPENBLAS_NUM_THREADS 1), and a multi-threaded BLAS sums the
+    # profile's least-squares steps in another order (scores differed by 1e-10)
+    for x, y in zip(a["candidates"], b["candidates"]):
+        assert (x["score"] is None) == (y["score"] is None), x["effect"]
+        if x["score"] is not None:
+            assert x["score"] == pytest.approx(y["score"], rel=1e-6, abs=1e-9), x["effect"]
+    assert a["verdict"]["confidence"] == pytest.approx(b["verdict"]["confidence"], abs=1e-3)
 
 
 @pytest.mark.slow
