@@ -241,15 +241,21 @@ def protocol_inputs(config: str, *, seed: int = 1, duration: float | None = None
 
 def bench_trials(config: str, truth: ParamSet | None = None, *, seed: int = 1,
                  duration: float | None = None, sensor: SensorModel = SensorModel(),
-                 levels: dict | None = None):
+                 levels: dict | None = None, names=None):
     """The protocol's four emulated trials as {name: Trial} (``levels``: of
-    :func:`protocol_inputs`)."""
+    :func:`protocol_inputs`; ``names``: only these trials, each the same as in the whole
+    set)."""
     truth = truth or default_params(config)
     if truth.config != config:
         raise ConfigError(f"truth parameters are for {truth.config!r}, not {config!r}")
+    unknown = sorted(set(names or ()) - set(TRIAL_NAMES))
+    if unknown:
+        raise ConfigError(f"unknown trial names {unknown}; the protocol's are {TRIAL_NAMES}")
     out = {}
     for i, (name, inputs, meta) in enumerate(protocol_inputs(
             config, seed=seed, duration=duration, truth=truth, levels=levels)):
+        if names is not None and name not in names:
+            continue
         out[name] = emulate(config, truth, seed=seed * 1000 + i, sensor=sensor,
                             metadata={"trial": name, **meta}, **inputs)
     return out

@@ -21,12 +21,14 @@ import math
 import numpy as np
 
 from ..core.configs import MEASURED
+from ..core.errors import SimulationDiverged
 from ..core.effects import Effect, locations_in
 from ..core.params import ParamSet, default_params
 from ..data.bench import TRIAL_NAMES, bench_trials
 from ..data.evaluate import score, simulate_trial
 from ..gap.benchmark import MAGNITUDES, SHAPE_PARAMS
 from ..identification.fit import identify
+from .identify import fit_tables
 from .paper import PAPER
 
 __all__ = ["DEFAULT_EFFECTS", "match_effect", "paper_target"]
@@ -101,22 +103,27 @@ def _search(config, name, loc, base, seed, duration, levels, goal, lo, hi, steps
 
 
 def _refit(config, name, loc, m, base, seed, duration, levels):
-    """The fits of the baseline identified again on the effect's trials at magnitude m,
-    and its linear model's rows (Tables A.2/A.3's linear lines) on the same trials."""
+    """The fits of the baseline identified again on the effect's trials at magnitude m
+    (channel -> nonlinear fit %, averaged over the training trials), and its linear
+    model's rows on the same trials (channel -> {"train_avg", "validation"}, None where it
+    diverged), both from the fit tables of Tables A.2/A.3 (:func:`.identify.fit_tables`)."""
     trials = _trials(config, name, loc, m, seed, duration, levels)
-    train = [trials[n] for n in TRIAL_NAMES if n != "validation"]
-    params = identify(config, train, init=base).params
-    return _fits(config, params, trials), linear_rows(config, params, trials)
+    params = identify(config, [trials[n] for n in TRIAL_NAMES if n != "validation"],
+                      init=base).params
+    tables = fit_tables(config, params, {n: trials[n] for n in TRIAL_NAMES if n != "validation"},
+                        {"validation": trials["validation"]})
+    avg, val = tables["average_train"], tables["validation"][0]
+    missing = [ch for ch in MEASURED[config] if ch not in avg.get("nonlinear", {})]
+    if missing:
+        raise SimulationDiverged(f"{config}: the refit at {name}:{loc} = {m:.4g} diverged "
+                                 f"on every training trial ({', '.join(missing)})")
 
+    def fit(table, ch):
+        return float(table[ch]["fit_percent"]) if ch in table else None
 
-def linear_rows(config, params, trials) -> dict[str, dict[str, float]]:
-    """channel -> {"train_avg", "validation"}: the linear model's fit % with ``params``."""
-    per = {n: score(trials[n], simulate_trial(trials[n], config, params, variant="linear"))
-           for n in TRIAL_NAMES}
-    train = [per[n] for n in TRIAL_NAMES if n != "validation"]
-    return {ch: {"train_avg": float(np.mean([p[ch]["fit_percent"] for p in train])),
-                 "validation": float(per["validation"][ch]["fit_percent"])}
-            for ch in MEASURED[config]}
+    linear = {ch: {"train_avg": fit(avg.get("linear", {}), ch),
+                   "validation": fit(val.get("linear", {}), ch)} for ch in MEASURED[config]}
+    return {ch: fit(avg["nonlinear"], ch) for ch in MEASURED[config]}, linear
 
 
 def match_effect(config: str, spec: str, base: ParamSet, *, seed: int, duration, levels,

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..core.configs import MEASURED
 from ..core.params import default_params, initial_params
-from ..data.bench import TRIAL_NAMES, bench_trials, emulate, protocol_inputs
+from ..data.bench import TRIAL_NAMES, bench_trials
 from ..data.levels import DRIVES, calibrate_levels
 from ..identification.fit import IdentifyResult, identify
 from .identify import result_document, write_html_report
@@ -90,20 +90,12 @@ def coulomb_check(config: str, seed: int, duration: float | None, levels,
     out: dict = {}
     for label, rig in (("as identified", truth), ("Coulomb at its lower bound", low)):
         tr = (validation if rig is truth and validation is not None else
-              _validation_trial(config, rig, seed, duration, levels))
+              bench_trials(config, rig, seed=seed, duration=duration, levels=levels,
+                           names=("validation",))["validation"])
         fits = score(tr, simulate_trial(tr, config, rig, variant="linear"))
         out[label] = {ch: float(v["fit_percent"]) for ch, v in fits.items()}
     out["coulomb"] = {m: [truth[m], low[m]] for m in _COULOMB[config]}
     return out
-
-
-def _validation_trial(config: str, rig, seed: int, duration: float | None, levels):
-    """The protocol's validation trial of ``rig`` alone, as :func:`bench_trials` emulates
-    it (same inputs, same noise seed)."""
-    sets = protocol_inputs(config, seed=seed, duration=duration, truth=rig, levels=levels)
-    i, (name, inputs, meta) = next((i, s) for i, s in enumerate(sets) if s[0] == "validation")
-    return emulate(config, rig, seed=seed * 1000 + i, metadata={"trial": name, **meta},
-                   **inputs)
 
 
 def _calibrated(config: str, seed: int, duration: float | None):
@@ -315,8 +307,9 @@ def _effect_linear_text(config: str, matches: list[dict]) -> str:
     effect that gives the paper's nonlinear fits also gives its linear ones."""
     out = []
     for m in matches:
+        rows = effect_rows(config, [m])
         pairs = [(r["output"], part, r[f"lin_{key}"], r[f"paper_lin_{key}"])
-                 for r in effect_rows(config, [m])
+                 for r in rows
                  for part, key in (("training", "train"), ("validation", "val"))
                  if r[f"lin_{key}"] is not None and r[f"paper_lin_{key}"] is not None]
         if not pairs:
@@ -324,9 +317,8 @@ def _effect_linear_text(config: str, matches: list[dict]) -> str:
         near = [f"{ch} {part} ({v:.1f} % against {p:.1f} %)" for ch, part, v, p in pairs
                 if abs(v - p) <= FIT_POINTS]
         worst = max(abs(v - p) for _, _, v, p in pairs)
-        mag = effect_rows(config, [m])[0]["magnitude"]
-        out.append(f"At {m['effect']} with {mag} (from --effects) the linear rows within "
-                   f"{FIT_POINTS:g} points of the paper's: "
+        out.append(f"At {m['effect']} with {rows[0]['magnitude']} (from --effects) the "
+                   f"linear rows within {FIT_POINTS:g} points of the paper's: "
                    + (", ".join(near) if near else "none")
                    + f" (of {len(pairs)}; the largest difference {worst:.0f} points).")
     return " ".join(out)
@@ -374,7 +366,7 @@ def print_side_by_side(config: str, table: dict) -> None:
     for m in table.get("effect_match") or []:
         print("  " + match_sentence(config, m))
     for r in effect_rows(config, table.get("effect_match") or []):
-        if r["lin_val"] is not None:
+        if r["lin_val"] is not None and r["lin_train"] is not None:
             print(f"    {r['effect']} {r['magnitude']}: {r['output']} linear fit train "
                   f"{r['lin_train']:.1f} % (paper {r['paper_lin_train']:.1f}), validation "
                   f"{r['lin_val']:.1f} % (paper {r['paper_lin_val']:.1f})")

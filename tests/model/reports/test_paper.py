@@ -143,14 +143,20 @@ def test_the_coulomb_check_emulates_the_same_validation_trial_as_the_bench():
     import numpy as np
 
     from model.data.bench import bench_trials
-    from model.reports.reproduce import _validation_trial, coulomb_check
+    from model.core.errors import ConfigError
+    from model.reports.reproduce import coulomb_check
 
     rig = model.default_params("system").replace(mu_1=0.005, mu_2=0.01)
     lv = {"tau_swing": (1.3, 0.8), "tau_gen": (0.9, 1.1)}
-    mine = _validation_trial("system", rig, 7, 20.0, lv)
+    mine = bench_trials("system", rig, seed=7, duration=20.0, levels=lv,
+                        names=("validation",))
+    assert list(mine) == ["validation"]
+    mine = mine["validation"]
     bench = bench_trials("system", rig, seed=7, duration=20.0, levels=lv)["validation"]
     for ch in ("theta_swing", "theta_rel", "tau_swing", "tau_gen"):
         assert np.array_equal(mine.get(ch), bench.get(ch)), ch
     own = bench_trials("pendulum", seed=3, duration=20.0)["validation"]
     assert coulomb_check("pendulum", 3, 20.0, None, own) == coulomb_check("pendulum", 3, 20.0,
                                                                             None)
+    with pytest.raises(ConfigError, match="validaton"):
+        bench_trials("pendulum", seed=3, duration=5.0, names=("validaton",))
