@@ -231,7 +231,8 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
             trail[-1]["effect_kept"] = bool(keep)  # by the held-out test against it
     evaluated, by, ranked, sel = chosen.evaluated, chosen.by, chosen.ranked, chosen.selection
     verdict = _annotated({**_verdict(rules, sel, ranked, gap, by),
-                          "decided_by": _decided_label(by), "matched_test": chosen.matched},
+                          "decided_by": _decided_label(by, chosen.tie),
+                          "matched_test": chosen.matched},
                          config, base)
     found = None
     if _needs_discovery(rules, gap, sel, by):
@@ -266,6 +267,7 @@ class Choice:
     ranked: list
     selection: Selection
     matched: dict  # the held-out likelihood-ratio test of the best candidate (see _matched)
+    tie: dict | None = None  # the free run's near tie the short simulations decided (_near_tie)
 
 
 def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: list,
@@ -274,13 +276,13 @@ def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: l
     second; accept only on a significant gap (appends to ``trail`` and ``timings``;
     ``lm``: each candidate's screen statistic on the training trials)."""
     rules = run.rules
-    by = _deciding_score(rules, evaluated)
+    by = _deciding_score(rules, evaluated, gap, run.config)
     if _accepted_leader(rules, _ranked(evaluated, by), by):
         with _timed(timings, "refine_s"):
             refined = _refine_leader(run, data, gap, evaluated, by)
         evaluated = refined.evaluated
         trail.extend(refined.step)
-        by = _deciding_score(rules, evaluated)
+        by = _deciding_score(rules, evaluated, gap, run.config)
     ranked = _ranked(evaluated, by)
     sel = _first_effect(rules, ranked, by)
     if (sel.best is not None and by == "free_run" and sel.best.closure < rules.second_below
@@ -292,7 +294,12 @@ def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: l
     matched = _matched(rules, gap, ranked, lm)
     if sel.best is not None and not _closes(rules, gap, sel.best, by, matched):
         sel = Selection([], None)
-    return Choice(evaluated, by, ranked, sel, matched)
+    tie = _near_tie(rules, evaluated, gap, run.config) if by == "short" else None
+    if tie is not None:
+        trail.append({"step": "decide a near tie of the free run on short simulations",
+                      "log_odds_free_run": tie["free_run"], "log_odds_short": tie["short"],
+                      "threshold": tie["threshold"]})
+    return Choice(evaluated, by, ranked, sel, matched, tie)
 
 
 def _matched(rules: GapRules, gap: Residuals, ranked, lm: dict) -> dict:
@@ -676,23 +683,50 @@ def _accepted_leader(rules: GapRules, ranked, by: str = "free_run") -> bool:
     return bool(ranked) and ranked[0][1].gain_by(by) >= rules.accept_gain
 
 
-def _deciding_score(rules: GapRules, evaluated: dict[Key, Scored]) -> str:
+def _deciding_score(rules: GapRules, evaluated: dict[Key, Scored], gap: Residuals,
+                    config: str) -> str:
     """``free_run`` (the paper's validation: each trial simulated from its start), unless
     no candidate passes on it and one does on short simulations from measured states
-    (``short``): free-run output error can hang on small errors of the start or the
-    effect's shape, where the short simulations still measure the model."""
+    (``short``), or free run cannot tell its two leaders apart and the short simulations
+    can (:func:`_near_tie`): free-run output error can hang on small errors of the start
+    or the effect's shape, where the short simulations still measure the model."""
     def passes(s, by):
         return s.score(by) >= rules.accept_closure and s.gain_by(by) >= rules.accept_gain
 
     if any(passes(s, "free_run") for s in evaluated.values()):
-        return "free_run"
+        return "short" if _near_tie(rules, evaluated, gap, config) else "free_run"
     return "short" if any(passes(s, "short") for s in evaluated.values()) else "free_run"
 
 
-def _decided_label(by: str) -> str:
-    return ("free-run simulation of the validation trials" if by == "free_run" else
-            f"short simulations ({SEGMENT_S:g} s) from measured states over the validation "
-            "trials: no candidate passed on free-run simulation")
+def _near_tie(rules: GapRules, evaluated: dict[Key, Scored], gap: Residuals,
+              config: str) -> dict | None:
+    """The free run's two leaders when it cannot rank them apart and the short
+    simulations rank them the other way round by more: {"free_run", "short"} log-odds
+    of the free run's leader over its runner-up (the first under
+    ``rules.contender_log_odds``, the second negative and larger in size), both
+    accepted on either score; None otherwise (also for two forms of one model)."""
+    ranked = _ranked(evaluated, "free_run")
+    if len(ranked) < 2 or ranked[1][0] in equivalent_keys(config, ranked[0][0]):
+        return None
+    (_, a), (_, b) = ranked[:2]
+    lo = {by: log_odds(a.energy_by(by), b.energy_by(by), gap.dof_by(by))
+          for by in ("free_run", "short")}
+    accepted = all(s.score(by) >= rules.accept_closure and s.gain_by(by) >= rules.accept_gain
+                   for s in (a, b) for by in ("free_run", "short"))
+    tie = lo["free_run"] < rules.contender_log_odds and -lo["short"] > lo["free_run"]
+    return ({**{by: round(v, 3) for by, v in lo.items()}, "threshold": rules.contender_log_odds}
+            if accepted and tie else None)
+
+
+def _decided_label(by: str, tie: dict | None = None) -> str:
+    if by == "free_run":
+        return "free-run simulation of the validation trials"
+    why = ("no candidate passed on free-run simulation" if tie is None else
+           f"free-run simulation could not rank its two leaders apart (log-odds "
+           f"{tie['free_run']:.1f}, under {tie['threshold']:g}) and these rank them the "
+           f"other way round by {-tie['short']:.1f}")
+    return (f"short simulations ({SEGMENT_S:g} s) from measured states over the validation "
+            f"trials: {why}")
 
 
 def _effects_at(params: ParamSet, key: Key) -> list:
@@ -701,15 +735,19 @@ def _effects_at(params: ParamSet, key: Key) -> list:
 
 def _contenders(run: Run, gap: Residuals, evaluated: dict[Key, Scored], by: str) -> list:
     """The leader and the candidates the validation data cannot yet rank below it (log-odds
-    under ``rules.contender_log_odds``), at most ``rules.refine_contenders`` in all: each
-    is refined, so the leader's refinement does not decide a near tie by itself."""
+    under ``rules.contender_log_odds`` on the free run or on the short simulations), at
+    most ``rules.refine_contenders`` in all: each is refined, so the leader's refinement
+    (every baseline parameter free) does not decide a near tie by itself."""
     ranked = _ranked(evaluated, by)
     lead = ranked[0][1]
     twins = equivalent_keys(run.config, ranked[0][0])  # the same model: no tie to decide
+
+    def close_on(v, score):
+        return (log_odds(lead.energy_by(score), v.energy_by(score), gap.dof_by(score))
+                < run.rules.contender_log_odds)
+
     close = [(k, v) for k, v in ranked[1:] if v.gain_by(by) >= run.rules.accept_gain
-             and k not in twins
-             and log_odds(lead.energy_by(by), v.energy_by(by), gap.dof_by(by))
-             < run.rules.contender_log_odds]
+             and k not in twins and (close_on(v, "free_run") or close_on(v, "short"))]
     return ranked[:1] + close[:max(run.rules.refine_contenders - 1, 0)]
 
 
