@@ -267,7 +267,9 @@ class Choice:
     ranked: list
     selection: Selection
     matched: dict  # the held-out likelihood-ratio test of the best candidate (see _matched)
-    tie: dict | None = None  # the free run's near tie the short simulations decided (_near_tie)
+    #: the free run's near tie the short simulations decided (:func:`_near_tie`), scored
+    #: against the first baseline, as ``by`` is
+    tie: dict | None = None
 
 
 def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: list,
@@ -276,17 +278,24 @@ def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: l
     second; accept only on a significant gap (appends to ``trail`` and ``timings``;
     ``lm``: each candidate's screen statistic on the training trials)."""
     rules = run.rules
-    by = _deciding_score(rules, evaluated, gap, run.config)
+    by = _deciding_score(rules, evaluated)
     if _accepted_leader(rules, _ranked(evaluated, by), by):
         with _timed(timings, "refine_s"):
             refined = _refine_leader(run, data, gap, evaluated, by)
         evaluated = refined.evaluated
         trail.extend(refined.step)
-        by = _deciding_score(rules, evaluated, gap, run.config)
-    ranked = _ranked(evaluated, by)
+        by = _deciding_score(rules, evaluated)
+    tie = _near_tie(rules, evaluated, gap, run.config) if by == "free_run" else None
+    if tie is not None:
+        by = "short"
+        trail.append({"step": "decide a near tie of the free run on short simulations",
+                      **{k: tie[k] for k in ("winner", "over", "threshold")},
+                      "log_odds_free_run": tie["free_run"], "log_odds_short": tie["short"]})
+    ranked = _tie_ranked(evaluated, tie) if tie else _ranked(evaluated, by)
     sel = _first_effect(rules, ranked, by)
-    if (sel.best is not None and by == "free_run" and sel.best.closure < rules.second_below
-            and gap.significant):
+    # a near tie's pair both pass on the free run: its closure still says what is left
+    if (sel.best is not None and (by == "free_run" or tie is not None)
+            and sel.best.closure < rules.second_below and gap.significant):
         with _timed(timings, "second_s"):
             look = _second_effect(run, data, gap, sel)
         sel = look.selection
@@ -294,11 +303,6 @@ def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: l
     matched = _matched(rules, gap, ranked, lm)
     if sel.best is not None and not _closes(rules, gap, sel.best, by, matched):
         sel = Selection([], None)
-    tie = _near_tie(rules, evaluated, gap, run.config) if by == "short" else None
-    if tie is not None:
-        trail.append({"step": "decide a near tie of the free run on short simulations",
-                      "log_odds_free_run": tie["free_run"], "log_odds_short": tie["short"],
-                      "threshold": tie["threshold"]})
     return Choice(evaluated, by, ranked, sel, matched, tie)
 
 
@@ -683,48 +687,74 @@ def _accepted_leader(rules: GapRules, ranked, by: str = "free_run") -> bool:
     return bool(ranked) and ranked[0][1].gain_by(by) >= rules.accept_gain
 
 
-def _deciding_score(rules: GapRules, evaluated: dict[Key, Scored], gap: Residuals,
-                    config: str) -> str:
+def _deciding_score(rules: GapRules, evaluated: dict[Key, Scored]) -> str:
     """``free_run`` (the paper's validation: each trial simulated from its start), unless
     no candidate passes on it and one does on short simulations from measured states
-    (``short``), or free run cannot tell its two leaders apart and the short simulations
-    can (:func:`_near_tie`): free-run output error can hang on small errors of the start
-    or the effect's shape, where the short simulations still measure the model."""
+    (``short``): free-run output error can hang on small errors of the start or the
+    effect's shape, where the short simulations still measure the model. A near tie of
+    the free run is decided on the short simulations too (:func:`_near_tie`)."""
     def passes(s, by):
         return s.score(by) >= rules.accept_closure and s.gain_by(by) >= rules.accept_gain
 
     if any(passes(s, "free_run") for s in evaluated.values()):
-        return "short" if _near_tie(rules, evaluated, gap, config) else "free_run"
+        return "free_run"
     return "short" if any(passes(s, "short") for s in evaluated.values()) else "free_run"
+
+
+def _label(key: Key) -> str:
+    return f"{key[0]}@{key[1]}"
 
 
 def _near_tie(rules: GapRules, evaluated: dict[Key, Scored], gap: Residuals,
               config: str) -> dict | None:
-    """The free run's two leaders when it cannot rank them apart and the short
-    simulations rank them the other way round by more: {"free_run", "short"} log-odds
-    of the free run's leader over its runner-up (the first under
-    ``rules.contender_log_odds``, the second negative and larger in size), both
-    accepted on either score; None otherwise (also for two forms of one model)."""
+    """A near tie of the free run that the short simulations decide, or None.
+
+    The pair: the free run's leader and the first candidate after it that is not the same
+    model (:func:`model.gap.structural.equivalent_keys`), ordered by their free-run
+    log-odds (each channel weighed by its own dof, which the closure's ranking is not).
+    A tie when both are accepted on both scores, the free run prefers one by less than
+    ``rules.contender_log_odds`` and the short simulations prefer the other by more.
+    Returns {"free_run": that log-odds (>= 0), "short": the short one of the same
+    order (< 0), "threshold", "winner", "over"} (effect@location)."""
     ranked = _ranked(evaluated, "free_run")
-    if len(ranked) < 2 or ranked[1][0] in equivalent_keys(config, ranked[0][0]):
+    rest = [kv for kv in ranked[1:] if ranked and kv[0] not in
+            equivalent_keys(config, ranked[0][0])]
+    if not rest:
         return None
-    (_, a), (_, b) = ranked[:2]
-    lo = {by: log_odds(a.energy_by(by), b.energy_by(by), gap.dof_by(by))
-          for by in ("free_run", "short")}
+    pair = [ranked[0], rest[0]]
+
+    def pair_lo(by):
+        return log_odds(pair[0][1].energy_by(by), pair[1][1].energy_by(by), gap.dof_by(by))
+
+    if pair_lo("free_run") < 0:
+        pair.reverse()
+    lo = {by: pair_lo(by) for by in ("free_run", "short")}
     accepted = all(s.score(by) >= rules.accept_closure and s.gain_by(by) >= rules.accept_gain
-                   for s in (a, b) for by in ("free_run", "short"))
-    tie = lo["free_run"] < rules.contender_log_odds and -lo["short"] > lo["free_run"]
-    return ({**{by: round(v, 3) for by, v in lo.items()}, "threshold": rules.contender_log_odds}
-            if accepted and tie else None)
+                   for _, s in pair for by in ("free_run", "short"))
+    if not (accepted and lo["free_run"] < rules.contender_log_odds
+            and -lo["short"] > lo["free_run"]):
+        return None
+    return {"free_run": round(lo["free_run"], 3), "short": round(lo["short"], 3),
+            "threshold": rules.contender_log_odds, "winner": _label(pair[1][0]),
+            "over": _label(pair[0][0])}
+
+
+def _tie_ranked(evaluated: dict[Key, Scored], tie: dict) -> list[tuple[Key, Scored]]:
+    """The candidates after a near tie: its winner, the candidate it beat, then the rest
+    in the free run's order."""
+    first = [next(kv for kv in evaluated.items() if _label(kv[0]) == tie[k])
+             for k in ("winner", "over")]
+    return first + [kv for kv in _ranked(evaluated, "free_run") if kv not in first]
 
 
 def _decided_label(by: str, tie: dict | None = None) -> str:
+    """The verdict's ``decided_by``: which validation score decided, and why."""
     if by == "free_run":
         return "free-run simulation of the validation trials"
     why = ("no candidate passed on free-run simulation" if tie is None else
-           f"free-run simulation could not rank its two leaders apart (log-odds "
-           f"{tie['free_run']:.1f}, under {tie['threshold']:g}) and these rank them the "
-           f"other way round by {-tie['short']:.1f}")
+           f"free-run simulation could not rank {tie['winner']} and {tie['over']} apart "
+           f"(log-odds {tie['free_run']:.1f} for {tie['over']}, under "
+           f"{tie['threshold']:g}) and these prefer {tie['winner']} by {-tie['short']:.1f}")
     return (f"short simulations ({SEGMENT_S:g} s) from measured states over the validation "
             f"trials: {why}")
 

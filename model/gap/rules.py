@@ -10,7 +10,9 @@ units of its floor's, summed: :func:`model.gap.verdict.weighted`); a gain is the
 that sum per channel, in floors; dBIC is the screen's information criterion
 (:mod:`model.gap.screen`). Each closure is measured twice, on free-run simulations of the
 validation trials and on short simulations from measured states
-(:mod:`model.gap.prediction`); the free run decides unless no candidate passes on it.
+(:mod:`model.gap.prediction`); the free run decides unless no candidate passes on it, or
+it cannot rank its two leaders apart and the short simulations can
+(:func:`model.gap.diagnosis._near_tie`).
 Iterations count Jacobian evaluations of the least-squares solver (its ``max_nfev``).
 """
 
@@ -55,8 +57,10 @@ class GapRules:
     #: full-length iterations of the leader's refinement (all baseline parameters free)
     refine_iterations: int = 4
     #: a candidate the validation data prefer the leader to by less than this log-odds
-    #: (ln 100) is refined too, so a near tie is decided on equal footing; at most this
-    #: many candidates are refined in all
+    #: (ln 100) on the free run or on the short simulations is refined too, so a near tie
+    #: is decided on equal footing (at most this many candidates are refined in all); two
+    #: candidates the free run separates by less are a near tie the short simulations
+    #: decide when they separate them the other way round by more
     contender_log_odds: float = 4.6
     refine_contenders: int = 2
     #: iterations of the full-length refinement of a baseline no effect explains (0: none)
