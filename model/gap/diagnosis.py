@@ -693,12 +693,15 @@ def _deciding_score(rules: GapRules, evaluated: dict[Key, Scored]) -> str:
     (``short``): free-run output error can hang on small errors of the start or the
     effect's shape, where the short simulations still measure the model. A near tie of
     the free run is decided on the short simulations too (:func:`_near_tie`)."""
-    def passes(s, by):
-        return s.score(by) >= rules.accept_closure and s.gain_by(by) >= rules.accept_gain
-
-    if any(passes(s, "free_run") for s in evaluated.values()):
+    if any(_passes(rules, s, "free_run") for s in evaluated.values()):
         return "free_run"
-    return "short" if any(passes(s, "short") for s in evaluated.values()) else "free_run"
+    return ("short" if any(_passes(rules, s, "short") for s in evaluated.values())
+            else "free_run")
+
+
+def _passes(rules: GapRules, s: Scored, by: str) -> bool:
+    """Whether a candidate is accepted on that score (closure and gain)."""
+    return s.score(by) >= rules.accept_closure and s.gain_by(by) >= rules.accept_gain
 
 
 def _label(key: Key) -> str:
@@ -717,8 +720,7 @@ def _near_tie(rules: GapRules, evaluated: dict[Key, Scored], gap: Residuals,
     Returns {"free_run": that log-odds (>= 0), "short": the short one of the same
     order (< 0), "threshold", "winner", "over"} (effect@location)."""
     ranked = _ranked(evaluated, "free_run")
-    rest = [kv for kv in ranked[1:] if ranked and kv[0] not in
-            equivalent_keys(config, ranked[0][0])]
+    rest = [kv for kv in ranked[1:] if kv[0] not in equivalent_keys(config, ranked[0][0])]
     if not rest:
         return None
     pair = [ranked[0], rest[0]]
@@ -729,8 +731,7 @@ def _near_tie(rules: GapRules, evaluated: dict[Key, Scored], gap: Residuals,
     if pair_lo("free_run") < 0:
         pair.reverse()
     lo = {by: pair_lo(by) for by in ("free_run", "short")}
-    accepted = all(s.score(by) >= rules.accept_closure and s.gain_by(by) >= rules.accept_gain
-                   for _, s in pair for by in ("free_run", "short"))
+    accepted = all(_passes(rules, s, by) for _, s in pair for by in ("free_run", "short"))
     if not (accepted and lo["free_run"] < rules.contender_log_odds
             and -lo["short"] > lo["free_run"]):
         return None
