@@ -215,7 +215,8 @@ def _head_lines(content: bytes | str, label: str, size: int) -> list[str]:
     try:
         text = head.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        if exc.start < len(head) - 3:  # not merely a character cut at the boundary
+        # the whole file, or more than a character cut at the boundary of its head
+        if len(content) <= size or exc.start < len(head) - 3:
             raise TrialError(_not_utf8(label)) from None
         text = head[:exc.start].decode("utf-8-sig")
     lines = text.splitlines()
@@ -423,9 +424,10 @@ def _pyarrow_table(content: bytes | str, n_meta: int) -> pd.DataFrame | None:
 
     try:  # pyarrow itself, as pandas' pyarrow engine calls it, less a copy (0.25 s, not 0.3)
         table = pc.read_csv(pa.py_buffer(raw), read_options=pc.ReadOptions(skip_rows=n_meta))
+        # inside the try: a header that is not UTF-8 fails only here, naming its columns
+        return table.to_pandas(split_blocks=True, self_destruct=True)
     except Exception:  # the C engine reads it again and says what is wrong
         return None
-    return table.to_pandas(split_blocks=True, self_destruct=True)
 
 
 def _c_table(content: bytes | str, n_meta: int, label: str,

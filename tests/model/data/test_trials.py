@@ -203,6 +203,20 @@ def test_a_file_is_parsed_from_its_bytes_with_only_its_start_decoded(monkeypatch
         read_trial(bad, config="pendulum")
 
 
+@pytest.mark.parametrize("body", [
+    b"}\x16\x1b\xf0\nw",  # the fuzzer's: a lead byte with its continuation missing
+    b"}\x16\x1b\xe3\nw",
+    b"t,theta_rel\n1,2\n3,4\xf0",  # the same at the very end of the file
+])
+def test_bytes_that_are_not_utf8_anywhere_are_a_trial_error(body):
+    """A short file whose invalid UTF-8 lies within its last 3 bytes (where a character cut
+    at the boundary of a long file's head is tolerated) is refused as not UTF-8 text (a
+    TrialError the server answers 422), never a bare UnicodeDecodeError (a 500 found by
+    schemathesis on POST /api/trials/raw)."""
+    with pytest.raises(TrialError, match="not a UTF-8"):
+        read_trial(body, config="system")
+
+
 def test_nan_gaps_are_refused_or_on_request_split_with_warnings(tmp_path):
     from model.data.trials import read_trial_parts
 
