@@ -210,7 +210,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         screened = _screen_catalogue(run, base, gap, train)
     data = screened.data
     with _timed(timings, "refit_s"):
-        evaluated = _reidentify_leaders(run, data, gap, screened.candidates)
+        evaluated = _reidentify_leaders(run, data, gap, screened.candidates, trail)
     lm = {c.key: c.lm for c in screened.candidates}
     chosen = _choose(run, data, gap, evaluated, trail, timings, lm)
     if not chosen.selection.chosen and _needs_polish(rules, base, gap):
@@ -524,10 +524,48 @@ def _evaluate(run: Run, data: RefitData, gap: Residuals, jobs: list[RefitJob],
 
 
 def _reidentify_leaders(run: Run, data: RefitData, gap: Residuals,
-                        screened: list[Candidate]) -> dict[Key, Scored]:
-    """The leaders of the screen, ranked on a segmented re-identification each
-    (independent tasks) and scored on the validation trials."""
-    return _refit_all(run, data, gap, _leaders(run.rules, screened))
+                        screened: list[Candidate], trail: list) -> dict[Key, Scored]:
+    """The leaders of the screen and the aliased candidates whose profile earns a place
+    (:func:`_aliased_leaders`), ranked on a segmented re-identification each (independent
+    tasks) and scored on the validation trials."""
+    leaders = _leaders(run.rules, screened)
+    return _refit_all(run, data, gap, leaders + _aliased_leaders(run, data, gap, screened,
+                                                                  leaders, trail))
+
+
+def _aliased_leaders(run: Run, data: RefitData, gap: Residuals, screened: list[Candidate],
+                     leaders: list[Candidate], trail: list) -> list[Candidate]:
+    """Candidates the screen cannot judge, profiled instead. When nearly all of an effect's
+    signature lies in the span of the baseline's own sensitivities (``aliased_share`` at
+    least ``rules.screen_aliased``), the identified baseline has already moved its
+    parameters to mimic as much of it as they can, and the screen's statistic at zero
+    effect sees only the small remainder: an input gain on the generator torque is in
+    pendulum a common scale of every parameter but the spring curve, so a 19 % gain
+    leaves a residual a cubic spring term explains to 99 % while the gain's own LM is 4.5.
+    On a significant gap, with leaders to compare with, each such candidate not a leader
+    is profiled over its whole range with its joint's parameters re-identified at each
+    point (:func:`~model.gap.refit.profile_ratio`), and joins the refits when the profile
+    removes at least ``rules.refit_share`` of what the first leader's screen explains
+    (the same share the leaders are held to); the validation trials then judge it as any
+    other."""
+    rules = run.rules
+    if not (gap.significant and leaders) or rules.screen_aliased >= 1.0:
+        return []
+    have = {c.key for c in leaders}
+    pool = [c for c in screened if c.key not in have and c.aliased_share >= rules.screen_aliased]
+    if not pool:
+        return []
+    ratios = run.executor.map(profile_ratio, [c.as_effect() for c in pool], shared=data,
+                              label="aliased profiles", cancel=run.cancel)
+    need = rules.refit_share * leaders[0].explained
+    joined = [c for c, r in zip(pool, ratios) if 1.0 - r >= need]
+    trail.append({"step": "profile the candidates the screen cannot judge (their signature "
+                          f"at least {rules.screen_aliased:.0%} in the span of the baseline's "
+                          "own parameters), over their whole range",
+                  "profiled_ratio": {_label(c.key): round(float(r), 4)
+                                     for c, r in zip(pool, ratios) if math.isfinite(r)},
+                  "joined": [_label(c.key) for c in joined], "needed_share": round(need, 4)})
+    return joined
 
 
 def _leaders(rules: GapRules, screened: list[Candidate]) -> list[Candidate]:

@@ -38,6 +38,11 @@ class GapRules:
     #: at least ``refit_share`` of what the leader explains
     refit_top: int = 3
     refit_share: float = 0.25
+    #: a candidate whose screen signature lies at least this share in the span of the
+    #: baseline's own sensitivities is profiled instead (the screen cannot judge it) and
+    #: re-identified too when its profile removes ``refit_share`` of what the leader's
+    #: screen explains (1: off)
+    screen_aliased: float = 0.99
     #: on a significant gap no candidate passes the screen for and the refined baseline
     #: still leaves, this many (those whose profile over their whole range lowers the
     #: segmented cost most) are re-identified from the refined baseline anyway: the screen
@@ -63,8 +68,10 @@ class GapRules:
     #: decide when they separate them the other way round by more
     contender_log_odds: float = 4.6
     refine_contenders: int = 2
-    #: iterations of the full-length refinement of a baseline no effect explains (0: none)
-    polish_iterations: int = 8
+    #: iterations of the full-length refinement of a baseline no effect explains (0: none):
+    #: enough to converge (a no-effect system case of seed 67 capped at 8 left a gap ten
+    #: times its floor that 10 more evaluations closed to within the noise)
+    polish_iterations: int = 30
     #: full-length iterations of the two-effect refit (it starts from the refined leader)
     second_iterations: int = 3
     #: a second effect is looked for when the first closes less than this share

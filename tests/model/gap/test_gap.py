@@ -103,7 +103,7 @@ def test_diagnosis_names_the_effect_and_closes_the_gap(drag_result, tmp_path):
         assert key in doc
     assert doc["where"]["significant"] and "pendulum" in doc["where"]["summary"]
     # the leader was refined on full-length simulations, and the report says so
-    step = doc["trail"][0]
+    step = next(t for t in doc["trail"] if t["step"].startswith("refine the leader"))
     assert step["step"] == "refine the leader on full-length simulations"
     assert step["candidate"] == "quadratic_drag@pendulum"
     # the leader kept is the better of its segmented and its refined estimate
