@@ -416,3 +416,46 @@ def test_a_baseline_that_had_not_converged_is_not_an_effect():
     assert step["candidate"] == "spring_stiffness@pendulum" and not step["still_a_gap"]
     assert step["effect_kept"] is False
     assert "restarted from the joint" in doc["baseline"]["method"]
+
+
+def _matrix_case_doc(seed: int, number: int) -> dict:
+    from model.gap.benchmark import ALL_KEYS, draw_case
+    from model.gap.matrix import _emulated, draw_matrix
+
+    case = draw_matrix(204, seed)[number]
+    drawn = draw_case(case.config, case.seed, case.kind, magnitude=case.magnitude or 1.0,
+                      spread=False, effect=case.effect, pool=ALL_KEYS)
+    trials, _ = _emulated(case, drawn["truth"])
+    return diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
+                    [trials["validation"]], seed=case.case).document
+
+
+@pytest.mark.slow
+def test_a_torque_gain_the_baseline_absorbs_is_profiled_not_screened_out():
+    """Matrix seed 67, case 88: a 19 % generator-torque gain in pendulum (486 s multisines
+    at 1 kHz) was named a cubic spring with confidence 0.999. The gain is a common scale
+    of every baseline parameter but the spring curve, so the identified baseline took up
+    what it could, the gain's screen statistic fell under its threshold and the cubic term
+    explained the rest. Its signature lies 99 % in the baseline's span, so it is profiled
+    instead, joins the refits and the validation trials prefer it."""
+    doc = _matrix_case_doc(67, 88)
+    gain = next(c for c in doc["candidates"] if c["effect"] == "input_gain")
+    assert gain["screen_dbic"] < GapRules().screen_dbic and gain["aliased_share"] > 0.99, gain
+    step = next(s for s in doc["trail"] if "cannot judge" in s["step"])
+    assert "input_gain@tau_gen" in step["joined"], step
+    found = [(e["effect"], e["location"]) for e in doc["verdict"]["effects"]]
+    assert found[:1] == [("input_gain", "tau_gen")], doc["verdict"]
+    assert doc["verdict"]["effects"][0]["params"]["g"] == pytest.approx(0.1905, abs=0.01)
+
+
+@pytest.mark.slow
+def test_a_baseline_polished_to_convergence_leaves_no_gap_for_an_effect():
+    """Matrix seed 67, case 51: no effect in system (187 s band noise at 500 Hz). The
+    baseline refined for 8 full-length evaluations left the angles 11 times their floor
+    and the blind refits named a cubic spring; refined to convergence it fits within the
+    noise, so the verdict is none and no blind refit runs."""
+    doc = _matrix_case_doc(67, 51)
+    assert doc["verdict"]["effect"] == "none", doc["verdict"]
+    assert "refined on full-length simulations" in doc["baseline"]["method"]
+    assert not doc["shrink"]["gap_significant"]
+    assert not any("profile over their whole range" in s["step"] for s in doc["trail"])

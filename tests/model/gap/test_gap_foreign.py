@@ -108,19 +108,3 @@ def test_a_swing_drag_refit_undoes_a_baseline_rest_angle_the_offset_would_mimic(
     assert doc["augmented"]["values"]["L_x"] == pytest.approx(truth["L_x"], rel=0.003)
     assert doc["shrink"]["closure_pct"] > 90
 
-
-def test_a_large_torque_gain_the_baseline_absorbs_is_profiled_not_screened_out():
-    """A 18 % generator-torque gain (matrix seed 67, case 88 had 19 %): in pendulum it is a
-    common scale of every baseline parameter but the spring curve, so the identified
-    baseline takes up all of it it can, the screen's statistic at zero gain is below its
-    threshold and a cubic spring term explains the rest of the residual. The gain is
-    profiled instead of screened (its signature lies 99 % in the baseline's span), joins
-    the refits, and the validation trials prefer it."""
-    doc = _diagnose("pendulum", [Effect("input_gain", "tau_gen", {"g": 0.18})], 9190021,
-                    SensorModel().scaled(theta_rel=0.8, omega_rel=1.4, tau_gen=0.3))
-    gain = next(c for c in doc["candidates"] if c["effect"] == "input_gain")
-    assert gain["screen_dbic"] < 10.0 and gain["aliased_share"] > 0.99, gain
-    step = next(s for s in doc["trail"] if "cannot judge" in s["step"])
-    assert "input_gain@tau_gen" in step["joined"], step
-    assert _found(doc)[:1] == [("input_gain", "tau_gen")], doc["verdict"]
-    assert doc["verdict"]["effects"][0]["params"]["g"] == pytest.approx(0.18, abs=0.02)
