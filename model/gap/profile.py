@@ -18,7 +18,9 @@ is far from the truth) then cannot run away within a segment, and the cost keeps
 at the truth that 10 s segments smooth into a rugged plateau. At each point the baseline
 parameters of the effect's joint are profiled out: :data:`CHORD_STEPS` Gauss-Newton steps
 with the Jacobian of the start (one Jacobian for all points), then a real
-re-identification of the joint at the :data:`REFIT_LEADERS` best points. The grid point
+re-identification of the joint at the :data:`REFIT_LEADERS` best points, and on a
+one-parameter grid a walk outwards from the best of them, each next point re-identified
+from its neighbour's joint while the cost falls (:func:`_walk_valley`). The grid point
 with the lowest profiled cost is where the local refit starts, with the joint where the
 profile left it.
 """
@@ -132,6 +134,8 @@ def profile_start(problem: ResidualProblem, start: ParamSet, effect: Effect,
     if joint_free:
         sets, costs = _chord_steps(problem, sets, costs, res)
         sets, costs, refitted = _refit_leaders(problem, sets, costs)
+        if _one_axis(effect):
+            sets, costs, refitted = _walk_valley(problem, sets, costs, refitted)
     record = {"points": len(points), "refitted": [
         {k: float(v) for k, v in points[i].items()} for i in refitted]}
     if not np.isfinite(costs).any():
@@ -175,6 +179,44 @@ def _refit_leaders(problem: ResidualProblem, sets: list, costs: np.ndarray,
             sets[i], costs[i] = local.params_at(sol.x), 2.0 * sol.cost
         problem.simulations += local.simulations
     return sets, costs, order
+
+
+def _one_axis(effect: Effect) -> bool:
+    """Whether the effect's grid is one parameter's (its points then lie in order)."""
+    return len(GRIDS.get(effect.name, {})) == 1
+
+
+def _walk_valley(problem: ResidualProblem, sets: list, costs: np.ndarray,
+                 refitted: list) -> tuple[list, np.ndarray, list]:
+    """Continue the re-identified best point along a one-parameter grid (a continuation of
+    the profile): the next point outwards is re-identified from this point's joint (warm,
+    not from the start's), as long as each step lowers the cost. The chord step's one
+    Jacobian at the start ranks the points wrongly where the joint must move far (a dead
+    zone of 0.052 rad the pendulum rests on either side of: its chord-profiled cost rose
+    past 0.029 rad, the refits stopped there), while a warm start follows the joint down
+    the valley. ``sets``/``costs``: the grid points in order, then the screen's estimate."""
+    n = len(sets) - 1  # the last entry is the screen's estimate, off the grid's order
+    done = [i for i in refitted if i < n]
+    if not done:
+        return sets, costs, refitted
+    best = min(done, key=lambda i: costs[i])
+    refitted = list(refitted)
+    for step in (1, -1):
+        i = best
+        while 0 <= i + step < n:
+            j = i + step
+            point = sets[j].effects[-1]
+            local = problem.rebased(sets[i].replace(effects=[*sets[i].effects[:-1], point]))
+            sol = solve(local, REFIT_NFEV, ftol=1e-4)
+            problem.simulations += local.simulations
+            if j not in refitted:
+                refitted.append(j)
+            if 2.0 * sol.cost < costs[j]:
+                sets[j], costs[j] = local.params_at(sol.x), 2.0 * sol.cost
+            if not costs[j] < costs[i]:
+                break
+            i = j
+    return sets, costs, refitted
 
 
 def _costs(residuals) -> np.ndarray:

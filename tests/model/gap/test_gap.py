@@ -459,3 +459,17 @@ def test_a_baseline_polished_to_convergence_leaves_no_gap_for_an_effect():
     assert "refined on full-length simulations" in doc["baseline"]["method"]
     assert not doc["shrink"]["gap_significant"]
     assert not any("profile over their whole range" in s["step"] for s in doc["trail"])
+
+
+@pytest.mark.slow
+def test_a_dead_zone_the_chord_profile_misranks_is_followed_down_its_valley():
+    """Matrix seed 71, case 15: a dead zone of 0.052 rad in pendulum (379 s band noise at
+    200 Hz), the pendulum resting on either side. The chord-profiled cost rose past
+    0.029 rad, so the profile's re-identified points all lay below it and the refit
+    stopped at 0.031 (`unexplained`). Walking the grid outwards with warm-started joints
+    reaches the valley: the dead zone is named and sized, decided on the short
+    simulations (its free run is chaotic)."""
+    doc = _matrix_case_doc(71, 15)
+    found = [(e["effect"], e["location"]) for e in doc["verdict"]["effects"]]
+    assert found[:1] == [("backlash", "pendulum")], doc["verdict"]
+    assert doc["verdict"]["effects"][0]["params"]["delta"] == pytest.approx(0.0524, rel=0.15)
