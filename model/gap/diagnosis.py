@@ -42,6 +42,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..core.configs import MEASURED, check_config
+from ..core.effects import CATALOGUE
 from ..core.errors import ConfigError, SimulationDiverged
 from ..core.params import ParamSet
 from ..data.evaluate import simulate_trial
@@ -287,9 +288,12 @@ def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: l
         by = _deciding_score(rules, evaluated)
     tie = _near_tie(rules, evaluated, gap, run.config) if by == "free_run" else None
     if tie is not None:
-        by = "short"
-        trail.append({"step": "decide a near tie of the free run on short simulations",
-                      **{k: tie[k] for k in ("winner", "over", "threshold")},
+        # parsimony keeps the free run's closures: neither score decided
+        by = "short" if tie["rule"] == "short" else by
+        trail.append({"step": "decide a near tie of the free run on short simulations"
+                      if tie["rule"] == "short" else "decide a near tie of both scores by "
+                      "parsimony (fewer parameters)",
+                      **{k: tie[k] for k in ("winner", "over", "threshold", "params")},
                       "log_odds_free_run": tie["free_run"], "log_odds_short": tie["short"]})
     ranked = _tie_ranked(evaluated, tie) if tie else _ranked(evaluated, by)
     sel = _first_effect(rules, ranked, by)
@@ -748,15 +752,24 @@ def _label(key: Key) -> str:
 
 def _near_tie(rules: GapRules, evaluated: dict[Key, Scored], gap: Residuals,
               config: str) -> dict | None:
-    """A near tie of the free run that the short simulations decide, or None.
+    """A near tie of the free run that the short simulations or parsimony decide, or None.
 
     The pair: the free run's leader and the first candidate after it that is not the same
     model (:func:`model.gap.structural.equivalent_keys`), ordered by their free-run
     log-odds (each channel weighed by its own dof, which the closure's ranking is not).
-    A tie when both are accepted on both scores, the free run prefers one by less than
-    ``rules.contender_log_odds`` and the short simulations prefer the other by more.
-    Returns {"free_run": that log-odds (>= 0), "short": the short one of the same
-    order (< 0), "threshold", "winner", "over"} (effect@location)."""
+    A near tie when both are accepted on both scores, the free run prefers one by less
+    than ``rules.contender_log_odds`` and the short simulations prefer the other. When
+    they do so by less than that threshold too and one has fewer parameters, that one is
+    taken (parsimony: the two scores conflict and neither has evidence for the extra
+    parameter; a swing drag and the Stribeck hump with the joint's Coulomb level lowered
+    are close to one model there, and in the four such ties of matrix seeds 47, 71 and 73,
+    all swing drags, the short simulations' preference of 1.9-3.7 nats pointed either
+    way); otherwise the short simulations decide when they prefer the other by more than
+    the free run prefers the first. Returns {"free_run": that log-odds (>= 0), "short":
+    the short one of the same order (< 0), "threshold", "winner", "over"
+    (effect@location), "rule": "short" or "parsimony", "params": the winner's and the
+    other's parameter counts, "free_run_leader"}; None for no near tie, or one the free
+    run's leader wins on the short simulations' rule."""
     ranked = _ranked(evaluated, "free_run")
     rest = [kv for kv in ranked[1:] if kv[0] not in equivalent_keys(config, ranked[0][0])]
     if not rest:
@@ -770,12 +783,20 @@ def _near_tie(rules: GapRules, evaluated: dict[Key, Scored], gap: Residuals,
         pair.reverse()
     lo = {by: pair_lo(by) for by in ("free_run", "short")}
     accepted = all(_passes(rules, s, by) for _, s in pair for by in ("free_run", "short"))
-    if not (accepted and lo["free_run"] < rules.contender_log_odds
-            and -lo["short"] > lo["free_run"]):
+    # the two scores prefer different candidates, the free run by less than the threshold
+    if not (accepted and lo["free_run"] < rules.contender_log_odds and lo["short"] < 0):
+        return None
+    counts = [len(CATALOGUE[k[0]].params) for k, _ in pair]
+    if -lo["short"] < rules.contender_log_odds and counts[0] != counts[1]:
+        rule, won = "parsimony", int(counts[1] < counts[0])
+    elif -lo["short"] > lo["free_run"]:
+        rule, won = "short", 1
+    else:
         return None
     return {"free_run": round(lo["free_run"], 3), "short": round(lo["short"], 3),
-            "threshold": rules.contender_log_odds, "winner": _label(pair[1][0]),
-            "over": _label(pair[0][0])}
+            "threshold": rules.contender_log_odds, "winner": _label(pair[won][0]),
+            "over": _label(pair[1 - won][0]), "rule": rule,
+            "params": [counts[won], counts[1 - won]], "free_run_leader": _label(pair[0][0])}
 
 
 def _tie_ranked(evaluated: dict[Key, Scored], tie: dict) -> list[tuple[Key, Scored]]:
@@ -788,6 +809,13 @@ def _tie_ranked(evaluated: dict[Key, Scored], tie: dict) -> list[tuple[Key, Scor
 
 def _decided_label(by: str, tie: dict | None = None) -> str:
     """The verdict's ``decided_by``: which validation score decided, and why."""
+    if tie is not None and tie.get("rule") == "parsimony":
+        lead = tie["free_run_leader"]
+        other = tie["over"] if lead == tie["winner"] else tie["winner"]
+        return (f"parsimony: free-run simulation prefers {lead} by {tie['free_run']:.1f} "
+                f"and short simulations from measured states prefer {other} by "
+                f"{-tie['short']:.1f}, both under {tie['threshold']:g}, and {tie['winner']} "
+                f"has fewer parameters ({tie['params'][0]} against {tie['params'][1]})")
     if by == "free_run":
         return "free-run simulation of the validation trials"
     why = ("no candidate passed on free-run simulation" if tie is None else

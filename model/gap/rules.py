@@ -11,8 +11,8 @@ that sum per channel, in floors; dBIC is the screen's information criterion
 (:mod:`model.gap.screen`). Each closure is measured twice, on free-run simulations of the
 validation trials and on short simulations from measured states
 (:mod:`model.gap.prediction`); the free run decides unless no candidate passes on it, or
-it cannot rank its two leaders apart and the short simulations can
-(:func:`model.gap.diagnosis._near_tie`).
+it cannot rank its two leaders apart and the short simulations can (when neither
+can, the candidate with fewer parameters is named: :func:`model.gap.diagnosis._near_tie`).
 Iterations count Jacobian evaluations of the least-squares solver (its ``max_nfev``).
 """
 
@@ -65,7 +65,8 @@ class GapRules:
     #: (ln 100) on the free run or on the short simulations is refined too, so a near tie
     #: is decided on equal footing (at most this many candidates are refined in all); two
     #: candidates the free run separates by less are a near tie the short simulations
-    #: decide when they separate them the other way round by more
+    #: decide when they separate them the other way round by more, and parsimony (fewer
+    #: parameters) when they separate them the other way round by less than this too
     contender_log_odds: float = 4.6
     refine_contenders: int = 2
     #: iterations of the full-length refinement of a baseline no effect explains (0: none):

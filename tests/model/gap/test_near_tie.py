@@ -1,6 +1,7 @@
 """Which score decides between two candidates (model.gap.diagnosis): the free run unless it
 cannot rank its two leaders apart and the short simulations from measured states prefer
-the other by more; and the candidates refined beside the leader are those the validation
+the other, by more (the short simulations decide) or, when both are under the threshold
+and one candidate has fewer parameters, by little (parsimony: the simpler one); and the candidates refined beside the leader are those the validation
 cannot rank below it on either score (seed-47 matrix case 10: a swing drag in ``system``
 whose free run trailed Stribeck by 8 nats before both were refined, 1.5 after, while the
 short simulations preferred the drag by 2.3)."""
@@ -16,6 +17,7 @@ from model.gap.rules import GapRules
 CH = ("theta_swing", "omega_swing")
 DRAG, STRIBECK = ("quadratic_drag", "swing"), ("stribeck_friction", "swing")
 BACKLASH = ("backlash", "pendulum")
+DELAY = ("input_delay", "tau_swing")
 
 
 def _energy(floors):
@@ -47,26 +49,58 @@ def _gap(free_dof=(10.0, 10.0), short_dof=(10.0, 10.0)):
 
 
 def test_a_free_run_near_tie_is_decided_by_the_short_simulations():
+    """Two candidates with as many parameters each (a swing drag and an input delay): the
+    short simulations decide the free run's near tie when they prefer the other by more."""
     rules = GapRules()
-    # free run: Stribeck ahead by 2 x 5 x 0.15 = 1.5 nats; short: drag ahead by 2.3
-    ev = {STRIBECK: _scored(1.00, 1.33), DRAG: _scored(1.15, 1.10),
+    # free run: the delay ahead by 2 x 5 x 0.15 = 1.5 nats; short: drag ahead by 2.3
+    ev = {DELAY: _scored(1.00, 1.33), DRAG: _scored(1.15, 1.10),
           BACKLASH: _scored(1.20, 1.00)}
     tie = _near_tie(rules, ev, _gap(), "system")
     assert tie == {"free_run": pytest.approx(1.5), "short": pytest.approx(-2.3),
                    "threshold": rules.contender_log_odds,
-                   "winner": "quadratic_drag@swing", "over": "stribeck_friction@swing"}
+                   "winner": "quadratic_drag@swing", "over": "input_delay@tau_swing",
+                   "rule": "short", "params": [1, 1],
+                   "free_run_leader": "input_delay@tau_swing"}
     # the winner first, then the one it beat: not the short simulations' own leader
-    assert [k for k, _ in _tie_ranked(ev, tie)] == [DRAG, STRIBECK, BACKLASH]
+    assert [k for k, _ in _tie_ranked(ev, tie)] == [DRAG, DELAY, BACKLASH]
     label = _decided_label("short", tie)
-    assert ("could not rank quadratic_drag@swing and stribeck_friction@swing apart "
-            "(log-odds 1.5 for stribeck_friction@swing" in label)
+    assert ("could not rank quadratic_drag@swing and input_delay@tau_swing apart "
+            "(log-odds 1.5 for input_delay@tau_swing" in label)
     assert "prefer quadratic_drag@swing by 2.3" in label
+    # by less than the free run: the free run's leader stays
+    ev[DRAG] = _scored(1.15, 1.20)
+    assert _near_tie(rules, ev, _gap(), "system") is None
+
+
+@pytest.mark.parametrize("free, short, winner", [
+    ((1.00, 1.15), (1.33, 1.10), DRAG),  # Stribeck 1.5 ahead on the free run, drag 2.3 short
+    ((1.00, 1.20), (1.10, 1.00), DRAG),  # the short simulations prefer the drag by less
+    ((1.15, 1.00), (1.00, 1.30), DRAG),  # the drag leads the free run: parsimony keeps it
+])
+def test_a_conflict_of_the_two_scores_under_the_threshold_goes_to_fewer_parameters(
+        free, short, winner):
+    """A swing drag (1 parameter) and Stribeck (2) the two scores rank the other way round,
+    each by less than ln 100: parsimony (seed-71 case 11 and seed-73 case 12, swing drags
+    the short simulations preferred Stribeck for by 1.9 nats after the free run preferred
+    the drag by 1.3 and 1.4)."""
+    rules = GapRules()
+    ev = {STRIBECK: _scored(free[0], short[0]), DRAG: _scored(free[1], short[1])}
+    tie = _near_tie(rules, ev, _gap(), "swing")
+    assert tie is not None and tie["rule"] == "parsimony" and tie["params"] == [1, 2]
+    assert [k for k, _ in _tie_ranked(ev, tie)][0] == winner
+    label = _decided_label("free_run", tie)
+    assert label.startswith("parsimony") and "quadratic_drag@swing has fewer parameters" in label
+    lead = "stribeck_friction@swing" if free[0] < free[1] else "quadratic_drag@swing"
+    assert f"free-run simulation prefers {lead} by" in label
+    # the short simulations beyond the threshold decide by their own rule
+    ev = {STRIBECK: _scored(1.00, 1.60), DRAG: _scored(1.15, 1.10)}
+    tie = _near_tie(rules, ev, _gap(), "swing")
+    assert tie is not None and tie["rule"] == "short" and tie["winner"] == "quadratic_drag@swing"
 
 
 @pytest.mark.parametrize("free, short, why", [
     ((1.00, 1.15), (1.00, 1.20), "both scores agree"),
     ((1.00, 1.60), (1.30, 1.00), "the free run ranks them apart (6 nats)"),
-    ((1.00, 1.20), (1.10, 1.00), "the short simulations prefer the runner-up by less"),
 ])
 def test_the_free_run_decides_when_it_is_not_a_near_tie(free, short, why):
     ev = {STRIBECK: _scored(free[0], short[0]), DRAG: _scored(free[1], short[1])}
