@@ -107,4 +107,3 @@ def test_a_swing_drag_refit_undoes_a_baseline_rest_angle_the_offset_would_mimic(
     assert doc["verdict"]["effects"][0]["params"]["c_q"] == pytest.approx(0.3, rel=0.15)
     assert doc["augmented"]["values"]["L_x"] == pytest.approx(truth["L_x"], rel=0.003)
     assert doc["shrink"]["closure_pct"] > 90
-
