@@ -214,7 +214,8 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         evaluated = _reidentify_leaders(run, data, gap, screened.candidates, trail)
     lm = {c.key: c.lm for c in screened.candidates}
     chosen = _choose(run, data, gap, evaluated, trail, timings, lm)
-    if not chosen.selection.chosen and _needs_polish(rules, base, gap):
+    if not chosen.selection.chosen and (_needs_polish(rules, base, gap)
+                                        or _matched_only(rules, base, gap, chosen)):
         base, gap, chosen = _after_polish(run, base, gap, screened, chosen, train,
                                           (trail, timings, lm))
     if chosen.selection.chosen and gap.significant and base.info["method"] is not None:
@@ -616,7 +617,40 @@ def _after_polish(run: Run, base: Baseline, gap: Residuals, screened: Screened,
                                   "leaders failed; none was chosen, the leaders' result stands",
                           "candidates": steps[0]["candidates"] if steps else []})
     # the held-out tests against the refined baseline, the one the verdict is about
-    return base, gap, replace(chosen, matched=_matched(run.rules, gap, chosen.ranked, lm))
+    chosen = replace(chosen, matched=_matched(run.rules, gap, chosen.ranked, lm))
+    return base, gap, _matched_leader(run.rules, gap, chosen, trail)
+
+
+def _matched_only(rules: GapRules, base: Baseline, gap: Residuals, chosen: Choice) -> bool:
+    """Whether nothing was chosen on a gap only the held-out likelihood-ratio test finds:
+    the leader lowered the validation energy by less than ``rules.accept_gain`` floors, an
+    energy threshold blind to the trials' dof, while the dof-aware test prefers it. The
+    baseline is then refined (as before "unexplained") and the test redone against it, so
+    that a leader is not preferred only for being better converged (:func:`_matched_leader`)."""
+    return (not gap.significant and bool(chosen.matched["significant"]) and bool(base.free)
+            and base.info["method"] is not None and rules.polish_iterations > 0)
+
+
+def _matched_leader(rules: GapRules, gap: Residuals, chosen: Choice, trail: list) -> Choice:
+    """``chosen`` with its leader taken when nothing was chosen, the gap is one only the
+    held-out test finds and that test, against the refined baseline, still prefers the
+    leader, which brings the residual within the gap test's margin (:func:`_closes`).
+
+    Matrix seed 79: of the no-effect cases none had that test significant (0 of 48),
+    while five effect cases whose leader gained 0.03-0.1 floors were said ``none`` with it
+    significant (log-odds 12-25 against thresholds of 7.6-8.7), four with the truth leading."""
+    if chosen.selection.chosen or gap.significant or not chosen.matched["significant"]:
+        return chosen
+    key, best = chosen.ranked[0]
+    if not _closes(rules, gap, best, chosen.by, chosen.matched):
+        return chosen
+    trail.append({"step": "take the leader on the held-out likelihood-ratio test against "
+                          "the refined baseline (its energy gain was under accept_gain)",
+                  "candidate": _label(key), "gain": round(float(best.gain_by(chosen.by)), 4),
+                  "log_odds": chosen.matched["log_odds"],
+                  "short_log_odds": chosen.matched["short_log_odds"],
+                  "threshold": chosen.matched["threshold"]})
+    return replace(chosen, selection=Selection([key], best))
 
 
 #: a validation channel this many times ``gap_ratio`` above its floor needs no Where test
@@ -833,19 +867,28 @@ def _effects_at(params: ParamSet, key: Key) -> list:
 def _contenders(run: Run, gap: Residuals, evaluated: dict[Key, Scored], by: str) -> list:
     """The leader and the candidates the validation data cannot yet rank below it (log-odds
     under ``rules.contender_log_odds`` on the free run or on the short simulations), at
-    most ``rules.refine_contenders`` in all: each is refined, so the leader's refinement
-    (every baseline parameter free) does not decide a near tie by itself."""
+    most ``rules.refine_contenders`` in all, and the leader's exact twin
+    (:mod:`model.gap.structural`) when it gains too: each is refined, so the leader's
+    refinement (every baseline parameter free) does not decide a near tie by itself."""
     ranked = _ranked(evaluated, by)
     lead = ranked[0][1]
-    twins = equivalent_keys(run.config, ranked[0][0])  # the same model: no tie to decide
+    twins = equivalent_keys(run.config, ranked[0][0])  # the same model within the bounds
 
     def close_on(v, score):
         return (log_odds(lead.energy_by(score), v.energy_by(score), gap.dof_by(score))
                 < run.rules.contender_log_odds)
 
-    close = [(k, v) for k, v in ranked[1:] if v.gain_by(by) >= run.rules.accept_gain
-             and k not in twins and (close_on(v, "free_run") or close_on(v, "short"))]
-    return ranked[:1] + close[:max(run.rules.refine_contenders - 1, 0)]
+    gaining = [(k, v) for k, v in ranked[1:] if v.gain_by(by) >= run.rules.accept_gain]
+    rivals = [(k, v) for k, v in gaining if k not in twins
+              and (close_on(v, "free_run") or close_on(v, "short"))]
+    # an exactly equivalent entry is the same model only while its equivalent values lie
+    # within the bounds (model.gap.structural.equivalent); beyond them (a large encoder
+    # offset moving theta_s past its bound) it is another model, whose shortfall may be
+    # its own refit's: refined beside the leader, outside the contenders' count (seed-79
+    # case 93: a swing encoder offset of 0.075 rad in system named the pendulum's; its
+    # segmented refit stopped at 0.031 and was never refined)
+    twin = [kv for kv in gaining if kv[0] in twins][:1]
+    return ranked[:1] + rivals[:max(run.rules.refine_contenders - 1, 0)] + twin
 
 
 def _refine_leader(run: Run, data: RefitData, gap: Residuals,
@@ -922,13 +965,13 @@ def _needs_polish(rules: GapRules, base: Baseline, gap: Residuals) -> bool:
 
 def _polish_baseline(run: Run, base: Baseline, train) -> Polished:
     """Refine the identified baseline on full-length simulations and redo "where"."""
-    run.report(0.93, "refining the baseline before calling the gap unexplained")
+    run.report(0.93, "refining the baseline no chosen effect explains")
     options = IdentifyOptions(method="full", max_iterations=run.rules.polish_iterations,
                               final_jacobian=False)
     res = identify(run.config, list(train), options, init=base.params, cancel=run.cancel)
     gap = _where(run, res.params)
     info = {**base.info, "method": base.info["method"] + " + refined on full-length "
-            "simulations (no catalogue effect closed the gap)", "warnings": res.warnings}
+            "simulations (before an effect was chosen)", "warnings": res.warnings}
     return Polished(Baseline(res.params, base.free, info), gap)
 
 

@@ -473,3 +473,35 @@ def test_a_dead_zone_the_chord_profile_misranks_is_followed_down_its_valley():
     found = [(e["effect"], e["location"]) for e in doc["verdict"]["effects"]]
     assert found[:1] == [("backlash", "pendulum")], doc["verdict"]
     assert doc["verdict"]["effects"][0]["params"]["delta"] == pytest.approx(0.0524, rel=0.15)
+
+
+@pytest.mark.slow
+def test_a_leader_only_the_held_out_test_sees_is_named_after_the_baseline_is_refined():
+    """Matrix seed 79, case 156: a cogging torque (A 0.016 N m, n 6) in pendulum, 209 s
+    multisines at 200 Hz. The energy test saw no gap (1.15 floors) and the leader, the
+    cogging torque, lowered the validation energy by under accept_gain floors, so the
+    verdict was none, while the held-out likelihood-ratio test preferred it at log-odds
+    18 against 8.3. Against the refined baseline the test still prefers it: named."""
+    doc = _matrix_case_doc(79, 156)
+    assert not doc["shrink"]["gap_significant"]
+    found = [(e["effect"], e["location"]) for e in doc["verdict"]["effects"]]
+    assert found[:1] == [("cogging_torque", "pendulum")], doc["verdict"]
+    step = next(s for s in doc["trail"] if "held-out likelihood-ratio" in s["step"])
+    assert step["log_odds"] > step["threshold"] and step["candidate"] == "cogging_torque@pendulum"
+    assert "refined on full-length simulations" in doc["baseline"]["method"]
+
+
+@pytest.mark.slow
+def test_an_encoder_offset_beyond_its_twins_bounds_is_named_where_it_is():
+    """Matrix seed 79, case 93: a swing encoder offset of -0.075 rad in system (810 s band
+    noise at 500 Hz). Its exact twin, an offset on the pendulum's angle, needs theta_s
+    moved past its bound, yet led after the segmented refits (closure 0.95) while the
+    swing offset's own refit stopped short (0.85) and, as the leader's twin, was never
+    refined. Refined beside the leader it closes the gap: named, the twin listed as
+    equivalent."""
+    doc = _matrix_case_doc(79, 93)
+    found = [(e["effect"], e["location"]) for e in doc["verdict"]["effects"]]
+    assert found[:1] == [("angle_offset", "swing")], doc["verdict"]
+    assert doc["shrink"]["closure_pct"] > 99.0
+    assert any(s["step"].startswith("refine a close contender")
+               and s["candidate"] == "angle_offset@swing" for s in doc["trail"])

@@ -1,7 +1,8 @@
 """Which score decides between two candidates (model.gap.diagnosis): the free run unless it
 cannot rank its two leaders apart and the short simulations from measured states prefer
 the other, by more (the short simulations decide) or, when both are under the threshold
-and one candidate has fewer parameters, by little (parsimony: the simpler one); and the candidates refined beside the leader are those the validation
+and one candidate has fewer parameters, by little (parsimony: the simpler one); and the
+candidates refined beside the leader are those the validation
 cannot rank below it on either score (seed-47 matrix case 10: a swing drag in ``system``
 whose free run trailed Stribeck by 8 nats before both were refined, 1.5 after, while the
 short simulations preferred the drag by 2.3)."""
@@ -140,3 +141,22 @@ def test_a_runner_up_close_on_the_short_simulations_is_refined_too():
     ev = {STRIBECK: _scored(1.00, 1.00), DRAG: _scored(1.80, 1.10),
           BACKLASH: _scored(2.00, 2.00)}
     assert [k for k, _ in _contenders(run, _gap(), ev, "free_run")] == [STRIBECK, DRAG]
+
+
+def test_the_leaders_exact_twin_is_refined_however_far_behind():
+    """In system the two encoder offsets are one model only within the bounds: the twin
+    is refined beside the leader even when far behind (its refit may be what fell short),
+    outside the contenders' count; a non-twin that far behind is not."""
+    offset_rel, offset_swing = ("angle_offset", "pendulum"), ("angle_offset", "swing")
+    run = SimpleNamespace(config="system", rules=GapRules())  # two contenders in all
+    ev = {offset_rel: _scored(1.00, 1.00), DRAG: _scored(1.10, 1.05),
+          offset_swing: _scored(5.00, 5.00), BACKLASH: _scored(5.00, 5.00)}
+    keys = [k for k, _ in _contenders(run, _gap(), ev, "free_run")]
+    assert keys == [offset_rel, DRAG, offset_swing]
+    # a twin that gains nothing is left out
+    ev[offset_swing] = _scored(5.00, 5.00, gain=0.0)
+    assert [k for k, _ in _contenders(run, _gap(), ev, "free_run")] == [offset_rel, DRAG]
+    # in pendulum the offset has no twin
+    run = SimpleNamespace(config="pendulum", rules=GapRules())
+    ev[offset_swing] = _scored(5.00, 5.00)
+    assert offset_swing not in [k for k, _ in _contenders(run, _gap(), ev, "free_run")]
