@@ -109,7 +109,11 @@ ALIAS_NOTES = {
         "it is told apart only by what the identification holds fixed: the spring curve "
         "(T_peak, a rig constant; k_backlash in series with the much softer spring barely "
         "changes k_eq; m_2 only enters through m_2 r_2), and in system also by the unscaled "
-        "swing torque and the masses held on the ridges."),
+        "swing torque and the masses held on the ridges. What the scale leaves, the spring "
+        "curve times 1 + g, is what a cubic spring term k_3 theta^3 imitates over a bounded "
+        "range of spring angles: on trials within that range the gain and spring_stiffness "
+        "are nearly one model (matrix seed 79, cases 54 and 124: the validation trials "
+        "preferred the spring by log-odds 0.06 and 0.4, the gain the rival)."),
 }
 
 
