@@ -214,10 +214,12 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         evaluated = _reidentify_leaders(run, data, gap, screened.candidates, trail)
     lm = {c.key: c.lm for c in screened.candidates}
     chosen = _choose(run, data, gap, evaluated, trail, timings, lm)
-    if not chosen.selection.chosen and (_needs_polish(rules, base, gap)
-                                        or _matched_only(rules, base, gap, chosen)):
+    matched_only = not chosen.selection.chosen and _matched_only(rules, base, gap, chosen)
+    if matched_only or (not chosen.selection.chosen and _needs_polish(rules, base, gap)):
         base, gap, chosen = _after_polish(run, base, gap, screened, chosen, train,
                                           (trail, timings, lm))
+        if matched_only:
+            chosen = _matched_leader(rules, gap, chosen, trail)
     if chosen.selection.chosen and gap.significant and base.info["method"] is not None:
         restart = _restarted(run, base, gap, chosen.selection, trail, timings)
         if restart is not None:
@@ -617,8 +619,7 @@ def _after_polish(run: Run, base: Baseline, gap: Residuals, screened: Screened,
                                   "leaders failed; none was chosen, the leaders' result stands",
                           "candidates": steps[0]["candidates"] if steps else []})
     # the held-out tests against the refined baseline, the one the verdict is about
-    chosen = replace(chosen, matched=_matched(run.rules, gap, chosen.ranked, lm))
-    return base, gap, _matched_leader(run.rules, gap, chosen, trail)
+    return base, gap, replace(chosen, matched=_matched(run.rules, gap, chosen.ranked, lm))
 
 
 def _matched_only(rules: GapRules, base: Baseline, gap: Residuals, chosen: Choice) -> bool:
@@ -628,13 +629,15 @@ def _matched_only(rules: GapRules, base: Baseline, gap: Residuals, chosen: Choic
     baseline is then refined (as before "unexplained") and the test redone against it, so
     that a leader is not preferred only for being better converged (:func:`_matched_leader`)."""
     return (not gap.significant and bool(chosen.matched["significant"]) and bool(base.free)
-            and base.info["method"] is not None and rules.polish_iterations > 0)
+            and base.info["method"] is not None and rules.polish_iterations > 0
+            and _closes(rules, gap, chosen.ranked[0][1], chosen.by, chosen.matched))
 
 
 def _matched_leader(rules: GapRules, gap: Residuals, chosen: Choice, trail: list) -> Choice:
     """``chosen`` with its leader taken when nothing was chosen, the gap is one only the
     held-out test finds and that test, against the refined baseline, still prefers the
-    leader, which brings the residual within the gap test's margin (:func:`_closes`).
+    leader on the deciding score, whose residual is below the refined baseline's and
+    within the gap test's margin (:func:`_closes`).
 
     Matrix seed 79: of the no-effect cases none had that test significant (0 of 48),
     while five effect cases whose leader gained 0.03-0.1 floors were said ``none`` with it
@@ -642,10 +645,13 @@ def _matched_leader(rules: GapRules, gap: Residuals, chosen: Choice, trail: list
     if chosen.selection.chosen or gap.significant or not chosen.matched["significant"]:
         return chosen
     key, best = chosen.ranked[0]
-    if not _closes(rules, gap, best, chosen.by, chosen.matched):
+    base = gap.channel_energy if chosen.by == "free_run" else gap.short_energy
+    if (chosen.by not in chosen.matched["passing"]
+            or weighted(best.energy_by(chosen.by))[0] >= weighted(base)[0]
+            or not _closes(rules, gap, best, chosen.by, chosen.matched)):
         return chosen
     trail.append({"step": "take the leader on the held-out likelihood-ratio test against "
-                          "the refined baseline (its energy gain was under accept_gain)",
+                          "the refined baseline (not accepted on its energy gain)",
                   "candidate": _label(key), "gain": round(float(best.gain_by(chosen.by)), 4),
                   "log_odds": chosen.matched["log_odds"],
                   "short_log_odds": chosen.matched["short_log_odds"],
@@ -971,7 +977,7 @@ def _polish_baseline(run: Run, base: Baseline, train) -> Polished:
     res = identify(run.config, list(train), options, init=base.params, cancel=run.cancel)
     gap = _where(run, res.params)
     info = {**base.info, "method": base.info["method"] + " + refined on full-length "
-            "simulations (before an effect was chosen)", "warnings": res.warnings}
+            "simulations (no effect was accepted on the identified one)", "warnings": res.warnings}
     return Polished(Baseline(res.params, base.free, info), gap)
 
 
@@ -992,9 +998,11 @@ def _verdict(rules: GapRules, sel: Selection, ranked, gap: Residuals, by: str) -
         assert sel.best is not None  # chosen effects come with their model
         base = gap.channel_energy if by == "free_run" else gap.short_energy
         twins = {o for k in sel.chosen for o in equivalent_keys(gap.where["config"], k)}
-        # a gap Where does not find significant is too small for its closure to mean much
+        # a gap Where or the energy test does not find significant (only the held-out
+        # test did) is too small for its closure to mean much
         return effect_verdict(sel.chosen, sel.best, ranked, by, gap.dof_by(by),
-                              small_gap=not gap.where["significant"], baseline_energy=base,
+                              small_gap=not (gap.where["significant"] and gap.significant),
+                              baseline_energy=base,
                               not_rivals=twins)
     if not gap.significant:
         return no_gap_verdict(gap.where, gap.energy, gap.floor, rules)

@@ -17,11 +17,15 @@ def _scored(floors: float, gain: float = 0.05):
     """A candidate whose validation residual is ``floors`` floor energies per channel."""
     energy = {c: (floors * 100.0, 100.0, 1e6) for c in CH}
     return SimpleNamespace(energy=energy, short_energy=energy, gain_by=lambda by: gain,
-                           score=lambda by: 0.6, short_closure=0.6)
+                           energy_by=lambda by: energy, score=lambda by: 0.6,
+                           short_closure=0.6)
 
 
-def _gap(significant=False):
-    return SimpleNamespace(significant=significant, floor=float(len(CH)))
+def _gap(significant=False, baseline_floors=1.15):
+    """The refined baseline's gap: its validation residual ``baseline_floors`` floors."""
+    energy = {c: (baseline_floors * 100.0, 100.0, 1e6) for c in CH}
+    return SimpleNamespace(significant=significant, floor=float(len(CH)),
+                           channel_energy=energy, short_energy=energy)
 
 
 def _choice(matched_significant=True, chosen=(), leader_floors=1.02):
@@ -74,3 +78,18 @@ def test_the_baseline_is_refined_before_the_held_out_test_is_trusted():
     assert not _matched_only(rules, given, _gap(), _choice())
     no_polish = GapRules(polish_iterations=0)
     assert not _matched_only(no_polish, identified, _gap(), _choice())
+
+
+def test_the_leader_must_pass_on_the_deciding_score_and_beat_the_refined_baseline():
+    """Refused: the test passes only on the short simulations while the free run decides,
+    or the leader's free-run residual is not below the refined baseline's."""
+    rules = GapRules()
+    short_only = _choice()
+    short_only = Choice(short_only.evaluated, "free_run", short_only.ranked,
+                        short_only.selection, {**short_only.matched, "passing": ["short"]})
+    assert _matched_leader(rules, _gap(), short_only, []).selection.chosen == []
+    # the refined baseline at 1.01 floors per channel: a leader at 1.02 does not beat it
+    assert _matched_leader(rules, _gap(baseline_floors=1.01), _choice(),
+                           []).selection.chosen == []
+    assert _matched_leader(rules, _gap(baseline_floors=1.10), _choice(),
+                           []).selection.chosen == [COGGING]
