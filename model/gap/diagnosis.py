@@ -56,7 +56,7 @@ from .discovery_stage import discovery_line, run_discovery
 from .refit import RefitData, RefitJob, profile_ratio, refit, refit_options
 from .rules import GapRules
 from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
-from .structural import cannot_exclude, equivalent_keys, equivalent_rows
+from .structural import absorbed, cannot_exclude, equivalent_keys, equivalent_rows
 from .verdict import (Scored, candidate_rows, channel_closures, closure, log_odds,
                       effect_verdict, energies, fits,
                       no_gap_verdict, weighted, second_accepted, share_of_the_rest,
@@ -675,10 +675,8 @@ def _restarted(run: Run, base: Baseline, gap: Residuals, sel: Selection, trail: 
     the baseline's floors, a channel above ``CLEARLY_A_GAP`` x ``gap_ratio`` of them
     clearly still a gap; otherwise the Where test decides, with the restarted model's
     own floors."""
-    keys = set(sel.chosen)
     assert sel.best is not None  # restarted only from a chosen model
-    params = sel.best.params.replace(effects=[e for e in sel.best.params.effects
-                                              if (e.name, e.location) not in keys])
+    params = _without(sel.best.params, set(sel.chosen))
     vtrials = run.trials.validation
     with _timed(timings, "restart_s"):
         try:
@@ -702,6 +700,19 @@ def _restarted(run: Run, base: Baseline, gap: Residuals, sel: Selection, trail: 
             f"re-identified with {step['candidate']}, the effect dropped (the identified "
             "baseline had not converged: without the effect it fits within the noise)"}
     return Baseline(params, base.free, info), restarted
+
+
+def _without(params: ParamSet, keys: set) -> ParamSet:
+    """``params`` with the effects ``keys`` dropped; one the configuration's own parameters
+    reproduce exactly (:func:`model.gap.structural.absorbed`, within their bounds) is moved
+    into them, so that the restarted baseline has its outputs (seed-83 matrix case 111: a
+    swing baseline stopped 10^5 floors off, a swing-torque gain's refit reached the
+    optimum along J_tot, b_1, mu_1 and the gravity torque scaled by 1 + g; dropping the
+    gain alone left 10^4 floors, and the gain was named on a rig without one)."""
+    for e in [e for e in params.effects if (e.name, e.location) in keys]:
+        values = absorbed(params, e) or {}
+        params = params.replace(effects=[x for x in params.effects if x is not e], **values)
+    return params
 
 
 def _annotated(verdict: dict, config: str, base: Baseline) -> dict:

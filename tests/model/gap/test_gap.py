@@ -505,3 +505,18 @@ def test_an_encoder_offset_beyond_its_twins_bounds_is_named_where_it_is():
     assert doc["shrink"]["closure_pct"] > 99.0
     assert any(s["step"].startswith("refine a close contender")
                and s["candidate"] == "angle_offset@swing" for s in doc["trail"])
+
+
+@pytest.mark.slow
+def test_a_gain_that_only_rescales_the_swing_is_not_named_on_a_rig_without_one():
+    """Matrix seed 83, case 111: no effect, swing, 568 s sines at 2 kHz. The identified
+    baseline stopped 10^5 floors off; the swing-torque gain's refit reached the optimum
+    (J_tot, b_1, mu_1 and the gravity torque scaled by 1 + g, an exact equivalent), and
+    dropping the gain alone left it 10^4 floors off, so the gain was named with confidence
+    1.0. The restart moves the gain into the joint's parameters: the verdict is none."""
+    doc = _matrix_case_doc(83, 111)
+    assert doc["verdict"]["effect"] == "none", doc["verdict"]
+    assert "restarted from the joint re-identified with input_gain@tau_swing" in \
+        doc["baseline"]["method"]
+    step = next(s for s in doc["trail"] if "effect dropped" in s["step"])
+    assert not step["still_a_gap"] and max(step["validation_ratio_to_floor"].values()) < 5
