@@ -639,7 +639,7 @@ def _matched_leader(rules: GapRules, gap: Residuals, chosen: Choice, trail: list
     leader on the deciding score, whose residual is below the refined baseline's and
     within the gap test's margin (:func:`_closes`).
 
-    Matrix seed 79: of the no-effect cases none had that test significant (0 of 48),
+    Matrix seed 79: of the no-effect cases none had that test significant (0 of 51),
     while five effect cases whose leader gained 0.03-0.1 floors were said ``none`` with it
     significant (log-odds 12-25 against thresholds of 7.6-8.7), four with the truth leading."""
     if chosen.selection.chosen or gap.significant or not chosen.matched["significant"]:
@@ -665,8 +665,8 @@ CLEARLY_A_GAP = 2.0
 
 def _restarted(run: Run, base: Baseline, gap: Residuals, sel: Selection, trail: list,
                timings: dict) -> tuple[Baseline, Residuals] | None:
-    """The chosen model with its effects dropped, the joint's re-identified parameters
-    kept: a baseline restarted where the candidate's refit left it. A refit frees the
+    """The chosen model with its effects dropped (:func:`_without`), the joint's
+    re-identified parameters kept: a baseline restarted where the candidate's refit left it. A refit frees the
     joint's parameters and starts from a profile that moves them, so it can find a better
     optimum of the baseline's own parameters than the capped identification did; if that
     baseline alone fits within the noise (no significant gap), the gap was the
