@@ -666,15 +666,15 @@ CLEARLY_A_GAP = 2.0
 def _restarted(run: Run, base: Baseline, gap: Residuals, sel: Selection, trail: list,
                timings: dict) -> tuple[Baseline, Residuals] | None:
     """The chosen model with its effects dropped (:func:`_without`), the joint's
-    re-identified parameters kept: a baseline restarted where the candidate's refit left it. A refit frees the
-    joint's parameters and starts from a profile that moves them, so it can find a better
-    optimum of the baseline's own parameters than the capped identification did; if that
-    baseline alone fits within the noise (no significant gap), the gap was the
-    identification's, not an effect's, and it replaces the baseline (returned with its
-    residuals; None otherwise). The cheap look first: the validation free runs against
-    the baseline's floors, a channel above ``CLEARLY_A_GAP`` x ``gap_ratio`` of them
-    clearly still a gap; otherwise the Where test decides, with the restarted model's
-    own floors."""
+    re-identified parameters kept: a baseline restarted where the candidate's refit left
+    it. A refit frees the joint's parameters and starts from a profile that moves them,
+    so it can find a better optimum of the baseline's own parameters than the capped
+    identification did; if that baseline alone fits within the noise (no significant
+    gap), the gap was the identification's, not an effect's, and it replaces the
+    baseline (returned with its residuals; None otherwise). The cheap look first: the
+    validation free runs against the baseline's floors, a channel above
+    ``CLEARLY_A_GAP`` x ``gap_ratio`` of them clearly still a gap; otherwise the Where
+    test decides, with the restarted model's own floors."""
     assert sel.best is not None  # restarted only from a chosen model
     params = _without(sel.best.params, set(sel.chosen))
     vtrials = run.trials.validation
