@@ -25,6 +25,7 @@ import math
 from numba import njit
 
 from .dynamics import spring_curve
+from .trig import sincos
 from .layout import K3, KB, N2, THS, TPEAK, DELTA
 
 __all__ = ["friction_d", "spring_d", "basis_d", "sign_d"]
@@ -115,7 +116,8 @@ def spring_d(phi, p, kind, knots, coefs):
 def _curve_d(th, kind, tpeak, knots, coefs):
     """(T_s(th), dT_s/dth, dT_s/dT_peak) of the spring curve."""
     if kind == 0:
-        return spring_curve(th, kind, tpeak, knots, coefs), tpeak * math.cos(th), math.sin(th)
+        sn, cs = sincos(th)  # inline: a library call would stall the stage's dependency chain
+        return tpeak * sn, tpeak * cs, sn
     a = abs(th)
     n = knots.shape[0]
     if a >= knots[n - 1]:

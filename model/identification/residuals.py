@@ -2,9 +2,18 @@
 
 A :class:`ResidualProblem` holds the training trials cut into segments (each started from
 the measured state at its start; one segment per trial for a full-length stage), the
-channel weights and the parameter scaling, and evaluates scaled residuals and their
-finite-difference Jacobian with the parallel batch simulator, in chunks of about a second
-of work so that a cancel request is seen quickly.
+channel weights and the parameter scaling, and evaluates scaled residuals with the parallel
+batch simulator, in chunks of about a second of work so that a cancel request is seen
+quickly.
+
+The Jacobian comes from the forward sensitivities of the compiled integrator
+(:mod:`model.sim.sensitivity`: one augmented run per segment instead of one run per
+parameter, the exact derivative of the residual the optimiser sees), or, with
+``jacobian="fd"`` (the check path, ``--jacobian fd``), from one-sided finite differences
+as before. Parameters without sensitivities (:func:`model.sim.sensitivity.
+sensitivity_columns`) take finite differences in either case. The default is
+:data:`DEFAULT_JACOBIAN`, which the ``IPWEC_JACOBIAN`` environment variable sets (worker
+processes inherit it).
 """
 
 from __future__ import annotations
@@ -13,18 +22,45 @@ import copy
 
 import math
 
+import os
+
 import numba
 import numpy as np
 
 from ..core.configs import MEASURED
 from ..core.errors import ConfigError
 from ..core.params import ParamSet
+from ..sim.sensitivity import sensitivity_columns, simulate_sens_batch
 from ..sim.simulate import simulate_batch
 from ..data.trials import Trial
 from ..runtime.cancel import check_cancel
 from .options import IdentifyOptions
 
-__all__ = ["ResidualProblem", "solve", "filtered_inputs", "default_weights"]
+__all__ = ["ResidualProblem", "solve", "filtered_inputs", "default_weights", "JACOBIANS",
+           "DEFAULT_JACOBIAN", "set_default_jacobian"]
+
+#: how a Jacobian is computed: forward sensitivities or finite differences
+JACOBIANS = ("sensitivity", "fd")
+
+
+def _env_jacobian() -> str:
+    value = os.environ.get("IPWEC_JACOBIAN", "sensitivity").strip() or "sensitivity"
+    if value not in JACOBIANS:
+        raise ConfigError(f"IPWEC_JACOBIAN={value!r}: expected one of {', '.join(JACOBIANS)}")
+    return value
+
+
+DEFAULT_JACOBIAN = _env_jacobian()
+
+
+def set_default_jacobian(kind: str) -> None:
+    """Set the Jacobian every later :class:`ResidualProblem` uses unless told otherwise, in
+    this process and in the worker processes it starts (through ``IPWEC_JACOBIAN``)."""
+    global DEFAULT_JACOBIAN
+    if kind not in JACOBIANS:
+        raise ConfigError(f"jacobian must be one of {', '.join(JACOBIANS)}, got {kind!r}")
+    DEFAULT_JACOBIAN = kind
+    os.environ["IPWEC_JACOBIAN"] = kind
 
 
 def _segments(trial: Trial, config: str, seg_n: int, decim: int, channels):
@@ -55,13 +91,19 @@ class ResidualProblem:
     ``segment_s``: segment length (s; None: one full-length run per trial), each segment
     started from the measured state at its start; ``decimate``: every k-th sample enters;
     ``regularisation``: weight of the rows pulling the scaled parameters to their start
-    (0: none); ``stride``: every k-th segment is used. :meth:`from_options` takes these
-    from an :class:`IdentifyOptions` (where their defaults live).
+    (0: none); ``stride``: every k-th segment is used; ``jacobian``: "sensitivity" or "fd"
+    (default :data:`DEFAULT_JACOBIAN`). :meth:`from_options` takes these from an
+    :class:`IdentifyOptions` (where their defaults live).
     """
 
     def __init__(self, config: str, base: ParamSet, free, trials, weights, *,
                  segment_s: float | None, decimate: int, regularisation: float = 0.0,
-                 stride: int = 1, progress=None, cancel=None, label: str = "stage"):
+                 stride: int = 1, progress=None, cancel=None, label: str = "stage",
+                 jacobian: str | None = None):
+        self.jacobian = DEFAULT_JACOBIAN if jacobian is None else jacobian
+        if self.jacobian not in JACOBIANS:
+            raise ConfigError(f"jacobian must be one of {', '.join(JACOBIANS)}, got "
+                              f"{self.jacobian!r}")
         self.config = config
         self.base = base
         self.free = list(free)
@@ -135,7 +177,8 @@ class ResidualProblem:
                    segment_s=None if full_length else options.segment_s,
                    decimate=options.decimate * decimate_factor,
                    regularisation=options.regularisation if regularised else 0.0,
-                   stride=stride, progress=progress, cancel=cancel, label=label)
+                   stride=stride, progress=progress, cancel=cancel, label=label,
+                   jacobian=options.jacobian)
 
     def rebased(self, base: ParamSet) -> "ResidualProblem":
         """The same segments, weights and free parameters around another start ``base``
@@ -247,11 +290,32 @@ class ResidualProblem:
         return r.copy()
 
     def jac(self, z):
+        """The Jacobian of :meth:`fun` at ``z``: forward sensitivities for the columns that
+        have them (unless ``jacobian`` is "fd"), one-sided differences for the rest."""
+        z = np.asarray(z, dtype=float)
+        cols = sensitivity_columns(self.params_at(z), self.free)
+        if self.jacobian == "fd" or not cols.names:
+            return self._jac_fd(z, range(z.size))
+        J = np.empty((self.fun(z).size, z.size))
+        sens_idx = [self.free.index(n) for n in cols.names]
+        data = self._jac_sens(z, list(cols.names))
+        nd = data.shape[0]
+        J[:nd, sens_idx] = data
+        if self.reg > 0:  # the rows pulling z to its start: sqrt(reg n) (z - z_init)
+            J[nd:, sens_idx] = 0.0
+            J[nd + np.array(sens_idx), sens_idx] = math.sqrt(self.reg * nd)
+        fd_idx = [self.free.index(n) for n in cols.fd]
+        if fd_idx:
+            J[:, fd_idx] = self._jac_fd(z, fd_idx)
+        return J
+
+    def _jac_fd(self, z, idx):
+        """One-sided finite-difference columns ``idx`` of the Jacobian (a simulation each)."""
         h = 1e-6 * np.maximum(np.abs(z), 1e-2)
         lo, hi = self.bounds
         pts = []
         steps = []
-        for j in range(z.size):
+        for j in idx:
             hj = h[j] if z[j] + h[j] <= hi[j] else -h[j]
             zj = z.copy()
             zj[j] += hj
@@ -259,10 +323,45 @@ class ResidualProblem:
             steps.append(hj)
         r0 = self.fun(z)
         rs = self.simulate_sets(pts)
-        J = np.empty((r0.size, z.size))
+        J = np.empty((r0.size, len(pts)))
         for j, (rj, hj) in enumerate(zip(rs, steps)):
             J[:, j] = (rj - r0) / hj
         return J
+
+    def _jac_sens(self, z, names):
+        """The data rows of the Jacobian columns of ``names`` from forward sensitivities
+        (scaled parameters; a diverged run's rows, a constant penalty, have zero
+        derivative)."""
+        ps = self.params_at(z)
+        scale = np.array([self.scale[self.free.index(n)] for n in names])
+        sens_of = {}
+        for b in self._batches():
+            for c0 in range(0, len(b["rows"]), self._sens_chunk(b["seg_n"])):
+                self._check_cancel()
+                rows = list(range(c0, min(c0 + self._sens_chunk(b["seg_n"]), len(b["rows"]))))
+                _, sens, status = simulate_sens_batch(
+                    self.config, ps, names, tau_swing=b["U_sw"], tau_gen=b["U_gen"],
+                    dt=self.dt, x0=b["X0"][rows], input_index=rows,
+                    t_frac=(b["TF"][rows, 0], b["TF"][rows, 1]), stride=self.decim)
+                self.simulations += len(rows)
+                sens *= scale
+                sens[status >= 0] = 0.0
+                for ri, sv in zip(rows, sens):
+                    sens_of[b["rows"][ri]] = sv
+        blocks = []
+        for gi, g in enumerate(self.groups):
+            m = g["X0"].shape[0]
+            for (ch, _), w in zip(g["ys"], g["ws"]):
+                j = ("theta_swing", "theta_rel", "omega_swing", "omega_rel").index(ch)
+                blocks.append(w * np.concatenate([sens_of[(gi, r)][:, j, :] for r in range(m)]))
+        return np.concatenate(blocks)
+
+    def _sens_chunk(self, seg_n) -> int:
+        """Runs per sensitivity batch: about 50 MB of sensitivities, a multiple of the
+        cores."""
+        per_run = 4 * 8 * max(1, len(self.free)) * (seg_n // self.decim + 1)
+        cores = max(1, int(numba.get_num_threads()))
+        return cores * max(1, int(5e7 // per_run) // cores)
 
 
 def solve(problem: ResidualProblem, max_nfev: int, *, ftol=1e-6, xtol=1e-8, gtol=1e-8,

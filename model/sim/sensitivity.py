@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from ..core import layout as L
@@ -119,10 +118,10 @@ def _delay_d(u: np.ndarray, d: float, dt: float) -> np.ndarray:
 
 
 def _jobs(runs: int, nc: int) -> np.ndarray:
-    """(run, first column, end column) per job: a few long runs split their columns so that
-    every core has work."""
-    cores = max(1, int(numba.get_num_threads()))
-    groups = max(1, min(nc, -(-2 * cores // runs))) if runs < 2 * cores else 1
+    """(run, first column, end column) per job: one job per run. (Splitting a run's columns
+    over the cores does not pay: the state and the right-hand side's Jacobian, which every
+    job of a run repeats, cost more than the columns.)"""
+    groups = 1
     edges = np.linspace(0, nc, groups + 1).round().astype(int)
     return np.array([(r, edges[g], edges[g + 1]) for r in range(runs) for g in range(groups)
                      if edges[g + 1] > edges[g]], dtype=np.int64).reshape(-1, 3)
