@@ -15,6 +15,7 @@ import logging
 import sys
 
 from ..core.errors import IpwecError
+from ..identification.residuals import JACOBIANS, set_default_jacobian
 from .gap import add_gap_commands
 from .identify import add_identify_commands
 from .power import add_power_commands
@@ -43,6 +44,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--log-level", default="warning",
                     choices=("debug", "info", "warning", "error"),
                     help="what the ipwec loggers write to stderr (default warning)")
+    ap.add_argument("--jacobian", choices=JACOBIANS, default=None,
+                    help="how identifications and the gap diagnosis differentiate the "
+                         "residuals: 'sensitivity' (forward sensitivities of the integrator, "
+                         "the default) or 'fd' (finite differences, for checking); before "
+                         "the command, e.g. ipwec --jacobian fd gap ... (default: "
+                         "$IPWEC_JACOBIAN, else sensitivity)")
     sub = ap.add_subparsers(dest="command", required=True)
     add_simulate_commands(sub)
     add_identify_commands(sub)
@@ -62,6 +69,8 @@ def main(argv: list[str] | None = None, parser: argparse.ArgumentParser | None =
     ap = parser or build_parser()
     args = ap.parse_args(argv)
     configure_logging(args.log_level)
+    if args.jacobian is not None:
+        set_default_jacobian(args.jacobian)  # worker processes inherit it
     try:
         return args.func(args)
     except (IpwecError, OSError) as exc:
