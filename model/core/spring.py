@@ -14,6 +14,7 @@ at its last value. ``k_avg`` is the least-squares slope through the origin of T_
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -149,8 +150,14 @@ def k_avg(curve: SpringCurve, t_peak: float) -> float:
     """Least-squares slope through the origin of T_s over [0, 45 deg], N m/rad.
 
     k = int_0^a theta T_s(theta) dtheta / int_0^a theta^2 dtheta, a = 45 deg, by
-    64-point Gauss-Legendre quadrature.
+    64-point Gauss-Legendre quadrature. Memoised per (curve, T_peak): every parameter
+    vector needs it, and an identification builds tens of thousands of them.
     """
+    return _k_avg(curve, float(t_peak))
+
+
+@functools.lru_cache(maxsize=256)
+def _k_avg(curve: SpringCurve, t_peak: float) -> float:
     x, w = _GL_X, _GL_W
     a = _KAVG_RANGE
     th = 0.5 * a * (x + 1.0)

@@ -51,17 +51,18 @@ def friction_d(w, b, mu, wc, dmu, vs, cq):
     de_dw = 0.0
     de_dvs = 0.0
     if vs > 0.0:
-        r = w / vs
+        ivs = 1.0 / vs  # loop-invariant
+        r = w * ivs
         e = math.exp(-r * r)
-        de_dw = -2.0 * r / vs * e
-        de_dvs = 2.0 * r * r / vs * e
+        de_dw = -2.0 * r * ivs * e
+        de_dvs = 2.0 * r * r * ivs * e
     level = mu + dmu * e
     th, dth = sign_d(w, wc)
     aw = abs(w)
     f = -b * w - level * th - cq * w * aw
     dfdw = -b - dmu * de_dw * th - level * dth - 2.0 * cq * aw
-    # d tanh(w/wc)/d wc = -(w/wc) * dth
-    dfdwc = level * dth * w / wc
+    # d tanh(w/wc)/d wc = -(w/wc) * dth (1/wc: loop-invariant, hoisted)
+    dfdwc = level * dth * w * (1.0 / wc)
     return f, dfdw, -w, -th, -e * th, -dmu * de_dvs * th, -w * aw, dfdwc
 
 
@@ -102,8 +103,9 @@ def spring_d(phi, p, kind, knots, coefs):
     den = kb * thm + ts
     if den == 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    big_f = kb * ts * thm / den  # tau = -N_2 F(theta_mag, T, k_b)
-    inv2 = 1.0 / (den * den)
+    inv = 1.0 / den  # one division: it is on the throughput's critical resource
+    big_f = kb * ts * thm * inv  # tau = -N_2 F(theta_mag, T, k_b)
+    inv2 = inv * inv
     f_thm = kb * ts * ts * inv2  # F's partial in theta_mag, T held
     f_ts = kb * kb * thm * thm * inv2
     f_kb = ts * ts * thm * inv2

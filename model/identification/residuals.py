@@ -114,6 +114,7 @@ class ResidualProblem:
         self.label = label
         self.simulations = 0
         self.evaluations = 0
+        self.sens_fallbacks = 0  # Jacobians whose sensitivities overflowed (then: differences)
         self.channels = [c for c in MEASURED[config]]
         dt = trials[0].dt
         if any(abs(t.dt - dt) > 1e-9 * dt for t in trials):
@@ -296,9 +297,14 @@ class ResidualProblem:
         cols = sensitivity_columns(self.params_at(z), self.free)
         if self.jacobian == "fd" or not cols.names:
             return self._jac_fd(z, range(z.size))
-        J = np.empty((self.fun(z).size, z.size))
         sens_idx = [self.free.index(n) for n in cols.names]
         data = self._jac_sens(z, list(cols.names))
+        if not (np.all(np.isfinite(data)) and np.abs(data).max(initial=0.0) < 1e100):
+            # a trajectory so unstable over the trial that its derivative overflows (finite
+            # differences of the same runs stay bounded by the runs' own differences)
+            self.sens_fallbacks += 1
+            return self._jac_fd(z, range(z.size))
+        J = np.empty((self.fun(z).size, z.size))
         nd = data.shape[0]
         J[:nd, sens_idx] = data
         if self.reg > 0:  # the rows pulling z to its start: sqrt(reg n) (z - z_init)

@@ -197,12 +197,18 @@ def test_the_jacobian_reuses_the_evaluation_at_its_point_and_nothing_else():
     tr = bench_trials("pendulum", p, seed=4, duration=30.0)["train_1"]
     w = default_weights([tr], ["theta_rel", "omega_rel"])
     prob = ResidualProblem("pendulum", p, ["J_2", "b_rel"], [tr], w, segment_s=10.0,
-                           decimate=20, label="test")
+                           decimate=20, label="test", jacobian="fd")
     z = prob.z_init.copy()
     r0 = prob.fun(z)
     n = prob.simulations
     J = prob.jac(z)
     assert prob.simulations == 3 * n  # + two columns, one run of each segment per column
+    sens = ResidualProblem("pendulum", p, ["J_2", "b_rel"], [tr], w, segment_s=10.0,
+                           decimate=20, label="test", jacobian="sensitivity")
+    sens.fun(z)
+    Js = sens.jac(z)
+    assert sens.simulations == 2 * n  # one augmented run per segment, whatever the columns
+    np.testing.assert_allclose(Js, J, rtol=0, atol=2e-3 * np.abs(J).max())
     r0[:] = 0.0
     np.testing.assert_array_equal(prob.fun(z), prob.fun(z.copy()))
     assert np.any(prob.fun(z) != 0.0)
@@ -217,9 +223,11 @@ def test_the_jacobian_reuses_the_evaluation_at_its_point_and_nothing_else():
     assert J.shape == (r0.size, 2) and np.all(np.isfinite(J))
 
 
-def test_solve_skips_only_the_jacobian_the_optimiser_never_uses():
-    """model.identification.residuals.solve ends at the same point as least_squares with every Jacobian,
-    one Jacobian (a simulation per parameter) cheaper."""
+@pytest.mark.parametrize("jacobian", ["fd", "sensitivity"])
+def test_solve_skips_only_the_jacobian_the_optimiser_never_uses(jacobian):
+    """model.identification.residuals.solve ends at the same point as least_squares with
+    every Jacobian, one Jacobian (a run of every segment per parameter, or one augmented run
+    per segment) cheaper."""
     from scipy.optimize import least_squares
 
     from model.identification.residuals import ResidualProblem, default_weights, solve
@@ -231,7 +239,7 @@ def test_solve_skips_only_the_jacobian_the_optimiser_never_uses():
 
     def problem():
         return ResidualProblem("pendulum", p, ["J_2", "b_rel", "mu_2"], [tr], w,
-                               segment_s=10.0, decimate=20, label="test")
+                               segment_s=10.0, decimate=20, label="test", jacobian=jacobian)
 
     for nfev in (1, 3):
         ref_prob, prob = problem(), problem()
@@ -241,7 +249,7 @@ def test_solve_skips_only_the_jacobian_the_optimiser_never_uses():
         sol = solve(prob, nfev, ftol=1e-6)
         np.testing.assert_array_equal(sol.x, ref.x)
         assert sol.nfev == ref.nfev == nfev
-        per_jacobian = 3 * prob.n_runs  # a run of every segment per parameter
+        per_jacobian = (3 if jacobian == "fd" else 1) * prob.n_runs
         saved = ref_prob.simulations - prob.simulations
         # the first Jacobian is needed to start; after that the last one is skipped
         assert saved == (per_jacobian if nfev > 1 else 0)
