@@ -2,7 +2,7 @@
 
 Run: python benchmarks/jacobian.py [--duration 300] [--seed 1] [--out FILE.json]
 
-Gap cases (pendulum and system, with and without an effect, on the bench emulator's sensors
+Gap cases (each configuration, with and without an effect, on the bench emulator's sensors
 and on sensors as benches usually have them: velocity from a drive's first-order filtered
 derivative of the encoder at 100 Hz, torque noise with most of its power below a few Hz and
 50 Hz mains hum) are diagnosed twice, once with each Jacobian (``IPWEC_JACOBIAN`` /
@@ -31,6 +31,7 @@ from model.identification.options import IdentifyOptions
 from model.identification.residuals import set_default_jacobian
 
 JACOBIANS = ("fd", "sensitivity")
+CONFIGS = ("pendulum", "system", "swing")
 
 
 def drive_sensors(trial: Trial, seed: int) -> Trial:
@@ -61,7 +62,7 @@ def drive_sensors(trial: Trial, seed: int) -> Trial:
 def _cases(duration: float, seed: int) -> list[dict]:
     """(config, effect or none, sensors) cases with their trials."""
     out = []
-    for ci, config in enumerate(("pendulum", "system")):
+    for ci, config in enumerate(CONFIGS):
         for kind in ("none", "single"):
             case_seed = seed * 1000 + 10 * ci + (0 if kind == "none" else 1)
             case = draw_case(config, case_seed, kind=kind)
@@ -144,18 +145,21 @@ def main() -> None:
                   flush=True)
         rows.append({"case": label, **r})
     _summary(rows)
-    ident = _identify("system", args.duration, args.seed)
-    print(f"identification system 3 x {args.duration:g} s: fd {ident['fd_s']:.1f} s, "
-          f"sensitivity {ident['sens_s']:.1f} s, ratio {ident['fd_s'] / ident['sens_s']:.2f}; "
-          f"largest estimate difference {ident['max_diff_in_stderr']:.3f} stderr "
-          f"({ident['worst_param']})", flush=True)
+    idents = []
+    for config in ("pendulum", "system"):
+        ident = _identify(config, args.duration, args.seed)
+        idents.append(ident)
+        print(f"identification {config} 3 x {args.duration:g} s: fd {ident['fd_s']:.1f} s, "
+              f"sensitivity {ident['sens_s']:.1f} s, ratio {ident['fd_s'] / ident['sens_s']:.2f};"
+              f" largest estimate difference {ident['max_diff_in_stderr']:.3f} stderr "
+              f"({ident['worst_param']})", flush=True)
     if args.out:
-        Path(args.out).write_text(json.dumps({"gap": rows, "identify": ident}, indent=1,
+        Path(args.out).write_text(json.dumps({"gap": rows, "identify": idents}, indent=1,
                                              default=float) + "\n")
 
 
 def _summary(rows) -> None:
-    for cfg in ("pendulum", "system"):
+    for cfg in CONFIGS:
         sub = [r for r in rows if r["case"].startswith(cfg)]
         fd = np.median([r["fd"]["elapsed_s"] for r in sub])
         se = np.median([r["sensitivity"]["elapsed_s"] for r in sub])

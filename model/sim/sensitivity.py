@@ -75,7 +75,9 @@ def sensitivity_columns(params: ParamSet, names, variant: str = "nonlinear") -> 
     if variant != "nonlinear":
         return SensColumns((), (), tuple(names))
     terms = bool(params.terms)
-    ok, slots, fd = [], [], []
+    ok: list[str] = []
+    slots: list[int] = []
+    fd: list[str] = []
     for n in names:
         s = parameter_slot(params, n)
         supported = (s in _CORE or s in _AROUND or L.XC <= s < L.XC + MAX_TERMS) and not (
