@@ -9,6 +9,7 @@ Nothing here prints to stdout; warnings and progress go to stderr. Every refusal
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -104,12 +105,23 @@ def read_trials(paths, config) -> dict:
     return out
 
 
-def executor_from_args(args):
-    """The executor the --scheduler option (else $IPWEC_DASK_SCHEDULER) names."""
-    from ..runtime.executor import make_executor
+def executor_from_args(args, workers: int = 1):
+    """The executor the --scheduler option (else $IPWEC_DASK_SCHEDULER) names, else
+    ``workers`` local processes (--workers; this process for 1).
 
-    ex = make_executor(getattr(args, "scheduler", None))
-    if ex.name != "local":
+    Raises IpwecError for --workers above 1 with a scheduler set, ExecutorError if the
+    scheduler cannot be reached."""
+    from ..runtime.executor import ENV_SCHEDULER, make_executor
+
+    scheduler = getattr(args, "scheduler", None)
+    named = scheduler if scheduler is not None else os.environ.get(ENV_SCHEDULER, "")
+    if workers != 1 and named.strip().lower() not in ("", "local"):
+        where = "--scheduler" if scheduler is not None else f"${ENV_SCHEDULER}"
+        raise IpwecError(f"--workers {workers} asks for local processes and {where} names "
+                         f"the Dask cluster {named.strip()}, whose workers run the cases; "
+                         "give one of them (--scheduler local: local processes)")
+    ex = make_executor(scheduler, workers=workers)
+    if ex.name == "dask":
         print(f"executor: {ex.describe()}", file=sys.stderr)
     return ex
 

@@ -94,8 +94,9 @@ def _cmd_gap_benchmark(args) -> int:
         raise IpwecError("--search is an option of --detection")
     if args.predict and not args.detection:
         raise IpwecError("--predict is an option of --detection")
-    if args.workers != 1 and not (args.matrix or args.detection or args.outside):
-        raise IpwecError("--workers is an option of --matrix, --detection and --outside")
+    for opt, val in (("--workers", args.workers != 1), ("--scheduler", args.scheduler)):
+        if val and not (args.matrix or args.detection or args.outside):
+            raise IpwecError(f"{opt} is an option of --matrix, --detection and --outside")
     if args.outside:
         return _outside(args)
     if args.matrix:
@@ -121,6 +122,17 @@ def _cmd_gap_benchmark(args) -> int:
 def _check_out(path: str | None) -> None:
     if path and not Path(path).resolve().parent.is_dir():
         raise IpwecError(f"--out: folder {Path(path).parent} does not exist")
+
+
+@contextmanager
+def _engine(args):
+    """The executor the cases run on: the Dask cluster of --scheduler (else
+    $IPWEC_DASK_SCHEDULER), else --workers local processes; closed on leaving."""
+    ex = executor_from_args(args, workers=args.workers)
+    try:
+        yield ex
+    finally:
+        ex.close()
 
 
 @contextmanager
@@ -151,9 +163,6 @@ def _matrix(args) -> int:
         if val is not None:
             raise IpwecError(f"{opt} is not an option of --matrix (the matrix varies it)")
     _check_out(args.out)
-    print(f"gap matrix: {cases} cases, seed {args.seed}, {args.workers} worker(s)"
-          + (f", rows -> {args.out} (resumes)" if args.out else ""), file=sys.stderr,
-          flush=True)
 
     def show(r):
         print(f"  case {r['case']:4d} {r['config']:8s} {r['effect']:28s} -> "
@@ -161,11 +170,14 @@ def _matrix(args) -> int:
               + (f"  error: {r['error']}" if r.get("error") else ""), file=sys.stderr,
               flush=True)
 
-    with _out_named():
-        res = run_matrix(cases, args.seed, workers=args.workers, progress=show, out=args.out)
-    summaries = {"paper_budget": res["summary"]}
-    if args.budget:
-        summaries["case_budget"] = _case_budget_summary(args, cases, res)
+    with _engine(args) as ex, _out_named():
+        print(f"gap matrix: {cases} cases, seed {args.seed}, on {ex.describe()}"
+              + (f", rows -> {args.out} (resumes)" if args.out else ""), file=sys.stderr,
+              flush=True)
+        res = run_matrix(cases, args.seed, executor=ex, progress=show, out=args.out)
+        summaries = {"paper_budget": res["summary"]}
+        if args.budget:
+            summaries["case_budget"] = _case_budget_summary(args, cases, res, ex)
     if args.json:
         print(json.dumps(summaries if args.budget else res["summary"], indent=1))
         return 0
@@ -191,8 +203,6 @@ def _outside(args) -> int:
         if val is not None:
             raise IpwecError(f"{opt} is not an option of --outside (the design sets it)")
     _check_out(args.out)
-    print(f"gap outside: {cases} hidden forces, {catalogue} catalogue cases, seed "
-          f"{args.seed}, {args.workers} worker(s)", file=sys.stderr, flush=True)
 
     def show(r):
         what = r["force"] or "catalogue " + "+".join(r.get("truth", []))
@@ -202,9 +212,11 @@ def _outside(args) -> int:
               + (f" error: {r['error']}" if r.get("error") else ""), file=sys.stderr,
               flush=True)
 
-    with _out_named():
-        res = run_outside(cases, args.seed, catalogue=catalogue, workers=args.workers,
-                          progress=show, out=args.out)
+    with _engine(args) as ex, _out_named():
+        print(f"gap outside: {cases} hidden forces, {catalogue} catalogue cases, seed "
+              f"{args.seed}, on {ex.describe()}", file=sys.stderr, flush=True)
+        res = run_outside(cases, args.seed, catalogue=catalogue, executor=ex, progress=show,
+                          out=args.out)
     if args.json:
         print(json.dumps(res["summary"], indent=1))
     else:
@@ -212,7 +224,7 @@ def _outside(args) -> int:
     return 0
 
 
-def _case_budget_summary(args, cases: int, res: dict) -> dict:
+def _case_budget_summary(args, cases: int, res: dict, ex) -> dict:
     """``--budget``: each effect case's budget ratio (rows -> OUT-budget.jsonl beside
     ``--out``), and the matrix judged against each case's own limit."""
     from ..gap.budget import budget_ratios, run_budgets
@@ -229,7 +241,7 @@ def _case_budget_summary(args, cases: int, res: dict) -> dict:
               flush=True)
 
     with _out_named():
-        rows = run_budgets(cases, args.seed, workers=args.workers, out=out, progress=show)
+        rows = run_budgets(cases, args.seed, executor=ex, out=out, progress=show)
     return summarise_matrix(res["rows"], res["limits"], budget_ratios(rows))
 
 
@@ -268,9 +280,11 @@ def _predict(args) -> int:
         print(f"predicting the detection limits of {cfg} (one no-effect case)",
               file=sys.stderr, flush=True)
         preds.append(predict_limits(cfg, seed=args.seed))
-        if args.reps:
-            vers[cfg] = verify_limits(cfg, preds[-1], reps=args.reps, workers=args.workers,
-                                      progress=_detection_line)
+    if args.reps:
+        with _engine(args) as ex:
+            for cfg, pred in zip(configs, preds):
+                vers[cfg] = verify_limits(cfg, pred, reps=args.reps, executor=ex,
+                                          progress=_detection_line)
     print(format_predicted(preds, vers), flush=True)
     return 0
 
@@ -290,19 +304,20 @@ def _detection(args) -> int:
         raise IpwecError(f"--reps must be at least 1, got {reps}")
     _check_out(args.out)
     configs = [args.config] if args.config else ["pendulum", "system", "swing"]
-    for cfg in configs:
-        out = args.out if len(configs) == 1 or not args.out else \
-            str(Path(args.out).with_suffix("")) + f".{cfg}.jsonl"
-        print(f"detection power {cfg} ({search}): {reps} case(s) per level, "
-              f"{args.workers} worker(s)"
-              + (f", rows -> {out} (resumes)" if out else ""), file=sys.stderr, flush=True)
-        with _out_named():
-            run = detection_bisection if search == "bisection" else detection_power
-            res = run(cfg, reps=reps, seed=args.seed, workers=args.workers, out=out,
-                      progress=_detection_line)
-        print(format_detection(res), flush=True)
-        if args.save_limits:
-            print(f"limits -> {save_limits(res)}", file=sys.stderr)
+    with _engine(args) as ex:
+        for cfg in configs:
+            out = args.out if len(configs) == 1 or not args.out else \
+                str(Path(args.out).with_suffix("")) + f".{cfg}.jsonl"
+            print(f"detection power {cfg} ({search}): {reps} case(s) per level, on "
+                  f"{ex.describe()}" + (f", rows -> {out} (resumes)" if out else ""),
+                  file=sys.stderr, flush=True)
+            with _out_named():
+                run = detection_bisection if search == "bisection" else detection_power
+                res = run(cfg, reps=reps, seed=args.seed, executor=ex, out=out,
+                          progress=_detection_line)
+            print(format_detection(res), flush=True)
+            if args.save_limits:
+                print(f"limits -> {save_limits(res)}", file=sys.stderr)
     return 0
 
 
@@ -335,7 +350,8 @@ def add_gap_commands(sub) -> None:
         "configuration, sensor noise, trial length, excitation, level, sample rate and "
         "effect magnitude. --detection: the smallest magnitude of each effect found 9 "
         "times in 10. --out of --matrix/--detection is a JSON-lines file that a rerun "
-        "with the same options resumes.")
+        "with the same options resumes. Their cases run whole, on --workers local "
+        "processes or on the Dask cluster of --scheduler.")
     b.add_argument("--cases", type=int, help="hidden cases (default 40; --matrix: 60)")
     b.add_argument("--seed", type=int, default=1)
     add_config_arg(b, required=False, help="default: pendulum, system, swing")
@@ -357,7 +373,9 @@ def add_gap_commands(sub) -> None:
                    "case (minutes, not hours); --reps N verifies two effects per "
                    "configuration with N real diagnoses at the predicted limit")
     b.add_argument("--workers", type=int, default=1,
-                   help="--matrix/--detection: worker processes, whole cases each")
+                   help="--matrix/--detection/--outside: local worker processes, whole cases "
+                   "each (without a Dask scheduler)")
+    add_scheduler_arg(b)
     b.add_argument("--json", action="store_true",
                    help="--matrix, --outside: print the summary as JSON")
     b.add_argument("--outside", action="store_true",

@@ -6,9 +6,10 @@ catalogue at a random location with a realistic magnitude (:data:`MAGNITUDES`), 
 protocol's trials, and runs :func:`model.gap.diagnose` on them without telling it anything.
 The case mix is one no-effect case in four, one two-effect case in eight, the rest single.
 
-:func:`run_jobs` runs independent cases (whole cases per worker process), appending each
-finished row to a JSON-lines file so that a long run survives interruption and resumes;
-the matrix and the detection ladder use it.
+:func:`run_jobs` (:mod:`model.gap.runs`, re-exported here) runs independent cases, each a
+task of the project's executor (this process, local processes or a Dask cluster), appending
+each finished row to a JSON-lines file so that a long run survives interruption and
+resumes; the matrix and the detection ladder use it.
 
 :func:`draw_case` draws from the rig-side entries of :data:`MAGNITUDES` by default (the
 pool the recorded benchmarks used: the same seed gives the same case); ``pool`` widens it
@@ -22,14 +23,9 @@ multiplies every size parameter (not the shape parameters, :data:`SHAPE_PARAMS`)
 
 from __future__ import annotations
 
-import itertools
-import json
-import multiprocessing
 import time
 from collections import Counter
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, as_completed, wait
-from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
 import numpy as np
 
@@ -38,6 +34,7 @@ from ..core.effects import CATALOGUE, Effect, locations_in
 from ..core.errors import ConfigError
 from .diagnosis import diagnose
 from ..core.params import default_params, param_specs
+from .runs import read_rows, run_adaptive, run_jobs
 
 __all__ = ["MAGNITUDES", "RIG_KEYS", "ALL_KEYS", "SHAPE_PARAMS", "draw_case", "size_range",
            "run_benchmark", "format_benchmark", "run_jobs", "run_adaptive", "read_rows"]
@@ -277,149 +274,3 @@ def format_benchmark(result: dict) -> str:
         if s["median_time_s"] is not None else "time per case: n/a",
     ]
     return "\n".join(lines)
-
-
-def read_rows(path) -> list[dict]:
-    """The rows of a JSON-lines file ([] if it does not exist; a torn last line, left by
-    an interrupted run, is ignored)."""
-    p = Path(path)
-    if not p.exists():
-        return []
-    rows = []
-    for line in p.read_text().splitlines():
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
-    return rows
-
-
-class _Rows:
-    """The finished rows of a resumable run: those of ``out`` (whose design must match)
-    and each new one, appended to ``out`` at once."""
-
-    def __init__(self, out, design: dict, progress):
-        self.design, self.progress, self.done = design, progress, {}
-        for r in read_rows(out) if out is not None else []:
-            if r.get("design") != design:
-                raise ConfigError(f"{out} holds rows of another design ({r.get('design')}, "
-                                  f"this run is {design}); resume with the same options or "
-                                  f"use a new output file")
-            self.done[r["id"]] = r
-        self.sink = open(out, "a") if out is not None else None
-        if self.sink is not None and self.sink.tell() > 0:
-            with open(out, "rb") as f:
-                f.seek(-1, 2)
-                if f.read(1) != b"\n":  # a torn last line: the next row starts a new one
-                    self.sink.write("\n")
-
-    def finish(self, job_id: str, row: dict) -> dict:
-        row = {"id": job_id, "design": self.design, **row}
-        self.done[job_id] = row
-        if self.sink is not None:
-            self.sink.write(json.dumps(row) + "\n")
-            self.sink.flush()
-        if self.progress is not None:
-            self.progress(row)
-        return row
-
-    def close(self) -> None:
-        if self.sink is not None:
-            self.sink.close()
-
-
-def _pool(workers: int):
-    if int(workers) != workers or workers < 1:
-        raise ConfigError(f"workers must be a positive integer, got {workers!r}")
-    ctx = multiprocessing.get_context("spawn")  # no forked numba/BLAS threads
-    return ProcessPoolExecutor(max_workers=int(workers), mp_context=ctx)
-
-
-def run_jobs(jobs: Sequence, runner: Callable, *, key: Callable, design: dict,
-             workers: int = 1, progress: Callable[[dict], None] | None = None,
-             out=None) -> list[dict]:
-    """Run ``runner(job)`` -> row for every job, in worker processes when ``workers`` > 1.
-
-    ``key(job)`` is the job's id (the row's ``"id"``); ``design`` (JSON-ready) is written
-    into every row and must match the rows already in ``out``, whose jobs are skipped (a
-    resumed run). Each finished row is appended to ``out`` at once. Returns the rows in
-    job order, those read back from ``out`` included.
-    """
-    if int(workers) != workers or workers < 1:
-        raise ConfigError(f"workers must be a positive integer, got {workers!r}")
-    rows = _Rows(out, design, progress)
-    todo = [j for j in jobs if key(j) not in rows.done]
-    try:
-        if workers == 1 or len(todo) <= 1:
-            for job in todo:
-                rows.finish(key(job), runner(job))
-        else:
-            with _pool(workers) as pool:
-                futures = {pool.submit(runner, job): job for job in todo}
-                for f in as_completed(futures):
-                    rows.finish(key(futures[f]), f.result())
-    finally:
-        rows.close()
-    return [rows.done[key(j)] for j in jobs if key(j) in rows.done]
-
-
-def run_adaptive(searches: Sequence, runner: Callable, *, key: Callable, design: dict,
-                 workers: int = 1, progress: Callable[[dict], None] | None = None,
-                 out=None) -> list[dict]:
-    """Run sequential searches whose next jobs depend on the rows so far, ``workers``
-    jobs at a time (resumable as :func:`run_jobs`).
-
-    Each search has ``pending()`` (the jobs it wants run now and has not seen start),
-    ``start(job)`` and ``record(job, row)``; it is finished when ``pending()`` is empty
-    and none of its jobs runs. Returns every row, in the order the jobs finished.
-    """
-    if int(workers) != workers or workers < 1:
-        raise ConfigError(f"workers must be a positive integer, got {workers!r}")
-    rows = _Rows(out, design, progress)
-    order: list[dict] = []
-    running: dict[Future, tuple] = {}  # future -> (search, job)
-    pool = _pool(workers) if workers > 1 else None
-
-    def record(s, job, row):
-        order.append(row)
-        s.record(job, row)
-
-    def feed() -> list:
-        """The jobs to run now; resumed ones are recorded at once (which may ask for more)."""
-        again = True
-        while again:
-            per: list[list[tuple]] = []
-            again = False
-            for s in searches:
-                per.append([])
-                for job in s.pending():
-                    if key(job) in rows.done:
-                        s.start(job)
-                        record(s, job, rows.done[key(job)])
-                        again = True
-                    else:
-                        per[-1].append((s, job))
-        # round robin over the searches, so that an early stop wastes the least
-        return [sj for rank in itertools.zip_longest(*per) for sj in rank if sj is not None]
-
-    try:
-        while True:
-            ready = feed()
-            while ready and len(running) < workers:
-                s, job = ready.pop(0)
-                s.start(job)
-                if pool is None:
-                    record(s, job, rows.finish(key(job), runner(job)))
-                    ready = feed()
-                else:
-                    running[pool.submit(runner, job)] = (s, job)
-            if not running:
-                break
-            for f in wait(running, return_when=FIRST_COMPLETED)[0]:
-                s, job = running.pop(f)
-                record(s, job, rows.finish(key(job), f.result()))
-    finally:
-        rows.close()
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
-    return order

@@ -31,10 +31,11 @@ import time
 from functools import partial
 from typing import Callable
 
-from .benchmark import ALL_KEYS, draw_case, run_jobs
+from .benchmark import ALL_KEYS, draw_case
 from .detection import PREDICTED_PATH, _predicted_entry, predicted_factors, screen_of_trials
 from .matrix import _emulated, draw_matrix
 from .rules import GapRules
+from .runs import run_jobs
 
 __all__ = ["PREDICTED_PATH", "case_budget", "run_budgets", "budget_ratios"]
 
@@ -67,15 +68,16 @@ def case_budget(case, paper: dict, rules: GapRules | None = None) -> dict:
     return row
 
 
-def run_budgets(cases: int, seed: int, *, workers: int = 1, out=None,
+def run_budgets(cases: int, seed: int, *, workers: int = 1, executor=None, out=None,
                 progress: Callable[[dict], None] | None = None, predicted=None) -> list[dict]:
     """The budget row of every effect case of ``draw_matrix(cases, seed)`` (resumable
-    JSON lines in ``out``, as :func:`model.gap.matrix.run_matrix`)."""
+    JSON lines in ``out``, on ``executor`` or ``workers``, as
+    :func:`model.gap.matrix.run_matrix`)."""
     design = [c for c in draw_matrix(cases, seed) if c.effect]
     runner = partial(case_budget, paper=predicted_factors(predicted))
     return run_jobs(design, runner, key=lambda c: c.case,
                     design={"design": "matrix budget", "cases": int(cases), "seed": int(seed)},
-                    workers=workers, progress=progress, out=out)
+                    workers=workers, executor=executor, progress=progress, out=out)
 
 
 def budget_ratios(rows, predicted=None) -> dict[int, float]:

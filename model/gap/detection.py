@@ -49,12 +49,13 @@ from ..data.evaluate import simulate_trial
 from ..identification.residuals import default_weights, filtered_inputs
 from ..runtime.executor import LocalExecutor
 from ..core.params import ParamSet, default_params
-from .benchmark import _MU, ALL_KEYS, MAGNITUDES, draw_case, run_jobs, size_range
+from .benchmark import _MU, ALL_KEYS, MAGNITUDES, draw_case, size_range
 from .diagnosis import (Run, _baseline, _noise_weights, _reporter, _screen_problem,
                         _trial_set, diagnose)
 from .floor import noise_floor
 from .refit import RefitData, refit_options
 from .rules import GapRules
+from .runs import run_jobs
 from .screen import SCREEN, screen
 
 __all__ = ["LADDER", "LIMITS_PATH", "PREDICTED_PATH", "FOUND_LEVEL", "DetectionJob",
@@ -183,17 +184,18 @@ def detection_limit(factors, found, ladder=LADDER) -> dict:
 
 
 def detection_power(config: str, *, reps: int = 10, seed: int = 1, ladder=LADDER,
-                    workers: int = 1, progress: Callable[[dict], None] | None = None,
-                    out=None) -> dict:
+                    workers: int = 1, executor=None,
+                    progress: Callable[[dict], None] | None = None, out=None) -> dict:
     """Run the ladder for ``config``; {"config", "reps", "rows", "limits": {label: ...}}.
 
     ``out``: a JSON-lines file every finished case is appended to (a rerun with the same
-    options skips the cases it holds)."""
+    options skips the cases it holds); the cases run on ``executor``, else on ``workers``
+    local processes (:func:`model.gap.runs.run_jobs`)."""
     jobs = detection_jobs(config, reps, seed, ladder)
     design = {"design": "detection", "config": config, "reps": int(reps), "seed": seed,
               "ladder": [round(f, 6) for f in ladder]}
     rows = run_jobs(jobs, run_detection_job, key=lambda j: j.id, design=design,
-                    workers=workers, progress=progress, out=out)
+                    workers=workers, executor=executor, progress=progress, out=out)
     limits = {}
     for name, loc in detection_keys(config):
         sub = [r for r in rows if (r["effect"], r["location"]) == (name, loc)]
@@ -517,14 +519,15 @@ def _default_verify_keys(limits: dict, n: int = 2) -> list[str]:
 
 
 def verify_limits(config: str, predicted: dict, *, keys=None, n_keys: int = 2, reps: int = 5,
-                  seed: int = 7, workers: int = 1,
+                  seed: int = 7, workers: int = 1, executor=None,
                   progress: Callable[[dict], None] | None = None, out=None) -> dict:
     """Check a prediction against the real pipeline: ``reps`` hidden single-effect cases of
     each key (labels "effect@location" or (effect, location); default: the lowest and the
     highest predicted factor, ``n_keys`` of them) at its predicted factor
     (``draw_case(..., magnitude=factor, spread=False)``, shapes drawn as the ladder draws
     them: not the prediction's mid-range grid value), each diagnosed in full
-    (:func:`run_detection_job`; ``workers`` processes, rows appended to ``out``).
+    (:func:`run_detection_job`; on ``executor``, else ``workers`` local processes; rows
+    appended to ``out``).
 
     Returns {"config", "reps", "seed", "rows", "elapsed_s", "verified": {label: {"factor",
     "reps", "found", "share", "errors"}}}."""
@@ -547,7 +550,7 @@ def verify_limits(config: str, predicted: dict, *, keys=None, n_keys: int = 2, r
               "factors": {lab: round(float(limits[lab]["factor"]), 6) for lab in labels}}
     t0 = time.perf_counter()
     rows = run_jobs(jobs, run_detection_job, key=lambda j: j.id, design=design,
-                    workers=workers, progress=progress, out=out)
+                    workers=workers, executor=executor, progress=progress, out=out)
     verified = {}
     for lab in labels:
         sub = [r for r in rows if f"{r['effect']}@{r['location']}" == lab]

@@ -27,9 +27,10 @@ from pathlib import Path
 from typing import Callable
 
 from ..core.errors import ConfigError
-from .benchmark import run_adaptive, size_range
+from .benchmark import size_range
 from .detection import (FOUND_LEVEL, LADDER, NOT_REACHED, PREDICTED_PATH, DetectionJob,
                         detection_keys, ladder_job, run_detection_job)
+from .runs import run_adaptive
 
 __all__ = ["PREDICTED_PATH", "BISECTION", "UNDECIDED", "Bisection", "start_level",
            "limit_from_found", "limits_from_rows", "detection_bisection"]
@@ -159,10 +160,13 @@ def _predicted(config: str, path=None) -> dict:
 
 
 def detection_bisection(config: str, *, reps: int = 3, seed: int = 1, ladder=LADDER,
-                        workers: int = 1, progress: Callable[[dict], None] | None = None,
+                        workers: int = 1, executor=None,
+                        progress: Callable[[dict], None] | None = None,
                         out=None, predicted_path=None, keys=None) -> dict:
     """The limits of ``config`` (every key of :func:`detection_keys`, or ``keys``) by
-    bisection; the same result shape as :func:`~model.gap.detection.detection_power`."""
+    bisection, on ``executor`` or ``workers`` local processes as many cases at a time as
+    it runs at once; the same result shape as
+    :func:`~model.gap.detection.detection_power`."""
     if int(reps) != reps or reps < 1:
         raise ConfigError(f"reps must be a positive integer, got {reps!r}")
     pred = _predicted(config, predicted_path)
@@ -181,7 +185,7 @@ def detection_bisection(config: str, *, reps: int = 3, seed: int = 1, ladder=LAD
               "reps": int(reps), "seed": seed, "ladder": [round(f, 6) for f in ladder],
               "start": {f"{s.key[0]}@{s.key[1]}": s.level for s in searches}}
     rows = run_adaptive(searches, run_detection_job, key=lambda j: j.id, design=design,
-                        workers=workers, progress=progress, out=out)
+                        workers=workers, executor=executor, progress=progress, out=out)
     limits = {}
     for s in searches:
         lim = s.limit()

@@ -43,9 +43,10 @@ from ..core.configs import CONFIGS, INPUTS, MEASURED
 from ..core.errors import ConfigError, SimulationDiverged
 from ..data.bench import NOISE_CHANNELS, SensorModel, emulate
 from ..data.excitation import protocol_set
-from .benchmark import ALL_KEYS, draw_case, run_jobs, size_range
+from .benchmark import ALL_KEYS, draw_case, size_range
 from .detection import detection_keys, detection_limits, limit_factor
 from .diagnosis import diagnose
+from .runs import run_jobs
 from .structural import absorbed, equivalent
 
 __all__ = ["MatrixCase", "draw_matrix", "run_case", "run_matrix", "summarise_matrix",
@@ -277,7 +278,7 @@ def _scored(rep: dict, case: MatrixCase, drawn: dict) -> dict:
                             if c.get("score") is not None), None)}
 
 
-def run_matrix(cases: int, seed: int, *, workers: int = 1,
+def run_matrix(cases: int, seed: int, *, workers: int = 1, executor=None,
                progress: Callable[[dict], None] | None = None, out=None,
                runner: Callable | None = None) -> dict:
     """Run the design of ``draw_matrix(cases, seed)``: {"cases", "seed", "limits", "rows",
@@ -287,14 +288,16 @@ def run_matrix(cases: int, seed: int, *, workers: int = 1,
     is above it, truth, verdict, confidence, top1_location, none_ok, closure_pct,
     elapsed_s (emulation and diagnosis), diagnose_s, error, warnings. ``out``: a JSON-lines
     file each finished row is appended to; a rerun with the same ``cases`` and ``seed``
-    skips the cases it holds. ``workers`` > 1: whole cases in that many processes.
-    ``runner(case)`` replaces :func:`run_case` (tests)."""
+    skips the cases it holds. Each case is a task of ``executor`` (a Dask cluster, say;
+    :mod:`model.runtime.executor`), else of ``workers`` local processes (this process for
+    1). ``runner(case)`` replaces :func:`run_case` (tests; picklable for processes or a
+    cluster)."""
     design = draw_matrix(cases, seed)
     limits = detection_limits()
     runner = runner or partial(run_case, limits=limits)
     rows = run_jobs(design, runner, key=lambda c: c.case,
                     design={"design": "matrix", "cases": int(cases), "seed": int(seed)},
-                    workers=workers, progress=progress, out=out)
+                    workers=workers, executor=executor, progress=progress, out=out)
     limits = detection_limits()  # those measured meanwhile count too
     return {"cases": int(cases), "seed": int(seed), "limits": limits, "rows": rows,
             "summary": summarise_matrix(rows, limits)}

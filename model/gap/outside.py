@@ -29,9 +29,10 @@ from ..core.terms import KINDS, Term
 from ..data.bench import bench_trials
 from ..data.evaluate import simulate_trial
 from ..sim.term_series import term_series
-from .benchmark import _perturbed_truth, draw_case, run_jobs
+from .benchmark import _perturbed_truth, draw_case
 from .diagnosis import diagnose
 from .rules import GapRules
+from .runs import run_jobs
 
 __all__ = ["FORCES", "TORQUE_RMS", "HIT_CLOSURE", "OutsideCase", "draw_outside", "run_outside",
            "summarise_outside", "format_outside"]
@@ -163,12 +164,13 @@ def _catalogue_row(case: OutsideCase) -> dict:
 
 
 def run_outside(cases: int, seed: int, *, catalogue: int = 0, workers: int = 1,
-                progress: Callable[[dict], None] | None = None, out=None) -> dict:
+                executor=None, progress: Callable[[dict], None] | None = None,
+                out=None) -> dict:
     design = draw_outside(cases, seed, catalogue)
     rows = run_jobs(design, run_case, key=lambda c: c.case,
                     design={"design": "outside", "cases": int(cases), "seed": int(seed),
                             "catalogue": int(catalogue)},
-                    workers=workers, progress=progress, out=out)
+                    workers=workers, executor=executor, progress=progress, out=out)
     return {"cases": cases, "seed": seed, "rows": rows, "summary": summarise_outside(rows)}
 
 
