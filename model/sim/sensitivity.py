@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ..core import layout as L
@@ -120,10 +121,12 @@ def _delay_d(u: np.ndarray, d: float, dt: float) -> np.ndarray:
 
 
 def _jobs(runs: int, nc: int) -> np.ndarray:
-    """(run, first column, end column) per job: one job per run. (Splitting a run's columns
-    over the cores does not pay: the state and the right-hand side's Jacobian, which every
-    job of a run repeats, cost more than the columns.)"""
-    groups = 1
+    """(run, first column, end column) per job: one job per run, unless there are fewer runs
+    than cores, whose columns are then split over them. (Splitting more does not pay: the
+    state and the right-hand side's Jacobian, which every job of a run repeats, cost more
+    than a few columns.)"""
+    cores = max(1, int(numba.get_num_threads()))
+    groups = max(1, min(nc, cores // max(runs, 1))) if runs < cores else 1
     edges = np.linspace(0, nc, groups + 1).round().astype(int)
     return np.array([(r, edges[g], edges[g + 1]) for r in range(runs) for g in range(groups)
                      if edges[g + 1] > edges[g]], dtype=np.int64).reshape(-1, 3)
