@@ -65,3 +65,25 @@ def test_identification_with_sensitivities_ends_where_finite_differences_do():
         s = fd.stderr[n]
         assert abs(fd.params[n] - se.params[n]) <= 0.1 * s, (n, fd.params[n], se.params[n], s)
         assert se.stderr[n] == pytest.approx(s, rel=0.05)
+
+
+def test_a_jacobian_whose_sensitivities_overflow_falls_back_to_differences(monkeypatch):
+    """An unstable trajectory's derivative can overflow where the runs stay finite: that
+    Jacobian is taken by differences (as before sensitivities), and the problem counts it."""
+    import model.identification.residuals as R
+
+    tr = bench_trials("pendulum", None, seed=4, duration=20.0)["train_1"]
+    ps = model.default_params("pendulum")
+    se = _problem("pendulum", ps, ["J_2", "b_rel"], [tr], "sensitivity", 5.0)
+    fd = _problem("pendulum", ps, ["J_2", "b_rel"], [tr], "fd", 5.0)
+    real = R.simulate_sens_batch
+
+    def overflowing(*a, **kw):
+        out, sens, status = real(*a, **kw)
+        sens[0, 3, 1, 0] = np.inf
+        return out, sens, status
+
+    monkeypatch.setattr(R, "simulate_sens_batch", overflowing)
+    z = se.z_init
+    np.testing.assert_array_equal(se.jac(z), fd.jac(z))
+    assert se.sens_fallbacks == 1 and fd.sens_fallbacks == 0
