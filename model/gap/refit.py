@@ -18,6 +18,7 @@ from ..core.effects import qualified
 from ..core.params import ParamSet
 from ..data.trials import Trial
 from ..identification.options import IdentifyOptions
+from ..identification import residuals
 from ..identification.residuals import ResidualProblem, solve
 from .rules import GapRules
 from .profile import profile_problem, profile_start, profiled_ratio
@@ -37,9 +38,12 @@ FTOL = 1e-6
 def refit_options(rules: GapRules) -> IdentifyOptions:
     """The identification settings of the screen and the refits: the defaults, every
     ``SEGMENT_STRIDE``-th segment, the segmented stage capped at ``rules.refit_iterations``
-    evaluations."""
+    evaluations, with this process's Jacobian (:data:`~model.identification.residuals.
+    DEFAULT_JACOBIAN`)."""
+    # the Jacobian is this process's choice, written into the options so that refits run
+    # as tasks on other machines (a Dask cluster) use it too
     return IdentifyOptions(max_iterations=rules.refit_iterations,
-                           segment_stride=SEGMENT_STRIDE)
+                           segment_stride=SEGMENT_STRIDE, jacobian=residuals.DEFAULT_JACOBIAN)
 
 
 @dataclass(frozen=True)
