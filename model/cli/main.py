@@ -46,10 +46,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="what the ipwec loggers write to stderr (default warning)")
     ap.add_argument("--jacobian", choices=JACOBIANS, default=None,
                     help="how identifications and the gap diagnosis differentiate the "
-                         "residuals: 'sensitivity' (forward sensitivities of the integrator, "
-                         "the default) or 'fd' (finite differences, for checking); before "
-                         "the command, e.g. ipwec --jacobian fd gap ... (default: "
-                         "$IPWEC_JACOBIAN, else sensitivity)")
+                         "residuals: 'sensitivity' (forward sensitivities of the integrator), "
+                         "'fd' (finite differences, for checking) or 'auto' (the cheaper of "
+                         "the two for each problem); before the command, e.g. ipwec "
+                         "--jacobian fd gap ... (default: $IPWEC_JACOBIAN, else auto)")
     sub = ap.add_subparsers(dest="command", required=True)
     add_simulate_commands(sub)
     add_identify_commands(sub)

@@ -55,8 +55,9 @@ class IdentifyOptions:
     directions the data cannot see, so the optimiser stops instead of wandering along
     them.
 
-    ``jacobian``: "sensitivity" (forward sensitivities of the integrator) or "fd" (finite
-    differences, the check path); None: the process default
+    ``jacobian``: "auto" (the cheaper of the two below for each problem), "sensitivity"
+    (forward sensitivities of the integrator) or "fd" (finite differences, the check path);
+    None: the process default
     (:data:`model.identification.residuals.DEFAULT_JACOBIAN`, ``IPWEC_JACOBIAN``). The
     estimates agree within a small fraction of their standard errors.
 
@@ -88,8 +89,9 @@ class IdentifyOptions:
             object.__setattr__(self, "weights", dict(self.weights))
         if self.method not in METHODS:
             raise ConfigError(f"unknown method {self.method!r}: segmented+full, segmented or full")
-        if self.jacobian is not None and self.jacobian not in ("sensitivity", "fd"):
-            raise ConfigError(f"jacobian must be 'sensitivity' or 'fd', got {self.jacobian!r}")
+        if self.jacobian is not None and self.jacobian not in ("auto", "sensitivity", "fd"):
+            raise ConfigError(f"jacobian must be 'auto', 'sensitivity' or 'fd', got "
+                              f"{self.jacobian!r}")
         mi = self.moved_iterations
         if mi is not None and not (isinstance(mi, int) and mi >= 1):
             raise ConfigError(f"moved_iterations must be a whole number >= 1, got {mi!r}")

@@ -8,12 +8,16 @@ quickly.
 
 The Jacobian comes from the forward sensitivities of the compiled integrator
 (:mod:`model.sim.sensitivity`: one augmented run per segment instead of one run per
-parameter, the exact derivative of the residual the optimiser sees), or, with
-``jacobian="fd"`` (the check path, ``--jacobian fd``), from one-sided finite differences
-as before. Parameters without sensitivities (:func:`model.sim.sensitivity.
-sensitivity_columns`) take finite differences in either case. The default is
-:data:`DEFAULT_JACOBIAN`, which the ``IPWEC_JACOBIAN`` environment variable sets (worker
-processes inherit it).
+parameter, the exact derivative of the residual the optimiser sees), or from one-sided
+finite differences. ``jacobian="sensitivity"`` always takes the sensitivities, ``"fd"``
+(the check path, ``--jacobian fd``) always the differences, and ``"auto"`` (the default)
+the one its cost model (:data:`SENS_COST`) says is cheaper for the problem at hand: an
+augmented run costs a fixed multiple of a plain run plus a little per column, so the
+differences of a few parameters of the light 1-DOF swing (a plain swing step costs a
+quarter of a pendulum's) are cheaper than any augmented run. Parameters without
+sensitivities (:func:`model.sim.sensitivity.sensitivity_columns`) take differences in every
+mode. The default is :data:`DEFAULT_JACOBIAN`, which the ``IPWEC_JACOBIAN`` environment
+variable sets (worker processes inherit it).
 """
 
 from __future__ import annotations
@@ -40,11 +44,18 @@ __all__ = ["ResidualProblem", "solve", "filtered_inputs", "default_weights", "JA
            "DEFAULT_JACOBIAN", "set_default_jacobian"]
 
 #: how a Jacobian is computed: forward sensitivities or finite differences
-JACOBIANS = ("sensitivity", "fd")
+JACOBIANS = ("auto", "sensitivity", "fd")
+
+#: per configuration, an augmented (sensitivity) run's cost in plain runs of the same
+#: samples: (fixed, per column), measured on identification problems of 3 x 300 s bench
+#: trials at 1 kHz, segmented and full length (``python benchmarks/jacobian.py --kernel``
+#: prints the ratios). On real trials a plain step is cheap (the friction's tanh saturates
+#: and is skipped), so the augmented run's fixed part dominates.
+SENS_COST = {"swing": (6.5, 0.05), "pendulum": (5.5, 0.05), "system": (4.5, 0.07)}
 
 
 def _env_jacobian() -> str:
-    value = os.environ.get("IPWEC_JACOBIAN", "sensitivity").strip() or "sensitivity"
+    value = os.environ.get("IPWEC_JACOBIAN", "auto").strip() or "auto"
     if value not in JACOBIANS:
         raise ConfigError(f"IPWEC_JACOBIAN={value!r}: expected one of {', '.join(JACOBIANS)}")
     return value
@@ -91,8 +102,8 @@ class ResidualProblem:
     ``segment_s``: segment length (s; None: one full-length run per trial), each segment
     started from the measured state at its start; ``decimate``: every k-th sample enters;
     ``regularisation``: weight of the rows pulling the scaled parameters to their start
-    (0: none); ``stride``: every k-th segment is used; ``jacobian``: "sensitivity" or "fd"
-    (default :data:`DEFAULT_JACOBIAN`). :meth:`from_options` takes these from an
+    (0: none); ``stride``: every k-th segment is used; ``jacobian``: "auto", "sensitivity" or
+    "fd" (default :data:`DEFAULT_JACOBIAN`). :meth:`from_options` takes these from an
     :class:`IdentifyOptions` (where their defaults live).
     """
 
@@ -292,10 +303,12 @@ class ResidualProblem:
 
     def jac(self, z):
         """The Jacobian of :meth:`fun` at ``z``: forward sensitivities for the columns that
-        have them (unless ``jacobian`` is "fd"), one-sided differences for the rest."""
+        have them (unless ``jacobian`` is "fd", or "auto" and they cost more), one-sided
+        differences for the rest."""
         z = np.asarray(z, dtype=float)
         cols = sensitivity_columns(self.params_at(z), self.free)
-        if self.jacobian == "fd" or not cols.names:
+        if self.jacobian == "fd" or not cols.names or (
+                self.jacobian == "auto" and not self.sensitivities_pay(len(cols.names))):
             return self._jac_fd(z, range(z.size))
         sens_idx = [self.free.index(n) for n in cols.names]
         data = self._jac_sens(z, list(cols.names))
@@ -314,6 +327,18 @@ class ResidualProblem:
         if fd_idx:
             J[:, fd_idx] = self._jac_fd(z, fd_idx)
         return J
+
+    def sensitivities_pay(self, ncols: int) -> bool:
+        """Whether ``ncols`` sensitivity columns cost less than as many difference runs, by
+        :data:`SENS_COST` and the batches' rounds over the cores (a few long runs leave
+        cores idle in the augmented batch that the differences' runs fill)."""
+        base, per = SENS_COST[self.config]
+        cores = max(1, int(numba.get_num_threads()))
+        runs = max(1, self.n_runs)
+        rounds = -(-runs // cores)
+        if runs < cores:  # a lone run splits its columns over the cores
+            return (base + per * ncols / cores) < ncols
+        return (base + per * ncols) * rounds < -(-runs * ncols // cores)
 
     def _jac_fd(self, z, idx):
         """One-sided finite-difference columns ``idx`` of the Jacobian (a simulation each)."""
