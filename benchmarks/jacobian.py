@@ -1,6 +1,6 @@
 """Forward sensitivities against finite differences, in the same run (issue 36).
 
-Run: python benchmarks/jacobian.py [--duration 300] [--seed 1] [--out FILE.json]
+Run: python benchmarks/jacobian.py [--duration 300] [--seed 1] [--out FILE.json] [--kernel]
 
 Gap cases (each configuration, with and without an effect, on the bench emulator's sensors
 and on sensors as benches usually have them: velocity from a drive's first-order filtered
@@ -10,7 +10,12 @@ derivative of the encoder at 100 Hz, torque noise with most of its power below a
 ``system`` on 3 training trials likewise. Printed: the time of each and their ratio, the
 verdicts side by side, the per-stage timings of the diagnosis (the profile), and the
 largest difference in the estimates in units of their standard errors. The named baseline
-is the finite-difference path (``--jacobian fd``), the method before this change.
+is the finite-difference path (``--jacobian fd``), the method before this change, against
+the default (``auto``: sensitivities where the cost model of
+:data:`model.identification.residuals.SENS_COST` says they pay). ``--kernel`` prints, for
+each configuration's identification problem (segmented and full length), one Jacobian by
+differences and one by forced sensitivities in units of one evaluation of the residuals:
+the numbers the cost model is made of.
 """
 
 from __future__ import annotations
@@ -30,7 +35,9 @@ from model.identification.fit import identify
 from model.identification.options import IdentifyOptions
 from model.identification.residuals import set_default_jacobian
 
-JACOBIANS = ("fd", "sensitivity")
+#: the baseline (differences) and what users get by default ("auto": sensitivities where the
+#: cost model says they pay); --kernel compares forced sensitivities on every configuration
+JACOBIANS = ("fd", "auto")
 CONFIGS = ("pendulum", "system", "swing")
 
 
@@ -98,7 +105,7 @@ def _identify(config: str, duration: float, seed: int) -> dict:
         r = identify(config, train, IdentifyOptions(jacobian=jac))
         res[jac] = {"elapsed_s": time.perf_counter() - t0, "estimates": dict(r.estimates),
                     "stderr": dict(r.stderr), "free": list(r.free)}
-    fd, se = res["fd"], res["sensitivity"]
+    fd, se = res["fd"], res["auto"]
     worst, name = 0.0, None
     for n in fd["free"]:
         s = fd["stderr"].get(n)
@@ -126,15 +133,20 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=300.0)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", help="JSON with every run")
+    ap.add_argument("--kernel", action="store_true", help="only the Jacobians' cost ratios")
     args = ap.parse_args()
+    if args.kernel:
+        for config in CONFIGS:
+            kernel(config, args.duration, args.seed)
+        return
     _warm_up()
     rows = []
-    print(f"{'case':48s} {'fd s':>7s} {'sens s':>7s} {'ratio':>6s}  verdict fd | sensitivity",
+    print(f"{'case':48s} {'fd s':>7s} {'auto s':>7s} {'ratio':>6s}  verdict fd | auto",
           flush=True)
     for case in _cases(args.duration, args.seed):
         r = {jac: _diagnose(case, jac) for jac in JACOBIANS}
         label = f"{case['config']} {case['truth']} ({case['sensors']})"
-        fd, se = r["fd"], r["sensitivity"]
+        fd, se = r["fd"], r["auto"]
         print(f"{label:48s} {fd['elapsed_s']:7.1f} {se['elapsed_s']:7.1f} "
               f"{fd['elapsed_s'] / se['elapsed_s']:6.2f}  {fd['verdict']} ({fd['confidence']:.2f})"
               f" | {se['verdict']} ({se['confidence']:.2f})", flush=True)
@@ -150,7 +162,7 @@ def main() -> None:
         ident = _identify(config, args.duration, args.seed)
         idents.append(ident)
         print(f"identification {config} 3 x {args.duration:g} s: fd {ident['fd_s']:.1f} s, "
-              f"sensitivity {ident['sens_s']:.1f} s, ratio {ident['fd_s'] / ident['sens_s']:.2f};"
+              f"auto {ident['sens_s']:.1f} s, ratio {ident['fd_s'] / ident['sens_s']:.2f};"
               f" largest estimate difference {ident['max_diff_in_stderr']:.3f} stderr "
               f"({ident['worst_param']})", flush=True)
     if args.out:
@@ -158,18 +170,52 @@ def main() -> None:
                                              default=float) + "\n")
 
 
+def kernel(config: str, duration: float, seed: int) -> None:
+    """One Jacobian by differences and by sensitivities, in evaluations of the residuals,
+    on ``config``'s identification problem (the masses held, as identification does)."""
+    from model.core.configs import MEASURED
+    from model.core.params import initial_params
+    from model.identification.residuals import ResidualProblem, default_weights, filtered_inputs
+
+    tr = bench_trials(config, None, seed=seed, duration=duration)
+    trials = [filtered_inputs(tr[k], 20.0) for k in ("train_1", "train_2", "train_3")]
+    ps = initial_params(config)
+    free = [n for n in ps.names if n not in ("m_1", "m_2", "m_tot")]
+    w = default_weights(trials, MEASURED[config])
+    for seg in (10.0, None):
+        t = {}
+        for jac in ("fd", "sensitivity"):
+            pr = ResidualProblem(config, ps, free, trials, w, segment_s=seg, decimate=20,
+                                 regularisation=1e-8, jacobian=jac)
+            z = pr.z_init
+            pr.jac(z)  # compiled, and fun cached
+            best, fun = np.inf, np.inf
+            for _ in range(3):
+                pr._last = None
+                t0 = time.perf_counter()
+                pr.fun(z)
+                t1 = time.perf_counter()
+                pr.jac(z)
+                fun, best = min(fun, t1 - t0), min(best, time.perf_counter() - t1)
+            t[jac] = best / fun
+        print(f"{config:9s} {'segmented' if seg else 'full length':12s} {len(free):2d} columns, "
+              f"{pr.n_runs:3d} runs: one Jacobian = {t['fd']:.1f} evaluations by differences, "
+              f"{t['sensitivity']:.1f} by sensitivities (ratio {t['fd'] / t['sensitivity']:.2f})",
+              flush=True)
+
+
 def _summary(rows) -> None:
     for cfg in CONFIGS:
         sub = [r for r in rows if r["case"].startswith(cfg)]
         fd = np.median([r["fd"]["elapsed_s"] for r in sub])
-        se = np.median([r["sensitivity"]["elapsed_s"] for r in sub])
-        mx = max(r["sensitivity"]["elapsed_s"] for r in sub)
-        print(f"{cfg}: median fd {fd:.1f} s, sensitivity {se:.1f} s (ratio {fd / se:.2f}); "
-              f"largest sensitivity case {mx:.1f} s ({mx / se:.1f}x its median)")
+        se = np.median([r["auto"]["elapsed_s"] for r in sub])
+        mx = max(r["auto"]["elapsed_s"] for r in sub)
+        print(f"{cfg}: median fd {fd:.1f} s, auto {se:.1f} s (ratio {fd / se:.2f}); "
+              f"largest auto case {mx:.1f} s ({mx / se:.1f}x its median)")
     fd = np.median([r["fd"]["elapsed_s"] for r in rows])
-    se = np.median([r["sensitivity"]["elapsed_s"] for r in rows])
-    same = sum(r["fd"]["verdict"] == r["sensitivity"]["verdict"] for r in rows)
-    print(f"all: median fd {fd:.1f} s, sensitivity {se:.1f} s (ratio {fd / se:.2f}); "
+    se = np.median([r["auto"]["elapsed_s"] for r in rows])
+    same = sum(r["fd"]["verdict"] == r["auto"]["verdict"] for r in rows)
+    print(f"all: median fd {fd:.1f} s, auto {se:.1f} s (ratio {fd / se:.2f}); "
           f"verdicts unchanged {same} of {len(rows)}")
 
 
