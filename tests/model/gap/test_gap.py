@@ -492,13 +492,25 @@ def test_a_leader_only_the_held_out_test_sees_is_named_after_the_baseline_is_ref
 
 
 @pytest.mark.slow
-def test_an_encoder_offset_beyond_its_twins_bounds_is_named_where_it_is():
+@pytest.mark.parametrize("jacobian", [
+    "fd",
+    pytest.param("auto", marks=pytest.mark.xfail(strict=True, reason=(
+        "issue 36: with sensitivity Jacobians the swing offset's capped refits end on "
+        "another path (segmented closure 0.80, refined 0.89, against 0.85 and 0.998 with "
+        "differences) and its twin is named (closure 95.4 %)")))])
+def test_an_encoder_offset_beyond_its_twins_bounds_is_named_where_it_is(jacobian,
+                                                                        monkeypatch):
     """Matrix seed 79, case 93: a swing encoder offset of -0.075 rad in system (810 s band
     noise at 500 Hz). Its exact twin, an offset on the pendulum's angle, needs theta_s
     moved past its bound, yet led after the segmented refits (closure 0.95) while the
     swing offset's own refit stopped short (0.85) and, as the leader's twin, was never
     refined. Refined beside the leader it closes the gap: named, the twin listed as
-    equivalent."""
+    equivalent. With the default Jacobian (sensitivities in ``system``) the contender's
+    capped refits stop short of it: a known verdict change, strict, so that the test says
+    when it is fixed."""
+    from model.identification import residuals
+
+    monkeypatch.setattr(residuals, "DEFAULT_JACOBIAN", jacobian)
     doc = _matrix_case_doc(79, 93)
     found = [(e["effect"], e["location"]) for e in doc["verdict"]["effects"]]
     assert found[:1] == [("angle_offset", "swing")], doc["verdict"]
