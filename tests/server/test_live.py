@@ -56,8 +56,10 @@ def test_identify_with_progress_events(live, csvs, upload, eventually):
         r = c.post("/api/simulate", json={"config": "pendulum", "trial_id": ids[2]})
         assert r.status_code == 200, r.text
         assert r.json()["scores"]["theta_rel"]["fit_percent"] > 99
+        # four parameters: enough evaluations that the job outlives several of the event
+        # stream's polls (with two it could finish between two of them)
         r = c.post("/api/jobs/identify", json={"config": "pendulum", "train": ids[:2],
-                                               "free": ["J_2", "b_rel"]})
+                                               "free": ["J_2", "b_rel", "mu_2", "r_2"]})
         assert r.status_code == 202, r.text
         jid = r.json()["id"]
         events = _events(c, jid)
