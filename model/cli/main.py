@@ -15,7 +15,8 @@ import logging
 import sys
 
 from ..core.errors import IpwecError
-from ..identification.residuals import JACOBIANS, set_default_jacobian
+from ..identification import residuals
+from ..identification.residuals import JACOBIANS, check_jacobian, set_default_jacobian
 from .gap import add_gap_commands
 from .identify import add_identify_commands
 from .power import add_power_commands
@@ -69,9 +70,10 @@ def main(argv: list[str] | None = None, parser: argparse.ArgumentParser | None =
     ap = parser or build_parser()
     args = ap.parse_args(argv)
     configure_logging(args.log_level)
-    if args.jacobian is not None:
-        set_default_jacobian(args.jacobian)  # worker processes inherit it
     try:
+        if args.jacobian is not None:
+            set_default_jacobian(args.jacobian)  # worker processes inherit it
+        check_jacobian(residuals.DEFAULT_JACOBIAN)  # a bad IPWEC_JACOBIAN, before any work
         return args.func(args)
     except (IpwecError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -27,8 +27,8 @@ from .layout import (B1, BREL, CQ_PD, CQ_SW, COG_A, COG_N, DELTA, DMU_PD, DMU_SW
                      K3, KAVG, KB, LX, LY, M1, M2, MU1, MU2, N1, N2, PTO_C, PTO_K, PTO_TH, R2,
                      RX, RY, THS, TPEAK, VS_PD, VS_SW, WC, XC, XJ, XT)
 
-__all__ = ["rhs", "spring_curve", "spring_tau", "friction", "pto_torque", "extra_torques",
-           "term_basis", "joint_gravity"]
+__all__ = ["rhs", "spring_curve", "table_interval", "spring_tau", "friction", "pto_torque",
+           "extra_torques", "term_basis", "joint_gravity"]
 
 SWING, PENDULUM, SYSTEM = 0, 1, 2
 NONLINEAR, LINEAR = 0, 1
@@ -39,24 +39,26 @@ def spring_curve(th, kind, tpeak, knots, coefs):
     """T_s(th), N m: T_peak sin(th) or the odd extension of the PCHIP table."""
     if kind == 0:
         return tpeak * fsin(th)
-    a = abs(th)
-    n = knots.shape[0]
-    if a >= knots[n - 1]:
-        # hold the last tabulated torque
-        i = n - 2
-        dx = knots[n - 1] - knots[i]
-    else:
-        lo, hi = 0, n - 1
-        while hi - lo > 1:
-            mid = (lo + hi) >> 1
-            if knots[mid] <= a:
-                lo = mid
-            else:
-                hi = mid
-        i = lo
-        dx = a - knots[i]
+    i, dx = table_interval(abs(th), knots)
     v = ((coefs[0, i] * dx + coefs[1, i]) * dx + coefs[2, i]) * dx + coefs[3, i]
     return v if th >= 0.0 else -v
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def table_interval(a, knots):
+    """(interval i, offset in it) of angle ``a`` >= 0 in the spring table; beyond the last
+    knot the last tabulated torque holds (i = n - 2 at its right end)."""
+    n = knots.shape[0]
+    if a >= knots[n - 1]:
+        return n - 2, knots[n - 1] - knots[n - 2]
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if knots[mid] <= a:
+            lo = mid
+        else:
+            hi = mid
+    return lo, a - knots[lo]
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})

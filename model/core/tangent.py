@@ -24,7 +24,7 @@ import math
 
 from numba import njit
 
-from .dynamics import spring_curve
+from .dynamics import spring_curve, table_interval
 from .trig import sincos
 from .layout import K3, KB, N2, THS, TPEAK, DELTA
 
@@ -121,18 +121,10 @@ def _curve_d(th, kind, tpeak, knots, coefs):
         sn, cs = sincos(th)  # inline: a library call would stall the stage's dependency chain
         return tpeak * sn, tpeak * cs, sn
     a = abs(th)
-    n = knots.shape[0]
-    if a >= knots[n - 1]:
+    if a >= knots[knots.shape[0] - 1]:  # the last tabulated torque holds
         return spring_curve(th, kind, tpeak, knots, coefs), 0.0, 0.0
-    lo, hi = 0, n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if knots[mid] <= a:
-            lo = mid
-        else:
-            hi = mid
-    dx = a - knots[lo]
-    slope = (3.0 * coefs[0, lo] * dx + 2.0 * coefs[1, lo]) * dx + coefs[2, lo]
+    i, dx = table_interval(a, knots)
+    slope = (3.0 * coefs[0, i] * dx + 2.0 * coefs[1, i]) * dx + coefs[2, i]
     return spring_curve(th, kind, tpeak, knots, coefs), slope, 0.0
 
 

@@ -41,7 +41,7 @@ from ..runtime.cancel import check_cancel
 from .options import IdentifyOptions
 
 __all__ = ["ResidualProblem", "solve", "filtered_inputs", "default_weights", "JACOBIANS",
-           "DEFAULT_JACOBIAN", "set_default_jacobian"]
+           "DEFAULT_JACOBIAN", "set_default_jacobian", "check_jacobian"]
 
 #: how a Jacobian is computed: forward sensitivities or finite differences
 JACOBIANS = ("auto", "sensitivity", "fd")
@@ -55,10 +55,19 @@ SENS_COST = {"swing": (6.5, 0.05), "pendulum": (5.5, 0.05), "system": (4.5, 0.07
 
 
 def _env_jacobian() -> str:
-    value = os.environ.get("IPWEC_JACOBIAN", "auto").strip() or "auto"
-    if value not in JACOBIANS:
-        raise ConfigError(f"IPWEC_JACOBIAN={value!r}: expected one of {', '.join(JACOBIANS)}")
-    return value
+    """``IPWEC_JACOBIAN`` as set (checked where it is used, :func:`check_jacobian`, so that a
+    bad value is a clear error of the command, not a failed import)."""
+    return os.environ.get("IPWEC_JACOBIAN", "auto").strip() or "auto"
+
+
+def check_jacobian(kind: str) -> str:
+    """``kind`` if it is one of :data:`JACOBIANS`, else ConfigError naming where a default
+    came from."""
+    if kind not in JACOBIANS:
+        where = " (IPWEC_JACOBIAN)" if kind == DEFAULT_JACOBIAN else ""
+        raise ConfigError(f"jacobian{where} must be one of {', '.join(JACOBIANS)}, got "
+                          f"{kind!r}")
+    return kind
 
 
 DEFAULT_JACOBIAN = _env_jacobian()
@@ -111,10 +120,7 @@ class ResidualProblem:
                  segment_s: float | None, decimate: int, regularisation: float = 0.0,
                  stride: int = 1, progress=None, cancel=None, label: str = "stage",
                  jacobian: str | None = None):
-        self.jacobian = DEFAULT_JACOBIAN if jacobian is None else jacobian
-        if self.jacobian not in JACOBIANS:
-            raise ConfigError(f"jacobian must be one of {', '.join(JACOBIANS)}, got "
-                              f"{self.jacobian!r}")
+        self.jacobian = check_jacobian(DEFAULT_JACOBIAN if jacobian is None else jacobian)
         self.config = config
         self.base = base
         self.free = list(free)

@@ -132,3 +132,19 @@ def test_reproduce_writes_tables_and_report(tmp_path):
     html = (tmp_path / "report.html").read_text()
     assert html.count("<table") >= 6 and "Plotly.newPlot" in html
     assert "cdn.plot.ly" not in html.split("<script")[1][:200]
+
+
+def test_a_bad_jacobian_setting_is_a_clear_error(monkeypatch, capsys):
+    """--jacobian takes only the known methods (argparse), and a bad IPWEC_JACOBIAN is the
+    command's error naming the variable (exit 2), not a failed import."""
+    from model.identification import residuals
+
+    with pytest.raises(SystemExit):
+        main(["--jacobian", "exact", "modes", "--config", "pendulum"])
+    monkeypatch.setattr(residuals, "DEFAULT_JACOBIAN", "bogus")
+    assert main(["modes", "--config", "pendulum"]) == 2
+    err = capsys.readouterr().err
+    assert "IPWEC_JACOBIAN" in err and "'bogus'" in err
+    assert main(["--jacobian", "fd", "modes", "--config", "pendulum"]) == 0
+    assert residuals.DEFAULT_JACOBIAN == "fd"
+    residuals.set_default_jacobian("auto")

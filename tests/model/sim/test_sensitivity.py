@@ -181,3 +181,19 @@ def test_every_term_kind_partial_matches_central_differences_of_the_basis():
                     2 * h)
                 assert got[1 + i] == pytest.approx(fd, rel=1e-5, abs=1e-6), (
                     f"{kind.name}: partial {i} is {got[1 + i]}, central differences {fd}")
+
+
+@pytest.mark.parametrize("config", ["pendulum", "system"])
+def test_a_measured_spring_table_is_differentiated_through_its_interpolant(config):
+    """The spring as a measured table (PCHIP): the columns the spring moves, with a cubic
+    term and a backlash on it."""
+    from model.core.spring import SpringCurve
+
+    ang = np.radians([0.0, 5.0, 12.0, 20.0, 30.0, 45.0])
+    table = SpringCurve("table", tuple(ang), tuple(37.0 * np.sin(ang) * (1 + 0.1 * ang)))
+    ps = default_params(config).replace(spring=table, effects=[
+        Effect("spring_stiffness", "pendulum", {"k_3": 8.0}),
+        Effect("backlash", "pendulum", {"delta": 0.002})])
+    names = ["k_backlash", "theta_s", "N_2", "spring_stiffness:pendulum:k_3",
+             "backlash:pendulum:delta", "b_rel"]
+    _check(ps, names, seed=6)
