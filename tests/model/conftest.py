@@ -112,3 +112,23 @@ def drag_params():
     """The default pendulum parameters with quadratic drag c_q = 0.05 N m s^2/rad^2."""
     return default_params("pendulum").replace(
         effects=[Effect("quadratic_drag", "pendulum", {"c_q": 0.05})])
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A Dask LocalCluster of two worker processes, one thread each, for one test module."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cl:
+        yield cl
+
+
+@pytest.fixture
+def dask_ex(cluster):
+    """A DaskExecutor on :func:`cluster`."""
+    from model.runtime.executor import DaskExecutor
+
+    ex = DaskExecutor(cluster.scheduler_address, no_worker_timeout=30)
+    yield ex
+    ex.close()

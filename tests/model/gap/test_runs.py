@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 import pytest
-from distributed import LocalCluster
 
 from model.cli.main import main
 from model.core.errors import ConfigError, ExecutorError
@@ -23,7 +22,7 @@ from model.gap.benchmark import ALL_KEYS, draw_case
 from model.gap.detection import LADDER
 from model.gap.limit_search import Bisection
 from model.gap.runs import read_rows, run_adaptive
-from model.runtime.executor import DaskExecutor, LocalExecutor
+from model.runtime.executor import LocalExecutor
 
 CASES, SEED = 12, 3
 TIMING = {"elapsed_s", "diagnose_s"}
@@ -63,20 +62,6 @@ def _assert_same_rows(got, want):
         assert set(a) == set(b), a["id"]
         for k in set(a) - TIMING:
             assert a[k] == b[k], f"case {a['id']}: field {k}"
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cl:
-        yield cl
-
-
-@pytest.fixture
-def dask_ex(cluster):
-    ex = DaskExecutor(cluster.scheduler_address, no_worker_timeout=30)
-    yield ex
-    ex.close()
 
 
 @pytest.fixture(scope="module")

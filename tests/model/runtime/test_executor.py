@@ -30,19 +30,6 @@ def _cluster(n=2, **kw):
 
 
 @pytest.fixture(scope="module")
-def cluster():
-    with _cluster() as cl:
-        yield cl
-
-
-@pytest.fixture
-def dask_ex(cluster):
-    ex = DaskExecutor(cluster.scheduler_address, no_worker_timeout=30)
-    yield ex
-    ex.close()
-
-
-@pytest.fixture(scope="module")
 def short_sets():
     truth = model.default_params("pendulum")
     out = []

@@ -1,7 +1,7 @@
 """Task streams (model.runtime.streams) on every executor: each result once as it finishes,
 items submitted while others run, a task's error with its index, cancelling and stopping.
 
-The Dask cluster is a ``distributed.LocalCluster`` started here (processes, one thread
+The Dask cluster is the ``cluster`` fixture of tests/model/conftest.py (processes, one thread
 each); the local processes are a :class:`ProcessExecutor` of two.
 """
 
@@ -10,7 +10,6 @@ import threading
 import time
 
 import pytest
-from distributed import LocalCluster
 
 from model.core.errors import ConfigError, IdentificationCancelled
 from model.runtime.executor import (DaskExecutor, LocalExecutor, ProcessExecutor, TaskFailed,
@@ -38,13 +37,6 @@ def _pid_then_forever(item, shared, cancel):  # writes its pid, then never polls
         f.write(str(os.getpid()))
     while True:
         time.sleep(0.1)
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cl:
-        yield cl
 
 
 @pytest.fixture(params=["local", "processes", "dask"])
