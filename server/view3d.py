@@ -19,6 +19,7 @@ the API drives the same controls (:meth:`View3D.control`) and reads where the vi
 
 from __future__ import annotations
 
+import collections
 import math
 import threading
 import time
@@ -78,6 +79,8 @@ class View3D:
         self.playing = False
         self.speed = 1.0
         self.frames_drawn = 0
+        # (when, value) of the slider values the animation pushed to the browsers lately
+        self._pushed: collections.deque[tuple[float, float]] = collections.deque(maxlen=600)
         self._readout_at = 0.0
         self._build_gui()
         self._build_scene()
@@ -105,10 +108,16 @@ class View3D:
                 self.playing = not self.playing
 
         @self.slider.on_update
-        def _(_evt):
+        def _(evt):
+            # only a person's move of viser's own slider seeks: the server's own assignments
+            # (evt.client is None) have set the time already, and a browser that lags behind
+            # the animation can send back a value this loop pushed while playing, which would
+            # undo a seek that came after it
+            value = float(self.slider.value)
             with self.lock:
-                if not self.playing:
-                    self.time = float(self.slider.value)
+                if evt.client is None or self.playing or self._echo(value):
+                    return
+                self.time = value
 
         @self.speed_in.on_update
         def _(_evt):
@@ -264,6 +273,12 @@ class View3D:
                 self.speed = float(speed)
             return self.state()
 
+    def _echo(self, value: float, within_s: float = 5.0) -> bool:
+        """Whether a slider value from a browser is one the animation pushed in the last
+        few seconds (to the slider's 0.01 s step): an echo, not a person's seek."""
+        now = time.monotonic()
+        return any(now - at < within_s and abs(v - value) <= 0.006 for at, v in self._pushed)
+
     def state(self) -> dict:
         """Where the view is: playing, time (s), speed and the trajectory's time span."""
         with self.lock:
@@ -365,6 +380,7 @@ class View3D:
                     self.handles["meas"][0].visible = (self.angles["meas"] is not None
                                                        and bool(self.ghost_box.value))
                 if self.playing:
+                    self._pushed.append((now, float(self.time)))
                     self.slider.value = float(self.time)
                 self.frames_drawn += 1
             last = now

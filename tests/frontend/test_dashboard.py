@@ -427,7 +427,7 @@ def test_one_time_cursor_for_the_3d_view_and_the_plots(server, stored, watched):
     page.eval_on_selector("#view3d-time", """s => { s.value = '12.5';
         s.dispatchEvent(new Event('input', { bubbles: true })); }""")
     page.wait_for_function(f"({_CURSOR})('view3d-plot') === 12.5", timeout=10_000)
-    deadline = 50
+    deadline = 300  # up to 30 s on a loaded machine: this waits for a state, times nothing
     while abs(_view_time(server) - 12.5) > 1e-6 and deadline:
         page.wait_for_timeout(100)
         deadline -= 1
@@ -439,7 +439,7 @@ def test_one_time_cursor_for_the_3d_view_and_the_plots(server, stored, watched):
     page.mouse.move(box["x"] + 0.9 * box["width"], box["y"] + 0.5 * box["height"])
     page.wait_for_function(f"({_CURSOR})('sim-plot') > 25", timeout=10_000)
     hovered = page.evaluate(f"({_CURSOR})('sim-plot')")
-    deadline = 50
+    deadline = 300
     while abs(_view_time(server) - hovered) > 1e-6 and deadline:
         page.wait_for_timeout(100)
         deadline -= 1
@@ -447,6 +447,8 @@ def test_one_time_cursor_for_the_3d_view_and_the_plots(server, stored, watched):
     # play from the start: the view's own clock moves the plots' cursor
     page.click("#tab-view3d")
     page.click("#view3d-rewind")
+    # the rewind is a request and a poll away: play only once the cursor is back near 0
+    page.wait_for_function(f"({_CURSOR})('view3d-plot') < 1.0", timeout=30_000)
     page.click("#view3d-play")
     page.wait_for_function(f"({_CURSOR})('view3d-plot') > 1.0", timeout=20_000)
     first = page.evaluate(f"({_CURSOR})('view3d-plot')")
