@@ -10,7 +10,7 @@ times in 10 (a noncentral chi-square power calculation; the screen's limit, so t
 diagnosis can only do worse); :func:`model.gap.detection.verify_limits` then diagnoses
 ``--verify-reps`` hidden cases of ``--verify-keys`` effects per configuration at their
 predicted limit. Prints the table and the time taken, writes
-``benchmarks/results/detection-predicted.json`` and the figure ``docs/detection.png``
+``model/gap/data/detection_predicted.json`` and the figure ``docs/detection.png``
 (plotly, rendered by Debian's chromium through playwright).
 
 ``--measured`` instead reads the rows of ``ipwec gap-benchmark --detection --out`` runs
@@ -30,10 +30,11 @@ import sys
 import time
 from pathlib import Path
 
-from model.gap.detection import PREDICTION_NOTE, format_predicted, predict_limits, verify_limits
+from model.gap.detection import (PREDICTED_PATH, PREDICTION_NOTE, format_predicted,
+                                 predict_limits, verify_limits)
 
 ROOT = Path(__file__).resolve().parents[1]
-JSON_OUT = ROOT / "benchmarks" / "results" / "detection-predicted.json"
+JSON_OUT = PREDICTED_PATH  # package data: the diagnosis reads it at run time
 PNG_OUT = ROOT / "docs" / "detection.png"
 MEASURED_PNG = ROOT / "docs" / "detection-measured.png"
 COLOURS = {"swing": "#1f77b4", "pendulum": "#d62728", "system": "#2ca02c"}

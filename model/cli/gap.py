@@ -249,12 +249,13 @@ def _print_detection_table() -> None:
     """The measured detection limits beside the matrix (when ``--detection --save-limits``
     has written them), and the predicted ones (when benchmarks/detection.py has: the
     screen's limits, lower bounds of the diagnosis')."""
-    from ..gap.detection import LIMITS_PATH, detection_limits, format_limits, format_predicted
+    from ..gap.detection import (PREDICTED_FILE, detection_limits, format_limits,
+                                 format_predicted, packaged)
 
     measured = detection_limits()
     if measured:
         print("\n" + format_limits(measured))
-    path = LIMITS_PATH.parent / "results" / "detection-predicted.json"
+    path = packaged(PREDICTED_FILE)
     if path.is_file():
         doc = json.loads(path.read_text())
         print("\n" + format_predicted(list(doc["predictions"].values()),
@@ -389,6 +390,6 @@ def add_gap_commands(sub) -> None:
                         "(the paper-budget limit scaled by the screen's predicted limit of "
                         "the case's design over the paper's; one no-effect screen per case)")
     b.add_argument("--save-limits", action="store_true",
-                   help="--detection: merge the limits into benchmarks/detection_limits.json, "
+                   help="--detection: merge the limits into model/gap/data/detection_limits.json, "
                    "which --matrix reads")
     b.set_defaults(func=_cmd_gap_benchmark)

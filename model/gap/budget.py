@@ -19,7 +19,7 @@ never depends on how well the diagnosis did on the effect. Besides the data budg
 carries what one no-effect screen carries: the case's jittered truth and the baseline
 fitted on it, and one noise realisation (the robust sd from some 30-300 segments, a few
 per cent to 15 % uncertain); the paper's reference is one such prediction too (seed 1,
-``benchmarks/results/detection-predicted.json``). That the later stages lose a constant
+``model/gap/data/detection_predicted.json``). That the later stages lose a constant
 share of the screen's power across budgets is the assumption (the measured pendulum limits
 were 4-100 times the predicted ones, effect by effect, at one budget).
 """

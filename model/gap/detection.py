@@ -31,6 +31,8 @@ prints both.
 from __future__ import annotations
 
 import json
+from importlib import resources
+from importlib.resources.abc import Traversable
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,7 +60,7 @@ from .rules import GapRules
 from .runs import run_jobs
 from .screen import SCREEN, screen
 
-__all__ = ["LADDER", "LIMITS_PATH", "PREDICTED_PATH", "FOUND_LEVEL", "DetectionJob",
+__all__ = ["LADDER", "LIMITS_PATH", "PREDICTED_PATH", "packaged", "FOUND_LEVEL", "DetectionJob",
            "detection_keys", "ladder_job",
            "detection_jobs", "run_detection_job", "detection_power", "detection_limit",
            "format_detection", "format_limits", "detection_limits", "limit_factor",
@@ -72,10 +74,21 @@ LADDER = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6)
 #: the share of cases an effect must be found in
 FOUND_LEVEL = 0.9
 NOT_REACHED = "not reached on the ladder"  # the method of a limit above the ladder
-#: where the best-known limits live (the repository's benchmarks folder)
-LIMITS_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "detection_limits.json"
-#: the screen's predicted limits (benchmarks/detection.py)
-PREDICTED_PATH = LIMITS_PATH.parent / "results" / "detection-predicted.json"
+#: the package's data files, read through importlib.resources so that an installed package
+#: reads what a clone does: the measured limits and the screen's predicted limits
+LIMITS_FILE = "detection_limits.json"
+PREDICTED_FILE = "detection_predicted.json"
+
+
+def packaged(name: str) -> Traversable:
+    """A data file shipped with the package (``model/gap/data/<name>``)."""
+    return resources.files(__package__).joinpath("data", name)
+
+
+#: where ``save_limits`` and benchmarks/detection.py write them by default (in a clone or an
+#: editable install, the source tree's files; readers go through :func:`packaged`)
+LIMITS_PATH = Path(str(packaged(LIMITS_FILE)))
+PREDICTED_PATH = Path(str(packaged(PREDICTED_FILE)))
 
 
 @dataclass(frozen=True)
@@ -231,8 +244,8 @@ def format_detection(result: dict) -> str:
 def detection_limits(path=None) -> dict | None:
     """The best-known limits {config: {"effect@location": {"factor", ...}}} from
     :data:`LIMITS_PATH` (or ``path``), None when there is no such file."""
-    p = Path(path) if path is not None else LIMITS_PATH
-    if not p.exists():
+    p = Path(path) if path is not None else packaged(LIMITS_FILE)
+    if not p.is_file():
         return None
     try:
         doc = json.loads(p.read_text())
@@ -282,12 +295,12 @@ _PREDICTED_CACHE: dict = {}
 
 def predicted_factors(path=None) -> dict:
     """{config: {"effect@location": predicted factor}} from the predictions file
-    (``benchmarks/results/detection-predicted.json``, written by benchmarks/detection.py),
+    (``model/gap/data/detection_predicted.json``, written by benchmarks/detection.py),
     without the effects the baseline absorbs (``aliased``); {} when there is none."""
-    p = Path(path) if path is not None else PREDICTED_PATH
-    if not p.exists():
+    p = Path(path) if path is not None else packaged(PREDICTED_FILE)
+    if not p.is_file():
         return {}
-    stamp = (str(p), p.stat().st_mtime_ns)
+    stamp = (str(p), Path(str(p)).stat().st_mtime_ns if isinstance(p, Path) else 0)
     if stamp not in _PREDICTED_CACHE:
         try:
             doc = json.loads(p.read_text())
@@ -303,7 +316,7 @@ def predicted_factors(path=None) -> dict:
 def format_limits(limits: dict) -> str:
     """The measured limits of :func:`detection_limits` as a table, one block per config."""
     lines = ["measured 90 % detection limits at the paper's data budget (factor x the lower "
-             "end of the realistic range; benchmarks/detection_limits.json)"]
+             "end of the realistic range; model/gap/data/detection_limits.json)"]
     for cfg, entries in limits.items():
         lines.append(f"  {cfg}:")
         for label, e in entries.items():

@@ -7,7 +7,7 @@ so the limit, the lowest level found in >= :data:`~model.gap.detection.FOUND_LEV
 cases, can be found by bisection over the ladder's levels instead:
 
 - the first level probed is the lowest one at or above the screen's *predicted* limit
-  (``benchmarks/results/detection-predicted.json``, a lower bound of the whole
+  (``model/gap/data/detection_predicted.json``, a lower bound of the whole
   diagnosis' limit), the middle one when there is no prediction;
 - a level *fails* as soon as it has more misses than ``reps`` x (1 - FOUND_LEVEL) allows
   (with 3 reps: the first miss), and *passes* when all its ``reps`` cases are in;

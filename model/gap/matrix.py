@@ -432,7 +432,7 @@ def format_matrix(summary: dict) -> str:
     lines = [f"gap matrix: {o['cases']} cases, {o['errors']} failed, {o['invalid_truth']} left "
              f"out (the emulated truth diverged: a rig that falls over)",
              "detection limit: " + (
-                 "measured (benchmarks/detection_limits.json)" if all(
+                 "measured (model/gap/data/detection_limits.json)" if all(
                      x.startswith("measured") for x in src) and src else
                  "the lower end of MAGNITUDES (no measured limit; run gap-benchmark "
                  "--detection --save-limits)" if src == ["lower end of MAGNITUDES"] else

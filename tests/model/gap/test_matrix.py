@@ -338,7 +338,7 @@ def test_a_truth_that_diverges_is_left_out_and_counted():
 
 def test_the_matrix_output_carries_the_detection_table(capsys):
     """`gap-benchmark --matrix` prints the predicted detection limits after its tables
-    (from benchmarks/results/detection-predicted.json, committed with the repository)."""
+    (from model/gap/data/detection_predicted.json, committed with the repository)."""
     from model.cli.gap import _print_detection_table
 
     _print_detection_table()
