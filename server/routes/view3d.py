@@ -7,6 +7,7 @@ from fastapi import APIRouter, HTTPException, Request
 
 from ..deps import View3DDep, running_view
 from ..errors import responses
+from . import view3d_page
 from ..schemas import ControlRequest, ControlState, SceneRequest, SceneShown, View3DInfo
 
 router = APIRouter(prefix="/api/view3d", tags=["view3d"])
@@ -20,7 +21,9 @@ def view3d_info(request: Request, view: View3DDep):
     if view is None:
         return {"enabled": False, "url": None, "port": None,
                 "detail": getattr(request.app.state, "view3d_error", "the 3D view is off")}
-    return {"enabled": True, "url": view.url, "port": view.port,
+    # the page through this server's own port (one port to publish, tunnel or proxy), and
+    # viser's own address beside it
+    return {"enabled": True, "url": view3d_page.PATH, "direct_url": view.url, "port": view.port,
             "frames_drawn": view.frames_drawn}
 
 

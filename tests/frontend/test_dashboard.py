@@ -459,7 +459,10 @@ def test_one_time_cursor_for_the_3d_view_and_the_plots(server, stored, watched):
 
 def test_view3d_connects_and_draws(server, stored, watched):
     page = _simulated_in_3d(server, stored, watched)
-    frame = page.wait_for_selector("#view3d-frame").content_frame()
+    frame_el = page.wait_for_selector("#view3d-frame")
+    # through the API's own port (one port to publish), not viser's second one
+    assert frame_el.get_attribute("src").startswith(f"{server}/view3d/?")
+    frame = frame_el.content_frame()
     frame.wait_for_selector("canvas", timeout=60_000)
     frame.wait_for_function("""() => [...document.querySelectorAll('canvas')].some(c => {
         const r = c.getBoundingClientRect(); return r.width > 0 && r.height > 0; })""",
