@@ -6,6 +6,13 @@ sample. Known columns are ``t``, ``tau_swing``, ``tau_gen``, ``theta_swing``, ``
 (``theta_rel[deg]``). Other headers are read through an explicit mapping
 (role -> ``"column"``, ``"column[unit]"`` or ``{"column": ..., "unit": ...}``).
 
+The separator is ``,`` unless ``sep`` says ``;`` or a tab (``"tab"``, ``"\\t"``); the decimal
+mark is ``.`` unless ``decimal`` says ``,`` (which needs a separator other than ``,``).
+Without ``sep``, a header with no comma but semicolons (or tabs) is split there when
+every data row of the file's start has as many fields; then, without ``decimal``, numbers
+written ``0,5`` (and none ``0.5``) are read with a decimal comma. A file that mixes them
+is refused with what to give.
+
 Every refusal is a :class:`~model.core.errors.TrialError` whose message names the column and
 row (data rows count from 1; the file line is given too) and suggests the fix.
 """
@@ -18,7 +25,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -30,7 +37,7 @@ from ..core.errors import TrialError, TrialTooLarge
 from .formats import binary_table, sniff
 
 __all__ = ["Trial", "read_trial", "read_trial_parts", "write_trial", "ROLES", "UNITS",
-           "trial_from_arrays", "MIN_PART_ROWS"]
+           "trial_from_arrays", "MIN_PART_ROWS", "SEPARATORS", "csv_options"]
 
 #: role -> physical quantity
 ROLES = {
@@ -228,34 +235,83 @@ def _not_utf8(label: str) -> str:
             else f"{label} is not a UTF-8 text (CSV) file")
 
 
+#: the ``sep`` values a CSV may be read with -> the character
+SEPARATORS = {",": ",", ";": ";", "\t": "\t", "tab": "\t", "\\t": "\t"}
+
+
+@dataclass(frozen=True)
+class _Csv:
+    """How a file's text is read: ``sep`` and ``decimal`` (None: found from the file), the
+    names of a MATLAB matrix's columns (``columns``; other files ignore them)."""
+
+    sep: str | None = None
+    decimal: str | None = None
+    columns: tuple[str, ...] | None = None
+
+
+def csv_options(sep: str | None = None, decimal: str | None = None) -> tuple[str | None,
+                                                                             str | None]:
+    """``sep`` and ``decimal`` checked and normalised (``"tab"`` -> a tab); TrialError
+    naming the option otherwise. None stays None (found from the file)."""
+    if sep is not None and sep != "":
+        if sep not in SEPARATORS:
+            raise TrialError(f"sep {sep!r}: the separator must be ',', ';' or a tab "
+                             "('tab' or '\\t')", column="sep")
+        sep = SEPARATORS[sep]
+    else:
+        sep = None
+    if decimal is not None and decimal != "":
+        if decimal not in (".", ","):
+            raise TrialError(f"decimal {decimal!r}: the decimal mark must be '.' or ','",
+                             column="decimal")
+    else:
+        decimal = None
+    if sep == "," and decimal == ",":
+        raise TrialError("decimal ',' needs another separator than ','; give sep ';' or a "
+                         "tab", column="decimal")
+    return sep, decimal
+
+
 def read_trial(source, *, config: str | None = None, mapping: Mapping | None = None,
-               require_outputs: bool = True) -> Trial:
+               require_outputs: bool = True, sep: str | None = None,
+               decimal: str | None = None, columns: Sequence[str] | None = None) -> Trial:
     """Read and validate a trial file (path, bytes, text or file object): CSV, Parquet or
-    MATLAB ``.mat`` (:mod:`model.data.formats`), known by its first bytes.
+    MATLAB ``.mat`` (v5/v7 and v7.3; :mod:`model.data.formats`), known by its first bytes.
 
     ``config`` checks that the file has what that configuration needs (and agrees with a
     ``# config:`` metadata line); ``require_outputs=False`` accepts input-only files.
+    ``sep`` (``,`` ``;`` or a tab) and ``decimal`` (``.`` or ``,``) say how a CSV is
+    written (default: found from the file, see the module docstring); ``columns`` names
+    the columns of a MATLAB file's N x k matrix. Binary files ignore ``sep`` and
+    ``decimal``, CSV and Parquet files ``columns``.
     Columns come back in SI units on a uniform time grid (irregular sampling is resampled,
     with a warning). Raises :class:`TrialError` naming the file, and the column and row of
     the problem.
     """
     return read_trial_parts(source, config=config, mapping=mapping,
-                            require_outputs=require_outputs)[0]
+                            require_outputs=require_outputs, sep=sep, decimal=decimal,
+                            columns=columns)[0]
 
 
 def read_trial_parts(source, *, config: str | None = None, mapping: Mapping | None = None,
                      require_outputs: bool = True, split_gaps: bool = False,
-                     max_rows: int | None = None) -> list[Trial]:
+                     max_rows: int | None = None, sep: str | None = None,
+                     decimal: str | None = None,
+                     columns: Sequence[str] | None = None) -> list[Trial]:
     """:func:`read_trial`, and with ``split_gaps`` a file whose rows have empty (NaN) cells
     in places is split there instead of refused: one trial per stretch of at least
     :data:`MIN_PART_ROWS` rows between them, each with a warning naming the gap's rows.
     ``max_rows``: a file with more rows is refused (TrialTooLarge) without reading them all."""
     if config is not None:
         check_config(config)
+    sep, decimal = csv_options(sep, decimal)
+    if isinstance(columns, str):
+        columns = [c.strip() for c in re.split(r"[,;]", columns) if c.strip()]
+    how = _Csv(sep, decimal, None if columns is None else tuple(str(c) for c in columns))
     content, label = _read_source(source)
     try:
         return _parse_trial(content, label, config, mapping, require_outputs, split_gaps,
-                            max_rows)
+                            max_rows, how)
     except TrialError as exc:
         msg = str(exc)
         if msg.startswith(label) or label.startswith("<"):  # a file is named, text is not
@@ -264,15 +320,18 @@ def read_trial_parts(source, *, config: str | None = None, mapping: Mapping | No
 
 
 def _parse_trial(content: bytes | str, label: str, config, mapping, require_outputs,
-                 split_gaps: bool = False, max_rows: int | None = None) -> list[Trial]:
+                 split_gaps: bool = False, max_rows: int | None = None,
+                 how: _Csv = _Csv()) -> list[Trial]:
     """The file's trial, or with ``split_gaps`` one per stretch between rows with an empty
     (NaN) cell, each at least :data:`MIN_PART_ROWS` long, with a warning that says where."""
     kind = sniff(content)
+    decimal = "."
     if kind == "csv":
-        df, meta, header_line = _csv_table(content, label, max_rows)
+        df, meta, header_line, decimal = _csv_table(content, label, max_rows, how)
     else:  # Parquet, MATLAB: data row i is row i of the file's table
         assert isinstance(content, bytes)
-        (df, meta), header_line = binary_table(kind, content, label, max_rows), 0
+        (df, meta), header_line = binary_table(kind, content, label, max_rows,
+                                               how.columns), 0
         if len(df) < 2:
             raise TrialError(f"{label}: needs at least 2 data rows, found {len(df)}")
     cfg = _trial_config(meta.get("config"), config)
@@ -285,7 +344,7 @@ def _parse_trial(content: bytes | str, label: str, config, mapping, require_outp
         warnings += _check_needed_columns(chosen, cfg, require_outputs)
     parts = _gap_parts(df, chosen, header_line) if split_gaps else [(0, len(df), None)]
     return [_trial_of(df.iloc[a:b].reset_index(drop=True), chosen, cfg, meta,
-                      warnings + ([note] if note else []), header_line + a, label)
+                      warnings + ([note] if note else []), header_line + a, label, decimal)
             for a, b, note in parts]
 
 
@@ -318,9 +377,9 @@ def _gap_parts(df: pd.DataFrame, chosen, header_line: int) -> list[tuple[int, in
 
 
 def _trial_of(df: pd.DataFrame, chosen, cfg, meta, warnings: list[str], header_line: int,
-              label: str) -> Trial:
+              label: str, decimal: str = ".") -> Trial:
     """The chosen columns of ``df`` as a checked trial in SI units on a uniform grid."""
-    data = {role: _column_si(df[col], role, col, unit, header_line)
+    data = {role: _column_si(df[col], role, col, unit, header_line, decimal)
             for role, (col, unit) in chosen.items()}
     t = data.pop("t")
     _check_rates(t, data, chosen)
@@ -331,15 +390,68 @@ def _trial_of(df: pd.DataFrame, chosen, cfg, meta, warnings: list[str], header_l
                  source=label)
 
 
-def _csv_table(content: bytes | str, label: str,
-               max_rows: int | None = None) -> tuple[pd.DataFrame, dict[str, str], int]:
-    """A CSV's table, its ``# key: value`` metadata and the file line of its header (data
-    row i is on line header + i)."""
+def _csv_table(content: bytes | str, label: str, max_rows: int | None = None,
+               how: _Csv = _Csv()) -> tuple[pd.DataFrame, dict[str, str], int, str]:
+    """A CSV's table, its ``# key: value`` metadata, the file line of its header (data
+    row i is on line header + i) and its decimal mark."""
     meta, n_meta, lines = _head(content, label)
     if n_meta >= len(lines) or not lines[n_meta].strip():
         raise TrialError(f"{label}: no header row after the metadata lines")
-    _check_fields(lines[n_meta:])
-    return _read_table(content, n_meta, label, max_rows), meta, n_meta + 1
+    sep, decimal = _dialect(lines[n_meta:], how.sep, how.decimal)
+    _check_fields(lines[n_meta:], sep, decimal)
+    return (_read_table(content, n_meta, label, max_rows, sep, decimal), meta, n_meta + 1,
+            decimal)
+
+
+_COMMA_NUMBER = re.compile(r"^\s*[-+]?\d*,\d+(?:[eE][-+]?\d+)?\s*$")
+_POINT_NUMBER = re.compile(r"^\s*[-+]?\d*\.\d+(?:[eE][-+]?\d+)?\s*$")
+
+
+def _split_rows(lines: list[str], sep: str) -> tuple[list[str], list[list[str]]]:
+    """The header's fields and those of the (up to 50) first non-blank data rows."""
+    head = next(csv.reader([lines[0]], delimiter=sep))
+    rows = [next(csv.reader([ln], delimiter=sep)) for ln in lines[1:51] if ln.strip()]
+    return head, rows
+
+
+def _decimal_of(rows: list[list[str]]) -> str | None:
+    """',' when some fields are numbers with a decimal comma and none with a point, '.'
+    when none has a comma, None when both are there (ambiguous)."""
+    comma = any(_COMMA_NUMBER.match(f) for r in rows for f in r)
+    point = any(_POINT_NUMBER.match(f) for r in rows for f in r)
+    if comma and point:
+        return None
+    return "," if comma else "."
+
+
+def _dialect(lines: list[str], sep: str | None, decimal: str | None) -> tuple[str, str]:
+    """The separator and decimal mark the file is read with: the ones given, else found
+    from the header and the first data rows (the module docstring says how); ','/'.' when
+    nothing else is clear (the checks then say what looks wrong)."""
+    if sep is None:
+        header = lines[0]
+        sep = ","
+        if "," not in header:
+            for cand in (";", "\t"):
+                if cand not in header:
+                    continue
+                head, rows = _split_rows(lines, cand)
+                lined_up = bool(rows) and all(len(r) == len(head) or (len(r) == len(head) + 1
+                                                                and not r[-1].strip())
+                                        for r in rows)
+                dec = decimal or (_decimal_of(rows) if lined_up else None)
+                if lined_up and dec is not None:
+                    sep, decimal = cand, dec
+                break
+        if sep == "," and decimal == "," and "," not in header:
+            sep = ";"  # one column: no separator to find, and ',' is the decimal mark
+        elif sep == "," and decimal == ",":
+            raise TrialError(f"decimal ',': the header {header[:60]!r} is separated by "
+                             "commas; give the separator (sep ';' or tab) the file uses",
+                             column="decimal")
+    if decimal is None:
+        decimal = "." if sep == "," else (_decimal_of(_split_rows(lines, sep)[1]) or ".")
+    return sep, decimal
 
 
 def _read_metadata(lines: list[str]) -> tuple[dict[str, str], int]:
@@ -372,14 +484,19 @@ def _trial_config(file_config: str | None, config: str | None) -> str | None:
     return config or file_config
 
 
-def _check_fields(lines: list[str]) -> None:
+def _check_fields(lines: list[str], sep: str = ",", decimal: str = ".") -> None:
     """Refuse a header whose fields do not line up with the data (another delimiter,
     decimal commas, a repeated name) before pandas guesses: it would take the surplus
     fields of every row as an index and rename a repeated column."""
-    head = next(csv.reader([lines[0]]))
-    if len(head) == 1 and any(d in lines[0] for d in (";", "\t")):
-        raise TrialError(f"the header {lines[0][:60]!r} is one field: the columns must be "
-                         "separated by commas (is the delimiter ';' or a tab?)")
+    head = next(csv.reader([lines[0]], delimiter=sep))
+    others = [d for d in (",", ";", "\t") if d != sep]
+    if len(head) == 1 and any(d in lines[0] for d in others):
+        shown = {",": "','", ";": "';'", "\t": "a tab"}
+        raise TrialError(
+            f"the header {lines[0][:60]!r} is one field: the columns must be separated by "
+            f"{shown[sep]} (is the delimiter "
+            f"{' or '.join(shown[d] for d in others if d in lines[0])}? give it as sep, "
+            "e.g. sep ';', and a decimal comma as decimal ',')")
     names = [h.strip() for h in head]
     dup = sorted({h for h in names if h and names.count(h) > 1})
     if dup:
@@ -388,25 +505,29 @@ def _check_fields(lines: list[str]) -> None:
     for i, line in enumerate(lines[1:51], start=1):
         if not line.strip():
             continue
-        row = next(csv.reader([line]))
+        row = next(csv.reader([line], delimiter=sep))
         extra = len(row) - len(head)
         if extra > 1 or (extra == 1 and row[-1].strip()):
+            hint = ("are decimals written with ',' (give decimal ',' and the separator, "
+                    "e.g. sep ';') or is the delimiter not ','?" if sep == "," else
+                    f"is the delimiter not {'a tab' if sep == chr(9) else repr(sep)}?")
             raise TrialError(
-                f"data row {i} has {len(row)} fields but the header has {len(head)}: are "
-                "decimals written with ',' (use '.') or is the delimiter not ','?", row=i)
+                f"data row {i} has {len(row)} fields but the header has {len(head)}: "
+                + hint, row=i)
         break
 
 
 def _read_table(content: bytes | str, n_meta: int, label: str,
-                max_rows: int | None = None) -> pd.DataFrame:
+                max_rows: int | None = None, sep: str = ",",
+                decimal: str = ".") -> pd.DataFrame:
     """The header and data rows (after the ``n_meta`` metadata lines) as a DataFrame of at
     least 2 rows, parsed straight from the file's bytes by pyarrow's multithreaded CSV
     reader (0.25 s for a 750 000-row trial on this 2-core machine class, pandas' C engine
     with the options below 0.68 s), else, for what pyarrow refuses (a trailing delimiter,
     bytes that are not UTF-8), by pandas' C engine, whose errors name the problem."""
-    df = _pyarrow_table(content, n_meta)
+    df = _pyarrow_table(content, n_meta, sep, decimal)
     if df is None:
-        df = _c_table(content, n_meta, label, max_rows)
+        df = _c_table(content, n_meta, label, max_rows, sep, decimal)
     if max_rows is not None and len(df) > max_rows:
         raise TrialTooLarge(f"{label}: more than the {max_rows} rows allowed")
     if len(df) < 2:
@@ -414,7 +535,8 @@ def _read_table(content: bytes | str, n_meta: int, label: str,
     return df
 
 
-def _pyarrow_table(content: bytes | str, n_meta: int) -> pd.DataFrame | None:
+def _pyarrow_table(content: bytes | str, n_meta: int, sep: str = ",",
+                   decimal: str = ".") -> pd.DataFrame | None:
     """The table by pyarrow's CSV reader, None when it refuses the file."""
     raw = content.encode() if isinstance(content, str) else content
     if raw.startswith(b"\xef\xbb\xbf"):
@@ -423,7 +545,9 @@ def _pyarrow_table(content: bytes | str, n_meta: int) -> pd.DataFrame | None:
     import pyarrow.csv as pc
 
     try:  # pyarrow itself, as pandas' pyarrow engine calls it, less a copy (0.25 s, not 0.3)
-        table = pc.read_csv(pa.py_buffer(raw), read_options=pc.ReadOptions(skip_rows=n_meta))
+        table = pc.read_csv(pa.py_buffer(raw), read_options=pc.ReadOptions(skip_rows=n_meta),
+                            parse_options=pc.ParseOptions(delimiter=sep),
+                            convert_options=pc.ConvertOptions(decimal_point=decimal))
         # inside the try: a header that is not UTF-8 fails only here, naming its columns
         return table.to_pandas(split_blocks=True, self_destruct=True)
     except Exception:  # the C engine reads it again and says what is wrong
@@ -431,12 +555,12 @@ def _pyarrow_table(content: bytes | str, n_meta: int) -> pd.DataFrame | None:
 
 
 def _c_table(content: bytes | str, n_meta: int, label: str,
-             max_rows: int | None) -> pd.DataFrame:
+             max_rows: int | None, sep: str = ",", decimal: str = ".") -> pd.DataFrame:
     buf = io.BytesIO(content) if isinstance(content, bytes) else io.StringIO(content)
     try:
         # index_col=False: a trailing delimiter must not shift the columns into an index
         df = pd.read_csv(buf, skiprows=n_meta, skip_blank_lines=True, index_col=False,
-                         encoding="utf-8-sig", low_memory=False,
+                         encoding="utf-8-sig", low_memory=False, sep=sep, decimal=decimal,
                          nrows=None if max_rows is None else max_rows + 1)
     except UnicodeDecodeError:
         raise TrialError(_not_utf8(label)) from None
@@ -503,19 +627,29 @@ def _check_needed_columns(chosen: Mapping[str, tuple], cfg: str,
 
 
 def _column_si(col_data: pd.Series, role: str, col: str, unit: str | None,
-               header_line: int) -> np.ndarray:
-    """One column in SI units, refused if a cell is not a finite number or the values are
-    implausible for the quantity (the likely unit mistake is named)."""
+               header_line: int, decimal: str = ".") -> np.ndarray:
+    """One column in SI units, refused if a cell is not a finite number (in the file's
+    ``decimal`` mark) or the values are implausible for the quantity (the likely unit
+    mistake is named)."""
     factor = _factor(role, unit, col)
     if not pd.api.types.is_numeric_dtype(col_data):  # a cell is not a number: find it
         raw = col_data.astype(str).str.strip()
-        num = pd.to_numeric(raw, errors="coerce")
+        if decimal == ",":  # 0,5 is a number here, 0.5 is not
+            num = pd.to_numeric(raw.where(~raw.str.contains(".", regex=False))
+                                .str.replace(",", ".", regex=False), errors="coerce")
+        else:
+            num = pd.to_numeric(raw, errors="coerce")
         bad_text = (num.isna() & (raw != "") & (raw.str.lower() != "nan")).to_numpy()
         if bad_text.any():
             i = int(np.argmax(bad_text))
+            mark = ""
+            if decimal == "," and "." in raw.iloc[i]:
+                mark = "; the file's decimal mark is ',' (give decimal '.' if it is not)"
+            elif decimal == "." and _COMMA_NUMBER.match(raw.iloc[i]):
+                mark = "; a decimal comma? give decimal ',' (and sep ';' or a tab)"
             raise TrialError(
                 f"column {col!r} has non-numeric value {raw.iloc[i]!r} at row {i + 1} "
-                f"(file line {header_line + i + 1})", column=col, row=i + 1)
+                f"(file line {header_line + i + 1}){mark}", column=col, row=i + 1)
         col_data = num
     vals = col_data.to_numpy(dtype=float)
     bad = ~np.isfinite(vals)
