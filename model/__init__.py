@@ -1,4 +1,4 @@
-"""ipwec model package: the inverted-pendulum wave energy converter bench, as SPEC.md defines it.
+"""ipwec model package: the inverted-pendulum wave energy converter bench (docs/model.md).
 
 Equations of motion of the ``swing``, ``pendulum`` and ``system`` configurations in
 ``nonlinear`` and ``linear`` variants, a compiled RK4 simulator (single and batch), the

@@ -1,7 +1,7 @@
 """The bench's geometry for the 3D view, from the model's parameters (no viser here).
 
 Everything is in the x-z plane of the swing's motion (z up, angles about y), the swing's
-pivot at the origin (SPEC sections 1-3, Table A.1):
+pivot at the origin (docs/model.md, docs/parameters.md):
 
 - a fixed A-frame carries the pivot axle and the swing drive motor (tau_swing);
 - the swing hangs from the pivot: its centre of mass at (-L_x, -L_y) in the swing frame,
@@ -45,7 +45,7 @@ def rotate(angle: float, x: float, z: float) -> tuple[float, float]:
 
 def rig_geometry(config: str, params: dict | None = None) -> dict:
     """Sizes (m) and places of the rig's parts for ``config`` from ``params`` (names of
-    SPEC section 2; what is missing comes from :data:`DEFAULTS`)."""
+    docs/parameters.md; what is missing comes from :data:`DEFAULTS`)."""
     p = {**DEFAULTS, **{k: float(v) for k, v in (params or {}).items()
                         if isinstance(v, (int, float)) and math.isfinite(v)}}
     if config == "swing" and "m_tot" in p:

@@ -2,7 +2,7 @@
 
 Model
 -----
-The generator torque (SPEC section 1: input ``tau_gen``, N m, acting through the gearbox
+The generator torque (docs/model.md: input ``tau_gen``, N m, acting through the gearbox
 N_1 so that N_1 tau_gen is the torque on the pendulum joint) is the PTO law
 
     tau_gen = -c omega_rel  [ - k_pto (theta_rel - theta_rel,eq) ]
@@ -11,7 +11,7 @@ with c >= 0 in N m s/rad (per rad/s of the *joint*; a damper of c_g on the gener
 tau_gen = -c_g N_1 omega_rel, is c = N_1 c_g) and the optional PTO stiffness k_pto in N m/rad
 acting about the rest angle theta_rel,eq (so it does not move the rest state).
 
-Folding the damper into b_rel (exact). In SPEC sections 3.2 and 3.5 the generator enters
+Folding the damper into b_rel (exact). In the equations of motion the generator enters
 as +N_1 tau_gen in the pendulum equation (Q2, and the 1-DOF pendulum) and as -N_1 tau_gen
 in the swing equation (Q1), exactly as the joint friction Fr = -b_rel omega_rel - ... does
 (+Fr in Q2, -Fr in Q1). With tau_gen = -c omega_rel, N_1 tau_gen = -(N_1 c) omega_rel, so

@@ -3,7 +3,7 @@
 For a grid of sine amplitudes (N m) and frequencies (Hz) on one input, :func:`sweep` runs
 the ``nonlinear`` and ``linear`` models to steady state and reports, per output channel,
 the RMSE between them (deg, deg/s), the fit % of the linear response against the
-nonlinear one, and the THD of the nonlinear response (SPEC section 6), over an integer
+nonlinear one, and the THD of the nonlinear response (docs/model.md), over an integer
 number of steady-state periods.
 
 Steady state is detected, not assumed (the swing's damping ratio is below 0.001, so a

@@ -1,7 +1,7 @@
 """The ``ipwec`` command line: simulate, modes, signal, bench, identify, reproduce, demo, gap,
 gap-benchmark, sweep, bode, power.
 
-Every command reads and writes SPEC files (trial CSV, parameter JSON); a bad input ends
+Every command reads and writes ipwec's files (trial CSV, parameter JSON); a bad input ends
 with ``error: ...`` naming the problem and exit status 2, never a traceback. The commands
 live in one module per family (:mod:`.simulate`, :mod:`.identify`, :mod:`.gap`,
 :mod:`.sweep`, :mod:`.power`), their shared helpers in :mod:`.common`; this module only
@@ -40,7 +40,7 @@ def configure_logging(level: str) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The ``ipwec`` parser with every model command (in the order of the help listing)."""
     ap = argparse.ArgumentParser(prog="ipwec", description=(
-        "Models of the inverted-pendulum wave energy converter bench (see SPEC.md). "
+        "Models of the inverted-pendulum wave energy converter bench (docs/model.md). "
         "Units are SI unless a column says otherwise."))
     ap.add_argument("--log-level", default="warning",
                     choices=("debug", "info", "warning", "error"),

@@ -1,4 +1,4 @@
-"""The three rig configurations and the two model variants (SPEC section 1)."""
+"""The three rig configurations and the two model variants (docs/model.md)."""
 
 from __future__ import annotations
 

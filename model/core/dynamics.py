@@ -1,4 +1,4 @@
-"""Compiled right-hand sides of the equations of motion (SPEC sections 3 and 4).
+"""Compiled right-hand sides of the equations of motion (docs/model.md).
 
 State, for every configuration: (theta_1, theta_2, omega_1, omega_2), global angles.
 - ``swing``: pendulum locked, theta_2 = theta_1, omega_2 = omega_1 (only theta_1 evolves).
@@ -7,11 +7,11 @@ State, for every configuration: (theta_1, theta_2, omega_1, omega_2), global ang
 
 ``p`` is the flat parameter vector of :mod:`model.core.layout`; ``kind, knots, coefs`` the
 spring curve (0 = T_peak sin, 1 = PCHIP table as PPoly coefficients). Effect slots of the
-catalogue (SPEC section 10) act only in the ``nonlinear`` variant and vanish when zero.
+catalogue (docs/effects.md) act only in the ``nonlinear`` variant and vanish when zero.
 Every function returns (d theta_1, d theta_2, d omega_1, d omega_2), except
 :func:`pto_torque`, the generator torque of a power take-off law closed around the model
 (slots ``PTO_*``; the integrator calls it only when they are not zero), and
-:func:`extra_torques`, the extra-torque terms beyond the catalogue (SPEC section 11,
+:func:`extra_torques`, the extra-torque terms beyond the catalogue (docs/effects.md,
 :mod:`model.core.terms`; the integrator's extra-torque copy adds them to the joints).
 """
 

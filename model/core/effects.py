@@ -1,4 +1,4 @@
-"""The unmodelled-effect catalogue (SPEC section 10).
+"""The unmodelled-effect catalogue (docs/effects.md).
 
 The same names serve the bench emulator (to put an effect into synthetic data) and the gap
 diagnosis (to name the effect behind a residual). Each effect acts only in the
@@ -51,7 +51,7 @@ class EffectSpec:
     positive: tuple[bool | None, ...]
     #: the range a diagnosis searches for each parameter (SI)
     search: tuple[tuple[float, float], ...] = ()
-    #: sensor-side (SPEC section 10, second table): the rig is as modelled, the data are not
+    #: sensor-side (docs/effects.md, second table): the rig is as modelled, the data are not
     sensor: bool = False
     #: per parameter, a strict lower limit (value must be > it) or None; () for none
     above: tuple[float | None, ...] = ()

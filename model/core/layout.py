@@ -1,8 +1,8 @@
 """Slots of the flat parameter vector the compiled core reads.
 
 One layout serves all configurations: the 1-DOF swing puts ``m_tot``/``J_tot`` in the
-``m_1``/``J_1`` slots; slots a configuration does not use stay zero. Effect slots (SPEC
-section 10) are zero when the effect is absent, which makes the effect vanish exactly.
+``m_1``/``J_1`` slots; slots a configuration does not use stay zero. Effect slots (the
+catalogue) are zero when the effect is absent, which makes the effect vanish exactly.
 The power take-off slots (:mod:`model.analysis.power`) are likewise zero unless a PTO law
 is closed around the model: the integrator then evaluates the generator torque
 tau_gen = u_gen - c omega_rel - k_pto (theta_rel - theta_rel,eq) at every RK stage.
@@ -18,18 +18,18 @@ from __future__ import annotations
 J1, M1, LY, LX, RY, RX, B1, MU1, M2, J2, R2, BREL, MU2, KB, THS = range(15)
 # rig constants and derived quantities
 N1, N2, TPEAK, G, WC, KAVG = range(15, 21)
-# unmodelled effects (SPEC section 10), zero = absent
+# unmodelled effects (docs/effects.md), zero = absent
 CQ_SW, CQ_PD, DMU_SW, VS_SW, DMU_PD, VS_PD, DELTA, K3, D_SW, D_GEN, COG_A, COG_N = range(21, 33)
 # power take-off feedback, zero = open loop: damping c (N m s/rad), stiffness k_pto (N m/rad),
 # the rest angle theta_rel,eq (rad) the stiffness acts about
 PTO_C, PTO_K, PTO_TH = range(33, 36)
-# sensor-side effects (SPEC section 10), zero = absent: input gains g of the torque columns
+# sensor-side effects (docs/effects.md), zero = absent: input gains g of the torque columns
 # (tau_swing, tau_gen) and encoder zero offsets theta_0 (swing, pendulum angle). They are
 # applied in Python around the integrator (model.sim.simulate), never read by the compiled
 # core, which knows the slots below NP_CORE only (numba freezes these constants into its
 # cache, keyed on the source of the file that compiles them: never renumber a slot).
 G_SW, G_GEN, TH0_SW, TH0_PD = range(36, 40)
-# extra-torque terms beyond the catalogue (SPEC section 11, model.core.terms), coefficient
+# extra-torque terms beyond the catalogue (docs/effects.md, model.core.terms), coefficient
 # zero = absent; read only by the integrator's extra-torque copy (model.sim.integrate):
 # t_frac at the run's first sample and its increment per sample, then per term slot the
 # joint code, the term code and the coefficient

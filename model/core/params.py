@@ -1,4 +1,4 @@
-"""Parameter sets of the three configurations (SPEC section 2): names, defaults, bounds, units.
+"""Parameter sets of the three configurations (docs/parameters.md): names, defaults, bounds, units.
 
 Defaults are the paper's Table A.1 "Estimated Value" column, bounds its Min/Max columns and
 ``initial`` its "Initial Value" column (the identification starting point). Angles are
@@ -155,9 +155,9 @@ class ParamSet:
     values: Mapping[str, float]
     bounds: Mapping[str, tuple[float, float]]
     spring: SpringCurve = field(default_factory=SpringCurve.sine)
-    #: unmodelled effects (SPEC section 10); they act in the nonlinear variant only
+    #: unmodelled effects (docs/effects.md); they act in the nonlinear variant only
     effects: tuple[Effect, ...] = ()
-    #: extra-torque terms beyond the catalogue (SPEC section 11); nonlinear variant only
+    #: extra-torque terms beyond the catalogue (docs/effects.md); nonlinear variant only
     terms: tuple[Term, ...] = ()
 
     def __post_init__(self):

@@ -1,4 +1,4 @@
-"""The magnetic spring behind the belt drive (SPEC section 3.1).
+"""The magnetic spring behind the belt drive (docs/model.md).
 
     theta_mag = N_2 theta_rel - theta_s
     T_s(theta)  spring torque curve: T_peak sin(theta) by default, or a measured table

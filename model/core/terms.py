@@ -1,4 +1,4 @@
-"""Extra-torque terms beyond the catalogue (SPEC section 11).
+"""Extra-torque terms beyond the catalogue (docs/effects.md).
 
 A :class:`Term` is one function of the measured and model signals, with a coefficient, added
 as a torque on one joint (``swing`` or ``pendulum``, the relative joint). Terms act in the
@@ -6,11 +6,11 @@ as a torque on one joint (``swing`` or ``pendulum``, the relative joint). Terms 
 (:data:`model.core.layout.XJ`, ``XT``, ``XC``: joint code, term code, coefficient), which the
 compiled integrator's extra-torque copy reads (:mod:`model.sim.integrate`).
 
-Symbols, per SPEC section 11 (the joint's own angle and velocity are ``theta`` and
+Symbols (docs/effects.md; the joint's own angle and velocity are ``theta`` and
 ``omega`` below): ``theta_swing``, ``theta_rel``, ``omega_swing``, ``omega_rel``,
 ``tau_swing``, ``tau_gen`` (the model's inputs), ``tau_s`` (the spring torque on the
 pendulum joint), ``tau_g`` (the joint's gravity torque), ``t_frac`` (time since the trial's
-start over its duration); ``sign`` is section 3.3's tanh(omega/omega_c).
+start over its duration); ``sign`` is the model's tanh(omega/omega_c).
 
 Each term kind is a :class:`TermKind`: its code (a dissipative kind's drifting copy,
 ``t_<name>`` = t_frac x it, has its code + :data:`DRIFT`; never renumber one: saved

@@ -17,12 +17,12 @@ Each noise can be scaled per channel (``SensorModel.noise_scale``, :meth:`Sensor
 the encoder quantum of an angle, the velocity sigma of a velocity, the transducer noise of a
 torque (0 turns it off).
 
-Sensor-side effects of the truth (SPEC section 10: ``input_gain``, ``angle_offset``) are not
+Sensor-side effects of the truth (the catalogue's ``input_gain``, ``angle_offset``) are not
 simulated as model corrections: the rig is simulated as modelled (those effects removed) and
 they act on the columns, as on the bench: a torque column reads (1 + g) x the true torque plus
 its noise, an angle column reads quantise(true angle + theta_0).
 
-Trials follow the paper's protocol (SPEC section 7): ``swing`` four pink multisines (two
+Trials follow the paper's protocol (docs/model.md): ``swing`` four pink multisines (two
 signals plus copies scaled 5:4 and 3:4), ``pendulum`` four filtered-noise records of zero
 mean scaled so the spring stays within +-45 deg, ``system`` four multisines on both inputs.
 The first three are for training, the fourth (the 3:4 copy, or the fourth noise record)

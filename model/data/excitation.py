@@ -1,4 +1,4 @@
-"""Excitation sets for the gap matrix: the protocol's four trials in other forms (SPEC 7).
+"""Excitation sets for the gap matrix: the protocol's four trials in other forms (docs/model.md).
 
 :func:`protocol_set` returns four command-torque sets (``train_1..3``, ``validation``) like
 :func:`model.data.bench.protocol_inputs`, for one of four kinds of excitation, at any

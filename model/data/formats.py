@@ -2,7 +2,7 @@
 
 Each becomes the same table a CSV does (one column per name, ``role`` or ``role[unit]``,
 or any name a mapping points at), so the trial reader applies the same unit, mapping and
-refusal rules (SPEC section 8) after this. The format is known by the file's first bytes,
+refusal rules (docs/trials.md) after this. The format is known by the file's first bytes,
 not its name: Parquet starts with ``PAR1``, a MATLAB v5/v7 file with ``MATLAB 5.0 MAT-file``,
 a MATLAB v7.3 file is HDF5 (its signature at byte 0 or after a 512-byte userblock).
 

@@ -1,4 +1,4 @@
-"""Fit %, RMSE and THD (SPEC section 6, paper eq. 8).
+"""Fit %, RMSE and THD (docs/model.md; the original study's fit %).
 
 - fit % = 100 (1 - ||y - y_hat|| / ||y - mean(y)||), per channel; 100 is perfect, 0 is no
   better than the mean, negative is worse.

@@ -1,4 +1,4 @@
-"""Excitation signals of the paper's protocol (SPEC section 7). Torques in N m, time in s.
+"""Excitation signals of the paper's protocol (docs/model.md). Torques in N m, time in s.
 
 - :func:`pink_multisine`: lines k/T over [0.05, 2.5] Hz, amplitude ~ 1/f, seeded random
   phases, period T = 300 s, 2.5 periods, scaled to an RMS. Built one period at a time by an
@@ -50,7 +50,7 @@ def pink_multisine(*, rms: float, seed: int, period: float = 300.0, periods: flo
 
 
 def noise_filter(rate: float = RATE_HZ):
-    """Analog Butterworth band-pass (zpk) meeting the SPEC's pass/stop bands."""
+    """Analog Butterworth band-pass (zpk) meeting the protocol's pass/stop bands."""
     from scipy import signal as sps  # imported here: it costs half a second at start-up
 
     order, wn = sps.buttord([2 * np.pi * 0.1, 2 * np.pi * 1.5], [2 * np.pi * 0.05, 2 * np.pi * 2.0],

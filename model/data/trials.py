@@ -1,4 +1,4 @@
-"""Trial files (SPEC section 8): read, validate, convert to SI, resample, write.
+"""Trial files (docs/trials.md): read, validate, convert to SI, resample, write.
 
 A trial CSV has optional ``# key: value`` metadata lines, one header row, then one row per
 sample. Known columns are ``t``, ``tau_swing``, ``tau_gen``, ``theta_swing``, ``theta_rel``,

@@ -1,4 +1,4 @@
-"""Beyond the catalogue: discovery of the missing generalised force (SPEC section 11).
+"""Beyond the catalogue: discovery of the missing generalised force (docs/effects.md).
 
 When no catalogue effect explains a significant gap (or the accepted one leaves more than a
 third of it), the missing force is looked for as an extra torque on one joint, a sum of at
@@ -48,7 +48,7 @@ __all__ = ["discover", "library", "select_terms", "STEP_TORQUE", "MAX_SELECTED",
 
 #: RMS torque (N m) of a term at its signature step
 STEP_TORQUE = 0.01
-#: at most this many terms in a found force (SPEC section 11)
+#: at most this many terms in a found force (parsimony: each must pay for itself)
 MAX_SELECTED = 3
 #: term sets re-identified
 REFIT_SETS = 3

@@ -72,7 +72,7 @@ class RefitJob:
     full_iterations: int = 0  # full-length iterations, every baseline parameter free if > 0
     #: a global profile of each effect's parameters first (:mod:`model.gap.profile`)
     profile: bool = False
-    #: extra-torque terms re-identified too (SPEC section 11, :mod:`model.gap.discovery`):
+    #: extra-torque terms re-identified too (beyond the catalogue, :mod:`model.gap.discovery`):
     #: their coefficients from the values given, with their joints' baseline parameters
     terms: tuple = ()
 

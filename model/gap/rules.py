@@ -95,7 +95,7 @@ class GapRules:
     #: leaves (a share, not an absolute closure: after a first effect that closes 85 %, no
     #: second could add an absolute 0.15)
     second_closure: float = 0.5
-    #: discovery beyond the catalogue (SPEC section 11, model.gap.discovery): "auto" on a
+    #: discovery beyond the catalogue (docs/effects.md, model.gap.discovery): "auto" on a
     #: significant gap no accepted effect closes or the accepted one closes less than
     #: ``discover_below`` of, "always" on every diagnosis, "never" off
     discover: str = "auto"

@@ -78,7 +78,7 @@ def refit_params(config: str, effect: str, location: str) -> tuple[str, ...]:
     return JOINT_PARAMS[location] + EXTRA_PARAMS.get((config, effect, location), ())
 
 
-#: how far each sensor-side effect (SPEC section 10) can be told apart from the baseline's
+#: how far each sensor-side effect of the catalogue can be told apart from the baseline's
 #: own parameters, from the equations of model.core.dynamics (checked by simulation)
 ALIAS_NOTES = {
     ("angle_offset", "pendulum"): (

@@ -1,4 +1,4 @@
-"""Stability test: does a joint's dissipation drift within a trial? (SPEC section 11)
+"""Stability test: does a joint's dissipation drift within a trial? (docs/effects.md)
 
 Each trial is cut into the segments identification uses (``IdentifyOptions().segment_s``
 long, each simulated from the measured state at its start, torques low-passed as

@@ -1,6 +1,6 @@
 """Effects a configuration's own parameters reproduce exactly: what no data can show.
 
-Two sensor-side entries of SPEC section 10 have, in the ``swing`` configuration, an exact
+Two sensor-side entries of the effect catalogue have, in the ``swing`` configuration, an exact
 equivalent among the baseline's own parameters (the equations of :mod:`model.core.dynamics`;
 ``tests/model/gap/test_structural.py`` checks each by simulation):
 

@@ -1,4 +1,4 @@
-"""The gap report's discovery section: the force found beyond the catalogue (SPEC section 11)."""
+"""The gap report's discovery section: the force found beyond the catalogue (docs/effects.md)."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 Fit % and RMSE are computed over all samples of each trial, per measured channel, for the
 ``nonlinear`` and ``linear`` models with the estimated parameters, each trial simulated from
-its first measured sample (SPEC section 6: samples, channels and x0 policy are stated in
+its first measured sample (docs/model.md: samples, channels and x0 policy are stated in
 the report).
 """
 

@@ -1,4 +1,4 @@
-"""Zero-input equilibrium and total energy of a state (SPEC sections 1 and 3).
+"""Zero-input equilibrium and total energy of a state (docs/model.md).
 
 Energy (J) of the nonlinear model:
     kinetic   T = 1/2 m11 w1^2 + m12 w1 w2 + 1/2 m22 w2^2   (1-DOF: 1/2 J w^2)

@@ -1,4 +1,4 @@
-"""Compiled fixed-step RK4 integration with zero-order-hold inputs (SPEC section 5).
+"""Compiled fixed-step RK4 integration with zero-order-hold inputs (docs/model.md).
 
 Sample k's input is held over [t_k, t_k+1); each interval is split into ``substeps`` RK4
 steps; states are written at the sample times. Outputs are the measured channels
@@ -78,7 +78,7 @@ def integrate_closed_loop(model, variant, p, kind, knots, coefs, u_sw, u_gen, dt
 
 def _stage_loop(closed: bool, extra: bool = False):
     """The one RK4 stage loop, built open-loop (``closed`` False) or with the PTO law closed,
-    and with the extra-torque terms (``extra``; SPEC section 11) or without.
+    and with the extra-torque terms (``extra``; beyond the catalogue) or without.
 
     ``closed`` and ``extra`` are closure constants, which the compiler freezes and prunes on:
     the open-loop copy compiles only the open branch (as a loop argument, both branches were

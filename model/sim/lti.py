@@ -1,4 +1,4 @@
-"""Exact linearisation of the nonlinear model at its zero-input equilibrium (SPEC section 1).
+"""Exact linearisation of the nonlinear model at its zero-input equilibrium (docs/model.md).
 
     x' = A x + B u,  y = C x + D u
 

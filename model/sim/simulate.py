@@ -3,9 +3,9 @@
 
 Inputs are sampled torques (N m) held over each sample interval; outputs are the measured
 channels in SI. Integration is fixed-step RK4 with ``substeps`` steps per sample interval
-(SPEC section 5); the compiled core lives in :mod:`model.sim.integrate`.
+(docs/model.md); the compiled core lives in :mod:`model.sim.integrate`.
 
-Effects that act on the data rather than the rig (SPEC section 10's sensor-side entries,
+Effects that act on the data rather than the rig (the effect catalogue's sensor-side entries,
 ``nonlinear`` variant only, as input delays) are applied here, around the integrator:
 - ``input_gain`` (g): the input column reads (1 + g) x the applied torque, so the model is
   driven by column / (1 + g) (after any input delay);
@@ -170,7 +170,7 @@ def stability_step(config: str, params: ParamSet) -> float:
 
 @dataclass(frozen=True)
 class PTOLaw:
-    """A generator torque law closed around the model (SPEC section 9's PTO as a damper).
+    """A generator torque law closed around the model (a PTO as damper and spring).
 
     tau_gen = u_gen - damping * omega_rel - stiffness * (theta_rel - theta_rel_eq), with
     ``damping`` in N m s/rad, ``stiffness`` in N m/rad and ``theta_rel_eq`` in rad; ``u_gen``

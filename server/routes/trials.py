@@ -63,7 +63,7 @@ async def upload(settings: SettingsDep, store: StoreDep, file: UploadFile = File
                                             description="JSON role -> column[unit]"),
                  split_gaps: bool = Form(False, description=_SPLIT)):
     """The file's columns are mapped to the configuration's channels by name (or
-    ``mapping``), converted to SI units and checked (SPEC section 8); every refusal names
+    ``mapping``), converted to SI units and checked (docs/trials.md); every refusal names
     the column or row."""
     data = await file.read(settings.max_upload_bytes + 1)
     return await _stored(data, settings, store, config, name or file.filename or "trial",
