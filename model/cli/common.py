@@ -18,22 +18,76 @@ from ..core import configs
 from ..core.errors import IpwecError
 
 __all__ = ["load_params", "parse_map", "progress_printer", "read_trials", "executor_from_args",
-           "add_scheduler_arg", "add_config_arg", "positive"]
+           "add_scheduler_arg", "add_config_arg", "positive", "add_trial_format_args",
+           "trial_format", "add_bound_arg", "parse_bounds"]
 
 
-def load_params(config: str, path: str | None):
-    """The parameter set of ``config``: the paper's defaults, or the JSON file at ``path``.
+def load_params(config: str, path: str | None, bounds: dict | None = None):
+    """The parameter set of ``config``: the paper's defaults, or the JSON file at ``path``,
+    with ``bounds`` ({name: (lower, upper)}, :func:`parse_bounds`) replacing the paper's
+    (and the file's) before the values are checked against them.
 
     Raises IpwecError if the file does not exist, ParameterError if it is not a valid set.
     """
-    from ..core.params import ParamSet, default_params
+    from ..core.params import ParamSet, check_bounds, default_params
 
     if path is None:
-        return default_params(config)
+        base = default_params(config)
+        return base.replace(bounds=check_bounds(config, bounds)) if bounds else base
     p = Path(path)
     if not p.exists():
         raise IpwecError(f"--params: file {p} does not exist")
-    return ParamSet.from_json(p, config)
+    return ParamSet.from_json(p, config, bounds)
+
+
+def add_bound_arg(p) -> None:
+    """The repeatable --bound NAME=LO:HI option (widened or narrowed parameter bounds)."""
+    p.add_argument("--bound", action="append", metavar="NAME=LO:HI",
+                   help="a parameter's bounds instead of the paper's, SI units (theta_s in "
+                   "rad), e.g. --bound m_2=0.5:30 (repeatable): values are checked against "
+                   "them and identification searches within them; a bound beyond physical "
+                   "sense (a mass <= 0, a friction < 0, LO >= HI) is refused")
+
+
+def parse_bounds(items: list[str] | None) -> dict[str, tuple[float, float]]:
+    """``--bound NAME=LO:HI`` options as {name: (lo, hi)}; IpwecError naming the option
+    when one is not of that form (the model checks names and physical sense)."""
+    out: dict[str, tuple[float, float]] = {}
+    for item in items or []:
+        name, _, rng = item.partition("=")
+        parts = rng.split(":")
+        try:
+            if not name.strip() or len(parts) != 2:
+                raise ValueError
+            lo, hi = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise IpwecError(f"--bound {item!r}: expected NAME=LO:HI with numbers, e.g. "
+                             "m_2=0.5:30") from None
+        out[name.strip()] = (lo, hi)
+    return out
+
+
+def add_trial_format_args(p) -> None:
+    """The --sep, --decimal and --columns options of the commands that read trial files."""
+    p.add_argument("--sep", choices=(",", ";", "tab"), metavar="{',',';',tab}",
+                   help="CSV column separator (default: ',', or ';' / a tab when the header "
+                   "has no comma and the rows line up)")
+    p.add_argument("--decimal", choices=(".", ","), metavar="{'.',','}",
+                   help="CSV decimal mark (default '.'; ',' is taken by itself for a ';' or "
+                   "tab file whose numbers are all written 0,5)")
+    p.add_argument("--columns", metavar="NAME,NAME,...",
+                   help="the column names of a MATLAB file's N x k matrix, e.g. "
+                   "t,tau_gen,theta_rel[deg] (default: a cell array of names in the file)")
+
+
+def trial_format(args) -> dict:
+    """The trial reader's sep, decimal and columns from the options of
+    :func:`add_trial_format_args` (absent options: None)."""
+    from ..data.formats import split_names
+
+    cols = getattr(args, "columns", None)
+    return {"sep": getattr(args, "sep", None), "decimal": getattr(args, "decimal", None),
+            "columns": split_names(cols) if cols else None}
 
 
 def parse_map(items: list[str] | None) -> dict:
@@ -86,8 +140,9 @@ def _tqdm_progress(stream):
     return show
 
 
-def read_trials(paths, config) -> dict:
-    """Trial files as {name: Trial}, the name the file's stem (primed when repeated).
+def read_trials(paths, config, fmt: dict | None = None) -> dict:
+    """Trial files as {name: Trial}, the name the file's stem (primed when repeated);
+    ``fmt``: the reader's sep, decimal and columns (:func:`trial_format`).
 
     Each trial's warnings are printed to stderr with its path; a bad file raises TrialError.
     """
@@ -95,7 +150,7 @@ def read_trials(paths, config) -> dict:
 
     out = {}
     for p in paths or []:
-        tr = read_trial(p, config=config)
+        tr = read_trial(p, config=config, **(fmt or {}))
         for w in tr.warnings:
             print(f"warning: {p}: {w}", file=sys.stderr)
         name = Path(p).stem

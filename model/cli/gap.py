@@ -8,8 +8,9 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..core.errors import ConfigError, IpwecError
-from .common import (add_config_arg, add_scheduler_arg, executor_from_args, load_params,
-                     progress_printer, read_trials)
+from .common import (add_bound_arg, add_config_arg, add_scheduler_arg, add_trial_format_args,
+                     executor_from_args, load_params, parse_bounds, progress_printer,
+                     read_trials, trial_format)
 
 __all__ = ["add_gap_commands"]
 
@@ -20,16 +21,24 @@ def _cmd_gap(args) -> int:
     from ..reports.gap import write_gap_html
     from ..reports.page import dump_json
 
-    train = read_trials(args.train, args.config)
-    validate = read_trials(args.validate, args.config)
-    baseline = load_params(args.config, args.params) if args.params else None
+    from ..core.params import check_bounds, initial_params
+
+    fmt = trial_format(args)
+    train = read_trials(args.train, args.config, fmt)
+    validate = read_trials(args.validate, args.config, fmt)
+    bounds = parse_bounds(args.bound)
+    baseline = load_params(args.config, args.params, bounds) if args.params else None
+    # without a baseline it is identified: from the paper's initial values, in these bounds
+    initial = (initial_params(args.config).replace(bounds=check_bounds(args.config, bounds))
+               if bounds and baseline is None else None)
     effects = [e.strip() for e in args.effects.split(",")] if args.effects else None
     print(f"diagnosing the {args.config} model on {len(train)} training and "
           f"{len(validate)} validation trial(s)", file=sys.stderr)
     ex = executor_from_args(args)
     try:
         res = diagnose(args.config, list(train.values()), list(validate.values()),
-                       baseline=baseline, effects=effects, progress=progress_printer(),
+                       baseline=baseline, initial=initial, effects=effects,
+                       progress=progress_printer(),
                        executor=ex, rules=GapRules(discover=args.discover))
     finally:
         ex.close()
@@ -330,10 +339,13 @@ def add_gap_commands(sub) -> None:
                        "it and how much of the gap it closes on the validation trials. Takes "
                        "about a minute for 3 x 600 s pendulum trials, a few for system.")
     add_config_arg(g, help=None)
-    g.add_argument("--train", nargs="+", required=True, help="training trial CSVs")
+    g.add_argument("--train", nargs="+", required=True,
+                   help="training trial files (CSV, Parquet, MATLAB .mat)")
     g.add_argument("--validate", nargs="+", required=True,
-                   help="validation trial CSVs (scored, never fitted)")
+                   help="validation trial files (scored, never fitted)")
     g.add_argument("--params", help="baseline parameter JSON (default: identify it on --train)")
+    add_bound_arg(g)
+    add_trial_format_args(g)
     g.add_argument("--effects", help="comma-separated catalogue effects to consider (default "
                    "all): " + ", ".join(CATALOGUE))
     g.add_argument("--out", required=True, help="REPORT.json")

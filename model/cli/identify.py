@@ -5,23 +5,26 @@ from __future__ import annotations
 
 import sys
 
-from .common import (add_config_arg, add_scheduler_arg, executor_from_args, load_params,
-                     progress_printer, read_trials)
+from .common import (add_bound_arg, add_config_arg, add_scheduler_arg, add_trial_format_args,
+                     executor_from_args, load_params, parse_bounds, progress_printer,
+                     read_trials, trial_format)
 
 __all__ = ["add_identify_commands"]
 
 
 def _cmd_identify(args) -> int:
-    from ..core.params import initial_params
+    from ..core.params import check_bounds, initial_params
     from ..identification.batch import identify_many
     from ..identification.options import IdentifyOptions
     from ..reports.identify import result_document
     from ..reports.page import dump_json
 
-    init = (initial_params(args.config) if args.params is None
-            else load_params(args.config, args.params))
-    sets = [read_trials(paths, args.config) for paths in args.train]
-    validate = read_trials(args.validate, args.config)
+    bounds = parse_bounds(args.bound)
+    init = (initial_params(args.config).replace(bounds=check_bounds(args.config, bounds))
+            if args.params is None else load_params(args.config, args.params, bounds))
+    fmt = trial_format(args)
+    sets = [read_trials(paths, args.config, fmt) for paths in args.train]
+    validate = read_trials(args.validate, args.config, fmt)
     options = IdentifyOptions(free=args.free.split(",") if args.free else None,
                               fixed=args.fixed.split(",") if args.fixed else None,
                               method=args.method, segment_s=args.segment,
@@ -87,13 +90,16 @@ def add_identify_commands(sub) -> None:
     i = sub.add_parser("identify", help="grey-box identification from trials")
     add_config_arg(i)
     i.add_argument("--train", nargs="+", action="append", required=True,
-                   help="training trial CSVs; repeat --train for a batch of identifications "
-                   "(one result per set, run as parallel tasks on a Dask scheduler)")
-    i.add_argument("--validate", nargs="*", default=[], help="validation trial CSVs")
+                   help="training trial files (CSV, Parquet, MATLAB .mat); repeat --train for "
+                   "a batch of identifications (one result per set, run as parallel tasks on "
+                   "a Dask scheduler)")
+    i.add_argument("--validate", nargs="*", default=[], help="validation trial files")
     grp = i.add_mutually_exclusive_group()
     grp.add_argument("--free", help="comma-separated parameters to estimate")
     grp.add_argument("--fixed", help="comma-separated parameters to hold")
     i.add_argument("--params", help="initial values and bounds (default: the paper's)")
+    add_bound_arg(i)
+    add_trial_format_args(i)
     i.add_argument("--method", default="segmented+full",
                    choices=("segmented+full", "segmented", "full"))
     i.add_argument("--segment", type=float, default=10.0, help="segment length, s")

@@ -12,7 +12,8 @@ import numpy as np
 
 from ..core import configs
 from ..core.errors import IpwecError
-from .common import add_config_arg, load_params, parse_map
+from .common import (add_bound_arg, add_config_arg, add_trial_format_args, load_params,
+                     parse_bounds, parse_map, trial_format)
 
 __all__ = ["add_simulate_commands", "add_demo_command", "DEFAULT_RMS"]
 
@@ -24,9 +25,9 @@ def _cmd_simulate(args) -> int:
     from ..data.evaluate import score, simulate_trial
     from ..data.trials import read_trial, write_trial
 
-    params = load_params(args.config, args.params)
+    params = load_params(args.config, args.params, parse_bounds(args.bound))
     trial = read_trial(args.trial, config=args.config, mapping=parse_map(args.map),
-                       require_outputs=False)
+                       require_outputs=False, **trial_format(args))
     for w in trial.warnings:
         print(f"warning: {w}", file=sys.stderr)
     t0 = time.perf_counter()
@@ -49,7 +50,7 @@ def _cmd_modes(args) -> int:
     from ..sim.equilibrium import equilibrium
     from ..sim.lti import modes
 
-    params = load_params(args.config, args.params)
+    params = load_params(args.config, args.params, parse_bounds(args.bound))
     ms = modes(args.config, params)
     eq = equilibrium(args.config, params)
     chans = configs.MEASURED[args.config]
@@ -148,7 +149,7 @@ def _cmd_bench(args) -> int:
     from ..data.bench import write_bench
     from ..core.effects import parse_effect
 
-    params = load_params(args.config, args.params)
+    params = load_params(args.config, args.params, parse_bounds(args.bound))
     effects = [parse_effect(e) for e in args.effect or []]
     if effects:
         params = params.replace(effects=list(params.effects) + effects)
@@ -167,19 +168,23 @@ def add_simulate_commands(sub) -> None:
     add_config_arg(s)
     s.add_argument("--variant", default="nonlinear", choices=configs.VARIANTS)
     s.add_argument("--params", help="parameter JSON (default: the paper's estimates)")
-    s.add_argument("--trial", required=True, help="trial CSV with the input torques")
+    s.add_argument("--trial", required=True,
+                   help="trial file with the input torques (CSV, Parquet, MATLAB .mat)")
     s.add_argument("--out", required=True, help="output CSV: t and the four outputs, SI")
     s.add_argument("--x0", default="first-sample", choices=("first-sample", "equilibrium"),
                    help="initial state (default: the trial's first measured sample)")
     s.add_argument("--substeps", type=int, default=1, help="RK4 steps per sample interval")
     s.add_argument("--map", action="append", metavar="ROLE=COLUMN[unit]",
                    help="column mapping for other headers, e.g. theta_rel=enc2[deg]")
+    add_bound_arg(s)
+    add_trial_format_args(s)
     s.set_defaults(func=_cmd_simulate)
 
     m = sub.add_parser("modes", help="natural frequencies, damping ratios, equilibrium")
     add_config_arg(m)
     m.add_argument("--params", help="parameter JSON (default: the paper's estimates)")
     m.add_argument("--json", action="store_true", help="print JSON")
+    add_bound_arg(m)
     m.set_defaults(func=_cmd_modes)
 
     _add_signal_command(sub)
@@ -190,6 +195,7 @@ def add_simulate_commands(sub) -> None:
                    help="an unmodelled effect of the catalogue, e.g. "
                    "quadratic_drag:pendulum:c_q=0.05 (repeatable)")
     b.add_argument("--params", help="true parameters (default: the paper's estimates)")
+    add_bound_arg(b)
     b.add_argument("--seed", type=int, default=1)
     b.add_argument("--duration", type=float,
                    help="trial length, s (default 750 multisine, 600 noise)")

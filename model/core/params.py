@@ -5,6 +5,12 @@ Defaults are the paper's Table A.1 "Estimated Value" column, bounds its Min/Max 
 stored in rad (``theta_s``: the paper's theta_0, given there in deg).
 
 A :class:`ParamSet` is immutable; ``replace`` returns a new, validated set.
+
+The paper's bounds are only the default: a user widens (or narrows) them with a mapping
+``{name: [lower, upper]}`` (:func:`check_bounds`; CLI ``--bound m_2=0.5:30``, API
+``"bounds": {"m_2": [0.5, 30]}``), which every value is then checked against and which an
+identification searches within. A bound beyond physical sense (a mass <= 0, a friction
+< 0, lower >= upper, not a finite number) is refused naming the parameter.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from .terms import JOINTS, KINDS, MAX_TERMS, Term, is_term_name, split_term
 
 __all__ = [
     "ParamSpec", "ParamSet", "param_specs", "default_params", "initial_params", "CONSTANTS",
+    "check_bounds",
 ]
 
 _DEG = math.pi / 180.0
@@ -191,7 +198,8 @@ class ParamSet:
             if not lo <= v <= hi:
                 raise ParameterError(
                     f"{name} = {v:g} {spec.unit} is outside its bounds [{lo:g}, {hi:g}]; "
-                    f"widen the bounds of {name} if this value is intended", name)
+                    f"widen the bounds of {name} if this value is intended (CLI --bound "
+                    f"{name}=LO:HI, API \"bounds\": {{\"{name}\": [LO, HI]}})", name)
             clean_v[name] = v
             clean_b[name] = (lo, hi)
         if not isinstance(self.spring, SpringCurve):
@@ -326,11 +334,25 @@ class ParamSet:
         return text
 
     @classmethod
-    def from_dict(cls, data: Mapping, config: str | None = None) -> "ParamSet":
+    def from_dict(cls, data: Mapping, config: str | None = None,
+                  bounds: Mapping | None = None) -> "ParamSet":
         """Build from :meth:`to_dict` output or from a flat ``{name: value}`` mapping.
 
         ``config`` is required for a flat mapping; when both are given they must agree.
+        ``bounds`` (checked by :func:`check_bounds`) override the data's, before the
+        values are checked against them.
         """
+        if bounds:
+            cfg = data.get("config") if isinstance(data, Mapping) else None
+            extra = check_bounds(cfg or config or "", bounds)
+            if isinstance(data, Mapping) and ("values" in data or "config" in data):
+                data = {**data, "bounds": {**(data.get("bounds") or {}),
+                                           **{k: list(v) for k, v in extra.items()}}}
+            elif isinstance(data, Mapping):
+                if config is None:
+                    raise ParameterError("a flat parameter mapping needs a config")
+                data = {"config": config, "values": dict(data),
+                        "bounds": {k: list(v) for k, v in extra.items()}}
         if not isinstance(data, Mapping):
             raise ParameterError("parameter data must be a JSON object")
         if "values" in data or "config" in data:
@@ -358,12 +380,51 @@ class ParamSet:
         return cls(check_config(config), dict(data), {})
 
     @classmethod
-    def from_json(cls, path: str | Path, config: str | None = None) -> "ParamSet":
+    def from_json(cls, path: str | Path, config: str | None = None,
+                  bounds: Mapping | None = None) -> "ParamSet":
         try:
             data = json.loads(Path(path).read_text())
         except json.JSONDecodeError as exc:
             raise ParameterError(f"{path}: not valid JSON ({exc})") from None
-        return cls.from_dict(data, config)
+        return cls.from_dict(data, config, bounds)
+
+
+#: what a physical limit requires of a lower bound, in words
+_LIMIT_WORDS = {"positive": "> 0", "nonneg": ">= 0"}
+
+
+def check_bounds(config: str, bounds: Mapping | None) -> dict[str, tuple[float, float]]:
+    """User bounds ``{name: [lower, upper]}`` of ``config``'s parameters as floats, each
+    refused (ParameterError naming the parameter) when the name is unknown, a bound is not
+    a finite number, lower >= upper, or the lower bound is physically impossible (a mass,
+    inertia, length or stiffness must stay > 0, a friction >= 0). Values are not checked
+    here: the set they are applied to checks its values against them."""
+    specs = {s.name: s for s in param_specs(check_config(config))}
+    if not bounds:
+        return {}
+    if not isinstance(bounds, Mapping):
+        raise ParameterError("bounds must be an object of name: [lower, upper]", "bounds")
+    out = {}
+    for name, pair in bounds.items():
+        if name not in specs:
+            raise ParameterError(f"bounds: unknown parameter {name!r} for config {config!r}; "
+                                 f"known: {', '.join(specs)}", str(name))
+        spec = specs[name]
+        if isinstance(pair, (str, bytes)) or not isinstance(pair, (list, tuple)) \
+                or len(pair) != 2:
+            raise ParameterError(f"bounds of {name} must be [lower, upper], got {pair!r}",
+                                 name)
+        lo = _as_float(name, pair[0], "lower bound")
+        hi = _as_float(name, pair[1], "upper bound")
+        if not lo < hi:
+            raise ParameterError(f"bounds of {name}: lower {lo:g} must be below upper "
+                                 f"{hi:g} {spec.unit}", name)
+        if spec.limit == "positive" and not lo > 0 or spec.limit == "nonneg" and not lo >= 0:
+            raise ParameterError(
+                f"bounds of {name}: lower bound {lo:g} {spec.unit} is physically impossible "
+                f"({spec.description} must be {_LIMIT_WORDS[spec.limit]})", name)
+        out[name] = (lo, hi)
+    return out
 
 
 def _checked_terms(config: str, terms) -> tuple[Term, ...]:

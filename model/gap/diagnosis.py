@@ -182,11 +182,15 @@ class Run:
 
 def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *,
              rules: GapRules | None = None, baseline: ParamSet | None = None,
+             initial: ParamSet | None = None,
              effects: list[str] | None = None, seed: int = 0,
              progress: Callable[[float, str], None] | None = None,
              cancel: Callable[[], bool] | None = None, executor=None) -> GapResult:
     """Diagnose the gap of ``config``'s model on these trials (see the module docstring).
 
+    ``baseline``: the model's parameters (default: identified on ``train`` from
+    ``initial``, whose values and bounds are the start and search range of that
+    identification; default the paper's initial values and bounds).
     ``rules``: the thresholds and iteration caps (default :class:`GapRules`); ``effects``:
     the catalogue effects to consider (default all); ``seed``: of the noise floors' draws.
     The candidates' re-identifications run as tasks on ``executor``
@@ -200,7 +204,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     pairs = _check_request(config, train, validation, effects)
     report = _reporter(progress)
     with _timed(timings, "baseline_s"):
-        base = _baseline(config, train, baseline, rules, report, cancel)
+        base = _baseline(config, train, baseline, rules, report, cancel, initial)
     check_cancel(cancel)
     with _timed(timings, "where_s"):
         report(0.42, "residuals and noise floor")
@@ -390,8 +394,9 @@ def _timed(timings: dict, name: str):
     timings[name] = time.perf_counter() - t0
 
 
-def _baseline(config, train, baseline, rules: GapRules, report, cancel) -> Baseline:
-    """The given baseline, or one identified on the training trials."""
+def _baseline(config, train, baseline, rules: GapRules, report, cancel,
+              initial: ParamSet | None = None) -> Baseline:
+    """The given baseline, or one identified on the training trials (from ``initial``)."""
     if baseline is not None:
         if baseline.config != config:
             raise ConfigError(f"baseline parameters are for {baseline.config!r}, not {config!r}")
@@ -404,7 +409,7 @@ def _baseline(config, train, baseline, rules: GapRules, report, cancel) -> Basel
                               refine_iterations=rules.baseline_refine,
                               segment_stride=rules.baseline_stride,
                               moved_iterations=rules.baseline_moved, final_jacobian=False)
-    res = identify(config, list(train), options,
+    res = identify(config, list(train), options, init=initial,
                    progress=lambda f, m: report(0.4 * f, "baseline: " + m), cancel=cancel)
     return Baseline(res.params, list(res.free),
                     {"source": "identified on the training trials", "method": res.method,

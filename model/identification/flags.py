@@ -2,8 +2,9 @@
 
 In the order they are reported: parameters held as collinear at the start, the structural
 ridges (only combinations such as m_2*r_2 are seen), near-singular directions of the last
-stage's Jacobian, near-perfect correlations, a skipped uncertainty, and estimates not
-determined to +-2 % (95 %).
+stage's Jacobian, near-perfect correlations, a skipped uncertainty, estimates not
+determined to +-2 % (95 %), and estimates that ended at a bound (which one, and how to
+widen it).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ __all__ = ["Flags", "identifiability_flags"]
 SINGULAR_RATIO = 1e-4  # a singular value below this share of the largest is near-singular
 CORRELATED = 0.995  # |r| above this: the data barely separate the two
 DETERMINED = 0.02  # the 95 % half-width this tool calls identified, share of the estimate
+AT_BOUND = 1e-3  # an estimate this share of its bounds' width from one is at that bound
 
 
 @dataclass
@@ -53,7 +55,35 @@ def identifiability_flags(config: str, initial, params, free, holds: Holds, rele
         if flags.identifiable[n] and e != 0 and 1.96 * s > DETERMINED * abs(e):
             flags.flag([n], f"{n} is determined only to +-{100 * 1.96 * s / abs(e):.1f} % "
                             f"(95 %), looser than the +-2 % this tool calls identified")
+    flags.warnings += at_bound_warnings(params, free)
     return flags
+
+
+def at_bound_warnings(params, free) -> list[str]:
+    """One warning per free parameter whose estimate ended at (within :data:`AT_BOUND` of
+    the width from) its lower or upper bound, naming that bound (the configuration's own
+    parameters: an effect's search range is not the user's to widen)."""
+    from ..core.params import param_specs
+
+    units = {s.name: s.unit for s in param_specs(params.config)}
+    out = []
+    for n in free:
+        if n not in units:
+            continue
+        lo, hi = params.bound(n)
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            continue
+        e, tol = params[n], AT_BOUND * (hi - lo)
+        side = "lower" if e - lo <= tol else ("upper" if hi - e <= tol else None)
+        if side is None:
+            continue
+        unit = f" {units[n]}"
+        out.append(f"{n} = {e:.6g}{unit} ended at its {side} bound "
+                   f"{lo if side == 'lower' else hi:g}{unit} (bounds [{lo:g}, {hi:g}]): the "
+                   f"data pull it further and its uncertainty does not hold there; if a value "
+                   f"beyond is physical, widen the bound (CLI --bound {n}=LO:HI, API "
+                   f"\"bounds\": {{\"{n}\": [LO, HI]}}) and identify again")
+    return out
 
 
 def _held(flags, config, initial, params, free, holds, released, hidden) -> None:
