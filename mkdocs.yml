@@ -11,6 +11,8 @@ hooks:
 
 theme:
   name: material
+  # the system's fonts: the pages load nothing from off the machine
+  font: false
   features:
     - navigation.sections
     - content.code.copy

@@ -53,11 +53,20 @@ def test_the_docs_site_builds_strictly(tmp_path):
     if exe is None:
         pytest.fail("mkdocs is not installed: pip install -e '.[docs]'")
     res = subprocess.run([exe, "build", "--strict", "--site-dir", str(tmp_path / "site")],
-                         cwd=ROOT, capture_output=True, text=True, timeout=300,
+                         cwd=ROOT, capture_output=True, text=True,
                          env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
     assert res.returncode == 0, res.stdout[-5000:] + res.stderr[-5000:]
-    assert (tmp_path / "site" / "index.html").is_file()
-    assert (tmp_path / "site" / "reference" / "sim" / "index.html").is_file()
+    site = tmp_path / "site"
+    assert (site / "index.html").is_file()
+    assert (site / "reference" / "sim" / "index.html").is_file()
+    # the equations are MathML (no TeX left for a script to typeset), and no page asks
+    # for a font, a style or a script from off the machine
+    model_page = (site / "model" / "index.html").read_text()
+    assert model_page.count("<math") > 20 and "\\begin{" not in model_page
+    assert "arithmatex" not in model_page
+    off = re.compile(r'<(?:link|script|img)[^>]+(?:href|src)="(?:https?:)?//', re.I)
+    for page in site.rglob("*.html"):
+        assert not off.search(page.read_text()), f"{page}: loads a file from off the machine"
 
 
 def _text_files() -> list[Path]:
