@@ -64,16 +64,22 @@ def params_info(config: str) -> dict:
         for s in param_specs(config)]}
 
 
-def make_params(config: str, values: dict | None, *, initial: bool = False) -> ParamSet:
-    """Defaults (or the paper's initial values) with ``values`` overriding; bounds checked."""
+def make_params(config: str, values: dict | None, *, initial: bool = False,
+                bounds: dict | None = None) -> ParamSet:
+    """Defaults (or the paper's initial values) with ``values`` overriding, checked against
+    the paper's bounds or, for the parameters it names, ``bounds`` ({name: [lo, hi]},
+    :func:`model.core.params.check_bounds`: refused naming the parameter beyond physical
+    sense), which the set then carries (an identification searches within them)."""
+    from model.core.params import check_bounds
+
     configs.check_config(config)
     base = model.initial_params(config) if initial else default_params(config)
-    if not values:
+    if not values and not bounds:
         return base
-    for k, v in values.items():
+    for k, v in (values or {}).items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ParameterError(f"parameter {k!r} must be a finite number", k)
-    return base.replace(**values)
+    return base.replace(bounds=check_bounds(config, bounds), **(values or {}))
 
 
 def grid(spec, name: str) -> np.ndarray:
@@ -82,14 +88,17 @@ def grid(spec, name: str) -> np.ndarray:
 
 
 def read_trial(data: bytes, config: str, mapping: dict | None = None,
-               split_gaps: bool = False, max_rows: int | None = None) -> list:
+               split_gaps: bool = False, max_rows: int | None = None, *,
+               sep: str | None = None, decimal: str | None = None,
+               columns: str | None = None) -> list:
     """An uploaded file's bytes as validated ``model.data.trials.Trial`` s: one, or with
     ``split_gaps`` one per stretch between empty (NaN) cells (TrialError naming the row or
-    column otherwise)."""
+    column otherwise). ``sep``, ``decimal``: a CSV's separator and decimal mark;
+    ``columns``: a MATLAB matrix's column names, comma-separated (None: from the file)."""
     from model.data.trials import read_trial_parts
 
     return read_trial_parts(data, config=config, mapping=mapping, split_gaps=split_gaps,
-                            max_rows=max_rows)
+                            max_rows=max_rows, sep=sep, decimal=decimal, columns=columns)
 
 
 def check_effects(config: str, effects: list[str]) -> None:
@@ -193,7 +202,8 @@ def _simulated(request: dict, trial=None):
     simulate request."""
     config = request["config"]
     variant = request.get("variant", "nonlinear")
-    params = _with_effects(config, make_params(config, request.get("params")),
+    params = _with_effects(config, make_params(config, request.get("params"),
+                                               bounds=request.get("bounds")),
                            request.get("effects"))
     if trial is not None:
         res = model.simulate_trial(trial, config, params, variant=variant)
@@ -293,7 +303,7 @@ def _identify(req, store, progress, cancel, ex):
     sets = ([_trials(store, ids, f"train_sets[{k}]") for k, ids in enumerate(batch)]
             if batch else [_trials(store, req.get("train"), "train")])
     val = _trials(store, req.get("validate") or [], "validate") if req.get("validate") else {}
-    init = make_params(config, req.get("params"), initial=True)
+    init = make_params(config, req.get("params"), initial=True, bounds=req.get("bounds"))
     options = IdentifyOptions(free=req.get("free"), fixed=req.get("fixed"))
     results = identify_many(config, [list(t.values()) for t in sets], options, init=init,
                             executor=ex, progress=progress, cancel=cancel)
@@ -305,7 +315,7 @@ def _sweep(req, store, progress, cancel, ex):
     from model.analysis.sweep import sweep
 
     config = req["config"]
-    p = make_params(config, req.get("params"))
+    p = make_params(config, req.get("params"), bounds=req.get("bounds"))
     res = sweep(config, p, grid(req["amplitudes"], "amplitudes"),
                 grid(req["frequencies"], "frequencies"), input=req.get("input"),
                 progress=progress, cancel=cancel, executor=ex)
@@ -319,8 +329,13 @@ def _gap(req, store, progress, cancel, ex):
     config = req["config"]
     train = _trials(store, req.get("train"), "train")
     val = _trials(store, req.get("validate"), "validate")
-    base = make_params(config, req["params"]) if req.get("params") else None
+    base = (make_params(config, req["params"], bounds=req.get("bounds"))
+            if req.get("params") else None)
+    # without a baseline it is identified: from the paper's initial values, in these bounds
+    start = (make_params(config, None, initial=True, bounds=req["bounds"])
+             if req.get("bounds") and base is None else None)
     res = diagnose(config, list(train.values()), list(val.values()), baseline=base,
+                   initial=start,
                    effects=req.get("effects"), progress=progress, cancel=cancel,
                    executor=ex, rules=GapRules(discover=req.get("discover", "auto")))
     return res.document
@@ -330,7 +345,7 @@ def _power(req, store, progress, cancel, ex):
     from model.analysis.power import map_document, power_map
 
     config = req["config"]
-    p = make_params(config, req.get("params"))
+    p = make_params(config, req.get("params"), bounds=req.get("bounds"))
     return map_document(power_map(config, p, grid(req["dampings"], "dampings"),
                      grid(req["frequencies"], "frequencies"),
                      amplitude=float(req.get("amplitude", 2.0)), progress=progress))

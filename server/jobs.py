@@ -5,11 +5,13 @@ fewer than ``workers`` are running. A worker process opens the data dir itself, 
 its progress there and checks the cancel flag between model iterations (the model's
 ``cancel`` callbacks), so cancelling stops it within about a second; a worker that does not
 stop within ``grace_s`` is terminated. A worker that dies without finishing its job (killed,
-crashed) leaves the job failed with the exit code. On start-up, jobs that were running when
-the server stopped are marked failed with that reason; queued jobs run. Workers run at a
-lower CPU priority (nice 10) than the API process. With a Dask scheduler set
-(``IPWEC_DASK_SCHEDULER``) the worker process drives the job and its tasks (sweep chunks,
-candidate re-identifications, identifications) run on the cluster.
+crashed) leaves the job failed with the exit code. Every state a job goes through (queued,
+running, each progress report, its end) is recorded as one of its events
+(:meth:`~server.store.Store.events`), which its event stream replays. On start-up, jobs
+that were running when the server stopped are marked failed with that reason; queued jobs
+run. Workers run at a lower CPU priority (nice 10) than the API process. With a Dask
+scheduler set (``IPWEC_DASK_SCHEDULER``) the worker process drives the job and its tasks
+(sweep chunks, candidate re-identifications, identifications) run on the cluster.
 """
 
 from __future__ import annotations
@@ -43,13 +45,19 @@ def worker_main(data_dir: str, job_id: str, scheduler: str = "") -> None:
         pass
     store = Store(data_dir)
     job = store.job(job_id)
-    state = {"t": 0.0, "cancel": False}
+    state = {"t": 0.0, "cancel": False, "along": False}
 
     def progress(fraction, message):
+        # at most five writes a second, but never the first report along the way (0 < f <
+        # 1) or the last: every job that reports progress has it in its recorded events,
+        # however fast it runs
         now = time.monotonic()
-        if now - state["t"] >= 0.2 or fraction >= 1.0:
+        f = min(max(float(fraction), 0.0), 0.999)
+        first = f > 0 and not state["along"]
+        if first or now - state["t"] >= 0.2 or fraction >= 1.0:
             state["t"] = now
-            store.progress(job_id, min(max(float(fraction), 0.0), 0.999), message)
+            state["along"] = state["along"] or f > 0
+            store.progress(job_id, f, message)
 
     def cancel():
         if not state["cancel"]:

@@ -37,6 +37,15 @@ ParamValues = Annotated[dict[Name, Annotated[float, Strict(), AllowInfNan(False)
                         Field(max_length=64)]
 #: trial ids of one role
 Ids = Annotated[list[Id], Field(max_length=64)]
+#: parameter name -> [lower, upper] instead of the paper's bounds (finite numbers; the model
+#: refuses lower >= upper and a bound beyond physical sense, naming the parameter)
+ParamBounds = Annotated[dict[Name, Annotated[
+    list[Annotated[float, Strict(), AllowInfNan(False)]], Field(min_length=2, max_length=2)]],
+    Field(max_length=64)]
+_BOUNDS = ("parameter name -> [lower, upper] (SI units) instead of the paper's bounds, e.g. "
+           "{\"m_2\": [0.5, 30]}: the values are checked against them and an identification "
+           "searches within them; lower must be below upper and a mass, inertia, length or "
+           "stiffness > 0, a friction >= 0")
 
 
 class Request(BaseModel):
@@ -86,6 +95,7 @@ class SimulateRequest(Request):
     config: Config
     variant: Variant = "nonlinear"
     params: ParamValues | None = None
+    bounds: ParamBounds | None = Field(None, description=_BOUNDS)
     # not nullable: give the one that applies (the schema's oneOf)
     trial_id: Id = None  # type: ignore[assignment]
     signal: Signal = None  # type: ignore[assignment]
@@ -105,6 +115,7 @@ class IdentifyRequest(Request):
     free: Annotated[list[Name], Field(max_length=64)] | None = None
     fixed: Annotated[list[Name], Field(max_length=64)] | None = None
     params: ParamValues | None = None
+    bounds: ParamBounds | None = Field(None, description=_BOUNDS)
 
     model_config = ConfigDict(populate_by_name=True, strict=True, extra="forbid")
 
@@ -115,6 +126,7 @@ class SweepRequest(Request):
     amplitudes: Grid
     frequencies: Grid
     params: ParamValues | None = None
+    bounds: ParamBounds | None = Field(None, description=_BOUNDS)
 
 
 class GapRequest(Request):
@@ -122,6 +134,8 @@ class GapRequest(Request):
     train: Ids = Field(min_length=1)
     validate_: Ids = Field(min_length=1, alias="validate")
     params: ParamValues | None = None
+    bounds: ParamBounds | None = Field(None, description=_BOUNDS + "; without params, the "
+                                       "baseline is identified within them")
     effects: EffectSpecs | None = Field(
         None, description="effect specs, e.g. quadratic_drag:pendulum or "
                           "quadratic_drag:pendulum:c_q=0.08")
@@ -138,6 +152,7 @@ class PowerRequest(Request):
     frequencies: Grid
     amplitude: float = Field(2.0, gt=0, le=200)
     params: ParamValues | None = None
+    bounds: ParamBounds | None = Field(None, description=_BOUNDS)
 
 
 #: a trajectory channel: channel name -> samples

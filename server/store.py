@@ -3,7 +3,8 @@ results.
 
 Layout under the data dir::
 
-    ipwec.sqlite           trials and jobs (WAL mode, safe for the API and the workers)
+    ipwec.sqlite           trials, jobs and each job's events (WAL mode, safe for the API
+                           and the workers)
     trials/<id>.arrow      trial columns in SI (an Arrow IPC file, float64, uncompressed),
                            with a SHA-256 checksum in the database; trials stored by
                            earlier versions are trials/<id>.parquet, read as well
@@ -40,6 +41,10 @@ CREATE TABLE IF NOT EXISTS jobs (
     message TEXT NOT NULL, request TEXT NOT NULL, error TEXT, created REAL NOT NULL,
     started REAL, finished REAL, cancel INTEGER NOT NULL DEFAULT 0, resubmitted_from TEXT);
 CREATE INDEX IF NOT EXISTS jobs_status ON jobs(status);
+CREATE TABLE IF NOT EXISTS job_events (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT, job TEXT NOT NULL, time REAL NOT NULL,
+    status TEXT NOT NULL, progress REAL NOT NULL, message TEXT NOT NULL, error TEXT);
+CREATE INDEX IF NOT EXISTS job_events_job ON job_events(job, seq);
 """
 
 TERMINAL = ("succeeded", "failed", "cancelled")
@@ -170,13 +175,50 @@ class Store:
             pass
 
     # ---- jobs ------------------------------------------------------------------------
+    def _changed(self, jid: str, sql: str, args) -> int:
+        """Run the UPDATE ``sql`` on job ``jid`` and, if it changed the job, record its new
+        state in ``job_events``, both in one transaction: a reader that sees the job's new
+        state sees its event too. Returns the rows changed."""
+        c = self._conn()
+        c.execute("BEGIN IMMEDIATE")
+        try:
+            n = c.execute(sql, args).rowcount
+            if n:
+                c.execute("INSERT INTO job_events (job, time, status, progress, message, "
+                          "error) SELECT id, ?, status, progress, message, error FROM jobs "
+                          "WHERE id=?", (time.time(), jid))
+            c.execute("COMMIT")
+        except BaseException:
+            c.execute("ROLLBACK")
+            raise
+        return n
+
+    def events(self, jid: str, after: int = 0) -> list[dict]:
+        """Job ``jid``'s recorded events after sequence number ``after``, oldest first:
+        every state it was in (queued, running, each progress report, its end), as
+        ``{seq, time, status, progress, message, error}``."""
+        rows = self._conn().execute(
+            "SELECT seq, time, status, progress, message, error FROM job_events WHERE "
+            "job=? AND seq>? ORDER BY seq", (jid, int(after))).fetchall()
+        return [dict(r) for r in rows]
+
     def add_job(self, kind: str, request: dict, resubmitted_from: str | None = None) -> dict:
         jid = uuid.uuid4().hex[:12]
-        self._conn().execute(
-            "INSERT INTO jobs (id, kind, status, progress, message, request, created, "
-            "resubmitted_from) VALUES (?,?,?,?,?,?,?,?)",
-            (jid, kind, "queued", 0.0, "queued", json.dumps(request), time.time(),
-             resubmitted_from))
+        now = time.time()
+        c = self._conn()
+        c.execute("BEGIN IMMEDIATE")
+        try:
+            c.execute(
+                "INSERT INTO jobs (id, kind, status, progress, message, request, created, "
+                "resubmitted_from) VALUES (?,?,?,?,?,?,?,?)",
+                (jid, kind, "queued", 0.0, "queued", json.dumps(request), now,
+                 resubmitted_from))
+            c.execute("INSERT INTO job_events (job, time, status, progress, message) "
+                      "VALUES (?,?,?,?,?)", (jid, now, "queued", 0.0, "queued"))
+            c.execute("COMMIT")
+        except BaseException:
+            c.execute("ROLLBACK")
+            raise
         return self.job(jid)
 
     def job(self, jid: str, with_result: bool = False) -> dict:
@@ -214,6 +256,7 @@ class Store:
         if job["status"] not in TERMINAL:
             raise ValueError(f"job {jid} is {job['status']}")
         self._conn().execute("DELETE FROM jobs WHERE id=?", (jid,))
+        self._conn().execute("DELETE FROM job_events WHERE job=?", (jid,))
         try:
             (self.root / "results" / f"{jid}.json").unlink()
         except FileNotFoundError:
@@ -233,8 +276,12 @@ class Store:
             if row is None:
                 c.execute("COMMIT")
                 return None
+            now = time.time()
             c.execute("UPDATE jobs SET status='running', started=?, message='starting' "
-                      "WHERE id=?", (time.time(), row["id"]))
+                      "WHERE id=?", (now, row["id"]))
+            c.execute("INSERT INTO job_events (job, time, status, progress, message) "
+                      "SELECT id, ?, status, progress, message FROM jobs WHERE id=?",
+                      (now, row["id"]))
             c.execute("COMMIT")
         except Exception:
             c.execute("ROLLBACK")
@@ -242,21 +289,21 @@ class Store:
         return self.job(row["id"])
 
     def progress(self, jid: str, fraction: float, message: str) -> None:
-        self._conn().execute("UPDATE jobs SET progress=?, message=? WHERE id=? AND "
-                             "status='running'", (float(fraction), str(message)[:200], jid))
+        """A running job's progress (0 to 1) and message, recorded as an event too."""
+        self._changed(jid, "UPDATE jobs SET progress=?, message=? WHERE id=? AND "
+                      "status='running'", (float(fraction), str(message)[:200], jid))
 
     def request_cancel(self, jid: str) -> dict | None:
         """Cancel a queued job at once, flag a running one; each step a guarded update, so
         that a job the runner claims or finishes meanwhile is handled by the state it is
         in. None when it had already finished (NotFound for an unknown id)."""
         self.job(jid)
-        c = self._conn()
-        done = c.execute("UPDATE jobs SET status='cancelled', finished=?, message="
-                         "'cancelled before it started' WHERE id=? AND status='queued'",
-                         (time.time(), jid)).rowcount
+        done = self._changed(jid, "UPDATE jobs SET status='cancelled', finished=?, message="
+                             "'cancelled before it started' WHERE id=? AND status='queued'",
+                             (time.time(), jid))
         if not done:
-            done = c.execute("UPDATE jobs SET cancel=1, message='cancelling' WHERE id=? AND "
-                             "status='running'", (jid,)).rowcount
+            done = self._changed(jid, "UPDATE jobs SET cancel=1, message='cancelling' WHERE "
+                                 "id=? AND status='running'", (jid,))
         return self.job(jid) if done else None
 
     def cancel_requested(self, jid: str) -> bool:
@@ -270,9 +317,9 @@ class Store:
                           json.dumps(result, allow_nan=False).encode())
         # one statement, so no reader sees a succeeded job short of progress 1; a failed or
         # cancelled job keeps its last progress
-        self._conn().execute(
-            "UPDATE jobs SET status=?, finished=?, error=?, message=?, progress=CASE WHEN "
-            "?='succeeded' THEN 1.0 ELSE progress END WHERE id=?",
+        self._changed(
+            jid, "UPDATE jobs SET status=?, finished=?, error=?, message=?, progress=CASE "
+            "WHEN ?='succeeded' THEN 1.0 ELSE progress END WHERE id=?",
             (status, time.time(), error, message or status, status, jid))
 
     def result(self, jid: str):
@@ -286,8 +333,9 @@ class Store:
         c = self._conn()
         rows = c.execute("SELECT id FROM jobs WHERE status='running'").fetchall()
         for r in rows:
-            c.execute("UPDATE jobs SET status='failed', finished=?, error=?, message=? "
-                      "WHERE id=?", (time.time(), "the server stopped while this job was "
-                                     "running; resubmit it with POST /api/jobs/{id}/resubmit",
-                                     "interrupted by a server restart", r["id"]))
+            self._changed(r["id"], "UPDATE jobs SET status='failed', finished=?, error=?, "
+                          "message=? WHERE id=?", (
+                              time.time(), "the server stopped while this job was running; "
+                              "resubmit it with POST /api/jobs/{id}/resubmit",
+                              "interrupted by a server restart", r["id"]))
         return [r["id"] for r in rows]

@@ -51,4 +51,4 @@ def check_grid(req, rows: str, cols: str, settings: Settings) -> None:
                                  f"than the {settings.max_grid_points} allowed")
     bridge.grid(a, rows)
     bridge.grid(b, cols)
-    bridge.make_params(req.config, req.params)
+    bridge.make_params(req.config, req.params, bounds=req.bounds)

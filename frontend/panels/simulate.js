@@ -69,6 +69,7 @@ async function run() {
   let title;
   try {
     body.params = params.changed();
+    body.bounds = params.bounds();
     if (els.srcTrial.checked) {
       if (!els.trial.value) throw new Error(`no ${config} trial chosen: upload one or use a signal`);
       body.trial_id = els.trial.value;
@@ -172,7 +173,7 @@ export function init(root) {
           el("label", {}, els.srcTrial, " a stored trial"), " ",
           el("label", {}, els.srcSignal, " a signal")))),
       els.trialRow, els.signalRow,
-      el("details", { id: "sim-params-box" }, el("summary", {}, "Parameters (changed values are sent)"),
+      el("details", { id: "sim-params-box" }, el("summary", {}, "Parameters (changed values and bounds are sent)"),
         params.node, el("button", { type: "button", class: "secondary", onclick: () => params.reset() },
           "Reset to defaults")),
       el("div", { class: "row" }, els.runBtn, els.show3d), el("div", { class: "error-slot" }),

@@ -1,5 +1,6 @@
-// Trials: upload (file picker or drag and drop) with config, name and a column/unit
-// mapping; the server's warnings; the stored trials; a preview plot; delete.
+// Trials: upload (file picker or drag and drop) with config, name, a column/unit mapping
+// and the file's format (a CSV's separator and decimal mark, a MATLAB matrix's column
+// names); the server's warnings; the stored trials; a preview plot; delete.
 
 import { api } from "../api.js";
 import { clearError, showError } from "../errors.js";
@@ -112,6 +113,10 @@ async function upload() {
   const query = new URLSearchParams({ config: els.config.value,
     name: (els.name.value.trim() || chosenFile.name).slice(0, 200) });
   if (mapping) query.set("mapping", JSON.stringify(mapping));
+  if (els.sep.value) query.set("sep", els.sep.value);
+  if (els.decimal.value) query.set("decimal", els.decimal.value);
+  const matColumns = els.matColumns.value.trim();
+  if (matColumns) query.set("columns", matColumns);
   els.uploadBtn.disabled = true;
   replace(els.result, el("p", { class: "muted" }, `uploading ${chosenFile.name}…`));
   try {
@@ -215,7 +220,7 @@ export function init(root) {
   els.sniffed = el("div", { class: "muted small", id: "trial-sniffed" });
   els.drop = el("div", { class: "drop", id: "trial-drop", "data-testid": "trial-drop",
     onclick: (ev) => { if (ev.target === els.drop) els.fileInput.click(); } },
-  el("p", {}, "Drop a trial CSV here, or "), els.fileInput, el("p", {}, els.fileName),
+  el("p", {}, "Drop a trial file (CSV, Parquet, MATLAB .mat) here, or "), els.fileInput, el("p", {}, els.fileName),
   els.sniffed);
   for (const type of ["dragenter", "dragover"]) {
     els.drop.addEventListener(type, (ev) => { ev.preventDefault(); els.drop.classList.add("over"); });
@@ -231,6 +236,20 @@ export function init(root) {
   els.name = el("input", { type: "text", id: "trial-name", placeholder: "optional",
     "data-testid": "trial-name" });
   els.columns = el("datalist", { id: "trial-columns" });
+  els.sep = select([["", "auto (',', or ';' / tab)"], [",", ", (comma)"], [";", "; (semicolon)"],
+    ["tab", "tab"]], "", { id: "trial-sep", "data-testid": "trial-sep" });
+  els.decimal = select([["", "auto ('.', or ',' when unambiguous)"], [".", ". (point)"],
+    [",", ", (comma)"]], "", { id: "trial-decimal", "data-testid": "trial-decimal" });
+  els.matColumns = el("input", { type: "text", id: "trial-mat-columns",
+    "data-testid": "trial-mat-columns", placeholder: "t,tau_gen,theta_rel[deg]" });
+  const format = el("details", { id: "trial-format", "data-testid": "trial-format" },
+    el("summary", {}, "File format (CSV separator and decimal mark, MATLAB matrix columns)"),
+    el("p", { class: "muted small" }, "A CSV written with ';' or tabs and decimal commas (0,5) ",
+      "is read as such when it is unambiguous; say so here otherwise. A MATLAB file (v5, v7 or ",
+      "v7.3) may hold one vector per column, a struct of them, or an N x k matrix with its ",
+      "column names in a cell array, or named here."),
+    el("div", { class: "row" }, field("CSV separator", els.sep),
+      field("decimal mark", els.decimal), field("MATLAB matrix columns", els.matColumns)));
   els.mapRows = el("tbody", { id: "trial-mapping-rows" });
   const mapping = el("details", { id: "trial-mapping", "data-testid": "trial-mapping" },
     el("summary", {}, "Column and unit mapping (for headers that are not role names)"),
@@ -253,7 +272,7 @@ export function init(root) {
   replace(root,
     el("div", { class: "card", "data-error-scope": "" }, el("h2", {}, "Upload a trial"), els.drop,
       el("div", { class: "row" }, field("configuration", els.config), field("name", els.name)),
-      mapping, els.columns, el("div", { class: "row" }, els.uploadBtn),
+      mapping, format, els.columns, el("div", { class: "row" }, els.uploadBtn),
       el("div", { class: "error-slot" }), els.result),
     el("div", { class: "card" }, el("div", { class: "row" }, el("h2", {}, "Stored trials"),
       el("button", { type: "button", class: "secondary", id: "trials-refresh",

@@ -12,7 +12,7 @@ import asyncio
 import json
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, HTTPException, Path, Query, Response
+from fastapi import APIRouter, Header, HTTPException, Path, Query, Response
 from fastapi.responses import JSONResponse, StreamingResponse
 
 from .. import bridge
@@ -142,36 +142,60 @@ def resubmit(jid: JobId, settings: SettingsDep, store: StoreDep):
     return queued(store.add_job(old["kind"], old["request"], resubmitted_from=jid))
 
 
-async def _event_stream(store: Store, jid: str):
-    """``data: {...}`` lines whenever the job's status, progress or message changes."""
+def _sse(jid: str, ev: dict) -> str:
+    payload = {"id": jid, **{k: ev[k] for k in ("status", "progress", "message", "error",
+                                                "time")}}
+    return f"id: {ev['seq']}\ndata: {json.dumps(payload)}\n\n"
+
+
+async def _event_stream(store: Store, jid: str, after: int = 0):
+    """The job's recorded events after ``after`` (all of them from its start, by default),
+    then each new one as it is recorded, until the job ends. The record is read before
+    the events: an event is committed with the state it records, so a job seen finished
+    has its last event among those read."""
     last = None
     while True:
         try:
             j = store.job(jid)
         except NotFound:  # deleted (it had finished): the stream ends
             return
-        state = (j["status"], round(j["progress"] or 0.0, 3), j["message"])
-        if state != last:
-            last = state
-            payload = {k: j[k] for k in ("id", "status", "progress", "message", "error")}
-            yield f"data: {json.dumps(payload)}\n\n"
+        for ev in store.events(jid, after):
+            after = ev["seq"]
+            state = (ev["status"], ev["progress"], ev["message"])
+            if state != last:
+                last = state
+                yield _sse(jid, ev)
         if j["status"] in TERMINAL:
+            if last is None or last[0] != j["status"]:  # a job stored without events
+                yield _sse(jid, {**j, "seq": after, "time": j["finished"]})
             return
         await asyncio.sleep(0.25)
 
 
 _EVENT = {"type": "object", "required": ["data"],
-          "properties": {"data": {"type": "string", "description": "JSON: id, status, "
-                                  "progress, message, error"}}}
+          "properties": {"id": {"type": "string", "description": "the event's sequence "
+                                "number (Last-Event-ID resumes after it)"},
+                         "data": {"type": "string", "description": "JSON: id, status, "
+                                  "progress, message, error, time"}}}
 _STREAM = {200: {"content": {"text/event-stream": {"schema": _EVENT}},
-                 "description": "data: {id, status, progress, message, error} lines until "
-                                "the job ends"}}
+                 "description": "every recorded state of the job from its start (queued, "
+                                "running, each progress report) as data: {id, status, "
+                                "progress, message, error, time} lines, until it ends"}}
 
 
 @router.get("/{jid}/events", responses=_STREAM | responses(404),
             response_class=StreamingResponse, summary="Follow a job (server-sent events)")
-async def events(jid: JobId, store: StoreDep):
-    """Server-sent events of the job until it ends (``?token=`` when the API has one)."""
+async def events(jid: JobId, store: StoreDep,
+                 last_event_id: Annotated[str | None, Header(
+                     max_length=40, description="resume after this event, the id: of the "
+                     "last one received (what EventSource sends when it reconnects); "
+                     "anything but a number starts from the first")] = None):
+    """Server-sent events of the job until it ends (``?token=`` when the API has one):
+    every state it has been in since it was queued, then each new one as it happens, so
+    a client that connects late (or after the end) still sees every progress report."""
     store.job(jid)
-    return StreamingResponse(_event_stream(store, jid), media_type="text/event-stream",
-                             headers={"Cache-Control": "no-cache"})
+    headers = {"Cache-Control": "no-cache"}
+    v = last_event_id or ""
+    after = int(v) if v.isascii() and v.isdigit() else 0
+    return StreamingResponse(_event_stream(store, jid, after),
+                             media_type="text/event-stream", headers=headers)

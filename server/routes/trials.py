@@ -1,5 +1,12 @@
 """Trials: upload a CSV, Parquet or MATLAB file, list a page at a time, read (decimated, a time
-window), delete."""
+window), delete.
+
+An upload's ``sep`` (``,`` ``;`` or ``tab``) and ``decimal`` (``.`` or ``,``) say how a CSV
+is written (default: ``,`` and ``.``, or ``;``/tab with decimal commas when the file is
+unambiguous); ``columns`` names the columns of a MATLAB file's N x k matrix when the file
+does not (comma-separated, e.g. ``t,tau_gen,theta_rel[deg]``). MATLAB files may be v5/v7
+or v7.3 (HDF5), with one vector per column, a struct of them, or a matrix with names
+(:mod:`model.data.formats`)."""
 
 from __future__ import annotations
 
@@ -8,7 +15,7 @@ import logging
 import time
 
 import numpy as np
-from typing import Annotated, Literal
+from typing import Annotated, Literal, NamedTuple
 
 from fastapi import (APIRouter, File, Form, HTTPException, Path, Query, Request, Response,
                      UploadFile)
@@ -52,6 +59,15 @@ def _mapping(text: str | None) -> dict[str, str] | None:
 TrialId = Annotated[str, Path(min_length=1, max_length=64)]
 _SPLIT = ("rows with empty (NaN) cells: refused naming them (false), or the trial split "
           "there into parts of at least 100 rows, each stored with a warning (true)")
+#: a CSV's column separator, its decimal mark
+Sep = Literal[",", ";", "tab", "\t"]
+Decimal = Literal[".", ","]
+_SEP = ("a CSV's column separator (default ',', or ';' / a tab when the header has no comma "
+        "and the rows line up)")
+_DECIMAL = ("a CSV's decimal mark (default '.'; ',' is taken by itself for a ';' or tab file "
+            "whose numbers are all written 0,5); ',' needs a separator other than ','")
+_COLUMNS = ("the column names of a MATLAB file's N x k matrix, comma-separated, e.g. "
+            "t,tau_gen,theta_rel[deg] (default: a cell array of names in the file)")
 
 
 @router.post("", status_code=201, response_model=TrialPublic, responses=responses(413, 422),
@@ -61,13 +77,16 @@ async def upload(settings: SettingsDep, store: StoreDep, file: UploadFile = File
                  name: str | None = Form(None, max_length=200),
                  mapping: str | None = Form(None, max_length=10_000,
                                             description="JSON role -> column[unit]"),
-                 split_gaps: bool = Form(False, description=_SPLIT)):
+                 split_gaps: bool = Form(False, description=_SPLIT),
+                 sep: Sep | None = Form(None, description=_SEP),
+                 decimal: Decimal | None = Form(None, description=_DECIMAL),
+                 columns: str | None = Form(None, max_length=10_000, description=_COLUMNS)):
     """The file's columns are mapped to the configuration's channels by name (or
     ``mapping``), converted to SI units and checked (docs/trials.md); every refusal names
     the column or row."""
     data = await file.read(settings.max_upload_bytes + 1)
     return await _stored(data, settings, store, config, name or file.filename or "trial",
-                         mapping, split_gaps)
+                         mapping, split_gaps, _Format(sep, decimal, columns))
 
 
 _RAW_BODY = {"requestBody": {"required": True, "description": "the file's bytes, as is",
@@ -83,7 +102,11 @@ async def upload_raw(request: Request, settings: SettingsDep, store: StoreDep,
                      config: Config, name: str | None = Query(None, max_length=200),
                      mapping: str | None = Query(None, max_length=10_000,
                                                  description="JSON role -> column[unit]"),
-                     split_gaps: bool = Query(False, description=_SPLIT)):
+                     split_gaps: bool = Query(False, description=_SPLIT),
+                     sep: Sep | None = Query(None, description=_SEP),
+                     decimal: Decimal | None = Query(None, description=_DECIMAL),
+                     columns: str | None = Query(None, max_length=10_000,
+                                                 description=_COLUMNS)):
     """The same as the form upload, the file being the body itself (``Content-Type``
     ``text/csv`` or ``application/octet-stream``; CSV, Parquet or MATLAB, known by its
     bytes): no multipart parsing, which took most of the time of a 100 MB upload."""
@@ -99,11 +122,20 @@ async def upload_raw(request: Request, settings: SettingsDep, store: StoreDep,
         raise HTTPException(422, "body: empty; send the trial file's bytes as the body")
     log.debug("upload: %d bytes received in %.3f s", len(data), time.perf_counter() - t0)
     return await _stored(data, settings, store, config, name or "trial", mapping,
-                         split_gaps)
+                         split_gaps, _Format(sep, decimal, columns))
+
+
+class _Format(NamedTuple):
+    """How an upload is written: a CSV's separator and decimal mark, a MATLAB matrix's
+    column names (comma-separated); None: found from the file."""
+    sep: str | None = None
+    decimal: str | None = None
+    columns: str | None = None
 
 
 async def _stored(data: bytes, settings: Settings, store, config: str, name: str,
-                  mapping: str | None, split_gaps: bool = False) -> dict:
+                  mapping: str | None, split_gaps: bool = False,
+                  fmt: _Format = _Format()) -> dict:
     """Check, parse and store one uploaded file (CPU work off the event loop); split at
     its empty cells into parts when asked, the first part's record answered with every
     part's id in ``parts``."""
@@ -112,7 +144,8 @@ async def _stored(data: bytes, settings: Settings, store, config: str, name: str
     mp = _mapping(mapping)
     t0 = time.perf_counter()
     trials = await run_in_threadpool(bridge.read_trial, data, config, mp, split_gaps,
-                                     settings.max_rows)
+                                     settings.max_rows, sep=fmt.sep, decimal=fmt.decimal,
+                                     columns=fmt.columns or None)
     t1 = time.perf_counter()
     label = name.strip()[:120] or "trial"
     recs = [await run_in_threadpool(store.add_trial, tr,

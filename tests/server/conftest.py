@@ -4,6 +4,7 @@ for a job, emulated trial files, and real ``ipwec serve`` processes."""
 from __future__ import annotations
 
 import io
+import json
 import time
 
 import pytest
@@ -64,20 +65,30 @@ def eventually():
 
 @pytest.fixture
 def wait_job():
-    """``wait_job(client, jid, until=TERMINAL, bound_s=..., seen=None)``: the job's record
-    once its status is in ``until`` (or when the bound runs out); the progress values it
-    showed on the way are appended to ``seen`` if given."""
+    """``wait_job(client, jid, until=TERMINAL, bound_s=...)``: the job's record once its
+    status is in ``until`` (or when the bound runs out). What the job went through on the
+    way is in its recorded events (:func:`job_events`), not in what polls happened to
+    see: a job can finish between two polls."""
 
-    def wait(client, jid, until=TERMINAL, bound_s: float = 900.0, seen=None, **kw):
-        def get():
-            j = client.get(f"/api/jobs/{jid}", **kw).json()
-            if seen is not None:
-                seen.append(j["progress"])
-            return j
-
-        return poll(get, lambda j: j["status"] in until, bound_s)
+    def wait(client, jid, until=TERMINAL, bound_s: float = 900.0, **kw):
+        return poll(lambda: client.get(f"/api/jobs/{jid}", **kw).json(),
+                    lambda j: j["status"] in until, bound_s)
 
     return wait
+
+
+@pytest.fixture
+def job_events():
+    """``job_events(client, jid)``: a finished job's recorded events, oldest first, as its
+    event stream replays them: ``{id, status, progress, message, error, time}`` for every
+    state it was in (queued, running, each progress report, its end)."""
+
+    def get(client, jid, **kw) -> list[dict]:
+        text = client.get(f"/api/jobs/{jid}/events", **kw).text
+        return [json.loads(line[len("data: "):]) for line in text.splitlines()
+                if line.startswith("data: ")]
+
+    return get
 
 
 @pytest.fixture(scope="session")

@@ -17,7 +17,8 @@ def csvs(bench_csvs):
     return bench_csvs("pendulum", seed=5, duration=40.0)
 
 
-def test_trials_simulate_and_identify_job(tmp_path, csvs, make_settings, upload, wait_job):
+def test_trials_simulate_and_identify_job(tmp_path, csvs, make_settings, upload, wait_job,
+                                          job_events):
     with TestClient(create_app(make_settings(tmp_path))) as c:
         assert c.get("/api/health").json()["status"] == "ok"
         info = c.get("/api/params/pendulum").json()
@@ -49,16 +50,25 @@ def test_trials_simulate_and_identify_job(tmp_path, csvs, make_settings, upload,
                                                "validate": ids[2:], "free": ["J_2", "b_rel"],
                                                "params": start})
         assert r.status_code == 202, r.text
-        seen = []
-        job = wait_job(c, r.json()["id"], seen=seen)
+        job = wait_job(c, r.json()["id"])
         assert job["status"] == "succeeded", job
         assert job["result"]["estimates"]["J_2"] == pytest.approx(0.494, rel=0.02)
         assert job["progress"] == 1.0
         assert job["created"] <= job["started"] <= job["finished"]
         assert job["elapsed_s"] == pytest.approx(job["finished"] - job["started"])
-        assert any(0 < p < 1 for p in seen)
-        events = c.get(f"/api/jobs/{job['id']}/events").text
-        assert '"status": "succeeded"' in events
+        # its progress along the way, from the events the job recorded (however fast it
+        # ran: the worker always records its first report between 0 and 1)
+        events = job_events(c, job["id"])
+        assert [e["status"] for e in events][:2] == ["queued", "running"]
+        assert events[-1]["status"] == "succeeded" and events[-1]["progress"] == 1.0
+        assert any(0 < e["progress"] < 1 for e in events), events
+        assert all(e["time"] <= f["time"] for e, f in zip(events, events[1:]))
+        text = c.get(f"/api/jobs/{job['id']}/events").text
+        seqs = [int(line[4:]) for line in text.splitlines() if line.startswith("id: ")]
+        assert len(seqs) == len(events) and seqs == sorted(seqs)
+        resumed = c.get(f"/api/jobs/{job['id']}/events",
+                        headers={"Last-Event-ID": str(seqs[0])}).text  # a reconnect
+        assert resumed.count("data: ") == len(events) - 1
         assert c.delete(f"/api/trials/{ids[0]}").status_code == 204
         assert c.get(f"/api/trials/{ids[0]}").status_code == 404
 

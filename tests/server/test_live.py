@@ -56,10 +56,11 @@ def test_identify_with_progress_events(live, csvs, upload, eventually):
         r = c.post("/api/simulate", json={"config": "pendulum", "trial_id": ids[2]})
         assert r.status_code == 200, r.text
         assert r.json()["scores"]["theta_rel"]["fit_percent"] > 99
-        # four parameters: enough evaluations that the job outlives several of the event
-        # stream's polls (with two it could finish between two of them)
+        # the stream replays every event the job recorded, from its start: the progress
+        # along the way is there however fast the job ran, even when it had finished
+        # before the stream was opened
         r = c.post("/api/jobs/identify", json={"config": "pendulum", "train": ids[:2],
-                                               "free": ["J_2", "b_rel", "mu_2", "r_2"]})
+                                               "free": ["J_2", "b_rel"]})
         assert r.status_code == 202, r.text
         jid = r.json()["id"]
         events = _events(c, jid)
@@ -73,6 +74,7 @@ def test_identify_with_progress_events(live, csvs, upload, eventually):
         job = c.get(f"/api/jobs/{jid}").json()
         assert job["status"] == "succeeded" and job["progress"] == 1.0
         assert set(job["result"]["estimates"]) >= {"J_2", "b_rel"}
+        assert _events(c, jid) == events  # a stream opened after the end: the same
         # the runner notices the worker's exit and stops counting it
         health = eventually(lambda: c.get("/api/health").json(),
                             lambda h: h["jobs_running"] == 0, bound_s=120)
