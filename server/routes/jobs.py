@@ -57,7 +57,8 @@ def job_identify(req: IdentifyRequest, settings: SettingsDep, store: StoreDep):
             raise HTTPException(422, f"train_sets[{k}]: give at least one trial id")
         check_trials(store, req.config, ids, f"train_sets[{k}]")
     check_trials(store, req.config, req.validate_, "validate")
-    bridge.make_params(req.config, req.params, initial=True)  # refuse bad values now
+    # refuse bad values and bounds now
+    bridge.make_params(req.config, req.params, initial=True, bounds=req.bounds)
     return _submit(store, settings, "identify", req.model_dump(by_alias=True))
 
 
@@ -73,8 +74,8 @@ def job_sweep(req: SweepRequest, settings: SettingsDep, store: StoreDep):
 def job_gap(req: GapRequest, settings: SettingsDep, store: StoreDep):
     check_trials(store, req.config, req.train, "train")
     check_trials(store, req.config, req.validate_, "validate")
-    if req.params:
-        bridge.make_params(req.config, req.params)
+    if req.params or req.bounds:
+        bridge.make_params(req.config, req.params, bounds=req.bounds, initial=not req.params)
     if req.effects:
         bridge.check_effects(req.config, req.effects)
     return _submit(store, settings, "gap", req.model_dump(by_alias=True))
