@@ -1,7 +1,10 @@
 """The REST API (FastAPI). Create it with :func:`create_app`; ``ipwec serve`` runs it.
 
 Every answer to a bad request is a 4xx with ``{"detail": "..."}`` naming the field, row
-or column; nothing a user sends reaches a 500 (:mod:`server.errors`). The routes live in
+or column (and ``errors``, each with its ``loc``, ``type`` and ``msg``); nothing a user
+sends reaches a 500 (:mod:`server.errors`). Every GET route answers HEAD too. The OpenAPI
+document (:mod:`server.openapi`) is typed for client generators, and its page (``/docs``)
+is served with no file from off the machine. The routes live in
 :mod:`server.routes`, one router per resource; what they need comes through
 :mod:`server.deps`. Long work runs as jobs (:mod:`server.jobs`).
 """
@@ -12,10 +15,12 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
+from model import __version__
 from .auth import TokenGuard
 from .errors import add_error_handlers
+from .head import HeadAsGet
 from .jobs import JobRunner
-from .openapi import install_openapi
+from .openapi import install_docs, install_openapi, operation_id
 from .routes import ROUTERS, add_method_guards
 from .static import mount_frontend
 from .settings import Settings
@@ -28,17 +33,21 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
     """The app on ``settings`` (default: from the environment); ``start_jobs=False``
     leaves queued jobs queued (no runner), for tests of the API alone."""
     settings = settings or Settings.from_env()
-    app = FastAPI(title="ipwec", version="0.1.0", lifespan=_lifespan(start_jobs),
+    app = FastAPI(title="ipwec", version=__version__, lifespan=_lifespan(start_jobs),
                   description="Models, identification and gap diagnosis of the "
-                  "inverted-pendulum wave energy converter bench.")
+                  "inverted-pendulum wave energy converter bench.",
+                  generate_unique_id_function=operation_id,
+                  docs_url=None, redoc_url=None)  # install_docs: served locally
     app.state.settings = settings
     app.state.store = Store(settings.data_dir)
     if settings.api_token:
         app.add_middleware(TokenGuard, token=settings.api_token)
+    app.add_middleware(HeadAsGet)  # outermost: HEAD is a GET without its body
     add_error_handlers(app)
     for router in ROUTERS:
         app.include_router(router)
     add_method_guards(app)
+    install_docs(app)
     mount_frontend(app, settings)  # last: the API's routes take precedence over the page's files
     install_openapi(app)
     return app

@@ -22,6 +22,7 @@ from model.data.grids import parse_grid
 
 __all__ = ["configs_info", "params_info", "make_params", "grid", "read_trial", "check_effects",
            "sample_trials", "simulate", "modes", "frequency_response", "executor", "run_job",
+           "with_effects", "check_signal",
            "JOB_KINDS"]
 
 JOB_KINDS = ("identify", "sweep", "gap", "power")
@@ -202,9 +203,9 @@ def _simulated(request: dict, trial=None):
     simulate request."""
     config = request["config"]
     variant = request.get("variant", "nonlinear")
-    params = _with_effects(config, make_params(config, request.get("params"),
-                                               bounds=request.get("bounds")),
-                           request.get("effects"))
+    params = with_effects(config, make_params(config, request.get("params"),
+                                              bounds=request.get("bounds")),
+                          request.get("effects"))
     if trial is not None:
         res = model.simulate_trial(trial, config, params, variant=variant)
         inputs = {r: trial.get(r) for r in configs.INPUTS[config] if trial.has(r)}
@@ -214,7 +215,7 @@ def _simulated(request: dict, trial=None):
     return config, variant, res, None, res.t.size, inputs
 
 
-def _with_effects(config: str, params, specs):
+def with_effects(config: str, params, specs):
     """``params`` with the effects ``specs`` (NAME:LOCATION:param=value,...) in them."""
     if not specs:
         return params

@@ -12,7 +12,7 @@ from model.cli.main import build_parser as model_parser
 from model.cli.main import configure_logging
 from model.cli.main import main as model_main
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "version"]
 
 
 def _cmd_serve(args) -> int:
@@ -37,8 +37,22 @@ def _cmd_serve(args) -> int:
     return 0
 
 
+def version() -> str:
+    """The installed distribution's version (the model package's in a bare source tree)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("ipwec")
+    except PackageNotFoundError:
+        from model import __version__
+        return __version__
+
+
 def build_parser():
     ap = model_parser()
+    ap.add_argument("--version", action="version", version=f"ipwec {version()}",
+                    help="print the version and exit")
     sub = next(a for a in ap._actions if a.dest == "command")
     s = sub.add_parser("serve", help="run the dashboard, the REST API and the 3D view",
                        description="Serve the browser dashboard at http://HOST:PORT/, the "

@@ -14,8 +14,12 @@ from pydantic import (AllowInfNan, BaseModel, ConfigDict, Field, FiniteFloat, St
 
 from model.core.configs import CONFIGS, VARIANTS
 
+from .results import GapResult, IdentifyBatchResult, IdentifyResult, PowerResult, SweepResult
+
 __all__ = [
     "Config", "Variant", "Grid", "Name", "Id", "ParamValues", "Signal", "ErrorBody",
+    "ErrorItem", "JobStatus", "JobKind", "IdentifyJob", "SweepJob", "GapJob", "PowerJob",
+    "SimulateJob",
     "SimulateRequest", "IdentifyRequest", "SweepRequest", "GapRequest", "PowerRequest",
     "SceneRequest", "ControlRequest",
     "Health", "ConfigsInfo", "TrialPublic", "TrialPage", "TrialData", "JobPublic",
@@ -25,6 +29,8 @@ __all__ = [
 
 Config = Literal["swing", "pendulum", "system"]
 Variant = Literal["nonlinear", "linear"]
+JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+JobKind = Literal["identify", "sweep", "gap", "power", "simulate"]
 # written out for the type checker; kept in step with the model's constants
 assert get_args(Config) == tuple(CONFIGS) and get_args(Variant) == tuple(VARIANTS)
 #: a parameter, channel or effect name
@@ -48,6 +54,21 @@ _BOUNDS = ("parameter name -> [lower, upper] (SI units) instead of the paper's b
            "stiffness > 0, a friction >= 0")
 
 
+def one_of(*pairs: tuple[str, str], not_both: tuple[tuple[str, str], ...] = ()) -> dict:
+    """JSON Schema saying: of each pair of properties in ``pairs`` exactly one is given, and
+    of each pair in ``not_both`` at most one. Said without a top-level ``oneOf`` (which
+    client generators, openapi-python-client among them, turn into an untyped body):
+    ``dependentSchemas`` for "not both", ``not: {not: {anyOf}}`` for "at least one"."""
+    dependent: dict[str, dict] = {}
+    for a, b in (*pairs, *not_both):
+        dependent[a] = {"not": {"required": [b]}}
+    at_least = [{"anyOf": [{"required": [a]}, {"required": [b]}]} for a, b in pairs]
+    out: dict = {"dependentSchemas": dependent}
+    if at_least:
+        out["not"] = {"not": at_least[0] if len(at_least) == 1 else {"allOf": at_least}}
+    return out
+
+
 class Request(BaseModel):
     """A request body: strict types (no false for 0, no "1" for 1), as the schema says, and
     no field it does not know (a misspelt "validation" is refused, not ignored)."""
@@ -66,9 +87,21 @@ class GridRange(Request):
 Grid = Annotated[list[FiniteFloat], Field(min_length=1, max_length=10_000)] | GridRange
 
 
+class ErrorItem(BaseModel):
+    """One thing wrong with a request."""
+    loc: list[str | int] = Field(description="where: the part (body, query, path) then the "
+                                 "field names and list indices, e.g. [\"body\", \"free\", 0]; "
+                                 "empty when the model cannot say")
+    type: str = Field(description="the rule broken, e.g. missing, int_type, "
+                      "unknown_parameter, not_found, json_invalid")
+    msg: str
+
+
 class ErrorBody(BaseModel):
     """Every 4xx answer: what is wrong, naming the field, row or column."""
-    detail: str
+    detail: str = Field(description="what is wrong, in words, naming each field")
+    errors: list[ErrorItem] = Field(default_factory=list, description="each error of a "
+                                    "refused request (422, 400), one per field")
 
 
 class Signal(Request):
@@ -89,14 +122,13 @@ class Signal(Request):
 # ---- requests ---------------------------------------------------------------------------
 class SimulateRequest(Request):
     """A stored trial (``trial_id``) or a test signal (``signal``): exactly one of them."""
-    model_config = ConfigDict(strict=True, extra="forbid", json_schema_extra={"oneOf": [
-        {"required": ["trial_id"], "not": {"required": ["signal"]}},
-        {"required": ["signal"], "not": {"required": ["trial_id"]}}]})
+    model_config = ConfigDict(strict=True, extra="forbid",
+                              json_schema_extra=one_of(("trial_id", "signal")))
     config: Config
     variant: Variant = "nonlinear"
     params: ParamValues | None = None
     bounds: ParamBounds | None = Field(None, description=_BOUNDS)
-    # not nullable: give the one that applies (the schema's oneOf)
+    # not nullable: give the one that applies (the schema's one_of)
     trial_id: Id = None  # type: ignore[assignment]
     signal: Signal = None  # type: ignore[assignment]
     decimate: int | None = Field(None, ge=1, le=100_000)
@@ -106,18 +138,29 @@ class SimulateRequest(Request):
 
 
 class IdentifyRequest(Request):
+    """``train`` (one identification) or ``train_sets`` (a batch): exactly one of them;
+    ``free`` or ``fixed`` (or neither: all but the rig constants, the tool holding what the
+    data cannot separate), not both."""
     config: Config
-    train: Ids = Field(default_factory=list)
-    train_sets: list[Annotated[Ids, Field(min_length=1)]] | None = Field(
-        None, min_length=1, max_length=64,
+    # not nullable: give the one that applies (the schema's one_of)
+    train: Annotated[Ids, Field(min_length=1)] = Field(
+        None, description="the training trials' ids")  # type: ignore[arg-type]
+    train_sets: list[Annotated[Ids, Field(min_length=1)]] = Field(
+        None, min_length=1, max_length=64,  # type: ignore[arg-type]
         description="a batch: one identification per set of trial ids (instead of train)")
     validate_: Ids = Field(default_factory=list, alias="validate")
-    free: Annotated[list[Name], Field(max_length=64)] | None = None
-    fixed: Annotated[list[Name], Field(max_length=64)] | None = None
-    params: ParamValues | None = None
+    free: Annotated[list[Name], Field(min_length=1, max_length=64)] = Field(
+        None,  # type: ignore[arg-type]
+        description="the parameters to estimate (the configuration's estimable ones)")
+    fixed: Annotated[list[Name], Field(max_length=64)] = Field(
+        None, description="the parameters to hold (the others are estimated)")  # type: ignore[arg-type]
+    params: ParamValues | None = Field(None, description="the start (the paper's initial "
+                                       "values where not given)")
     bounds: ParamBounds | None = Field(None, description=_BOUNDS)
 
-    model_config = ConfigDict(populate_by_name=True, strict=True, extra="forbid")
+    model_config = ConfigDict(populate_by_name=True, strict=True, extra="forbid",
+                              json_schema_extra=one_of(("train", "train_sets"),
+                                                       not_both=(("free", "fixed"),)))
 
 
 class SweepRequest(Request):
@@ -234,8 +277,8 @@ class TrialPublic(_Public):
 
 class JobPublic(_Public):
     id: str
-    kind: str
-    status: str
+    kind: JobKind
+    status: JobStatus
     progress: float = Field(description="0 to 1")
     message: str
     request: dict[str, Any]
@@ -253,9 +296,39 @@ class JobQueued(JobPublic):
     detail: str | None = Field(None, description="why the request became a job")
 
 
-class JobWithResult(JobPublic):
-    result: Any = Field(None, description="the job's result document once it succeeded "
-                        "(its shape is the kind's: see the README)")
+_RESULT = "the job's result document once it succeeded, else null"
+
+
+class IdentifyJob(JobPublic):
+    """An identify job; its result is one identification, or a batch's (``train_sets``)."""
+    kind: Literal["identify"]
+    result: IdentifyResult | IdentifyBatchResult | None = Field(None, description=_RESULT)
+
+
+class SweepJob(JobPublic):
+    kind: Literal["sweep"]
+    result: SweepResult | None = Field(None, description=_RESULT)
+
+
+class GapJob(JobPublic):
+    kind: Literal["gap"]
+    result: GapResult | None = Field(None, description=_RESULT)
+
+
+class PowerJob(JobPublic):
+    kind: Literal["power"]
+    result: PowerResult | None = Field(None, description=_RESULT)
+
+
+class SimulateJob(JobPublic):
+    """A simulation too long for the request; its result is what a short one answers."""
+    kind: Literal["simulate"]
+    result: SimulateResult | None = Field(None, description=_RESULT)
+
+
+#: a job with its result, the result's model chosen by the job's ``kind``
+JobWithResult = Annotated[IdentifyJob | SweepJob | GapJob | PowerJob | SimulateJob,
+                          Field(discriminator="kind")]
 
 
 class Page(BaseModel):

@@ -22,7 +22,9 @@ def add_method_guards(app: FastAPI) -> None:
     for route in (r for router in ROUTERS for r in router.routes):
         if isinstance(route, APIRoute):
             assert route.methods is not None  # an APIRoute has its methods (GET by default)
-            allowed.setdefault(route.path, set()).update(route.methods)
+            # HEAD wherever GET (server.head.HeadAsGet): a GET path allows it
+            allowed.setdefault(route.path, set()).update(
+                route.methods | ({"HEAD"} if "GET" in route.methods else set()))
     # literal paths first: /api/trials/raw before /api/trials/{tid}, which would match it
     for path, methods in sorted(allowed.items(), key=lambda kv: "{" in kv[0]):
         allow = ", ".join(m for m in _METHODS if m in methods)
@@ -37,4 +39,5 @@ def _not_allowed(allow: str):
                             headers={"Allow": allow})
 
     return not_allowed
+
 

@@ -10,19 +10,19 @@ from __future__ import annotations
 
 import asyncio
 import json
-from typing import Annotated, Literal
+from typing import Annotated
 
-from fastapi import APIRouter, Header, HTTPException, Path, Query, Response
+from fastapi import APIRouter, Header, HTTPException, Path, Query, Request, Response
 from fastapi.responses import JSONResponse, StreamingResponse
 
-from .. import bridge
 from ..deps import SettingsDep, StoreDep
 from ..errors import responses
-from ..schemas import (GapRequest, IdentifyRequest, JobPage, JobPublic, JobQueued,
-                       JobWithResult, PowerRequest, SweepRequest)
+from ..head import HEAD_KEY
+from ..schemas import (GapRequest, IdentifyRequest, JobKind, JobPage, JobPublic, JobQueued,
+                       JobStatus, JobWithResult, PowerRequest, SweepRequest)
 from ..settings import Settings
 from ..store import TERMINAL, NotFound, Store
-from ..validation import check_grid, check_queue, check_trials
+from ..validation import check_gap, check_grid, check_identify, check_input, check_queue
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
@@ -30,8 +30,6 @@ LOCATION = {"Location": {"description": "the job: /api/jobs/{id}", "schema": {"t
 _QUEUED = {202: {"model": JobQueued, "description": "queued; Location names the job",
                  "headers": LOCATION},
            **responses(404, 422, 429)}
-Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
-Kind = Literal["identify", "sweep", "gap", "power", "simulate"]
 
 
 def queued(job: dict) -> JSONResponse:
@@ -48,23 +46,20 @@ def _submit(store: Store, settings: Settings, kind: str, body: dict) -> JSONResp
 @router.post("/identify", status_code=202, responses=_QUEUED, response_model=JobQueued,
              summary="Queue a parameter identification (one, or a batch of sets)")
 def job_identify(req: IdentifyRequest, settings: SettingsDep, store: StoreDep):
-    if bool(req.train) == bool(req.train_sets):
-        raise HTTPException(422, "train: give the training trial ids in train, or a "
-                                 "batch in train_sets (not both)")
-    check_trials(store, req.config, req.train, "train")
-    for k, ids in enumerate(req.train_sets or []):
-        if not ids:
-            raise HTTPException(422, f"train_sets[{k}]: give at least one trial id")
-        check_trials(store, req.config, ids, f"train_sets[{k}]")
-    check_trials(store, req.config, req.validate_, "validate")
-    # refuse bad values and bounds now
-    bridge.make_params(req.config, req.params, initial=True, bounds=req.bounds)
-    return _submit(store, settings, "identify", req.model_dump(by_alias=True))
+    """Every field is checked now (trial ids, their configuration and channels, free and
+    fixed names, parameter values): a request the worker would refuse is a 4xx naming
+    the field, not a failed job."""
+    check_identify(store, req)
+    body = req.model_dump(by_alias=True)
+    if body["train"] is None:  # a batch: train [] in the stored request, as before
+        body["train"] = []
+    return _submit(store, settings, "identify", body)
 
 
 @router.post("/sweep", status_code=202, responses=_QUEUED, response_model=JobQueued,
              summary="Queue a linear-validity sweep over amplitude x frequency")
 def job_sweep(req: SweepRequest, settings: SettingsDep, store: StoreDep):
+    check_input(req.config, req.input)
     check_grid(req, "amplitudes", "frequencies", settings)
     return _submit(store, settings, "sweep", req.model_dump())
 
@@ -72,12 +67,7 @@ def job_sweep(req: SweepRequest, settings: SettingsDep, store: StoreDep):
 @router.post("/gap", status_code=202, responses=_QUEUED, response_model=JobQueued,
              summary="Queue a sim-to-real gap diagnosis")
 def job_gap(req: GapRequest, settings: SettingsDep, store: StoreDep):
-    check_trials(store, req.config, req.train, "train")
-    check_trials(store, req.config, req.validate_, "validate")
-    if req.params or req.bounds:
-        bridge.make_params(req.config, req.params, bounds=req.bounds, initial=not req.params)
-    if req.effects:
-        bridge.check_effects(req.config, req.effects)
+    check_gap(store, req)
     return _submit(store, settings, "gap", req.model_dump(by_alias=True))
 
 
@@ -90,7 +80,7 @@ def job_power(req: PowerRequest, settings: SettingsDep, store: StoreDep):
 
 @router.get("", response_model=JobPage, responses=responses(422),
             summary="List jobs, oldest first, a page at a time")
-def jobs(store: StoreDep, status: Status | None = None, kind: Kind | None = None,
+def jobs(store: StoreDep, status: JobStatus | None = None, kind: JobKind | None = None,
          limit: int | None = Query(None, ge=1, le=1000), offset: int = Query(0, ge=0,
                                                                             le=10**9)):
     items, total = store.jobs(status, kind, limit=limit, offset=offset)
@@ -186,7 +176,7 @@ _STREAM = {200: {"content": {"text/event-stream": {"schema": _EVENT}},
 
 @router.get("/{jid}/events", responses=_STREAM | responses(404),
             response_class=StreamingResponse, summary="Follow a job (server-sent events)")
-async def events(jid: JobId, store: StoreDep,
+async def events(jid: JobId, store: StoreDep, request: Request,
                  last_event_id: Annotated[str | None, Header(
                      max_length=40, description="resume after this event, the id: of the "
                      "last one received (what EventSource sends when it reconnects); "
@@ -196,6 +186,8 @@ async def events(jid: JobId, store: StoreDep,
     a client that connects late (or after the end) still sees every progress report."""
     store.job(jid)
     headers = {"Cache-Control": "no-cache"}
+    if request.scope.get(HEAD_KEY):  # HEAD: the headers alone, no stream held open
+        return Response(media_type="text/event-stream", headers=headers)
     v = last_event_id or ""
     after = int(v) if v.isascii() and v.isdigit() else 0
     return StreamingResponse(_event_stream(store, jid, after),

@@ -5,34 +5,17 @@ from __future__ import annotations
 
 from typing import Literal
 
-from fastapi import APIRouter, HTTPException, Query, Request, Response
+from fastapi import APIRouter, Query, Request, Response
 from fastapi.responses import JSONResponse
 
 from .. import bridge
 from ..deps import SettingsDep, StoreDep
 from ..errors import responses
 from ..schemas import JobQueued, SimulateRequest, SimulateResult
-from ..store import Store
-from ..validation import check_queue
+from ..validation import check_queue, check_simulate
 from .jobs import LOCATION, queued
 
 router = APIRouter(prefix="/api/simulate", tags=["simulate"])
-
-
-def _samples(req: SimulateRequest, store: Store) -> float:
-    """How many samples the simulation has (the trial's, or duration x rate); a signal's
-    input is checked against the configuration here, before any job is queued."""
-    if (req.trial_id is None) == (req.signal is None):
-        raise HTTPException(422, "give either trial_id or signal")
-    if req.trial_id is not None:
-        rec = store.trial(req.trial_id)
-        if rec["config"] != req.config:
-            raise HTTPException(422, f"trial_id: trial {req.trial_id} is a "
-                                     f"{rec['config']} trial, not {req.config}")
-        return rec["n"]
-    assert req.signal is not None
-    bridge.check_signal(req.config, req.signal.model_dump())
-    return req.signal.duration * req.signal.rate
 
 
 ARROW = "application/vnd.apache.arrow.stream"
@@ -53,7 +36,8 @@ def simulate(req: SimulateRequest, request: Request, settings: SettingsDep, stor
     trial, its scores; more than the server's synchronous limit of samples becomes a
     job (202)."""
     body = req.model_dump()
-    n = _samples(req, store)
+    # the trial or signal, parameters and effects: checked now, also for what becomes a job
+    n = check_simulate(store, req)
     if n > settings.sync_samples:
         check_queue(store, settings)
         job = store.add_job("simulate", body)

@@ -69,6 +69,8 @@ def test_trials_simulate_and_identify_job(tmp_path, csvs, make_settings, upload,
         resumed = c.get(f"/api/jobs/{job['id']}/events",
                         headers={"Last-Event-ID": str(seqs[0])}).text  # a reconnect
         assert resumed.count("data: ") == len(events) - 1
+        assert c.head(f"/api/jobs/{job['id']}/events").headers["content-type"].startswith(
+            "text/event-stream")
         assert c.delete(f"/api/trials/{ids[0]}").status_code == 204
         assert c.get(f"/api/trials/{ids[0]}").status_code == 404
 
@@ -171,7 +173,8 @@ def test_refusals(tmp_path, csvs, make_settings, upload):
         assert c.get("/api/params/boat").status_code == 422
         r = c.post("/api/simulate", content=b"{not json", headers={
             "content-type": "application/json"})
-        assert r.status_code == 422
+        assert r.status_code == 400 and "not valid JSON" in r.json()["detail"]
+        assert r.json()["errors"][0]["type"] == "json_invalid"
         # nothing stored was lost or corrupted by the refusals
         assert [t["id"] for t in c.get("/api/trials").json()["items"]] == [tid]
         assert c.post("/api/simulate", json={"config": "pendulum", "trial_id": tid}

@@ -218,7 +218,13 @@ def test_review_findings_stay_fixed(tmp_path, make_settings, upload, csvs):
         r = c.post("/api/jobs/identify", json={"config": "pendulum", "train": [tid],
                                                "validation": [tid]})
         assert r.status_code == 422 and "validation" in r.json()["detail"]
-        assert c.head("/api/health").status_code == 405
+        # HEAD wherever GET: the GET's status and headers, no body
+        head, get = c.head("/api/health"), c.get("/api/health")
+        assert head.status_code == 200 and head.content == b""
+        assert head.headers["content-type"] == get.headers["content-type"]
+        assert c.head("/api/jobs/nope").status_code == 404
+        assert c.head("/api/simulate").status_code == 405  # POST only
+        assert "HEAD" in c.options("/api/health").headers["allow"]
         jid = c.post("/api/jobs/sweep", json={"config": "pendulum", "amplitudes": [0.1],
                                               "frequencies": [0.5]}).json()["id"]
         store = c.app.state.store

@@ -1,0 +1,116 @@
+"""The result documents of the job kinds, as response models (for the OpenAPI and its
+generated clients): what ``GET /api/jobs/{id}`` answers in ``result`` once a job
+succeeded (a simulate job's is :class:`server.schemas.SimulateResult`).
+
+Each document is what the model writes (:mod:`server.bridge` runs it): the top-level fields
+are typed here, the nested tables less strictly (their columns are the configuration's
+channels and parameters). A field a newer model adds passes through (``extra="allow"``);
+non-finite numbers are null (JSON has no NaN).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["ParamSetDoc", "IdentifyResult", "IdentifyBatchResult", "SweepResult",
+           "GapResult", "PowerResult"]
+
+#: a number, or null where the model's value is not finite
+Num = float | None
+
+
+class _Doc(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+
+class ParamSetDoc(_Doc):
+    """A parameter set (``model.core.params.ParamSet.to_dict``)."""
+    config: str
+    values: dict[str, Num] = Field(description="name -> value, SI units")
+    units: dict[str, str] = Field(default_factory=dict)
+    bounds: dict[str, list[Num]] = Field(default_factory=dict,
+                                         description="name -> [lower, upper], null unbounded")
+    spring: dict[str, Any] = Field(default_factory=dict)
+    effects: list[Any] = Field(default_factory=list)
+    terms: list[Any] = Field(default_factory=list)
+
+
+class IdentifyResult(_Doc):
+    """One identification (``model.reports.identify.result_document``)."""
+    config: str
+    estimates: dict[str, Num] = Field(description="parameter -> estimate, SI units")
+    params: ParamSetDoc = Field(description="the identified parameter set")
+    table: list[dict[str, Any]] = Field(description="one row per parameter: initial, bounds, "
+                                        "estimate, stderr, ci95, free, identifiable")
+    combinations: Any = Field(None, description="parameter combinations the data determine "
+                              "where the parameters alone are not")
+    free: list[str]
+    correlation: dict[str, Any] = Field(description="names and matrix of the free parameters")
+    fit: dict[str, list[dict[str, Any]]] = Field(
+        description="fit % per trial (train, validation), per variant and channel")
+    rmse: dict[str, list[dict[str, Any]]]
+    fit_average_train: dict[str, Any]
+    score_policy: str | None = None
+    warnings: list[Any]
+    method: str
+    stages: list[dict[str, Any]]
+    iterations: int
+    simulations: int
+    elapsed_s: Num
+
+
+class IdentifyBatchResult(_Doc):
+    """A batch identification (``train_sets``): one result per set, in order."""
+    batch: list[IdentifyResult]
+
+
+class SweepResult(_Doc):
+    """A linear-validity sweep (``model.analysis.sweep``): grids indexed
+    ``[amplitude][frequency]``, per measured channel."""
+    config: str
+    input: str
+    amplitudes: list[float] = Field(description="N m")
+    frequencies: list[float] = Field(description="Hz")
+    units: dict[str, str]
+    rmse: dict[str, list[list[Num]]]
+    fit: dict[str, list[list[Num]]]
+    thd: dict[str, list[list[Num]]]
+    steady: list[list[bool]]
+    settle_time_s: list[list[Num]]
+    flags: list[Any]
+    elapsed_s: Num
+    info: dict[str, Any]
+
+
+class GapResult(_Doc):
+    """A sim-to-real gap diagnosis (``model.gap.diagnosis``)."""
+    config: str
+    baseline: dict[str, Any] = Field(description="the baseline's fit and its parameters")
+    augmented: ParamSetDoc | None = Field(description="the parameters with the accepted "
+                                          "effects, or null when none was accepted")
+    where: dict[str, Any] = Field(description="where the model misses: channels, bands, "
+                                  "regimes, time windows, against the noise floor")
+    candidates: list[dict[str, Any]]
+    verdict: dict[str, Any]
+    shrink: dict[str, Any] = Field(description="validation fit before, after and at the "
+                                   "ceiling, and the share of the gap closed")
+    decision: dict[str, Any] = Field(description="the rules used")
+    trail: list[Any]
+    timings: dict[str, float]
+
+
+class PowerResult(_Doc):
+    """An absorbed-power map (``model.analysis.power``): ``power_w[i][j]`` at
+    ``dampings[i]``, ``frequencies[j]``."""
+    config: str
+    amplitude: float = Field(description="N m")
+    dampings: list[float] = Field(description="N m s/rad")
+    frequencies: list[float] = Field(description="Hz")
+    power_w: list[list[Num]]
+    linear_power_w: list[list[Num]] | None = None
+    best_damping: list[Num]
+    best_power_w: list[Num]
+    units: dict[str, str]
+
