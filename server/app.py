@@ -21,7 +21,7 @@ from .errors import add_error_handlers
 from .head import HeadAsGet
 from .jobs import JobRunner
 from .openapi import install_docs, install_openapi, operation_id
-from .routes import ROUTERS, add_method_guards
+from .routes import ROUTERS, add_method_guards, view3d_page
 from .static import mount_frontend
 from .settings import Settings
 from .store import Store
@@ -47,6 +47,7 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
     for router in ROUTERS:
         app.include_router(router)
     add_method_guards(app)
+    app.include_router(view3d_page.router)  # the 3D view through this port
     install_docs(app)
     mount_frontend(app, settings)  # last: the API's routes take precedence over the page's files
     install_openapi(app)

@@ -413,8 +413,10 @@ class SimulateResult(_Public):
 
 class View3DInfo(_Public):
     enabled: bool
-    url: str | None
-    port: int | None
+    url: str | None = Field(description="the 3D view's page on this server's own port "
+                            "(``/view3d/``; its websocket is ``/view3d``)")
+    direct_url: str | None = Field(None, description="viser's own address (a second port)")
+    port: int | None = Field(description="viser's own port")
 
 
 class SceneShown(BaseModel):
