@@ -128,11 +128,11 @@ def test_compose_services_match_the_settings_the_app_reads(compose):
         assert svc["image"] == services["api"]["image"] and svc.get("build")
 
 
-def test_readme_documents_every_setting_and_the_deployment():
-    readme = (ROOT / "README.md").read_text()
+def test_the_docs_document_every_setting_and_the_deployment():
+    page = (ROOT / "docs" / "deployment.md").read_text()
     for var in Settings.env_names():
-        assert var in readme, f"README does not document {var}"
-    assert "docker compose up" in readme and "--scale worker=" in readme
-    assert "dask worker tcp://" in readme  # workers on other machines
+        assert var in page, f"docs/deployment.md does not document {var}"
+    assert "docker compose up" in page and "--scale worker=" in page
+    assert "dask worker tcp://" in page  # workers on other machines
     dockerfile = (ROOT / "Dockerfile").read_text()
     assert 'CMD ["ipwec", "serve"]' in dockerfile and "RUN pip install '.[dask,view3d]'" in dockerfile
