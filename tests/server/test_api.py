@@ -211,7 +211,10 @@ def test_view3d_scene_and_frontend(tmp_path, make_settings):
                                               "floor": {"omega_rel": 0.01}})
         assert r.status_code == 422 and "floor" in r.json()["detail"]
         before = c.get("/api/view3d").json()["frames_drawn"]
-        time.sleep(0.3)
+        for _ in range(300):  # the animation's thread draws on (waits up to 30 s for it)
+            time.sleep(0.1)
+            if c.get("/api/view3d").json()["frames_drawn"] > before:
+                break
         assert c.get("/api/view3d").json()["frames_drawn"] > before
         js = c.get("/vendor/plotly.min.js")
         assert js.status_code == 200 and len(js.content) > 1_000_000
