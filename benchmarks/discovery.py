@@ -1,7 +1,7 @@
 """Discovery time benchmark (issue 20). Run: python benchmarks/discovery.py [--cases N]
 [--config pendulum] [--seed S]
 
-Hidden forces outside the catalogue (``model.gap.outside``'s design, the configuration
+Hidden forces outside the catalogue (``model.gap.selfcheck.outside``'s design, the configuration
 given), 3 x 300 s training trials and one validation trial. Each case is diagnosed twice in
 the same run: with discovery off (``discover="never"``, the baseline) and on (``auto``).
 Prints per case both wall times, what discovery added, its own stages (signatures, refits,
@@ -17,9 +17,9 @@ import statistics
 import time
 
 from model.data.bench import bench_trials
-from model.gap.diagnosis import diagnose
-from model.gap.outside import DURATION, draw_outside, hidden_truth
-from model.gap.rules import GapRules
+from model.gap.pipeline.diagnosis import diagnose
+from model.gap.selfcheck.outside import DURATION, draw_outside, hidden_truth
+from model.gap.pipeline.rules import GapRules
 
 
 def _timed(config, trials, seed, mode):

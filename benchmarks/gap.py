@@ -16,7 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
-from model.gap.benchmark import format_benchmark, run_benchmark
+from model.gap.selfcheck.benchmark import format_benchmark, run_benchmark
 
 
 def main() -> None:

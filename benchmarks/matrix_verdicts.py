@@ -26,8 +26,8 @@ REFERENCE = Path(__file__).parent / "results" / "matrix-s83-final.jsonl"
 
 
 def _run(case_id: int) -> dict:
-    from model.gap.detection import detection_limits
-    from model.gap.matrix import draw_matrix, run_case
+    from model.gap.selfcheck.detection import detection_limits
+    from model.gap.selfcheck.matrix import draw_matrix, run_case
 
     case = draw_matrix(204, 83)[case_id]
     return run_case(case, limits=detection_limits())

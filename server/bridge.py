@@ -104,7 +104,7 @@ def read_trial(data: bytes, config: str, mapping: dict | None = None,
 
 def check_effects(config: str, effects: list[str]) -> None:
     """Refuse effect names the gap diagnosis does not know for ``config`` (ConfigError)."""
-    from model.gap.screen import candidate_list
+    from model.gap.pipeline.screen import candidate_list
 
     candidate_list(config, effects)
 
@@ -259,7 +259,7 @@ def simulate(request: dict, trial=None, *, arrow: bool = False) -> dict | bytes:
 def _noise_sd(trial, chans) -> dict:
     """Each measured channel's white sensor noise (standard deviation, SI), None where
     the trial is sampled too slowly to read it (under 100 Hz)."""
-    from model.gap.floor import white_sd
+    from model.gap.pipeline.floor import white_sd
 
     if trial.dt > 0.01 or trial.n < 4000:
         return {ch: None for ch in chans if trial.has(ch)}
@@ -324,8 +324,7 @@ def _sweep(req, store, progress, cancel, ex):
 
 
 def _gap(req, store, progress, cancel, ex):
-    from model.gap.diagnosis import diagnose
-    from model.gap.rules import GapRules
+    from model.gap import GapRules, diagnose
 
     config = req["config"]
     train = _trials(store, req.get("train"), "train")

@@ -182,7 +182,7 @@ def test_the_cli_and_the_reports_are_leaves():
 
 
 @pytest.mark.parametrize("src, expect", [
-    ("from ..gap.diagnosis import diagnose", "a layer above it"),        # sim -> gap
+    ("from ..gap.pipeline.diagnosis import diagnose", "a layer above it"),        # sim -> gap
     ("from ..analysis.sweep import sweep", "a layer above it"),
     ("import server.store", "never imports server"),
     ("from .. import default_params", "facade"),
@@ -206,13 +206,13 @@ def test_imports_are_read_from_source_in_every_form(tmp_path):
                    "from ..core import layout as L\n"
                    "import model.data.trials as tr\n"
                    "def later():\n"
-                   "    from ..gap.diagnosis import diagnose\n"
+                   "    from ..gap.pipeline.diagnosis import diagnose\n"
                    "    from .. import default_params\n")
     deps = imports_of("model.sim.fake", src)
     assert {"numpy", "model.sim.integrate", "model.core.layout", "model.data.trials",
-            "model.gap.diagnosis", "model"} <= deps
+            "model.gap.pipeline.diagnosis", "model"} <= deps
     bad = violations({"model.sim.fake": deps})
-    assert any("model.gap.diagnosis, a layer above" in v for v in bad)
+    assert any("model.gap.pipeline.diagnosis, a layer above" in v for v in bad)
     assert any("facade" in v for v in bad)
 
 

@@ -16,8 +16,7 @@ __all__ = ["add_gap_commands"]
 
 
 def _cmd_gap(args) -> int:
-    from ..gap.diagnosis import diagnose
-    from ..gap.rules import GapRules
+    from ..gap import GapRules, diagnose
     from ..reports.gap import write_gap_html
     from ..reports.page import dump_json
 
@@ -82,7 +81,7 @@ def _cmd_gap(args) -> int:
 
 
 def _cmd_gap_benchmark(args) -> int:
-    from ..gap.benchmark import format_benchmark, run_benchmark
+    from ..gap.selfcheck.benchmark import format_benchmark, run_benchmark
 
     if sum(map(bool, (args.matrix, args.detection, args.outside))) > 1:
         raise IpwecError("--matrix, --detection and --outside are separate runs; give one "
@@ -163,7 +162,7 @@ def _detection_line(r) -> None:
 
 
 def _matrix(args) -> int:
-    from ..gap.matrix import format_matrix, run_matrix
+    from ..gap.selfcheck.matrix import format_matrix, run_matrix
 
     cases = 60 if args.cases is None else args.cases
     if cases < 1:
@@ -193,7 +192,7 @@ def _matrix(args) -> int:
     print(format_matrix(res["summary"]))
     if args.budget:
         print("\njudged against each case's own limit (the paper-budget limit x the case's "
-              "budget ratio, model.gap.budget):")
+              "budget ratio, model.gap.selfcheck.budget):")
         print(format_matrix(summaries["case_budget"]))
     _print_detection_table()
     return 0
@@ -201,7 +200,7 @@ def _matrix(args) -> int:
 
 def _outside(args) -> int:
     """``--outside``: the discovery's self-check on forces outside the catalogue."""
-    from ..gap.outside import format_outside, run_outside
+    from ..gap.selfcheck.outside import format_outside, run_outside
 
     cases = 24 if args.cases is None else args.cases
     catalogue = 6 if args.catalogue is None else args.catalogue
@@ -236,8 +235,8 @@ def _outside(args) -> int:
 def _case_budget_summary(args, cases: int, res: dict, ex) -> dict:
     """``--budget``: each effect case's budget ratio (rows -> OUT-budget.jsonl beside
     ``--out``), and the matrix judged against each case's own limit."""
-    from ..gap.budget import budget_ratios, run_budgets
-    from ..gap.matrix import summarise_matrix
+    from ..gap.selfcheck.budget import budget_ratios, run_budgets
+    from ..gap.selfcheck.matrix import summarise_matrix
 
     out = None if args.out is None else str(Path(args.out).with_suffix("")) + "-budget.jsonl"
     print("budget of each effect case's design" + (f" -> {out} (resumes)" if out else ""),
@@ -258,7 +257,7 @@ def _print_detection_table() -> None:
     """The measured detection limits beside the matrix (when ``--detection --save-limits``
     has written them), and the predicted ones (when benchmarks/detection.py has: the
     screen's limits, lower bounds of the diagnosis')."""
-    from ..gap.detection import (PREDICTED_FILE, detection_limits, format_limits,
+    from ..gap.selfcheck.detection import (PREDICTED_FILE, detection_limits, format_limits,
                                  format_predicted, packaged)
 
     measured = detection_limits()
@@ -276,7 +275,7 @@ def _print_detection_table() -> None:
 def _predict(args) -> int:
     """``--detection --predict``: the predicted limits, verified with --reps cases of two
     effects per configuration when --reps is given."""
-    from ..gap.detection import format_predicted, predict_limits, verify_limits
+    from ..gap.selfcheck.detection import format_predicted, predict_limits, verify_limits
 
     for opt, val in (("--out", args.out), ("--save-limits", args.save_limits)):
         if val:
@@ -300,8 +299,8 @@ def _predict(args) -> int:
 
 
 def _detection(args) -> int:
-    from ..gap.detection import detection_power, format_detection, save_limits
-    from ..gap.limit_search import detection_bisection
+    from ..gap.selfcheck.detection import detection_power, format_detection, save_limits
+    from ..gap.selfcheck.limit_search import detection_bisection
 
     if args.cases is not None or args.duration is not None:
         raise IpwecError("--cases and --duration are not options of --detection (it runs "

@@ -6,7 +6,7 @@ import html
 
 from ..core.configs import OUTPUTS
 from ..core.params import ParamSet
-from ..gap.force_check import smoothed_states
+from ..gap.discovery.force_check import smoothed_states
 from ..sim.term_series import force_series
 from .page import table_html
 

@@ -26,7 +26,7 @@ from ..core.effects import Effect, locations_in
 from ..core.params import ParamSet, default_params
 from ..data.bench import TRIAL_NAMES, bench_trials
 from ..data.evaluate import score, simulate_trial
-from ..gap.benchmark import MAGNITUDES, SHAPE_PARAMS
+from ..gap.selfcheck.benchmark import MAGNITUDES, SHAPE_PARAMS
 from ..identification.fit import identify
 from .identify import fit_tables
 from .paper import PAPER

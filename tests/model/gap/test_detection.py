@@ -1,4 +1,4 @@
-"""Predicted detection limits (model.gap.detection.predict_limits and friends): the power
+"""Predicted detection limits (model.gap.selfcheck.detection.predict_limits and friends): the power
 calculation, the shape grid value, the table, the refusals; one real prediction (slow).
 The fast tests run no diagnosis."""
 
@@ -10,8 +10,8 @@ from scipy import stats
 
 from model.cli.main import main
 from model.core.errors import ConfigError
-from model.gap import detection as D
-from model.gap.benchmark import size_range
+from model.gap.selfcheck import detection as D
+from model.gap.selfcheck.benchmark import size_range
 
 #: (threshold, df, sd) drawn at random: thresholds like the screen's (10 + k ln n_seg)
 #: and far from it, one and two degrees of freedom, sizes over many decades

@@ -11,9 +11,9 @@ import model
 from model.core.terms import Term
 from model.data.bench import bench_trials
 from model.gap import GapRules, diagnose
-from model.gap.discovery import (Signatures, alternatives, choose, library, select_terms,
-                                 term_sets)
-from model.gap.screen import _Linearised
+from model.gap.discovery.signatures import (Signatures, alternatives, choose, library,
+                                            select_terms, term_sets)
+from model.gap.pipeline.screen import _Linearised
 from model.core.terms import kinds_for
 
 #: real library kinds stand in for the synthetic columns

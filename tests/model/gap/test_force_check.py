@@ -1,4 +1,4 @@
-"""The residual force from measured states (model.gap.force_check): the torque a model
+"""The residual force from measured states (model.gap.discovery.force_check): the torque a model
 misses, recovered by inverse dynamics, lies on the diagonal against the true missing term."""
 
 import json
@@ -9,7 +9,7 @@ import pytest
 import model
 from model.core.terms import Term
 from model.data.trials import trial_from_arrays
-from model.gap.force_check import OMEGA_MIN, force_check, residual_torques
+from model.gap.discovery.force_check import OMEGA_MIN, force_check, residual_torques
 from model.sim.simulate import simulate
 
 

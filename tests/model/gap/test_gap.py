@@ -16,11 +16,11 @@ from model.data.bench import bench_trials
 from model.cli.main import main
 from model.core.effects import Effect
 from model.core.errors import ConfigError, ParameterError
-from model.gap.diagnosis import diagnose
-from model.gap.rules import GapRules
-from model.gap.benchmark import draw_case
+from model.gap.pipeline.diagnosis import diagnose
+from model.gap.pipeline.rules import GapRules
+from model.gap.selfcheck.benchmark import draw_case
 from model.reports.gap import write_gap_html
-from model.gap.screen import candidate_list, screen
+from model.gap.pipeline.screen import candidate_list, screen
 from model.identification.residuals import ResidualProblem, default_weights, filtered_inputs
 from model.data.trials import write_trial
 
@@ -140,7 +140,7 @@ def test_each_channel_is_weighed_by_its_own_noise(drag_result):
 def test_verdict_weights_do_not_let_a_noisy_channel_hide_a_gap():
     """Unit check of the statistic: one channel 7 floors above, three noisy channels at
     their floors; the signal-relative sum would hide it (ratio 1.1), the weighted one not."""
-    from model.gap.verdict import weighted
+    from model.gap.pipeline.verdict import weighted
     energy = {"theta_rel": (7.0, 1.0, 2500.0), "theta_swing": (1.0, 1.0, 2500.0),
               "omega_rel": (40.0, 40.0, 1000.0), "omega_swing": (40.0, 40.0, 1000.0)}
     e, f = weighted(energy)
@@ -173,7 +173,7 @@ def test_a_candidate_whose_validation_run_diverges_is_left_out_not_fatal(drag_ca
                                                                          monkeypatch):
     """A re-identified model whose rig falls over on the validation trials (seen on a
     x13 cogging torque in system) is dropped with a warning; the diagnosis goes on."""
-    import model.gap.diagnosis as gd
+    import model.gap.pipeline.diagnosis as gd
     from model.core.errors import SimulationDiverged
 
     real = gd.simulate_trial
@@ -297,7 +297,7 @@ def test_a_second_effect_is_judged_on_the_gap_the_first_leaves():
     enough."""
     from types import SimpleNamespace as S
 
-    from model.gap.verdict import second_accepted
+    from model.gap.pipeline.verdict import second_accepted
 
     rules = GapRules()
     one = S(closure=0.8498, gain=3.0)
@@ -318,7 +318,7 @@ def test_a_refit_frees_the_effect_and_its_joint_and_adds_the_effect_once():
     """The parameters a refit frees: every parameter of the effect (shape ones too) and the
     baseline's fitted parameters of the joint it acts on; with no stage to run, the start
     with the effect added (once, even if the start has it) comes back unchanged."""
-    from model.gap.refit import RefitData, RefitJob, RefitResult, refit
+    from model.gap.pipeline.refit import RefitData, RefitJob, RefitResult, refit
     from model.identification.options import IdentifyOptions
 
     base = model.default_params("pendulum")
@@ -344,9 +344,9 @@ def test_after_failed_leaders_the_next_candidates_are_tried_and_kept_only_if_cho
     one of them is chosen."""
     from types import SimpleNamespace
 
-    import model.gap.diagnosis as D
-    from model.gap.refit import RefitData
-    from model.gap.screen import Candidate
+    import model.gap.pipeline.diagnosis as D
+    from model.gap.pipeline.refit import RefitData
+    from model.gap.pipeline.screen import Candidate
     from model.identification.options import IdentifyOptions
 
     base = D.Baseline(model.default_params("pendulum"), ["J_2"], {"method": "segmented"})
@@ -402,8 +402,8 @@ def test_a_baseline_that_had_not_converged_is_not_an_effect():
     closed 99.97 % of it: the refit's joint had found the baseline's own optimum. The
     chosen model with its effect dropped fits within the noise, so the verdict is none
     and the report's baseline is the restarted one."""
-    from model.gap.benchmark import ALL_KEYS, draw_case
-    from model.gap.matrix import _emulated, draw_matrix
+    from model.gap.selfcheck.benchmark import ALL_KEYS, draw_case
+    from model.gap.selfcheck.matrix import _emulated, draw_matrix
 
     case = next(c for c in draw_matrix(204, 29) if c.case == 16)
     drawn = draw_case(case.config, case.seed, case.kind, spread=False, pool=ALL_KEYS)
@@ -419,8 +419,8 @@ def test_a_baseline_that_had_not_converged_is_not_an_effect():
 
 
 def _matrix_case_doc(seed: int, number: int) -> dict:
-    from model.gap.benchmark import ALL_KEYS, draw_case
-    from model.gap.matrix import _emulated, draw_matrix
+    from model.gap.selfcheck.benchmark import ALL_KEYS, draw_case
+    from model.gap.selfcheck.matrix import _emulated, draw_matrix
 
     case = draw_matrix(204, seed)[number]
     drawn = draw_case(case.config, case.seed, case.kind, magnitude=case.magnitude or 1.0,

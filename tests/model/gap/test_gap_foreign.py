@@ -11,7 +11,7 @@ import pytest
 import model
 from model.core.effects import Effect
 from model.data.bench import SensorModel, bench_trials
-from model.gap.diagnosis import diagnose
+from model.gap.pipeline.diagnosis import diagnose
 
 pytestmark = pytest.mark.slow
 

@@ -1,5 +1,5 @@
-"""Gap diagnosis, "Where": the residual against its noise floor (model.gap.where,
-model.gap.floor)."""
+"""Gap diagnosis, "Where": the residual against its noise floor (model.gap.pipeline.where,
+model.gap.pipeline.floor)."""
 
 import json
 
@@ -9,8 +9,8 @@ import pytest
 import model
 from model.data.bench import SensorModel, bench_trials, protocol_inputs
 from model.core.effects import Effect
-from model.gap.floor import noise_floor
-from model.gap.where import describe, where_splits
+from model.gap.pipeline.floor import noise_floor
+from model.gap.pipeline.where import describe, where_splits
 from model.data.trials import Trial
 
 SEED, DURATION = 3, 60.0  # multisine: period 24 s, 2.5 periods
@@ -185,7 +185,7 @@ def test_method_falls_back_to_stated(truth_runs):
 def test_auto_floor_takes_the_lower_estimate(truth_runs):
     p, trials, sims = truth_runs["system"][:3]
     tr = trials["validation"]
-    from model.gap.floor import _stated_floor
+    from model.gap.pipeline.floor import _stated_floor
 
     per = noise_floor(tr, sims["validation"], "system", p, method="periodic")
     st = noise_floor(tr, sims["validation"], "system", p, method="stated")
@@ -213,7 +213,7 @@ def test_auto_floor_takes_the_lower_estimate(truth_runs):
 def swing_truth_runs():
     """Full-length swing protocols of the plain model at their truth, for three hidden
     draws of the parameters (seed 1007 was a false alarm of the single-draw floor)."""
-    from model.gap.benchmark import draw_case
+    from model.gap.selfcheck.benchmark import draw_case
 
     out = {}
     for seed in (1007, 2101, 2102):
@@ -255,7 +255,7 @@ def test_the_welch_estimate_is_scipys(shape, dt, seg_s):
     segment lengths, leading axes, a record shorter than one segment)."""
     from scipy import signal
 
-    from model.gap.floor import welch
+    from model.gap.pipeline.floor import welch
 
     x = np.random.default_rng(5).standard_normal(shape) + 0.3
     f, p, k = welch(x, dt, seg_s)
@@ -273,7 +273,7 @@ def test_the_stated_floor_reuses_the_baseline_run_only_when_it_started_there(mon
     from the same state (8 noisy runs, not 9); a baseline run from elsewhere (here the
     equilibrium) is not a valid reference, so the noise-free run is simulated again, and
     the transducer-noise response comes out the same either way."""
-    import model.gap.floor as gf
+    import model.gap.pipeline.floor as gf
     from model.data.evaluate import simulate_trial
 
     p = model.default_params("pendulum")
@@ -312,8 +312,8 @@ def test_the_floor_carries_the_free_run_start_from_a_noisy_first_sample():
     rest of the floor plus that part scaled by the actual (first sample / sigma)^2, and
     without it the residual is well above the floor."""
     from model.data.bench import emulate
-    from model.gap.benchmark import draw_case
-    from model.gap.floor import white_level
+    from model.gap.selfcheck.benchmark import draw_case
+    from model.gap.pipeline.floor import white_level
 
     truth = draw_case("swing", 4242, kind="none")["truth"]
     name, u, _ = protocol_inputs("swing", seed=4, duration=120.0, truth=truth)[0]
@@ -340,7 +340,7 @@ def test_the_start_part_is_computed_so_it_adds_no_estimate_uncertainty():
     raises the variance by its samples' energy and sets the residual energy's degrees of
     freedom near its own one or two, but never lowers the floor estimate's dof; added to
     a periodic floor it subtracts what the last two periods already hold."""
-    from model.gap.floor import _channel_floor, _with_start
+    from model.gap.pipeline.floor import _channel_floor, _with_start
 
     rng = np.random.default_rng(3)
     dt, n, m = 1e-2, 30000, 10000

@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from model.gap.benchmark import read_rows, run_adaptive
-from model.gap.detection import LADDER, NOT_REACHED
-from model.gap.limit_search import UNDECIDED, Bisection, start_level
+from model.gap.selfcheck.benchmark import read_rows, run_adaptive
+from model.gap.selfcheck.detection import LADDER, NOT_REACHED
+from model.gap.selfcheck.limit_search import UNDECIDED, Bisection, start_level
 
 
 def _fake(limit_level, flaky=()):
@@ -89,7 +89,7 @@ def test_start_level_is_the_lowest_at_or_above_the_prediction():
 
 
 def test_limits_from_rows_take_the_lowest_pass_above_the_highest_failure():
-    from model.gap.limit_search import limits_from_rows
+    from model.gap.selfcheck.limit_search import limits_from_rows
 
     def rows(levels):
         return [{"effect": "backlash", "location": "pendulum", "level": lv, "found": f,
@@ -106,7 +106,7 @@ def test_limits_from_rows_take_the_lowest_pass_above_the_highest_failure():
 
 
 def test_pooled_rows_pass_at_ninety_percent_and_a_stopped_search_is_an_upper_bound():
-    from model.gap.limit_search import limits_from_rows
+    from model.gap.selfcheck.limit_search import limits_from_rows
 
     def rows(levels):
         return [{"effect": "backlash", "location": "pendulum", "level": lv, "found": f,
@@ -122,8 +122,8 @@ def test_pooled_rows_pass_at_ninety_percent_and_a_stopped_search_is_an_upper_bou
 
 
 def test_saved_limits_print_as_a_table_and_count_in_the_matrix(tmp_path):
-    from model.gap.detection import detection_limits, format_limits, limit_factor, save_limits
-    from model.gap.limit_search import limits_from_rows
+    from model.gap.selfcheck.detection import detection_limits, format_limits, limit_factor, save_limits
+    from model.gap.selfcheck.limit_search import limits_from_rows
 
     rows = [{"effect": "backlash", "location": "pendulum", "level": 2, "found": True,
              "error": None}] * 3 + [{"effect": "angle_offset", "location": "pendulum",

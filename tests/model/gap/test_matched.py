@@ -1,4 +1,4 @@
-"""The held-out likelihood-ratio tests of the diagnosis (model.gap.diagnosis._matched): the
+"""The held-out likelihood-ratio tests of the diagnosis (model.gap.pipeline.diagnosis._matched): the
 short-simulation test finds a gap whose free run has about one dof, and a gap only the
 validation trials show counts only when the training trials show the candidate too."""
 
@@ -7,8 +7,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from model.gap.diagnosis import _closes, _matched
-from model.gap.rules import GapRules
+from model.gap.pipeline.diagnosis import _closes, _matched
+from model.gap.pipeline.rules import GapRules
 
 KEY = ("stribeck_friction", "swing")
 CH = ("theta_swing", "omega_swing")
@@ -76,7 +76,7 @@ def test_both_tests_passing_still_allows_acceptance_on_the_short_closure():
 def test_an_exactly_equivalent_entry_is_not_the_rival():
     from model.core.effects import Effect
     from model.core.params import default_params
-    from model.gap.verdict import effect_verdict
+    from model.gap.pipeline.verdict import effect_verdict
 
     def scored(ratio, key):
         p = default_params("system").replace(effects=[Effect(*key, {"theta_0": 0.01})])

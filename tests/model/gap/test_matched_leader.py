@@ -1,13 +1,13 @@
 """A leader the held-out likelihood-ratio test prefers on a gap the energy test misses
-(model.gap.diagnosis): its energy gain under ``accept_gain`` floors no longer vetoes it,
+(model.gap.pipeline.diagnosis): its energy gain under ``accept_gain`` floors no longer vetoes it,
 once the baseline is refined and the test, redone against it, still prefers it (seed-79
 matrix case 156: a cogging torque in pendulum, leader, log-odds 18 against 8.3, gain
 under 0.1 floors, said ``none``)."""
 
 from types import SimpleNamespace
 
-from model.gap.diagnosis import Choice, Selection, _matched_leader, _matched_only
-from model.gap.rules import GapRules
+from model.gap.pipeline.diagnosis import Choice, Selection, _matched_leader, _matched_only
+from model.gap.pipeline.rules import GapRules
 
 CH = ("theta_rel", "omega_rel")
 COGGING, SPRING = ("cogging_torque", "pendulum"), ("spring_stiffness", "pendulum")

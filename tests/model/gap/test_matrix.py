@@ -1,4 +1,4 @@
-"""The gap matrix (model.gap.matrix), the detection ladder's numbers (model.gap.detection)
+"""The gap matrix (model.gap.selfcheck.matrix), the detection ladder's numbers (model.gap.selfcheck.detection)
 and their command line."""
 
 import json
@@ -11,9 +11,9 @@ from model.cli.main import main
 from model.core.configs import CONFIGS, INPUTS, MEASURED
 from model.core.errors import ConfigError
 from model.data.bench import NOISE_CHANNELS
-from model.gap import matrix as M
-from model.gap.benchmark import draw_case
-from model.gap.detection import (LADDER, detection_limit, detection_limits, limit_factor,
+from model.gap.selfcheck import matrix as M
+from model.gap.selfcheck.benchmark import draw_case
+from model.gap.selfcheck.detection import (LADDER, detection_limit, detection_limits, limit_factor,
                                  save_limits)
 
 N = 60
@@ -175,8 +175,8 @@ def test_budget_ratio_grows_as_the_design_gets_poorer():
     """Real cases: one design near the paper's budget and one far poorer (half the
     excitation, x4 torque noise on a 851 s trial: drag's signature ~ level^2 and the
     torque noise enters as input noise), from the cases' trials without the effect."""
-    from model.gap.budget import budget_ratios, case_budget
-    from model.gap.detection import predicted_factors
+    from model.gap.selfcheck.budget import budget_ratios, case_budget
+    from model.gap.selfcheck.detection import predicted_factors
 
     cases = {c.case: c for c in M.draw_matrix(204, 23)}
     paper = predicted_factors()
@@ -353,7 +353,7 @@ def test_an_absorbed_effect_has_no_budget_ratio(tmp_path):
     row has none either."""
     import json
 
-    from model.gap.budget import budget_ratios
+    from model.gap.selfcheck.budget import budget_ratios
 
     pred = tmp_path / "pred.json"
     pred.write_text(json.dumps({"predictions": {"swing": {"limits": {

@@ -1,4 +1,4 @@
-"""Which score decides between two candidates (model.gap.diagnosis): the free run unless it
+"""Which score decides between two candidates (model.gap.pipeline.diagnosis): the free run unless it
 cannot rank its two leaders apart and the short simulations from measured states prefer
 the other, by more (the short simulations decide) or, when both are under the threshold
 and one candidate has fewer parameters, by little (parsimony: the simpler one); and the
@@ -12,8 +12,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from model.gap.diagnosis import _contenders, _decided_label, _near_tie, _tie_ranked
-from model.gap.rules import GapRules
+from model.gap.pipeline.diagnosis import _contenders, _decided_label, _near_tie, _tie_ranked
+from model.gap.pipeline.rules import GapRules
 
 CH = ("theta_swing", "omega_swing")
 DRAG, STRIBECK = ("quadratic_drag", "swing"), ("stribeck_friction", "swing")

@@ -1,9 +1,9 @@
-"""The discovery's self-check design (model.gap.outside): forces outside the catalogue."""
+"""The discovery's self-check design (model.gap.selfcheck.outside): forces outside the catalogue."""
 
 import numpy as np
 
 from model.core.terms import KINDS
-from model.gap.outside import (FORCES, TORQUE_RMS, draw_outside, format_outside, hidden_truth,
+from model.gap.selfcheck.outside import (FORCES, TORQUE_RMS, draw_outside, format_outside, hidden_truth,
                                summarise_outside)
 
 

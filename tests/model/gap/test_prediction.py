@@ -1,4 +1,4 @@
-"""Short simulations from measured states (model.gap.prediction): the right model scores at
+"""Short simulations from measured states (model.gap.pipeline.prediction): the right model scores at
 its floor whatever the trial measures or samples at; a wrong one does not."""
 
 import numpy as np
@@ -8,8 +8,8 @@ import model
 from model.core.effects import Effect
 from model.data.bench import bench_trials
 from model.data.trials import Trial
-from model.gap.prediction import ShortSims
-from model.gap.verdict import weighted
+from model.gap.pipeline.prediction import ShortSims
+from model.gap.pipeline.verdict import weighted
 
 
 @pytest.fixture(scope="module")

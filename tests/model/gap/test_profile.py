@@ -1,4 +1,4 @@
-"""The profile that starts a refit (model.gap.profile): short segments, the joint's
+"""The profile that starts a refit (model.gap.pipeline.profile): short segments, the joint's
 parameters profiled out per grid point, and a problem re-based at another start."""
 
 import numpy as np
@@ -8,7 +8,7 @@ import model
 from model.core.configs import MEASURED
 from model.core.effects import Effect
 from model.data.bench import bench_trials
-from model.gap.profile import GRIDS, profile_problem, profile_start
+from model.gap.pipeline.profile import GRIDS, profile_problem, profile_start
 from model.identification.options import IdentifyOptions
 from model.identification.residuals import default_weights
 
@@ -73,9 +73,9 @@ def test_blind_refits_rank_by_the_profile_not_the_screen():
     """On a gap the screen is blind to, the candidates re-identified are those whose
     profile lowers the cost most, whatever their screen LM or sign; a candidate whose grid
     lowers nothing (ratio >= 1) and skipped keys stay out."""
-    from model.gap.diagnosis import blind_leaders
-    from model.gap.rules import GapRules
-    from model.gap.screen import Candidate
+    from model.gap.pipeline.diagnosis import blind_leaders
+    from model.gap.pipeline.rules import GapRules
+    from model.gap.pipeline.screen import Candidate
 
     def cand(effect, loc, lm, sign_ok):
         return Candidate(effect, loc, {}, lm, 0.0, 0.0, sign_ok)
@@ -97,7 +97,7 @@ def test_the_profiled_ratio_ranks_a_wide_dead_zone_first(wide_dead_zone):
     """From a baseline without the dead zone, the dead zone's grid lowers the profile's
     cost far more than a smooth effect's (drag, cubic spring), which the screen's
     linearisation at zero could have ranked ahead."""
-    from model.gap.profile import profiled_ratio
+    from model.gap.pipeline.profile import profiled_ratio
 
     truth, train, w = wide_dead_zone
     start = truth.replace(J_2=0.9 * truth["J_2"], b_rel=1.5 * truth["b_rel"], effects=[])
@@ -123,9 +123,9 @@ def test_the_stribeck_grid_spans_the_realistic_excess_of_each_joint(config, loca
     every joint,
     whatever that joint's level (the swing's is a third of the pendulum's), and scaling the
     level scales the grid."""
-    from model.gap.benchmark import MAGNITUDES, size_range
-    from model.gap.matrix import HIGH_FACTOR, LOW_FACTOR
-    from model.gap.profile import profile_grid
+    from model.gap.selfcheck.benchmark import MAGNITUDES, size_range
+    from model.gap.selfcheck.matrix import HIGH_FACTOR, LOW_FACTOR
+    from model.gap.pipeline.profile import profile_grid
     base = model.default_params(config)
     effect = Effect("stribeck_friction", location, {"d_mu": 0.01, "v_s": 0.05})
     d_mu = sorted({p["d_mu"] for p in profile_grid(effect, base)[:-1]})

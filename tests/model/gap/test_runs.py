@@ -1,4 +1,4 @@
-"""Matrices on the project's executor (model.gap.runs): a 12-case matrix through a local
+"""Matrices on the project's executor (model.gap.selfcheck.runs): a 12-case matrix through a local
 Dask scheduler with two worker processes, and through two local processes, gives the rows
 of the run in this process; it resumes; a case whose task raises is named and the rows
 already in the file stay.
@@ -17,11 +17,11 @@ import pytest
 
 from model.cli.main import main
 from model.core.errors import ConfigError, ExecutorError
-from model.gap import matrix as M
-from model.gap.benchmark import ALL_KEYS, draw_case
-from model.gap.detection import LADDER
-from model.gap.limit_search import Bisection
-from model.gap.runs import read_rows, run_adaptive
+from model.gap.selfcheck import matrix as M
+from model.gap.selfcheck.benchmark import ALL_KEYS, draw_case
+from model.gap.selfcheck.detection import LADDER
+from model.gap.selfcheck.limit_search import Bisection
+from model.gap.selfcheck.runs import read_rows, run_adaptive
 from model.runtime.executor import LocalExecutor
 
 CASES, SEED = 12, 3

@@ -11,9 +11,9 @@ from model.core.configs import MEASURED
 from model.core.effects import CATALOGUE, Effect, is_sensor
 from model.core.params import default_params
 from model.data.bench import bench_trials
-from model.gap.refit import refit_options
-from model.gap.rules import GapRules
-from model.gap.screen import ALIAS_NOTES, JOINT_PARAMS, SCREEN, candidate_list, screen
+from model.gap.pipeline.refit import refit_options
+from model.gap.pipeline.rules import GapRules
+from model.gap.pipeline.screen import ALIAS_NOTES, JOINT_PARAMS, SCREEN, candidate_list, screen
 from model.identification.residuals import ResidualProblem, default_weights, filtered_inputs
 
 DURATION = 60.0

@@ -1,4 +1,4 @@
-"""Stability test of the dissipative parameters (model.gap.stability, SPEC section 11).
+"""Stability test of the dissipative parameters (model.gap.pipeline.stability, SPEC section 11).
 
 A pendulum trial is simulated in four pieces with b_rel stepping up linearly from 0.7x to
 1.3x its default (each piece started from the last state of the one before); the test must
@@ -15,7 +15,7 @@ from model.core.errors import ConfigError, IdentificationCancelled
 from model.core.params import default_params
 from model.data.bench import protocol_inputs
 from model.data.trials import trial_from_arrays
-from model.gap.stability import stability_test
+from model.gap.pipeline.stability import stability_test
 from model.sim.simulate import simulate
 
 NULL_SEED = 20240611

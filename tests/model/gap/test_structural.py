@@ -1,4 +1,4 @@
-"""The exact equivalents of model.gap.structural, checked by simulation: the swing with a
+"""The exact equivalents of model.gap.pipeline.structural, checked by simulation: the swing with a
 sensor-side effect and the swing without it, with the absorbed values, read the same."""
 
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 
 from model.core.effects import Effect
 from model.core.params import default_params
-from model.gap.structural import EXACT, absorbed, cannot_exclude
+from model.gap.pipeline.structural import EXACT, absorbed, cannot_exclude
 from model.sim.simulate import simulate
 
 DT = 0.002
@@ -68,7 +68,7 @@ def test_cannot_exclude_needs_every_absorbing_parameter_free():
 @pytest.mark.parametrize("location,theta_0", [("swing", 0.02), ("swing", -0.015),
                                                ("pendulum", 0.01)])
 def test_in_system_the_two_encoder_offsets_are_one(location, theta_0):
-    from model.gap.structural import equivalent, equivalent_keys
+    from model.gap.pipeline.structural import equivalent, equivalent_keys
     base = default_params("system")
     effect = Effect("angle_offset", location, {"theta_0": theta_0})
     other, values = equivalent(base, effect)
@@ -110,7 +110,7 @@ def test_the_report_says_what_a_verdict_cannot_tell_apart():
 
 
 def test_equivalent_rows_name_both_entries_and_what_moves():
-    from model.gap.structural import equivalent_rows
+    from model.gap.pipeline.structural import equivalent_rows
     (row,) = equivalent_rows("system", ("angle_offset", "swing"))
     assert (row["effect"], row["location"], row["of"]) == ("angle_offset", "pendulum",
                                                            "angle_offset@swing")

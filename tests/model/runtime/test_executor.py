@@ -109,7 +109,7 @@ def test_identifications_are_the_same_on_dask_as_local(dask_ex, short_sets):
 @pytest.mark.slow
 def test_gap_refits_are_the_same_on_dask_as_local(dask_ex):
     from model.core.effects import Effect
-    from model.gap.diagnosis import diagnose
+    from model.gap.pipeline.diagnosis import diagnose
 
     truth = model.default_params("pendulum").replace(
         effects=[Effect("quadratic_drag", "pendulum", {"c_q": 0.08})])

@@ -27,8 +27,8 @@ from __future__ import annotations
 
 import math
 
-from ..core.effects import Effect
-from ..core.params import ParamSet
+from ...core.effects import Effect
+from ...core.params import ParamSet
 
 __all__ = ["EXACT", "EQUIVALENT", "absorbed", "cannot_exclude", "equivalent",
            "equivalent_keys", "equivalent_rows"]

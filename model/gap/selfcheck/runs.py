@@ -20,8 +20,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
-from ..core.errors import ConfigError, ExecutorError
-from ..runtime.executor import LocalExecutor, ProcessExecutor, TaskFailed
+from ...core.errors import ConfigError, ExecutorError
+from ...runtime.executor import LocalExecutor, ProcessExecutor, TaskFailed
 
 __all__ = ["run_jobs", "run_adaptive", "read_rows"]
 

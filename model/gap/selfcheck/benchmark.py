@@ -6,7 +6,7 @@ catalogue at a random location with a realistic magnitude (:data:`MAGNITUDES`), 
 protocol's trials, and runs :func:`model.gap.diagnose` on them without telling it anything.
 The case mix is one no-effect case in four, one two-effect case in eight, the rest single.
 
-:func:`run_jobs` (:mod:`model.gap.runs`, re-exported here) runs independent cases, each a
+:func:`run_jobs` (:mod:`model.gap.selfcheck.runs`, re-exported here) runs independent cases, each a
 task of the project's executor (this process, local processes or a Dask cluster), appending
 each finished row to a JSON-lines file so that a long run survives interruption and
 resumes; the matrix and the detection ladder use it.
@@ -17,8 +17,8 @@ to the sensor-side entries (:data:`ALL_KEYS`), ``effect`` fixes the effect, ``ma
 multiplies every size parameter (not the shape parameters, :data:`SHAPE_PARAMS`) and
 ``spread=False`` puts the size parameters at the lower end of their range (times
 ``magnitude``) instead of drawing them inside it, for the matrix and the detection ladder
-(:mod:`model.gap.matrix`, :mod:`model.gap.detection`). Every signed catalogue parameter
-(``positive`` entry None) gets a random sign.
+(:mod:`model.gap.selfcheck.matrix`, :mod:`model.gap.selfcheck.detection`). Every signed
+catalogue parameter (``positive`` entry None) gets a random sign.
 """
 
 from __future__ import annotations
@@ -29,11 +29,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..data.bench import bench_trials
-from ..core.effects import CATALOGUE, Effect, locations_in
-from ..core.errors import ConfigError
-from .diagnosis import diagnose
-from ..core.params import default_params, param_specs
+from ...data.bench import bench_trials
+from ...core.effects import CATALOGUE, Effect, locations_in
+from ...core.errors import ConfigError
+from ..pipeline.diagnosis import diagnose
+from ...core.params import default_params, param_specs
 from .runs import read_rows, run_adaptive, run_jobs
 
 __all__ = ["MAGNITUDES", "RIG_KEYS", "ALL_KEYS", "SHAPE_PARAMS", "draw_case", "size_range",

@@ -1,9 +1,9 @@
 """Sim-to-real gap diagnosis, part "Where": where the residual of a baseline lies.
 
 The residual r = y - y_sim of each measured channel is compared with a noise floor
-(:func:`model.gap.floor.noise_floor`) and split (:func:`where_splits`) by channel, frequency
-band, operating regime (joint speed, velocity reversals, spring angle, input level) and time
-window. :func:`describe` says in one line where the gap lies.
+(:func:`model.gap.pipeline.floor.noise_floor`) and split (:func:`where_splits`) by channel,
+frequency band, operating regime (joint speed, velocity reversals, spring angle, input
+level) and time window. :func:`describe` says in one line where the gap lies.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from ..core.configs import CHANNEL_LABELS, INPUTS, MEASURED
-from ..core.params import default_params
+from ...core.configs import CHANNEL_LABELS, INPUTS, MEASURED
+from ...core.params import default_params
 from .floor import welch
 
 __all__ = ["BAND_EDGES", "describe", "where_splits"]

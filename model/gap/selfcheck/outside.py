@@ -10,8 +10,8 @@ coefficient means the same on every design. The case is diagnosed blind; a hit i
 discovery on the right joint whose term set closes at least :data:`HIT_CLOSURE` of the
 validation gap.
 
-Catalogue cases (:func:`model.gap.benchmark.draw_case`) are diagnosed twice, with discovery
-forced on (``discover="always"``: it runs even where ``auto`` would not) and off
+Catalogue cases (:func:`model.gap.selfcheck.benchmark.draw_case`) are diagnosed twice, with
+discovery forced on (``discover="always"``: it runs even where ``auto`` would not) and off
 (``"never"``), the baseline in the same run: their verdicts must not change.
 """
 
@@ -24,14 +24,14 @@ from typing import Callable
 
 import numpy as np
 
-from ..core.errors import ConfigError
-from ..core.terms import KINDS, Term
-from ..data.bench import bench_trials
-from ..data.evaluate import simulate_trial
-from ..sim.term_series import term_series
+from ...core.errors import ConfigError
+from ...core.terms import KINDS, Term
+from ...data.bench import bench_trials
+from ...data.evaluate import simulate_trial
+from ...sim.term_series import term_series
 from .benchmark import _perturbed_truth, draw_case
-from .diagnosis import diagnose
-from .rules import GapRules
+from ..pipeline.diagnosis import diagnose
+from ..pipeline.rules import GapRules
 from .runs import run_jobs
 
 __all__ = ["FORCES", "TORQUE_RMS", "HIT_CLOSURE", "OutsideCase", "draw_outside", "run_outside",

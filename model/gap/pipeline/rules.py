@@ -6,13 +6,13 @@
 
 Shares and closures are fractions (0-1) of the validation gap, the residual energy above
 the noise floor with each channel weighed by its own noise (each channel's energy in
-units of its floor's, summed: :func:`model.gap.verdict.weighted`); a gain is the drop of
+units of its floor's, summed: :func:`model.gap.pipeline.verdict.weighted`); a gain is the drop of
 that sum per channel, in floors; dBIC is the screen's information criterion
-(:mod:`model.gap.screen`). Each closure is measured twice, on free-run simulations of the
+(:mod:`model.gap.pipeline.screen`). Each closure is measured twice, on free-run simulations of the
 validation trials and on short simulations from measured states
-(:mod:`model.gap.prediction`); the free run decides unless no candidate passes on it, or
+(:mod:`model.gap.pipeline.prediction`); the free run decides unless no candidate passes on it, or
 it cannot rank its two leaders apart and the short simulations can (when neither
-can, the candidate with fewer parameters is named: :func:`model.gap.diagnosis._near_tie`).
+can, the candidate with fewer parameters is named: :func:`model.gap.pipeline.diagnosis._near_tie`).
 Iterations count Jacobian evaluations of the least-squares solver (its ``max_nfev``).
 """
 
@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..core.errors import ConfigError
+from ...core.errors import ConfigError
 
 __all__ = ["GapRules", "DISCOVER"]
 

@@ -1,8 +1,8 @@
 """Each matrix case's own detection limit: the paper-budget limit scaled to its data.
 
-The detection limit of :mod:`model.gap.detection` is measured with the paper's data budget
+The detection limit of :mod:`model.gap.selfcheck.detection` is measured with the paper's data budget
 (3 x 750 s training trials and a validation trial at 1 kHz, the bench's sensor). A matrix
-case (:mod:`model.gap.matrix`) has its own: 120-900 s trials, 200 Hz-2 kHz, each channel's
+case (:mod:`model.gap.selfcheck.matrix`) has its own: 120-900 s trials, 200 Hz-2 kHz, each channel's
 noise x0.25-x4, the excitation x0.5-x2. A magnitude above the paper-budget limit can lie
 below what that case's data can show (a 120 s, four-times-noisier case), so the matrix is
 also judged against each case's own limit:
@@ -10,7 +10,7 @@ also judged against each case's own limit:
     case limit = measured paper-budget limit x (predicted limit of the case's design)
                                                / (predicted limit of the paper's design).
 
-The predicted limit is :func:`model.gap.detection.predict_limits`'s: the size at which the
+The predicted limit is :func:`model.gap.selfcheck.detection.predict_limits`'s: the size at which the
 screen's statistic passes its threshold 90 % of the time, from the robust sd of the
 effect's size on no-effect data (and the threshold, which grows with the number of
 segments). Here it comes from the case's own design with the effect removed (the same
@@ -34,7 +34,7 @@ from typing import Callable
 from .benchmark import ALL_KEYS, draw_case
 from .detection import PREDICTED_PATH, _predicted_entry, predicted_factors, screen_of_trials
 from .matrix import _emulated, draw_matrix
-from .rules import GapRules
+from ..pipeline.rules import GapRules
 from .runs import run_jobs
 
 __all__ = ["PREDICTED_PATH", "case_budget", "run_budgets", "budget_ratios"]
@@ -72,7 +72,7 @@ def run_budgets(cases: int, seed: int, *, workers: int = 1, executor=None, out=N
                 progress: Callable[[dict], None] | None = None, predicted=None) -> list[dict]:
     """The budget row of every effect case of ``draw_matrix(cases, seed)`` (resumable
     JSON lines in ``out``, on ``executor`` or ``workers``, as
-    :func:`model.gap.matrix.run_matrix`)."""
+    :func:`model.gap.selfcheck.matrix.run_matrix`)."""
     design = [c for c in draw_matrix(cases, seed) if c.effect]
     runner = partial(case_budget, paper=predicted_factors(predicted))
     return run_jobs(design, runner, key=lambda c: c.case,

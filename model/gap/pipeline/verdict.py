@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..core.params import ParamSet
+from ...core.params import ParamSet
 from .refit import RefitResult
 from .rules import GapRules
 from .screen import ALIAS_NOTES
@@ -45,7 +45,7 @@ class Scored:
     gain: float  # drop of the validation residual energy, in floor energies
     sims: dict  # validation name -> SimulationResult
     #: the same three numbers on short simulations from measured states
-    #: (:mod:`model.gap.prediction`)
+    #: (:mod:`model.gap.pipeline.prediction`)
     short_energy: dict
     short_closure: float
     short_gain: float
@@ -179,7 +179,7 @@ def effect_verdict(chosen: list[Key], best: Scored, ranked: list[tuple[Key, Scor
     (1 with no rival; 0 when the data cannot tell them apart). ``small_gap``: the gap is
     too small for its closure to mean much (only the matched test found it); the model
     reaching the noise counts as closing it. ``not_rivals``: entries exactly equivalent to
-    the chosen ones (:mod:`model.gap.structural`): the same model, not a rival."""
+    the chosen ones (:mod:`model.gap.pipeline.structural`): the same model, not a rival."""
     closed = 1.0 if small_gap else best.score(by)
     rival = next((v for k, v in ranked if k not in chosen and k not in not_rivals), None)
     # odds over the best model without the chosen effects, and over the baseline (no

@@ -6,22 +6,22 @@ training trials with :func:`model.identification.fit.identify`), and returns a
 :class:`GapResult` whose ``document`` is a JSON-ready report:
 
 - ``where``: the baseline residual split by channel, frequency band, motion regime and time
-  window, against the noise floor (:mod:`model.gap.where`, :mod:`model.gap.floor`), and
-  the stability test of the joints' dissipative parameters per time window
-  (``where.stability``, :mod:`model.gap.stability`);
+  window, against the noise floor (:mod:`model.gap.pipeline.where`,
+  :mod:`model.gap.pipeline.floor`), and the stability test of the joints' dissipative
+  parameters per time window (``where.stability``, :mod:`model.gap.pipeline.stability`);
 - ``candidates``: every catalogue effect at every location of the configuration, screened
-  against the training residual (:mod:`model.gap.screen`), the leaders re-identified on the
-  training trials (:mod:`model.gap.refit`) and scored on the validation trials
-  (:mod:`model.gap.verdict`);
+  against the training residual (:mod:`model.gap.pipeline.screen`), the leaders re-identified on the
+  training trials (:mod:`model.gap.pipeline.refit`) and scored on the validation trials
+  (:mod:`model.gap.pipeline.verdict`);
 - ``verdict``: the effect (or effects) the data demand, ``none`` when the baseline is within
   the noise, or ``unexplained`` when a significant gap remains that no effect closes;
   ``matched_test`` holds the held-out likelihood-ratio tests (free run and short
   simulations) that can find a gap the energy test misses, and a ``none`` lists under
   ``cannot_exclude`` the effects the baseline's own parameters reproduce exactly
-  (:mod:`model.gap.structural`);
+  (:mod:`model.gap.pipeline.structural`);
 - ``shrink``: validation fit per channel before, after and at the noise-limited ceiling,
   and the share of the gap closed;
-- ``decision``: the :class:`~model.gap.rules.GapRules` used; ``trail``: the decision steps
+- ``decision``: the :class:`~model.gap.pipeline.rules.GapRules` used; ``trail``: the decision steps
   taken after the screen, with their numbers; ``timings``: seconds per stage.
 
 The stages, in order: baseline, where, screen, re-identification of the leaders,
@@ -41,18 +41,18 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..core.configs import MEASURED, check_config
-from ..core.effects import CATALOGUE
-from ..core.errors import ConfigError, SimulationDiverged
-from ..core.params import ParamSet
-from ..data.evaluate import simulate_trial
-from ..data.trials import Trial
-from ..identification.fit import identify
-from ..identification.options import IdentifyOptions
-from ..identification.residuals import ResidualProblem, default_weights, filtered_inputs
-from ..runtime.cancel import check_cancel
-from ..runtime.executor import DaskExecutor, LocalExecutor
-from .discovery_stage import discovery_line, run_discovery
+from ...core.configs import MEASURED, check_config
+from ...core.effects import CATALOGUE
+from ...core.errors import ConfigError, SimulationDiverged
+from ...core.params import ParamSet
+from ...data.evaluate import simulate_trial
+from ...data.trials import Trial
+from ...identification.fit import identify
+from ...identification.options import IdentifyOptions
+from ...identification.residuals import ResidualProblem, default_weights, filtered_inputs
+from ...runtime.cancel import check_cancel
+from ...runtime.executor import DaskExecutor, LocalExecutor
+from ..discovery.stage import discovery_line, run_discovery
 from .refit import RefitData, RefitJob, profile_ratio, refit, refit_options
 from .rules import GapRules
 from .screen import JOINT_PARAMS, Candidate, candidate_list, screen
@@ -319,10 +319,10 @@ def _choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict, trail: l
 
 def _matched(rules: GapRules, gap: Residuals, ranked, lm: dict) -> dict:
     """The held-out likelihood-ratio tests of the best re-identified candidate against the
-    baseline on the validation trials (:func:`model.gap.verdict.log_odds`), tests aimed at
+    baseline on the validation trials (:func:`model.gap.pipeline.verdict.log_odds`), tests aimed at
     that alternative and so far more powerful than the energy test of the gap: one on the
     free-run simulations (the Where test's dof), one on the short simulations from
-    measured states (their own dof, :class:`model.gap.prediction.ShortSims`; the free
+    measured states (their own dof, :class:`model.gap.pipeline.prediction.ShortSims`; the free
     run of a lightly damped joint has about one dof). Threshold ``rules.matched_log_odds``
     + ln(candidates) + ln 2 (Bonferroni over the candidates and the two tests);
     ``rules.matched_log_odds`` None turns them off (reported, never decides).
@@ -556,7 +556,7 @@ def _aliased_leaders(run: Run, data: RefitData, gap: Residuals, screened: list[C
     leaves a residual a cubic spring term explains to 99 % while the gain's own LM is 4.5.
     On a significant gap, with leaders to compare with, each such candidate not a leader
     is profiled over its whole range with its joint's parameters re-identified at each
-    point (:func:`~model.gap.refit.profile_ratio`), and joins the refits when the profile
+    point (:func:`~model.gap.pipeline.refit.profile_ratio`), and joins the refits when the profile
     removes at least ``rules.refit_share`` of what the first leader's screen explains
     (the same share the leaders are held to); the validation trials then judge it as any
     other."""
@@ -709,7 +709,7 @@ def _restarted(run: Run, base: Baseline, gap: Residuals, sel: Selection, trail: 
 
 def _without(params: ParamSet, keys: set) -> ParamSet:
     """``params`` with the effects ``keys`` dropped; one the configuration's own parameters
-    reproduce exactly (:func:`model.gap.structural.absorbed`, within their bounds) is moved
+    reproduce exactly (:func:`model.gap.pipeline.structural.absorbed`, within their bounds) is moved
     into them, so that the restarted baseline has its outputs (seed-83 matrix case 111: a
     swing baseline stopped 10^5 floors off, a swing-torque gain's refit reached the
     optimum along J_tot, b_1, mu_1 and the gravity torque scaled by 1 + g; dropping the
@@ -721,7 +721,7 @@ def _without(params: ParamSet, keys: set) -> ParamSet:
 
 
 def _annotated(verdict: dict, config: str, base: Baseline) -> dict:
-    """The verdict with what it cannot tell apart (:mod:`model.gap.structural`): under a
+    """The verdict with what it cannot tell apart (:mod:`model.gap.pipeline.structural`): under a
     ``none``, the effects the baseline's own parameters reproduce exactly
     (``cannot_exclude``); for each effect named, an exactly equivalent entry
     (``equivalent``)."""
@@ -734,7 +734,7 @@ def _annotated(verdict: dict, config: str, base: Baseline) -> dict:
 
 def blind_leaders(rules: GapRules, candidates, ratios: dict, skip=frozenset()) -> list:
     """The ``rules.blind_refits`` candidates not in ``skip`` whose profiled ratio
-    (``ratios``: key -> :func:`~model.gap.refit.profile_ratio`) is lowest, among those
+    (``ratios``: key -> :func:`~model.gap.pipeline.refit.profile_ratio`) is lowest, among those
     whose grid lowers the profile's cost at all (ratio < 1). The screen's LM and sign are
     not used: on a gap the screen is blind to, its linearisation at zero says nothing
     (a wide dead zone's can point either way)."""
@@ -751,7 +751,7 @@ def _blind(run: Run, data: RefitData, gap: Residuals, screened: Screened, trail:
     or the leaders' refits (``skip``) all failed (the screen's linearisation at zero
     effect misranks an effect that changes the motion qualitatively, a dead zone wider
     than the pendulum's swing about its rest). Every candidate not yet re-identified is
-    profiled over its whole range (:func:`~model.gap.refit.profile_ratio`), and the
+    profiled over its whole range (:func:`~model.gap.pipeline.refit.profile_ratio`), and the
     ``rules.blind_refits`` whose profile lowers the cost most are re-identified from the
     refined baseline (its own parameters at their optimum: what a refit gains is the
     effect's; :func:`blind_leaders`)."""
@@ -811,7 +811,7 @@ def _near_tie(rules: GapRules, evaluated: dict[Key, Scored], gap: Residuals,
     """A near tie of the free run that the short simulations or parsimony decide, or None.
 
     The pair: the free run's leader and the first candidate after it that is not the same
-    model (:func:`model.gap.structural.equivalent_keys`), ordered by their free-run
+    model (:func:`model.gap.pipeline.structural.equivalent_keys`), ordered by their free-run
     log-odds (each channel weighed by its own dof, which the closure's ranking is not).
     A near tie when both are accepted on both scores, the free run prefers one by less
     than ``rules.contender_log_odds`` and the short simulations prefer the other. When
@@ -890,7 +890,7 @@ def _contenders(run: Run, gap: Residuals, evaluated: dict[Key, Scored], by: str)
     """The leader and the candidates the validation data cannot yet rank below it (log-odds
     under ``rules.contender_log_odds`` on the free run or on the short simulations), at
     most ``rules.refine_contenders`` in all, and the leader's exact twin
-    (:mod:`model.gap.structural`) when it gains too: each is refined, so the leader's
+    (:mod:`model.gap.pipeline.structural`) when it gains too: each is refined, so the leader's
     refinement (every baseline parameter free) does not decide a near tie by itself."""
     ranked = _ranked(evaluated, by)
     lead = ranked[0][1]
@@ -904,7 +904,7 @@ def _contenders(run: Run, gap: Residuals, evaluated: dict[Key, Scored], by: str)
     rivals = [(k, v) for k, v in gaining if k not in twins
               and (close_on(v, "free_run") or close_on(v, "short"))]
     # an exactly equivalent entry is the same model only while its equivalent values lie
-    # within the bounds (model.gap.structural.equivalent); beyond them (a large encoder
+    # within the bounds (model.gap.pipeline.structural.equivalent); beyond them (a large encoder
     # offset moving theta_s past its bound) it is another model, whose shortfall may be
     # its own refit's: refined beside the leader, outside the contenders' count (seed-79
     # case 93: a swing encoder offset of 0.075 rad in system named the pendulum's; its

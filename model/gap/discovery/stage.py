@@ -3,8 +3,8 @@
 :func:`run_discovery` runs :mod:`model.gap.discovery`'s steps with the diagnosis' own
 machinery (its screen problem and its evaluation of re-identified models on the validation
 trials, passed in): signatures and paths, the term sets re-identified one at a time, smallest
-first, stopping once one closes all but :data:`model.gap.discovery.PARSIMONY` of the gap (no
-larger set could then pay for itself), the chosen set refined at full length unless it
+first, stopping once one closes all but :data:`model.gap.discovery.signatures.PARSIMONY` of
+the gap (no larger set could then pay for itself), the chosen set refined at full length unless it
 already does, its standard errors, closest catalogue effect, alternatives and the force check.
 """
 
@@ -15,11 +15,11 @@ from contextlib import contextmanager
 from dataclasses import replace
 from typing import TYPE_CHECKING, Callable
 
-from . import discovery
+from . import signatures as discovery
 from .force_check import force_check
 
 if TYPE_CHECKING:
-    from .verdict import Scored
+    from ..pipeline.verdict import Scored
 
 __all__ = ["run_discovery", "discovery_line"]
 

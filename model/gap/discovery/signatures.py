@@ -4,7 +4,7 @@ When no catalogue effect explains a significant gap (or the accepted one leaves 
 third of it), the missing force is looked for as an extra torque on one joint, a sum of at
 most :data:`MAX_SELECTED` terms of the library (:mod:`model.core.terms`):
 
-1. **Signatures.** As the catalogue screen does (:mod:`model.gap.screen`), each library
+1. **Signatures.** As the catalogue screen does (:mod:`model.gap.pipeline.screen`), each library
    term's signature is the change of the baseline's segmented output-error residual (each
    channel weighed by its own noise) per unit of its coefficient, with what the baseline's
    own parameters can absorb projected out. The step is set so that the term's torque has an
@@ -17,7 +17,7 @@ most :data:`MAX_SELECTED` terms of the library (:mod:`model.core.terms`):
    term must pay for itself.
 3. **Re-identification.** The leading term sets (the path's prefixes of the best joint, the
    other joint's path, the next single terms) are re-identified by output error with their
-   joint's baseline parameters on the training trials (:func:`model.gap.refit.refit`,
+   joint's baseline parameters on the training trials (:func:`model.gap.pipeline.refit.refit`,
    executor tasks) and scored on the validation trials only. A set with more terms is
    taken over a smaller one only if it closes :data:`PARSIMONY` more of the gap. The chosen
    set is refined at full length; its coefficients' standard errors are the robust
@@ -35,13 +35,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.effects import Effect
-from ..core.params import ParamSet
-from ..core.terms import KINDS, Term, kinds_for
-from ..identification.residuals import ResidualProblem
-from ..sim.term_series import term_series
-from .refit import RefitData, RefitJob
-from .screen import JOINT_PARAMS, SCREEN, Candidate, _Linearised
+from ...core.effects import Effect
+from ...core.params import ParamSet
+from ...core.terms import KINDS, Term, kinds_for
+from ...identification.residuals import ResidualProblem
+from ...sim.term_series import term_series
+from ..pipeline.refit import RefitData, RefitJob
+from ..pipeline.screen import JOINT_PARAMS, SCREEN, Candidate, _Linearised
 
 __all__ = ["discover", "library", "select_terms", "STEP_TORQUE", "MAX_SELECTED", "PARSIMONY",
            "CLOSE"]
@@ -128,7 +128,7 @@ def _wald(X: np.ndarray, r: np.ndarray, seg: np.ndarray, n_seg: int):
     scores = np.stack([np.bincount(seg, weights=X[:, j] * e, minlength=n_seg)
                        for j in range(X.shape[1])], axis=1)
     k = X.shape[1]
-    # the batch-means variance with its small-sample correction (as model.gap.stability)
+    # the batch-means variance with its small-sample correction (as model.gap.pipeline.stability)
     V = Gi @ (scores.T @ scores) @ Gi * (n_seg / max(n_seg - k, 1))
     return c, V, float(e @ e)
 

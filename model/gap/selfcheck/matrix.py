@@ -12,13 +12,14 @@ independently, the categorical ones picked for even cross tables) over:
 - sample rate (:data:`RATES`);
 - case kind (no effect one case in four, else one effect, the effects of the configuration
   cycled) and the effect's magnitude factor x the lower end of its realistic range
-  (:data:`model.gap.benchmark.MAGNITUDES`), log-uniform from x0.2 of the lower end (about
+  (:data:`model.gap.selfcheck.benchmark.MAGNITUDES`), log-uniform from x0.2 of the lower end (about
   the detection limit) to x3 of the upper end.
 
 :func:`run_matrix` emulates each case's four trials and diagnoses them (3 train + 1
 validation), one JSON line per finished case (resumable), whole cases per worker process.
-An effect counts as above the detection limit against :func:`model.gap.detection.detection_limits`
-when measured, else against the lower end of its range (the output says which).
+An effect counts as above the detection limit against
+:func:`model.gap.selfcheck.detection.detection_limits` when measured, else against the
+lower end of its range (the output says which).
 :func:`summarise_matrix` gives top-1 (effect and location right) on effects above the
 limit, the false-alarm rate on no-effect cases and the median gap closure, overall and per
 stratum bin; :func:`format_matrix` prints them.
@@ -39,15 +40,15 @@ from typing import Callable
 
 import numpy as np
 
-from ..core.configs import CONFIGS, INPUTS, MEASURED
-from ..core.errors import ConfigError, SimulationDiverged
-from ..data.bench import NOISE_CHANNELS, SensorModel, emulate
-from ..data.excitation import protocol_set
+from ...core.configs import CONFIGS, INPUTS, MEASURED
+from ...core.errors import ConfigError, SimulationDiverged
+from ...data.bench import NOISE_CHANNELS, SensorModel, emulate
+from ...data.excitation import protocol_set
 from .benchmark import ALL_KEYS, draw_case, size_range
 from .detection import detection_keys, detection_limits, limit_factor
-from .diagnosis import diagnose
+from ..pipeline.diagnosis import diagnose
 from .runs import run_jobs
-from .structural import absorbed, equivalent
+from ..pipeline.structural import absorbed, equivalent
 
 __all__ = ["MatrixCase", "draw_matrix", "run_case", "run_matrix", "summarise_matrix",
            "format_matrix", "RATES", "EXCITATIONS", "STRATA"]
@@ -202,7 +203,7 @@ def run_case(case: MatrixCase, limits: dict | None = None) -> dict:
             drawn = draw_case(case.config, case.seed, case.kind, magnitude=case.magnitude or 1.0,
                               spread=False, effect=case.effect, pool=ALL_KEYS)
             # an effect the baseline's own parameters reproduce exactly, within their
-            # bounds (model.gap.structural): no data can show it
+            # bounds (model.gap.pipeline.structural): no data can show it
             row["absorbed"] = any(absorbed(drawn["truth"], e) is not None
                                   for e in drawn["effects"])
             trials, levels = _emulated(case, drawn["truth"])
@@ -241,7 +242,7 @@ def with_limits(row: dict, limits: dict | None) -> dict:
 
 def _twin(case: MatrixCase, drawn: dict, found) -> bool:
     """Whether the first effect named is one exactly equivalent to the truth, within the
-    bounds of the truth's parameters (:func:`model.gap.structural.equivalent`)."""
+    bounds of the truth's parameters (:func:`model.gap.pipeline.structural.equivalent`)."""
     if not case.effect or not found or found[0] == tuple(case.effect):
         return False
     twin = next((equivalent(drawn["truth"], e) for e in drawn["effects"]
@@ -256,7 +257,7 @@ def _scored(rep: dict, case: MatrixCase, drawn: dict) -> dict:
     twin = _twin(case, drawn, found)
     return {"verdict": [f"{a}@{b}" for a, b in found] or [v["effect"]],
             "confidence": v["confidence"], "closure_pct": s["closure_pct"],
-            # an entry exactly equivalent to the truth (model.gap.structural) is the truth
+            # an entry exactly equivalent to the truth (model.gap.pipeline.structural) is the truth
             "top1_location": bool(case.effect and found and found[0] == tuple(case.effect)
                                   or twin),
             "top1_equivalent": twin,
@@ -385,7 +386,7 @@ def _bin_label(value, edges) -> str | None:
 
 
 def with_budget(row: dict, ratios: dict) -> dict:
-    """The row judged against its case's own limit (:mod:`model.gap.budget`): the
+    """The row judged against its case's own limit (:mod:`model.gap.selfcheck.budget`): the
     paper-budget limit times the case's budget ratio (unknown without a ratio)."""
     if row.get("effect") in (None, "none") or row.get("limit_factor") is None:
         return row
@@ -401,7 +402,7 @@ def summarise_matrix(rows, limits: dict | None = None, ratios: dict | None = Non
     numbers as :func:`_stats` (top-1 with the right location on effects above the limit,
     false alarms on no-effect cases, median closure, counts, errors). ``limits``: judge
     every row against these detection limits (default: as each row was run); ``ratios``
-    ({case: budget ratio}, :func:`model.gap.budget.budget_ratios`): against each case's
+    ({case: budget ratio}, :func:`model.gap.selfcheck.budget.budget_ratios`): against each case's
     own limit, those limits times its ratio."""
     if limits is not None:
         rows = [with_limits(r, limits) for r in rows]
@@ -447,9 +448,9 @@ def format_matrix(summary: dict) -> str:
              f"effects whose limit is not known (above the detection ladder, or no budget): "
              f"{o['limit_unknown']}, "
              f"top-1 {_pct(o['top1_limit_unknown'])}",
-             f"effects the baseline's own parameters reproduce exactly (model.gap.structural"
-             f"; no limit): {o['absorbed']}, verdict none or the effect: "
-             f"{_pct(o['absorbed_ok'])}",
+             "effects the baseline's own parameters reproduce exactly "
+             f"(model.gap.pipeline.structural; no limit): {o['absorbed']}, verdict none or "
+             f"the effect: {_pct(o['absorbed_ok'])}",
              f"false alarms on no-effect cases: {_pct(o['false_alarm_rate'])} of "
              f"{o['none_cases']}; median closure on effect cases: "
              + ("n/a" if o["median_closure_pct"] is None else f"{o['median_closure_pct']:.1f} %")]

@@ -20,7 +20,7 @@ sensitivities absorb (near 1: the effect is nearly one of the baseline's paramet
 :data:`ALIAS_NOTES` states, per sensor-side effect, what the equations say about it.
 Signed parameters (k_3, g, theta_0) keep their sign in the screen estimate.
 
-The leading candidates are then re-identified (:mod:`model.gap.refit`): the effect's
+The leading candidates are then re-identified (:mod:`model.gap.pipeline.refit`): the effect's
 parameters together with the baseline parameters of the joint it acts on (``JOINT_PARAMS``),
 the rest of the baseline held.
 """
@@ -32,9 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.effects import CATALOGUE, Effect, locations_in
-from ..core.params import ParamSet
-from ..identification.residuals import ResidualProblem
+from ...core.effects import CATALOGUE, Effect, locations_in
+from ...core.params import ParamSet
+from ...identification.residuals import ResidualProblem
 
 __all__ = ["Candidate", "SCREEN", "candidate_list", "screen", "JOINT_PARAMS", "EXTRA_PARAMS",
            "refit_params", "ALIAS_NOTES"]
@@ -66,7 +66,7 @@ JOINT_PARAMS = {
 
 #: baseline parameters re-fitted with an effect besides its joint's, by (config, effect,
 #: location): in system the two encoder offsets are exactly equivalent once these move
-#: (model.gap.structural.EQUIVALENT), so each refit frees what the equivalence needs
+#: (model.gap.pipeline.structural.EQUIVALENT), so each refit frees what the equivalence needs
 EXTRA_PARAMS = {
     ("system", "angle_offset", "swing"): ("L_x", "r_y", "r_x", "theta_s"),
     ("system", "angle_offset", "pendulum"): ("L_y", "L_x", "r_y", "r_x"),
@@ -160,7 +160,7 @@ def candidate_list(config: str, only: list[str] | None = None) -> list[tuple[str
     if only:
         unknown = [n for n in only if n not in CATALOGUE]
         if unknown:
-            from ..core.errors import ParameterError
+            from ...core.errors import ParameterError
             raise ParameterError(f"unknown effect {unknown[0]!r}; the catalogue has "
                                  f"{', '.join(CATALOGUE)}", "effects")
         out = [c for c in out if c[0] in only]

@@ -1,9 +1,9 @@
 """The measured detection limit by bisection on the ladder: a few levels per effect.
 
-The full ladder (:func:`model.gap.detection.detection_power`) diagnoses ``reps`` cases at
-every level of :data:`~model.gap.detection.LADDER`; at the paper's data budget that costs
+The full ladder (:func:`model.gap.selfcheck.detection.detection_power`) diagnoses ``reps`` cases at
+every level of :data:`~model.gap.selfcheck.detection.LADDER`; at the paper's data budget that costs
 about an hour per configuration. Found-or-not is (nearly) monotone in the effect's size,
-so the limit, the lowest level found in >= :data:`~model.gap.detection.FOUND_LEVEL` of its
+so the limit, the lowest level found in >= :data:`~model.gap.selfcheck.detection.FOUND_LEVEL` of its
 cases, can be found by bisection over the ladder's levels instead:
 
 - the first level probed is the lowest one at or above the screen's *predicted* limit
@@ -26,7 +26,7 @@ import math
 from pathlib import Path
 from typing import Callable
 
-from ..core.errors import ConfigError
+from ...core.errors import ConfigError
 from .benchmark import size_range
 from .detection import (FOUND_LEVEL, LADDER, NOT_REACHED, PREDICTED_PATH, DetectionJob,
                         detection_keys, ladder_job, run_detection_job)
@@ -166,7 +166,7 @@ def detection_bisection(config: str, *, reps: int = 3, seed: int = 1, ladder=LAD
     """The limits of ``config`` (every key of :func:`detection_keys`, or ``keys``) by
     bisection, on ``executor`` or ``workers`` local processes as many cases at a time as
     it runs at once; the same result shape as
-    :func:`~model.gap.detection.detection_power`."""
+    :func:`~model.gap.selfcheck.detection.detection_power`."""
     if int(reps) != reps or reps < 1:
         raise ConfigError(f"reps must be a positive integer, got {reps!r}")
     pred = _predicted(config, predicted_path)

@@ -12,17 +12,17 @@ The floor of a short simulation is not the free-run one: what a right model leav
 sensor noise of each sample plus its response to the noise of the measured start state and
 of the measured torques over one segment. :class:`ShortSims` simulates that response with
 ``DRAWS`` draws of white noise at each column's own level (read off the column above 50 Hz,
-as :func:`model.gap.floor.white_level` does), so each channel is weighed by its own noise
-here too (:func:`model.gap.verdict.weighted`).
+as :func:`model.gap.pipeline.floor.white_level` does), so each channel is weighed by its own noise
+here too (:func:`model.gap.pipeline.verdict.weighted`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..core.configs import MEASURED, OUTPUTS
-from ..identification.residuals import ResidualProblem
-from ..sim.simulate import simulate_batch
+from ...core.configs import MEASURED, OUTPUTS
+from ...identification.residuals import ResidualProblem
+from ...sim.simulate import simulate_batch
 from .floor import white_level
 
 __all__ = ["ShortSims", "SEGMENT_S", "DRAWS", "RESPONSE_DOF"]
@@ -109,7 +109,7 @@ class ShortSims:
     @staticmethod
     def _dof(white, smooth) -> float:
         """The dof that weighs this channel's residual differences in a likelihood ratio
-        (:func:`model.gap.verdict.log_odds`): the white part has one a sample, the
+        (:func:`model.gap.pipeline.verdict.log_odds`): the white part has one a sample, the
         response to the noise of the start state and of the torques is smooth over a
         segment (``RESPONSE_DOF`` a segment, a low count: in ``system`` the state has four
         components). A difference along the response's directions has the variance of
@@ -126,7 +126,7 @@ class ShortSims:
 
     def energies(self, psets) -> list[dict]:
         """Per parameter set: channel -> (residual, floor, signal) energy, the layout of
-        :func:`model.gap.verdict.energies`."""
+        :func:`model.gap.pipeline.verdict.energies`."""
         e = [{c: 0.0 for c in self.channels} for _ in psets]
         for pr, chan in zip(self.problems, self._chan):
             for k, r in enumerate(pr.residuals_for(list(psets))):

@@ -31,12 +31,12 @@ import math
 
 import numpy as np
 
-from ..core.configs import MEASURED, check_config
-from ..core.errors import ConfigError, ParameterError
-from ..core.params import ParamSet, param_specs
-from ..identification.options import IdentifyOptions
-from ..identification.residuals import ResidualProblem, default_weights, filtered_inputs
-from ..runtime.cancel import check_cancel
+from ...core.configs import MEASURED, check_config
+from ...core.errors import ConfigError, ParameterError
+from ...core.params import ParamSet, param_specs
+from ...identification.options import IdentifyOptions
+from ...identification.residuals import ResidualProblem, default_weights, filtered_inputs
+from ...runtime.cancel import check_cancel
 from .screen import JOINT_PARAMS
 
 __all__ = ["stability_test", "DISSIPATIVE", "FAMILY_LEVEL"]

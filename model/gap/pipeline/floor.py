@@ -6,7 +6,7 @@ floor read off the residual above 50 Hz, plus the baseline's response to the tra
 noise of the measured inputs, simulated). Each floor is a dict per channel: ``method``,
 ``psd_f`` (Hz) and ``psd`` (one-sided PSD, unit^2/Hz), ``variance`` (unit^2, the PSD's
 integral) and ``dof``, the degrees of freedom of the PSD estimate per bin, used by the band
-tests of :mod:`model.gap.where`; a stated floor also carries ``draws`` and ``energy_dof``.
+tests of :mod:`model.gap.pipeline.where`; a stated floor also carries ``draws`` and ``energy_dof``.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ import warnings
 import numpy as np
 from scipy import signal, stats
 
-from ..core.configs import INPUTS, MEASURED, OUTPUTS
-from ..core.errors import SimulationDiverged
-from ..data.evaluate import initial_state
-from ..sim.simulate import simulate_batch
+from ...core.configs import INPUTS, MEASURED, OUTPUTS
+from ...core.errors import SimulationDiverged
+from ...data.evaluate import initial_state
+from ...sim.simulate import simulate_batch
 
 __all__ = ["FLOOR_DRAWS", "SEGMENT_S", "noise_floor", "welch", "white_level", "white_sd"]
 

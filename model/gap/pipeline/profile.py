@@ -1,6 +1,6 @@
 """A global look at an effect's parameters before a refit refines them locally.
 
-The screen (:mod:`model.gap.screen`) sizes an effect by linearising the residual at zero
+The screen (:mod:`model.gap.pipeline.screen`) sizes an effect by linearising the residual at zero
 effect. That is right for a small effect whose residual is linear in its size (a quadratic
 drag, a cubic spring term) and wrong where the cost is rugged or multimodal: a backlash's
 dead zone, an input delay, the order of a cogging torque, the Stribeck velocity, and any
@@ -32,9 +32,9 @@ import math
 
 import numpy as np
 
-from ..core.effects import Effect
-from ..core.params import ParamSet
-from ..identification.residuals import ResidualProblem, solve
+from ...core.effects import Effect
+from ...core.params import ParamSet
+from ...identification.residuals import ResidualProblem, solve
 
 __all__ = ["GRIDS", "RELATIVE", "profile_grid", "profile_problem", "profile_start",
            "profiled_ratio"]

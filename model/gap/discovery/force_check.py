@@ -16,10 +16,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import savgol_filter
 
-from ..core.configs import OUTPUTS
-from ..core.params import ParamSet
-from ..data.trials import Trial
-from ..sim.term_series import force_series, joint_responses
+from ...core.configs import OUTPUTS
+from ...core.params import ParamSet
+from ...data.trials import Trial
+from ...sim.term_series import force_series, joint_responses
 
 __all__ = ["residual_torques", "force_check", "smoothed_states", "WINDOW_S", "POINTS"]
 

@@ -14,12 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from ..core.effects import qualified
-from ..core.params import ParamSet
-from ..data.trials import Trial
-from ..identification.options import IdentifyOptions
-from ..identification import residuals
-from ..identification.residuals import ResidualProblem, solve
+from ...core.effects import qualified
+from ...core.params import ParamSet
+from ...data.trials import Trial
+from ...identification.options import IdentifyOptions
+from ...identification import residuals
+from ...identification.residuals import ResidualProblem, solve
 from .rules import GapRules
 from .profile import profile_problem, profile_start, profiled_ratio
 from .screen import JOINT_PARAMS, refit_params
@@ -70,7 +70,7 @@ class RefitJob:
     start: ParamSet | None = None
     segmented: bool = True  # a segmented stage first (``options.max_iterations``)
     full_iterations: int = 0  # full-length iterations, every baseline parameter free if > 0
-    #: a global profile of each effect's parameters first (:mod:`model.gap.profile`)
+    #: a global profile of each effect's parameters first (:mod:`model.gap.pipeline.profile`)
     profile: bool = False
     #: extra-torque terms re-identified too (beyond the catalogue, :mod:`model.gap.discovery`):
     #: their coefficients from the values given, with their joints' baseline parameters
@@ -113,7 +113,7 @@ def _free_names(config, effects, base_free, all_free: bool,
                 terms=()) -> tuple[list[str], list[str]]:
     """The parameters of the segmented and of the full-length stage: every parameter of
     the effects (shape parameters too: the screen's grid value is only a start) and the
-    baseline parameters of their joints (:func:`model.gap.screen.refit_params`), every
+    baseline parameters of their joints (:func:`model.gap.pipeline.screen.refit_params`), every
     term's coefficient and its joint's baseline parameters; at full length every baseline
     one if ``all_free`` (a final refinement)."""
     free = []
@@ -128,7 +128,7 @@ def _free_names(config, effects, base_free, all_free: bool,
 
 
 def profile_ratio(effect, data: RefitData, cancel: Callable[[], bool] | None = None) -> float:
-    """:func:`model.gap.profile.profiled_ratio` of one effect (an
+    """:func:`model.gap.pipeline.profile.profiled_ratio` of one effect (an
     :class:`~model.core.effects.Effect`) from ``data.baseline``, with its joint's fitted
     parameters profiled out (a task of :mod:`model.runtime.executor`)."""
     joint = [n for n in refit_params(data.config, effect.name, effect.location)

@@ -1,8 +1,8 @@
 """Detection power of the gap diagnosis: the smallest effect it finds 9 times in 10.
 
-For each (effect, location) of :data:`model.gap.benchmark.MAGNITUDES` that exists in a
+For each (effect, location) of :data:`model.gap.selfcheck.benchmark.MAGNITUDES` that exists in a
 configuration, a ladder of magnitude factors (:data:`LADDER`, x the lower end of the
-effect's realistic range, size parameters only; :func:`model.gap.benchmark.draw_case`
+effect's realistic range, size parameters only; :func:`model.gap.selfcheck.benchmark.draw_case`
 with ``spread=False``) gets ``reps`` hidden single-effect cases each, at the paper's data
 budget (the protocol's trials, default sensor: :func:`model.data.bench.bench_trials`). A
 case is *found* when the verdict names that effect at that location. The detection limit
@@ -12,12 +12,12 @@ of the time (None when no level is).
 
 :func:`detection_limits` reads the best-known limits from :data:`LIMITS_PATH` (written by
 :func:`save_limits`, ``ipwec gap-benchmark --detection --save-limits``); the matrix
-(:mod:`model.gap.matrix`) counts an effect as above the limit against them, or against the
+(:mod:`model.gap.selfcheck.matrix`) counts an effect as above the limit against them, or against the
 lower end of the range when there is no file.
 
 The ladder costs hours; :func:`predict_limits` *predicts* each limit from one diagnosis'
 worth of work instead. It emulates the protocol without any effect, identifies the baseline
-and builds the screen problem as :func:`~model.gap.diagnosis.diagnose` does, and screens
+and builds the screen problem as :func:`~model.gap.pipeline.diagnosis.diagnose` does, and screens
 every candidate: the screen's size estimate c along a signature has, under no effect, the
 robust standard deviation sd = |c| / sqrt(LM). An effect of size m then gives
 LM ~ noncentral chi-square(1, (m / sd)^2) (a small effect, linear in its size), and the
@@ -43,22 +43,22 @@ import math
 import numpy as np
 from scipy import optimize, stats
 
-from ..core.configs import MEASURED, check_config
-from ..core.effects import CATALOGUE, locations_in
-from ..core.errors import ConfigError
-from ..data.bench import bench_trials
-from ..data.evaluate import simulate_trial
-from ..identification.residuals import default_weights, filtered_inputs
-from ..runtime.executor import LocalExecutor
-from ..core.params import ParamSet, default_params
+from ...core.configs import MEASURED, check_config
+from ...core.effects import CATALOGUE, locations_in
+from ...core.errors import ConfigError
+from ...data.bench import bench_trials
+from ...data.evaluate import simulate_trial
+from ...identification.residuals import default_weights, filtered_inputs
+from ...runtime.executor import LocalExecutor
+from ...core.params import ParamSet, default_params
 from .benchmark import _MU, ALL_KEYS, MAGNITUDES, draw_case, size_range
-from .diagnosis import (Run, _baseline, _noise_weights, _reporter, _screen_problem,
+from ..pipeline.diagnosis import (Run, _baseline, _noise_weights, _reporter, _screen_problem,
                         _trial_set, diagnose)
-from .floor import noise_floor
-from .refit import RefitData, refit_options
-from .rules import GapRules
+from ..pipeline.floor import noise_floor
+from ..pipeline.refit import RefitData, refit_options
+from ..pipeline.rules import GapRules
 from .runs import run_jobs
-from .screen import SCREEN, screen
+from ..pipeline.screen import SCREEN, screen
 
 __all__ = ["LADDER", "LIMITS_PATH", "PREDICTED_PATH", "packaged", "FOUND_LEVEL", "DetectionJob",
            "detection_keys", "ladder_job",
@@ -82,7 +82,7 @@ PREDICTED_FILE = "detection_predicted.json"
 
 def packaged(name: str) -> Traversable:
     """A data file shipped with the package (``model/gap/data/<name>``)."""
-    return resources.files(__package__).joinpath("data", name)
+    return resources.files("model.gap").joinpath("data", name)
 
 
 #: where ``save_limits`` and benchmarks/detection.py write them by default (in a clone or an
@@ -203,7 +203,7 @@ def detection_power(config: str, *, reps: int = 10, seed: int = 1, ladder=LADDER
 
     ``out``: a JSON-lines file every finished case is appended to (a rerun with the same
     options skips the cases it holds); the cases run on ``executor``, else on ``workers``
-    local processes (:func:`model.gap.runs.run_jobs`)."""
+    local processes (:func:`model.gap.selfcheck.runs.run_jobs`)."""
     jobs = detection_jobs(config, reps, seed, ladder)
     design = {"design": "detection", "config": config, "reps": int(reps), "seed": seed,
               "ladder": [round(f, 6) for f in ladder]}
@@ -261,8 +261,8 @@ def limit_factor(limits: dict | None, config: str, key,
     ladder); else the limit measured for the same effect and location in the joint's own
     configuration, carried over by the ratio of the screen's predicted limits
     (``predicted``: {config: {"effect@location": factor}}, default the predictions file,
-    :func:`predicted_factors`), the same assumption as :mod:`model.gap.budget`'s (the later
-    stages lose a constant share of the screen's power across designs); else 1.0, the
+    :func:`predicted_factors`), the same assumption as :mod:`model.gap.selfcheck.budget`'s
+    (the later stages lose a constant share of the screen's power across designs); else 1.0, the
     lower end of the realistic range."""
     label = f"{key[0]}@{key[1]}"
     entry = ((limits or {}).get(config) or {}).get(label)
@@ -332,7 +332,7 @@ def save_limits(result: dict, path=None) -> Path:
     doc: dict[str, Any] = ({"limits": detection_limits(p) or {}} if p.exists()
                            else {"limits": {}})
     doc["note"] = ("detection limits of the gap diagnosis: magnitude factor x the lower end "
-                   "of model.gap.benchmark.MAGNITUDES found in >= 90 % of cases at the "
+                   "of model.gap.selfcheck.benchmark.MAGNITUDES found in >= 90 % of cases at the "
                    "paper's data budget (ipwec gap-benchmark --detection)")
     doc["limits"][result["config"]] = {
         label: {k: lim[k] for k in ("factor", "method", "size_at_limit", "errors")}
@@ -434,7 +434,7 @@ def _null_screen(config: str, truth: ParamSet, seed: int, rules: GapRules, pairs
 
 def screen_of_trials(config: str, trials: dict, seed: int, rules: GapRules, pairs):
     """:func:`_null_screen` of given trials ({"train_1", "train_2", "train_3",
-    "validation"}: a matrix case's own design, :mod:`model.gap.budget`)."""
+    "validation"}: a matrix case's own design, :mod:`model.gap.selfcheck.budget`)."""
     timings, t0 = {}, time.perf_counter()
     train = [trials[k] for k in ("train_1", "train_2", "train_3")]
     report = _reporter(None)

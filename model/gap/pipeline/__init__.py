@@ -1,0 +1,1 @@
+"""The gap diagnosis and its stages (see :mod:`model.gap.pipeline.diagnosis`)."""
