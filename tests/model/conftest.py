@@ -70,6 +70,15 @@ def pendulum_bench(tmp_path_factory) -> BenchRun:
 
 
 @pytest.fixture(scope="session")
+def reproduced(tmp_path_factory) -> Path:
+    """``ipwec reproduce --duration 60`` run once (the whole workflow on 60 s trials, three
+    configurations): its output folder, for every test that reads what it writes."""
+    d = tmp_path_factory.mktemp("reproduce")
+    assert main(["reproduce", "--out-dir", str(d), "--duration", "60"]) == 0
+    return d
+
+
+@pytest.fixture(scope="session")
 def csv_text():
     """``csv_text(header, rows, meta=()) -> str``: ``# meta`` lines, header, rows."""
     def make(header, rows, meta=()):

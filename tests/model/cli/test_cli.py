@@ -125,11 +125,11 @@ def test_bench_refuses_a_bad_effect(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_reproduce_writes_tables_and_report(tmp_path):
-    assert main(["reproduce", "--out-dir", str(tmp_path), "--duration", "60"]) == 0
-    tables = json.loads((tmp_path / "tables.json").read_text())
+@pytest.mark.xdist_group("reproduce")  # one worker runs the shared reproduction
+def test_reproduce_writes_tables_and_report(reproduced):
+    tables = json.loads((reproduced / "tables.json").read_text())
     assert set(tables) == {"swing", "pendulum", "system"}
-    html = (tmp_path / "report.html").read_text()
+    html = (reproduced / "report.html").read_text()
     assert html.count("<table") >= 6 and "Plotly.newPlot" in html
     assert "cdn.plot.ly" not in html.split("<script")[1][:200]
 

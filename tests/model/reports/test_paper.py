@@ -122,18 +122,21 @@ def test_a_backlash_magnitude_brings_the_pendulum_fit_down_to_the_papers():
 
 
 @pytest.mark.slow
-def test_reproduce_puts_the_papers_tables_beside_its_own(tmp_path):
-    from model.reports.reproduce import reproduce
+@pytest.mark.xdist_group("reproduce")
+def test_reproduce_puts_the_papers_tables_beside_its_own(reproduced):
+    """The tables the reproduction wrote (``ipwec reproduce --duration 60``, the workflow's
+    command, run once for this and the CLI's test)."""
+    import json
 
-    out = reproduce(tmp_path, duration=60.0)
+    tables = json.loads((reproduced / "tables.json").read_text())
     for config in ("swing", "pendulum", "system"):
-        table = out["tables"][config]
+        table = tables[config]
         rows = table["paper_side_by_side"]
         assert len(rows) == 4 * len({r["output"] for r in rows})
         assert all(r["ipwec_fit"] is not None for r in rows)
         driven = [r for r in table["levels"]["rows"] if r["calibrated_on"]]
         assert driven and all(0.8 < r["ratio"] < 1.25 for r in driven)
-    assert "the paper beside ipwec" in (tmp_path / "report.html").read_text()
+    assert "the paper beside ipwec" in (reproduced / "report.html").read_text()
 
 
 def test_the_coulomb_check_emulates_the_same_validation_trial_as_the_bench():
