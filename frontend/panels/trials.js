@@ -23,8 +23,16 @@ let els = {};
 let chosenFile = null;
 let previewId = null;
 
-/** The header columns and `# config:` of a CSV, read from its first 64 kB. */
+// the first bytes of the binary formats the server reads (their columns are not text)
+const BINARY = [["MATLAB ", "MATLAB file"], ["\x89HDF", "HDF5 (MATLAB v7.3) file"],
+  ["PAR1", "Parquet file"]];
+
+/** The header columns and `# config:` of a CSV, read from its first 64 kB; for a MATLAB,
+ * HDF5 or Parquet file only what it is (`binary`): the server reads its columns. */
 async function sniff(file) {
+  const head = String.fromCharCode(...new Uint8Array(await file.slice(0, 8).arrayBuffer()));
+  const binary = BINARY.find(([magic]) => head.startsWith(magic));
+  if (binary) return { config: null, columns: [], binary: binary[1] };
   const text = await file.slice(0, 65536).text();
   const lines = text.split(/\r?\n/);
   let config = null;
@@ -79,10 +87,11 @@ async function chooseFile(file) {
   replace(els.fileName, file ? `${file.name} (${fmt(file.size / 1e6, 3)} MB)` : "no file chosen");
   if (!file) return;
   try {
-    const { config, columns } = await sniff(file);
+    const { config, columns, binary } = await sniff(file);
     if (config && configNames().includes(config)) els.config.value = config;
     replace(els.columns, columns.map((c) => el("option", { value: c })));
-    replace(els.sniffed, columns.length ? `columns: ${columns.join(", ")}` : "");
+    replace(els.sniffed, binary ? `${binary}: its columns are read on upload`
+      : (columns.length ? `columns: ${columns.join(", ")}` : ""));
   } catch {
     replace(els.sniffed, "");
   }

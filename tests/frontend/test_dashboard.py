@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.bench_files import savemat_bytes
+
 CHROMIUM = shutil.which("chromium")
 pytestmark = pytest.mark.skipif(
     CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium): the "
@@ -167,6 +169,12 @@ def test_upload_trial_by_file_input_and_drop(server, csvs, watched, tmp_path):
     }""")
     page.wait_for_function(
         "document.getElementById('trial-file-name').textContent.includes('dropped.csv')")
+    # a MATLAB file (written by scipy) is named for what it is, not read as a CSV header
+    mat = tmp_path / "struct.mat"
+    mat.write_bytes(savemat_bytes({"data": {"t": np.arange(5) * 1e-3, "theta_rel": np.zeros(5)}}))
+    page.set_input_files("#trial-file", str(mat))
+    page.wait_for_function(
+        "document.getElementById('trial-sniffed').textContent.startsWith('MATLAB file')")
     # the file picker: a wrong configuration is refused in words next to the button
     watched.refusals_expected(422)
     page.set_input_files("#trial-file", str(csvs["train_3"]))
