@@ -91,15 +91,23 @@ def grid(spec, name: str) -> np.ndarray:
 def read_trial(data: bytes, config: str, mapping: dict | None = None,
                split_gaps: bool = False, max_rows: int | None = None, *,
                sep: str | None = None, decimal: str | None = None,
-               columns: str | None = None) -> list:
+               columns: str | None = None, filename: str | None = None) -> list:
     """An uploaded file's bytes as validated ``model.data.trials.Trial`` s: one, or with
     ``split_gaps`` one per stretch between empty (NaN) cells (TrialError naming the row or
-    column otherwise). ``sep``, ``decimal``: a CSV's separator and decimal mark;
-    ``columns``: a MATLAB matrix's column names, comma-separated (None: from the file)."""
+    column otherwise, and the file by ``filename`` when given). ``sep``, ``decimal``: a
+    CSV's separator and decimal mark; ``columns``: a MATLAB matrix's column names,
+    comma-separated (None: from the file)."""
+    from model.core.errors import TrialError
     from model.data.trials import read_trial_parts
 
-    return read_trial_parts(data, config=config, mapping=mapping, split_gaps=split_gaps,
-                            max_rows=max_rows, sep=sep, decimal=decimal, columns=columns)
+    try:
+        return read_trial_parts(data, config=config, mapping=mapping, split_gaps=split_gaps,
+                                max_rows=max_rows, sep=sep, decimal=decimal, columns=columns)
+    except TrialError as exc:
+        if not filename or "<upload>" not in str(exc):
+            raise
+        raise type(exc)(str(exc).replace("<upload>", repr(filename)), exc.column,
+                        exc.row) from None
 
 
 def check_effects(config: str, effects: list[str]) -> None:

@@ -145,7 +145,7 @@ async def _stored(data: bytes, settings: Settings, store, config: str, name: str
     t0 = time.perf_counter()
     trials = await run_in_threadpool(bridge.read_trial, data, config, mp, split_gaps,
                                      settings.max_rows, sep=fmt.sep, decimal=fmt.decimal,
-                                     columns=fmt.columns or None)
+                                     columns=fmt.columns or None, filename=name)
     t1 = time.perf_counter()
     label = name.strip()[:120] or "trial"
     recs = [await run_in_threadpool(store.add_trial, tr,

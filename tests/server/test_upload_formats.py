@@ -70,6 +70,7 @@ def test_upload_refusals_name_the_column_row_or_field(tmp_path, make_settings, t
                   "five.mat")
         assert r.status_code == 422
         assert "5 columns" in r.json()["detail"] and "4 names" in r.json()["detail"]
+        assert r.json()["detail"].startswith("'five.mat'")  # the file, by its name
         r = _post(c, mat73_bytes({"M": m5}), "five73.mat", columns="t,tau_gen,theta_rel")
         assert r.status_code == 422 and "3 names" in r.json()["detail"]
         r = _post(c, savemat_bytes({"M": m5}), "bare.mat")
