@@ -4,19 +4,19 @@ Run: python benchmarks/detection.py [--verify-reps 5] [--configs swing,pendulum,
 [--verify-configs swing,pendulum] [--verify-keys 2] [--seed 1] [--replot]
 or:  python benchmarks/detection.py --measured [ROWS.jsonl ...]
 
-Per configuration, :func:`model.gap.selfcheck.detection.predict_limits` screens one no-effect case at
-the paper's protocol and turns each candidate's screen sd into the size the screen finds 9
-times in 10 (a noncentral chi-square power calculation; the screen's limit, so the whole
-diagnosis can only do worse); :func:`model.gap.selfcheck.detection.verify_limits` then diagnoses
-``--verify-reps`` hidden cases of ``--verify-keys`` effects per configuration at their
+Per configuration, :func:`model.gap.selfcheck.predicted.predict_limits` screens one no-effect
+case at the paper's protocol and turns each candidate's screen sd into the size the screen
+finds 9 times in 10 (a noncentral chi-square power calculation; the screen's limit, so the
+whole diagnosis can only do worse); :func:`model.gap.selfcheck.predicted.verify_limits` then
+diagnoses ``--verify-reps`` hidden cases of ``--verify-keys`` effects per configuration at their
 predicted limit. Prints the table and the time taken, writes
 ``model/gap/data/detection_predicted.json`` and the figure ``docs/detection.png``
 (plotly, rendered by Debian's chromium through playwright).
 
 ``--measured`` instead reads the rows of ``ipwec gap-benchmark --detection --out`` runs
 (default ``benchmarks/results/detection-<config>.jsonl``), prints each configuration's
-measured limits (:func:`model.gap.selfcheck.limit_search.limits_from_rows`) beside the predicted ones
-and draws ``docs/detection-measured.png``: the share found at every level the search
+measured limits (:func:`model.gap.selfcheck.limit_search.limits_from_rows`) beside the
+predicted ones and draws ``docs/detection-measured.png``: the share found at every level the search
 tried, the measured limit and the screen's predicted one.
 """
 
@@ -30,8 +30,9 @@ import sys
 import time
 from pathlib import Path
 
-from model.gap.selfcheck.detection import (PREDICTED_PATH, PREDICTION_NOTE, format_predicted,
-                                 predict_limits, verify_limits)
+from model.gap.selfcheck.limits import PREDICTED_PATH
+from model.gap.selfcheck.predicted import (PREDICTION_NOTE, format_predicted, predict_limits,
+                                           verify_limits)
 
 ROOT = Path(__file__).resolve().parents[1]
 JSON_OUT = PREDICTED_PATH  # package data: the diagnosis reads it at run time
@@ -105,7 +106,7 @@ def measured_figure(measured: dict, predicted: dict):
     ladder) and the screen's predicted limit (open circle), over the realistic range."""
     import plotly.graph_objects as go
 
-    from model.gap.selfcheck.benchmark import size_range
+    from model.gap.selfcheck.cases import size_range
     from model.gap.selfcheck.detection import LADDER
 
     rows = [(cfg, label, lim) for cfg, lims in measured.items() for label, lim in lims.items()]
@@ -153,7 +154,7 @@ def measured_figure(measured: dict, predicted: dict):
 
 def measured(paths: list[Path]) -> None:
     """Print the measured limits of each rows file and draw :data:`MEASURED_PNG`."""
-    from model.gap.selfcheck.benchmark import read_rows
+    from model.gap.selfcheck.runs import read_rows
     from model.gap.selfcheck.detection import detection_keys, format_detection
     from model.gap.selfcheck.limit_search import limits_from_rows
 

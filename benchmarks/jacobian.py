@@ -29,7 +29,7 @@ import numpy as np
 
 from model.data.bench import bench_trials
 from model.data.trials import Trial
-from model.gap.selfcheck.benchmark import draw_case
+from model.gap.selfcheck.cases import draw_case
 from model.gap.pipeline.diagnosis import diagnose
 from model.identification.fit import identify
 from model.identification.options import IdentifyOptions

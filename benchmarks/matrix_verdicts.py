@@ -26,7 +26,7 @@ REFERENCE = Path(__file__).parent / "results" / "matrix-s83-final.jsonl"
 
 
 def _run(case_id: int) -> dict:
-    from model.gap.selfcheck.detection import detection_limits
+    from model.gap.selfcheck.limits import detection_limits
     from model.gap.selfcheck.matrix import draw_matrix, run_case
 
     case = draw_matrix(204, 83)[case_id]

@@ -15,6 +15,10 @@ names. The rules, from the README's layout:
   (``SERVER_MAY_IMPORT``); ``server.cli`` extends the model's command line.
 - No import cycle among the modules of ``model`` and ``server`` (a package's ``__init__``
   counts as a module: a submodule importing its own package's facade is a cycle).
+- ``model.gap`` has three rooms (``GAP_ROOMS``): the self-check may import the diagnosis
+  and discovery, never the other way round; of the diagnosis only its driver
+  (``model.gap.pipeline.diagnosis``) imports discovery, the stage it runs, and discovery
+  never imports the driver; nothing but the package's facade sits outside the rooms.
 """
 
 from __future__ import annotations
@@ -33,6 +37,11 @@ WEB = ("server", "fastapi", "uvicorn", "starlette", "viser", "pydantic")
 #: what server modules other than the bridge may import from model
 SERVER_MAY_IMPORT = ("model.core.errors", "model.core.configs", "model.data.trials")
 SERVER_MODEL_LAYER = ("server.bridge", "server.cli")
+#: the rooms of model.gap, and which other rooms each may import
+GAP_ROOMS = {"model.gap.pipeline": (),
+             "model.gap.discovery": ("model.gap.pipeline",),
+             "model.gap.selfcheck": ("model.gap.pipeline", "model.gap.discovery")}
+GAP_DRIVER = "model.gap.pipeline.diagnosis"
 
 
 def _modules() -> dict[str, Path]:
@@ -152,6 +161,31 @@ def server_violations(graph: dict[str, set[str]]) -> list[str]:
             if (dep == "model" or dep.startswith("model.")) and dep not in SERVER_MAY_IMPORT]
 
 
+def _room(module: str) -> str | None:
+    return next((r for r in GAP_ROOMS if module == r or module.startswith(r + ".")), None)
+
+
+def gap_room_violations(graph: dict[str, set[str]]) -> list[str]:
+    """Imports between the rooms of model.gap that the rooms' order forbids."""
+    bad = []
+    for mod, deps in sorted(graph.items()):
+        room = _room(mod)
+        if room is None:
+            if mod.startswith("model.gap.") and mod != "model.gap":
+                bad.append(f"{mod}: a gap module outside the rooms {sorted(GAP_ROOMS)}")
+            continue
+        for dep in sorted(deps):
+            there = _room(dep)
+            if there is None or there == room:
+                continue
+            if there not in GAP_ROOMS[room] and not (mod == GAP_DRIVER
+                                                     and there == "model.gap.discovery"):
+                bad.append(f"{mod} imports {dep}: {room} may not import {there}")
+            elif room == "model.gap.discovery" and dep == GAP_DRIVER:
+                bad.append(f"{mod} imports {dep}: the driver runs discovery, not the reverse")
+    return bad
+
+
 def test_every_model_module_is_in_a_layer():
     strays = [m for m in MODULES if m.startswith("model.") and layer_of(m) is None]
     assert not strays, f"modules outside the layers {LAYERS}: {strays}"
@@ -179,6 +213,29 @@ def test_the_cli_and_the_reports_are_leaves():
                        and not m.startswith((leaf, *above))
                        and any(d.startswith(leaf) for d in deps))
         assert not users, f"{leaf} is imported by {users}"
+
+
+def test_the_gap_rooms_import_in_order():
+    bad = gap_room_violations(_graph())
+    assert not bad, "gap rooms:\n  " + "\n  ".join(bad)
+
+
+def test_the_gap_room_check_catches_a_backward_import():
+    graph = {"model.gap.pipeline.scores": {"model.gap.selfcheck.cases"},
+             "model.gap.pipeline.diagnosis": {"model.gap.discovery.stage"},
+             "model.gap.pipeline.choice": {"model.gap.discovery.findings"},
+             "model.gap.discovery.stage": {"model.gap.pipeline.diagnosis"},
+             "model.gap.selfcheck.matrix": {"model.gap.pipeline.diagnosis"},
+             "model.gap.stray": set()}
+    assert gap_room_violations(graph) == [
+        "model.gap.discovery.stage imports model.gap.pipeline.diagnosis: the driver runs "
+        "discovery, not the reverse",
+        "model.gap.pipeline.choice imports model.gap.discovery.findings: model.gap.pipeline "
+        "may not import model.gap.discovery",
+        "model.gap.pipeline.scores imports model.gap.selfcheck.cases: model.gap.pipeline may "
+        "not import model.gap.selfcheck",
+        "model.gap.stray: a gap module outside the rooms ['model.gap.discovery', "
+        "'model.gap.pipeline', 'model.gap.selfcheck']"]
 
 
 @pytest.mark.parametrize("src, expect", [

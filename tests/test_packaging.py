@@ -62,13 +62,13 @@ def test_the_wheel_carries_the_detection_limits(installed):
 
 @pytest.mark.slow
 def test_an_installed_package_reads_the_limits_a_clone_reads(installed):
-    from model.gap.selfcheck.detection import detection_limits, limit_factor, predicted_factors
+    from model.gap.selfcheck.limits import detection_limits, limit_factor, predicted_factors
 
     site, _ = installed
     out = _run_installed(site, """
         import json
         import model
-        from model.gap.selfcheck.detection import detection_limits, limit_factor, predicted_factors
+        from model.gap.selfcheck.limits import detection_limits, limit_factor, predicted_factors
         print(model.__file__)
         lim = detection_limits()
         print(json.dumps({"limits": lim, "predicted": predicted_factors(),

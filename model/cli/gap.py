@@ -257,8 +257,8 @@ def _print_detection_table() -> None:
     """The measured detection limits beside the matrix (when ``--detection --save-limits``
     has written them), and the predicted ones (when benchmarks/detection.py has: the
     screen's limits, lower bounds of the diagnosis')."""
-    from ..gap.selfcheck.detection import (PREDICTED_FILE, detection_limits, format_limits,
-                                 format_predicted, packaged)
+    from ..gap.selfcheck.limits import PREDICTED_FILE, detection_limits, format_limits, packaged
+    from ..gap.selfcheck.predicted import format_predicted
 
     measured = detection_limits()
     if measured:
@@ -275,7 +275,7 @@ def _print_detection_table() -> None:
 def _predict(args) -> int:
     """``--detection --predict``: the predicted limits, verified with --reps cases of two
     effects per configuration when --reps is given."""
-    from ..gap.selfcheck.detection import format_predicted, predict_limits, verify_limits
+    from ..gap.selfcheck.predicted import format_predicted, predict_limits, verify_limits
 
     for opt, val in (("--out", args.out), ("--save-limits", args.save_limits)):
         if val:
@@ -299,7 +299,8 @@ def _predict(args) -> int:
 
 
 def _detection(args) -> int:
-    from ..gap.selfcheck.detection import detection_power, format_detection, save_limits
+    from ..gap.selfcheck.detection import detection_power, format_detection
+    from ..gap.selfcheck.limits import save_limits
     from ..gap.selfcheck.limit_search import detection_bisection
 
     if args.cases is not None or args.duration is not None:

@@ -12,7 +12,8 @@
 ``model/gap/data`` holds the package data the self-check's limits are read from.
 """
 
-from .pipeline.diagnosis import GapResult, diagnose
+from .pipeline.diagnosis import diagnose
 from .pipeline.rules import GapRules
+from .pipeline.stages import GapResult
 
 __all__ = ["diagnose", "GapResult", "GapRules"]

@@ -26,7 +26,8 @@ from ..core.effects import Effect, locations_in
 from ..core.params import ParamSet, default_params
 from ..data.bench import TRIAL_NAMES, bench_trials
 from ..data.evaluate import score, simulate_trial
-from ..gap.selfcheck.benchmark import MAGNITUDES, SHAPE_PARAMS
+from ..gap.pipeline.key import Key
+from ..gap.selfcheck.cases import COULOMB, MAGNITUDES, SHAPE_PARAMS
 from ..identification.fit import identify
 from .identify import fit_tables
 from .paper import PAPER
@@ -39,7 +40,6 @@ DEFAULT_EFFECTS = ("spring_stiffness:pendulum", "backlash:pendulum",
                    "quadratic_drag:pendulum", "quadratic_drag:swing")
 TOLERANCE = 5.0  # fit points
 SPAN = 30.0  # the search runs from the realistic range's low end / SPAN to its top x SPAN
-_MU = {"pendulum": "mu_2", "swing": "mu_1"}
 
 
 def paper_target(config: str) -> dict[str, float]:
@@ -51,11 +51,11 @@ def _effect(name: str, loc: str, m: float, truth: ParamSet) -> tuple[Effect, str
     """The effect at size ``m`` (a Stribeck excess in units of the joint's Coulomb level),
     its shape parameters at the middle of their ranges; and the size parameter's name."""
     params, size = {}, ""
-    for p, spec in MAGNITUDES[(name, loc)].items():
+    for p, spec in MAGNITUDES[Key(name, loc)].items():
         if p in SHAPE_PARAMS:
             params[p] = 12.0 if spec == "even 6-24" else float(math.sqrt(spec[0] * spec[1]))
         elif spec[0] == "mu":
-            mu = _MU[loc] if _MU[loc] in truth.values else "mu_1"
+            mu = COULOMB[loc] if COULOMB[loc] in truth.values else "mu_1"
             params[p], size = float(truth[mu] * m), p
         else:
             params[p], size = float(m), p
@@ -63,7 +63,7 @@ def _effect(name: str, loc: str, m: float, truth: ParamSet) -> tuple[Effect, str
 
 
 def _range(name: str, loc: str) -> tuple[float, float]:
-    for p, spec in MAGNITUDES[(name, loc)].items():
+    for p, spec in MAGNITUDES[Key(name, loc)].items():
         if p not in SHAPE_PARAMS:
             lo, hi = (spec[1], spec[2]) if spec[0] == "mu" else (spec[0], spec[1])
             return lo / SPAN, hi * SPAN

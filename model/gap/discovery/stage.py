@@ -1,11 +1,14 @@
 """The discovery stage of a diagnosis: from the baseline's residual to the report's ``discovery``.
 
-:func:`run_discovery` runs :mod:`model.gap.discovery`'s steps with the diagnosis' own
-machinery (its screen problem and its evaluation of re-identified models on the validation
-trials, passed in): signatures and paths, the term sets re-identified one at a time, smallest
-first, stopping once one closes all but :data:`model.gap.discovery.signatures.PARSIMONY` of
-the gap (no larger set could then pay for itself), the chosen set refined at full length unless it
-already does, its standard errors, closest catalogue effect, alternatives and the force check.
+:func:`run_discovery` runs discovery's steps with the diagnosis' own machinery (its screen
+problem and its evaluation of re-identified models on the validation trials,
+:mod:`model.gap.pipeline.candidates`): signatures and paths
+(:mod:`model.gap.discovery.signatures`), the term sets re-identified one at a time, smallest
+first, stopping once one closes all but :data:`model.gap.discovery.findings.PARSIMONY` of
+the gap (no larger set could then pay for itself), the chosen set refined at full length
+unless it already does, its standard errors, closest catalogue effect, alternatives
+(:mod:`model.gap.discovery.findings`) and the force check
+(:mod:`model.gap.discovery.force_check`).
 """
 
 from __future__ import annotations
@@ -13,13 +16,16 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 from dataclasses import replace
-from typing import TYPE_CHECKING, Callable
 
-from . import signatures as discovery
+from ...core.params import ParamSet
+from ..pipeline.candidates import evaluate, screen_problem
+from ..pipeline.refit import RefitData, RefitJob
+from ..pipeline.request import Run
+from ..pipeline.screen import Candidate
+from ..pipeline.stages import Basis, Residuals, Scored
+from . import findings
 from .force_check import force_check
-
-if TYPE_CHECKING:
-    from ..pipeline.verdict import Scored
+from .signatures import discover, term_sets
 
 __all__ = ["run_discovery", "discovery_line"]
 
@@ -33,60 +39,68 @@ def _timed(clock: dict, name: str):
         clock[name] = clock.get(name, 0.0) + time.perf_counter() - t0
 
 
-def _refit_sets(run, data, gap, jobs, by: str, evaluate: Callable) -> list:
+def _refit_sets(run: Run, data: RefitData, gap: Residuals, jobs: list[RefitJob],
+                by: Basis) -> list[tuple[tuple, Scored | None]]:
     """(terms, Scored or None) of each job in order, evaluated one at a time until one
     closes at least 1 - PARSIMONY of the gap (the rest are not run: None for them)."""
     capped = replace(data, options=replace(data.options,
                                            max_iterations=run.rules.discovery_iterations))
     out: list[tuple[tuple, Scored | None]] = []
     for job in jobs:
-        if any(s is not None and s.score(by) >= 1.0 - discovery.PARSIMONY for _, s in out):
+        if any(s is not None and s.on(by).closure >= 1.0 - findings.PARSIMONY for _, s in out):
             break
         scored = evaluate(run, capped, gap, [job], f"re-identifying {job.label}")[0]
         out.append((job.terms, scored))
     return out
 
 
-def run_discovery(run, data, base_params, gap, screened, by: str, *, evaluate: Callable,
-                  screen_problem: Callable) -> dict:
-    """The report's ``discovery`` entry (see the module docstring). ``evaluate(run, data,
-    gap, jobs, message)`` re-identifies and scores refit jobs; ``screen_problem(run, data,
-    params, label)`` is the noise-weighted segmented problem the screen linearises."""
+def _refined(run: Run, data: RefitData, gap: Residuals, s: Scored, by: Basis,
+             clock: dict) -> Scored:
+    """The chosen set refined at full length, unless it already closes all but PARSIMONY
+    of the gap (the refinement kept only if it closes at least as much)."""
+    if s.on(by).closure >= 1.0 - findings.PARSIMONY:
+        return s
+    job = findings.refined_job(s.params.terms, s.params, run.rules.discovery_refine)
+    with _timed(clock, "refine_s"):
+        refined = evaluate(run, data, gap, [job], "refining the found force")[0]
+    return refined if refined is not None and refined.on(by).closure >= s.on(by).closure else s
+
+
+def run_discovery(run: Run, data: RefitData, base_params: ParamSet, gap: Residuals,
+                  screened: list[Candidate], by: Basis) -> dict:
+    """The report's ``discovery`` entry (see the module docstring): around
+    ``base_params`` (``data``'s baseline), the screened catalogue ``screened`` for the
+    closest effect, closures on basis ``by``."""
     run.report(0.95, "looking for the missing force beyond the catalogue")
     clock: dict = {}
-    rules = run.rules
     problem = screen_problem(run, data, base_params, "discovery")
     sims = [(gap.sims[k], run.trials.named[k]) for k, role in run.trials.role_of.items()
             if role == "train"]
     with _timed(clock, "signatures_s"):
-        sig, paths = discovery.discover(problem, base_params, sims, rules.screen_dbic)
-    sets = discovery.term_sets(sig, paths, rules.screen_dbic)
+        sig, paths = discover(problem, base_params, sims, run.rules.screen_dbic)
+    sets = term_sets(sig, paths, run.rules.screen_dbic)
     if not sets:
-        return discovery.not_found("no library term passes the screen's threshold", paths)
-    jobs = discovery.jobs_for(sets, sig.steps, base_params)
+        return findings.not_found("no library term passes the screen's threshold", paths)
+    jobs = findings.jobs_for(sets, sig.steps, base_params)
     with _timed(clock, "refits_s"):
-        scored = _refit_sets(run, data, gap, jobs, by, evaluate)
+        scored = _refit_sets(run, data, gap, jobs, by)
     tried = [{"joint": j, "terms": [t.kind for t in terms],
-              "closure_pct": None if s is None else 100.0 * s.score(by)}
+              "closure_pct": None if s is None else 100.0 * s.on(by).closure}
              for (j, _), (terms, s) in zip(sets, scored)]
-    pick = discovery.choose(scored, by)
+    pick = findings.choose(scored, by)
     if pick is None:
-        return discovery.not_found("every re-identified term set diverged", paths, tried)
+        return findings.not_found("every re-identified term set diverged", paths, tried)
     joint, (terms, s) = sets[pick][0], scored[pick]
-    if s.score(by) < 1.0 - discovery.PARSIMONY:
-        job = discovery.refined_job(s.params.terms, s.params, rules.discovery_refine)
-        with _timed(clock, "refine_s"):
-            refined = evaluate(run, data, gap, [job], "refining the found force")[0]
-        if refined is not None and refined.score(by) >= s.score(by):
-            s = refined
+    assert s is not None  # choose picks a set that was scored
+    s = _refined(run, data, gap, s, by, clock)
     with _timed(clock, "stderr_s"):
-        stderr = discovery.stderrs(run.config, s.params, data, run.cancel)
+        stderr = findings.stderrs(run.config, s.params, data, run.cancel)
     with _timed(clock, "closest_s"):
-        closest = discovery.closest_effect(sig, problem, base_params, s.params.terms, screened)
-    reason = discovery.refusal(s, by, gap.significant, rules.accept_closure)
-    entry = discovery.report_entry(joint, (terms, s), stderr, closest, by, paths, tried, reason)
+        closest = findings.closest_effect(sig, problem, base_params, s.params.terms, screened)
+    reason = findings.refusal(s, by, gap.significant, run.rules.accept_closure)
+    entry = findings.report_entry(joint, (terms, s), stderr, closest, by, paths, tried, reason)
     body = entry if reason is None else entry["best"]
-    body["alternatives"] = discovery.alternatives(sig, s.params.terms)
+    body["alternatives"] = findings.alternatives(sig, s.params.terms)
     name, vtrial = next(iter(run.trials.validation.items()))
     with _timed(clock, "force_check_s"):
         body["force_check"] = force_check(run.config, s.params, vtrial, joint, name)

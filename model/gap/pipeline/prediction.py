@@ -13,7 +13,7 @@ sensor noise of each sample plus its response to the noise of the measured start
 of the measured torques over one segment. :class:`ShortSims` simulates that response with
 ``DRAWS`` draws of white noise at each column's own level (read off the column above 50 Hz,
 as :func:`model.gap.pipeline.floor.white_level` does), so each channel is weighed by its own noise
-here too (:func:`model.gap.pipeline.verdict.weighted`).
+here too (:func:`model.gap.pipeline.scores.weighted`).
 """
 
 from __future__ import annotations
@@ -109,7 +109,7 @@ class ShortSims:
     @staticmethod
     def _dof(white, smooth) -> float:
         """The dof that weighs this channel's residual differences in a likelihood ratio
-        (:func:`model.gap.pipeline.verdict.log_odds`): the white part has one a sample, the
+        (:func:`model.gap.pipeline.scores.log_odds`): the white part has one a sample, the
         response to the noise of the start state and of the torques is smooth over a
         segment (``RESPONSE_DOF`` a segment, a low count: in ``system`` the state has four
         components). A difference along the response's directions has the variance of
@@ -126,7 +126,7 @@ class ShortSims:
 
     def energies(self, psets) -> list[dict]:
         """Per parameter set: channel -> (residual, floor, signal) energy, the layout of
-        :func:`model.gap.pipeline.verdict.energies`."""
+        :func:`model.gap.pipeline.scores.energies`."""
         e = [{c: 0.0 for c in self.channels} for _ in psets]
         for pr, chan in zip(self.problems, self._chan):
             for k, r in enumerate(pr.residuals_for(list(psets))):

@@ -6,7 +6,8 @@ the training trials of a :class:`RefitData`. As identification does: a segmented
 (from measured states, robust), then a full-length stage, which is what pins damping and
 friction levels down. The identification settings (segment length, decimation,
 regularisation, segment stride, the segmented stage's cap) are an
-:class:`~model.identification.options.IdentifyOptions` (:func:`refit_options`).
+:class:`~model.identification.options.IdentifyOptions`
+(:func:`model.gap.pipeline.candidates.refit_options`).
 """
 
 from __future__ import annotations
@@ -18,14 +19,11 @@ from ...core.effects import qualified
 from ...core.params import ParamSet
 from ...data.trials import Trial
 from ...identification.options import IdentifyOptions
-from ...identification import residuals
 from ...identification.residuals import ResidualProblem, solve
-from .rules import GapRules
 from .profile import profile_problem, profile_start, profiled_ratio
 from .screen import JOINT_PARAMS, refit_params
 
-__all__ = ["RefitData", "RefitJob", "RefitStage", "RefitResult", "refit", "refit_options",
-           "profile_ratio",
+__all__ = ["RefitData", "RefitJob", "RefitStage", "RefitResult", "refit", "profile_ratio",
            "SEGMENT_STRIDE", "FTOL"]
 
 #: the screen and the refits use every k-th segment in their segmented stages (plenty for a
@@ -33,17 +31,6 @@ __all__ = ["RefitData", "RefitJob", "RefitStage", "RefitResult", "refit", "refit
 SEGMENT_STRIDE = 2
 #: relative cost change at which a refit stage stops (scipy's ``ftol``)
 FTOL = 1e-6
-
-
-def refit_options(rules: GapRules) -> IdentifyOptions:
-    """The identification settings of the screen and the refits: the defaults, every
-    ``SEGMENT_STRIDE``-th segment, the segmented stage capped at ``rules.refit_iterations``
-    evaluations, with this process's Jacobian (:data:`~model.identification.residuals.
-    DEFAULT_JACOBIAN`)."""
-    # the Jacobian is this process's choice, written into the options so that refits run
-    # as tasks on other machines (a Dask cluster) use it too
-    return IdentifyOptions(max_iterations=rules.refit_iterations,
-                           segment_stride=SEGMENT_STRIDE, jacobian=residuals.DEFAULT_JACOBIAN)
 
 
 @dataclass(frozen=True)
@@ -55,7 +42,7 @@ class RefitData:
     base_free: list[str]  # the baseline's fitted parameters
     train: list[Trial]  # the training trials, inputs filtered as identification does
     weights: dict  # channel -> residual weight (1/RMS over ``train``, as identification's)
-    options: IdentifyOptions  # the settings (:func:`refit_options`)
+    options: IdentifyOptions  # the settings (candidates.refit_options)
     #: channel -> residual weight of the screens: 1/(noise floor RMS), so that the screen
     #: weighs each channel by its own noise (None: ``weights``)
     screen_weights: dict | None = None

@@ -1,19 +1,26 @@
-"""The decision rules of the gap diagnosis: thresholds and iteration caps, in one frozen object.
+"""The decision rules of the gap diagnosis: its thresholds, and the tests that apply them.
 
-:class:`GapRules` is what :func:`model.gap.diagnose` decides with; the report shows it under
-``decision`` (``dataclasses.asdict``). To try other rules, pass
-``rules=dataclasses.replace(GapRules(), accept_closure=0.6)``; nothing is patched.
+:class:`GapRules` holds the thresholds and iteration caps, in one frozen object; it is what
+:func:`model.gap.diagnose` decides with, and the report shows it under ``decision``
+(``dataclasses.asdict``). To try other rules, pass
+``rules=dataclasses.replace(GapRules(), accept_closure=0.6)``; nothing is patched. The
+functions below it are the decisions made with them: which basis decides
+(:func:`deciding_basis`), whether a candidate passes (:func:`passes`,
+:func:`accepted_leader`), whether the chosen model is accepted (:func:`closes`) and keeps a
+second effect (:func:`second_accepted`), and when the baseline is refined
+(:func:`needs_polish`, :func:`matched_only`) or discovery runs (:func:`needs_discovery`).
 
 Shares and closures are fractions (0-1) of the validation gap, the residual energy above
 the noise floor with each channel weighed by its own noise (each channel's energy in
-units of its floor's, summed: :func:`model.gap.pipeline.verdict.weighted`); a gain is the drop of
-that sum per channel, in floors; dBIC is the screen's information criterion
-(:mod:`model.gap.pipeline.screen`). Each closure is measured twice, on free-run simulations of the
-validation trials and on short simulations from measured states
-(:mod:`model.gap.pipeline.prediction`); the free run decides unless no candidate passes on it, or
-it cannot rank its two leaders apart and the short simulations can (when neither
-can, the candidate with fewer parameters is named: :func:`model.gap.pipeline.diagnosis._near_tie`).
-Iterations count Jacobian evaluations of the least-squares solver (its ``max_nfev``).
+units of its floor's, summed: :func:`model.gap.pipeline.scores.weighted`); a gain is the drop
+of that sum per channel, in floors; dBIC is the screen's information criterion
+(:mod:`model.gap.pipeline.screen`). Each closure is measured on two bases, free-run
+simulations of the validation trials and short simulations from measured states
+(:mod:`model.gap.pipeline.prediction`); the free run decides unless no candidate passes on
+it, or it cannot rank its two leaders apart and the short simulations can (when neither
+can, the candidate with fewer parameters is named:
+:func:`model.gap.pipeline.choice.near_tie`). Iterations count Jacobian evaluations of the
+least-squares solver (its ``max_nfev``).
 """
 
 from __future__ import annotations
@@ -21,8 +28,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ...core.errors import ConfigError
+from .key import Key
+from .scores import weighted, share_of_the_rest
+from .stages import FREE_RUN, SHORT, Basis, Baseline, Choice, Residuals, Score, Scored, Selection
 
-__all__ = ["GapRules", "DISCOVER"]
+__all__ = ["GapRules", "DISCOVER", "CLEARLY_A_GAP", "deciding_basis", "passes",
+           "accepted_leader", "closes", "second_accepted", "needs_polish", "matched_only",
+           "needs_discovery"]
 
 #: when discovery beyond the catalogue runs (GapRules.discover)
 DISCOVER = ("auto", "always", "never")
@@ -109,3 +121,84 @@ class GapRules:
         if self.discover not in DISCOVER:
             raise ConfigError(f"discover must be one of {', '.join(DISCOVER)}, got "
                               f"{self.discover!r}")
+
+
+#: a validation channel this many times ``gap_ratio`` above its floor needs no Where test
+CLEARLY_A_GAP = 2.0
+
+
+def passes(rules: GapRules, score: Score) -> bool:
+    """Whether a candidate is accepted on that basis' score (closure and gain)."""
+    return score.closure >= rules.accept_closure and score.gain >= rules.accept_gain
+
+
+def deciding_basis(rules: GapRules, evaluated: dict[Key, Scored]) -> Basis:
+    """``free_run`` (the paper's validation: each trial simulated from its start), unless
+    no candidate passes on it and one does on short simulations from measured states
+    (``short``): free-run output error can hang on small errors of the start or the
+    effect's shape, where the short simulations still measure the model. A near tie of
+    the free run is decided on the short simulations too
+    (:func:`model.gap.pipeline.choice.near_tie`)."""
+    if any(passes(rules, s.free_run) for s in evaluated.values()):
+        return FREE_RUN
+    return SHORT if any(passes(rules, s.short) for s in evaluated.values()) else FREE_RUN
+
+
+def accepted_leader(rules: GapRules, ranked: list[tuple[Key, Scored]],
+                    by: Basis = FREE_RUN) -> bool:
+    """Whether the best candidate lowers the validation energy enough to be pursued."""
+    return bool(ranked) and ranked[0][1].on(by).gain >= rules.accept_gain
+
+
+def closes(rules: GapRules, gap: Residuals, best: Scored, by: Basis, matched: dict) -> bool:
+    """Whether the chosen model is accepted: on a significant gap, when it closes
+    ``accept_closure`` of it; on a gap only a matched test finds (too small for the
+    free-run closure to mean much), when it brings the free-run residual within the gap
+    test's margin or, found on the short simulations, closes ``accept_closure`` of
+    their gap."""
+    if gap.significant:
+        return best.on(by).closure >= rules.accept_closure
+    if matched["significant"]:
+        return (weighted(best.free_run.energy)[0] <= rules.gap_ratio * gap.floor
+                or (SHORT in matched["passing"]
+                    and best.short.closure >= rules.accept_closure))
+    return False
+
+
+def second_accepted(one: Score, both: Score, rules: GapRules) -> bool:
+    """A second effect stays when it closes ``second_closure`` of the gap the first leaves
+    and lowers the validation energy by ``accept_gain`` floors more than the first alone
+    (``one``, ``both``: the free-run scores of the first effect's model and of the pair's;
+    anything with ``closure`` and ``gain``)."""
+    return (share_of_the_rest(one.closure, both.closure) >= rules.second_closure
+            and both.gain - one.gain >= rules.accept_gain)
+
+
+def needs_polish(rules: GapRules, base: Baseline, gap: Residuals) -> bool:
+    """"unexplained" is only said of a gap a converged baseline leaves: an identified
+    baseline's iterations were capped, so it is refined before the verdict."""
+    return (gap.significant and bool(base.free) and base.info["method"] is not None
+            and rules.polish_iterations > 0)
+
+
+def matched_only(rules: GapRules, base: Baseline, gap: Residuals, chosen: Choice) -> bool:
+    """Whether nothing was chosen on a gap only the held-out likelihood-ratio test finds:
+    the leader lowered the validation energy by less than ``rules.accept_gain`` floors, an
+    energy threshold blind to the trials' dof, while the dof-aware test prefers it. The
+    baseline is then refined (as before "unexplained") and the test redone against it, so
+    that a leader is not preferred only for being better converged
+    (:func:`model.gap.pipeline.polish.matched_leader`)."""
+    return (not gap.significant and bool(chosen.matched["significant"]) and bool(base.free)
+            and base.info["method"] is not None and rules.polish_iterations > 0
+            and closes(rules, gap, chosen.ranked[0][1], chosen.by, chosen.matched))
+
+
+def needs_discovery(rules: GapRules, gap: Residuals, sel: Selection, by: Basis) -> bool:
+    """Discovery runs always, never, or (``auto``) on a significant gap no accepted effect
+    closes or one the accepted effect leaves more than ``1 - rules.discover_below`` of."""
+    if rules.discover != "auto":
+        return rules.discover == "always"
+    if not sel.chosen:
+        return gap.significant
+    assert sel.best is not None  # chosen effects come with their model
+    return gap.significant and sel.best.on(by).closure < rules.discover_below

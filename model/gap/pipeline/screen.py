@@ -35,6 +35,7 @@ import numpy as np
 from ...core.effects import CATALOGUE, Effect, locations_in
 from ...core.params import ParamSet
 from ...identification.residuals import ResidualProblem
+from .key import Key
 
 __all__ = ["Candidate", "SCREEN", "candidate_list", "screen", "JOINT_PARAMS", "EXTRA_PARAMS",
            "refit_params", "ALIAS_NOTES"]
@@ -138,8 +139,8 @@ class Candidate:
     sd: float = float("nan")
 
     @property
-    def key(self) -> tuple[str, str]:
-        return (self.effect, self.location)
+    def key(self) -> Key:
+        return Key(self.effect, self.location)
 
     def as_effect(self) -> Effect:
         return Effect(self.effect, self.location, self.params)
@@ -152,10 +153,10 @@ class Candidate:
                 "aliased_share": float(self.aliased_share), "aliased_with": self.aliased_with}
 
 
-def candidate_list(config: str, only: list[str] | None = None) -> list[tuple[str, str]]:
+def candidate_list(config: str, only: list[str] | None = None) -> list[Key]:
     """(effect, location) pairs of the catalogue that exist in ``config``."""
     locs = set(locations_in(config))
-    out = [(name, loc) for name, spec in CATALOGUE.items() for loc in spec.locations
+    out = [Key(name, loc) for name, spec in CATALOGUE.items() for loc in spec.locations
            if loc in locs]
     if only:
         unknown = [n for n in only if n not in CATALOGUE]
@@ -244,7 +245,7 @@ def screen(problem: ResidualProblem, baseline: ParamSet, pairs, *,
     lin = _Linearised.of(problem)
     rows = _signature_sets(baseline, pairs)
     sims = problem.residuals_for([p for *_, p in rows]) if rows else []
-    best: dict[tuple[str, str], Candidate] = {}
+    best: dict[tuple, Candidate] = {}  # (effect, location), or with the grid values
     for (name, loc, combo, _), rs in zip(rows, sims):
         cand = _candidate(lin, name, loc, combo, rs)
         if cand is None:

@@ -29,6 +29,7 @@ import math
 
 from ...core.effects import Effect
 from ...core.params import ParamSet
+from .key import Key
 
 __all__ = ["EXACT", "EQUIVALENT", "absorbed", "cannot_exclude", "equivalent",
            "equivalent_keys", "equivalent_rows"]
@@ -43,9 +44,9 @@ EXACT = {
 #: (config, effect, location) -> the other entry that, with some of the baseline's own
 #: parameters changed, gives the same outputs, and those parameters
 EQUIVALENT = {
-    ("system", "angle_offset", "swing"): (("angle_offset", "pendulum"),
+    ("system", "angle_offset", "swing"): (Key("angle_offset", "pendulum"),
                                           ("L_y", "L_x", "r_y", "r_x", "theta_s")),
-    ("system", "angle_offset", "pendulum"): (("angle_offset", "swing"),
+    ("system", "angle_offset", "pendulum"): (Key("angle_offset", "swing"),
                                              ("L_y", "L_x", "r_y", "r_x", "theta_s")),
 }
 
@@ -83,20 +84,20 @@ def equivalent(params: ParamSet, effect: Effect) -> tuple[Effect, dict] | None:
     return Effect(name, loc, {"theta_0": t0}), values
 
 
-def equivalent_keys(config: str, key) -> set:
+def equivalent_keys(config: str, key: Key) -> set[Key]:
     """The (effect, location) entries exactly equivalent to ``key`` in ``config``."""
     spec = EQUIVALENT.get((config, *key))
     return {spec[0]} if spec else set()
 
 
-def equivalent_rows(config: str, key) -> list[dict]:
+def equivalent_rows(config: str, key: Key) -> list[dict]:
     """The report's rows for the entries exactly equivalent to ``key`` in ``config``:
     the other entry, which it is equivalent to, and the parameters that move."""
     spec = EQUIVALENT.get((config, *key))
     if spec is None:
         return []
     (name, loc), moved = spec
-    return [{"effect": name, "location": loc, "of": f"{key[0]}@{key[1]}", "with": list(moved)}]
+    return [{"effect": name, "location": loc, "of": key.label, "with": list(moved)}]
 
 
 def _equivalent(params: ParamSet, effect: Effect) -> dict:

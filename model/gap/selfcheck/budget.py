@@ -10,7 +10,7 @@ also judged against each case's own limit:
     case limit = measured paper-budget limit x (predicted limit of the case's design)
                                                / (predicted limit of the paper's design).
 
-The predicted limit is :func:`model.gap.selfcheck.detection.predict_limits`'s: the size at which the
+The predicted limit is :func:`model.gap.selfcheck.predicted.predict_limits`'s: the size at which the
 screen's statistic passes its threshold 90 % of the time, from the robust sd of the
 effect's size on no-effect data (and the threshold, which grows with the number of
 segments). Here it comes from the case's own design with the effect removed (the same
@@ -31,13 +31,15 @@ import time
 from functools import partial
 from typing import Callable
 
-from .benchmark import ALL_KEYS, draw_case
-from .detection import PREDICTED_PATH, _predicted_entry, predicted_factors, screen_of_trials
-from .matrix import _emulated, draw_matrix
+from ..pipeline.key import Key
 from ..pipeline.rules import GapRules
+from .cases import ALL_KEYS, draw_case
+from .limits import predicted_factors
+from .matrix import emulated, draw_matrix
+from .predicted import predicted_entry, screen_of_trials
 from .runs import run_jobs
 
-__all__ = ["PREDICTED_PATH", "case_budget", "run_budgets", "budget_ratios"]
+__all__ = ["case_budget", "run_budgets", "budget_ratios"]
 
 
 
@@ -46,17 +48,17 @@ def case_budget(case, paper: dict, rules: GapRules | None = None) -> dict:
     without the effect) and the ratio to the paper design's. A failure is recorded in
     ``error``, not raised."""
     rules = rules or GapRules()
-    key = tuple(case.effect)
-    label = "@".join(key)
+    key = Key(*case.effect)
+    label = key.label
     row = {"case": case.case, "seed": case.seed, "config": case.config, "effect": label}
     t0 = time.perf_counter()
     try:
         drawn = draw_case(case.config, case.seed, case.kind, magnitude=case.magnitude or 1.0,
                           spread=False, effect=case.effect, pool=ALL_KEYS)
         null = drawn["truth"].replace(effects=[])
-        trials, _ = _emulated(case, null)
+        trials, _ = emulated(case, null)
         rows, n_seg, _ = screen_of_trials(case.config, trials, case.case, rules, [key])
-        entry = _predicted_entry(key, rows, n_seg, rules, null)
+        entry = predicted_entry(key, rows, n_seg, rules, null)
         ref = paper.get(case.config, {}).get(label)
         ratio = (entry["factor"] / ref if entry["factor"] is not None and ref
                  and math.isfinite(entry["factor"]) else None)
@@ -83,9 +85,9 @@ def run_budgets(cases: int, seed: int, *, workers: int = 1, executor=None, out=N
 def budget_ratios(rows, predicted=None) -> dict[int, float]:
     """{case: ratio} of the budget rows that have a predicted factor: the row's factor
     over the paper design's predicted factor as it is now (``predicted``: that file,
-    default :data:`PREDICTED_PATH`), so rows computed before a new prediction count
-    against it. An effect the baseline absorbs (aliased, on either design) has none: its
-    case counts among those whose limit is not known."""
+    default :data:`model.gap.selfcheck.limits.PREDICTED_PATH`), so rows computed before a
+    new prediction count against it. An effect the baseline absorbs (aliased, on either
+    design) has none: its case counts among those whose limit is not known."""
     paper = predicted_factors(predicted)
     out = {}
     for r in rows:

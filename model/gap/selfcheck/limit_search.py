@@ -27,12 +27,14 @@ from pathlib import Path
 from typing import Callable
 
 from ...core.errors import ConfigError
-from .benchmark import size_range
-from .detection import (FOUND_LEVEL, LADDER, NOT_REACHED, PREDICTED_PATH, DetectionJob,
-                        detection_keys, ladder_job, run_detection_job)
+from ..pipeline.key import Key
+from .cases import size_range
+from .detection import (FOUND_LEVEL, LADDER, NOT_REACHED, DetectionJob, detection_keys,
+                        ladder_job, run_detection_job)
+from .limits import PREDICTED_PATH
 from .runs import run_adaptive
 
-__all__ = ["PREDICTED_PATH", "BISECTION", "UNDECIDED", "Bisection", "start_level",
+__all__ = ["BISECTION", "UNDECIDED", "Bisection", "start_level",
            "limit_from_found", "limits_from_rows", "detection_bisection"]
 
 #: the screen's predicted limits (benchmarks/detection.py)
@@ -54,7 +56,7 @@ class Bisection:
 
     def __init__(self, config: str, key, index: int, *, reps: int, seed: int, start: int,
                  ladder=LADDER):
-        self.config, self.key, self.index, self.reps, self.seed = config, tuple(key), index, \
+        self.config, self.key, self.index, self.reps, self.seed = config, Key(*key), index, \
             int(reps), seed
         self.ladder = tuple(ladder)
         self.lo, self.hi = -1, len(self.ladder)  # highest failed, lowest passed level
@@ -128,23 +130,23 @@ def limit_from_found(key, found: dict[int, list[bool]], reps: int, ladder=LADDER
         else:
             method = BISECTION
         return {"factor": f, "method": method, "found_share": share,
-                "size_at_limit": f * size_range(tuple(key))[0]}
+                "size_at_limit": f * size_range(key)[0]}
     return {"factor": None, "method": NOT_REACHED if failed >= 0 else UNDECIDED,
             "found_share": share, "size_at_limit": None}
 
 
 def limits_from_rows(rows, reps: int, ladder=LADDER) -> dict:
     """{"effect@location": limit} from the rows of a bisection (or full ladder) run."""
-    found: dict[tuple, dict[int, list[bool]]] = {}
+    found: dict[Key, dict[int, list[bool]]] = {}
     for r in rows:
-        found.setdefault((r["effect"], r["location"]), {}).setdefault(
+        found.setdefault(Key(r["effect"], r["location"]), {}).setdefault(
             int(r["level"]), []).append(bool(r["found"]))
     out = {}
     for key, by_level in found.items():
         lim = limit_from_found(key, by_level, reps, ladder)
         lim["errors"] = sum(r.get("error") is not None for r in rows
                             if (r["effect"], r["location"]) == key)
-        out[f"{key[0]}@{key[1]}"] = lim
+        out[key.label] = lim
     return out
 
 
@@ -171,19 +173,18 @@ def detection_bisection(config: str, *, reps: int = 3, seed: int = 1, ladder=LAD
         raise ConfigError(f"reps must be a positive integer, got {reps!r}")
     pred = _predicted(config, predicted_path)
     all_keys = detection_keys(config)
-    chosen = all_keys if keys is None else [tuple(k) for k in keys]
+    chosen = all_keys if keys is None else [Key(*k) for k in keys]
     for k in chosen:
         if k not in all_keys:
-            raise ConfigError(f"{k[0]}@{k[1]} has no ladder in {config}; it has "
-                              + ", ".join(f"{a}@{b}" for a, b in all_keys))
+            raise ConfigError(f"{k.label} has no ladder in {config}; it has "
+                              + ", ".join(a.label for a in all_keys))
     searches = [Bisection(config, k, all_keys.index(k), reps=reps, seed=seed, ladder=ladder,
-                          start=start_level((pred.get(f"{k[0]}@{k[1]}") or {}).get("factor"),
-                                            ladder))
+                          start=start_level((pred.get(k.label) or {}).get("factor"), ladder))
                 for k in chosen]
     # the first levels are part of the design: another prediction takes another path
     design = {"design": "detection", "search": "bisection", "config": config,
               "reps": int(reps), "seed": seed, "ladder": [round(f, 6) for f in ladder],
-              "start": {f"{s.key[0]}@{s.key[1]}": s.level for s in searches}}
+              "start": {s.key.label: s.level for s in searches}}
     rows = run_adaptive(searches, run_detection_job, key=lambda j: j.id, design=design,
                         workers=workers, executor=executor, progress=progress, out=out)
     limits = {}
@@ -191,6 +192,6 @@ def detection_bisection(config: str, *, reps: int = 3, seed: int = 1, ladder=LAD
         lim = s.limit()
         lim["errors"] = sum(r["error"] is not None for r in rows
                             if (r["effect"], r["location"]) == s.key)
-        limits[f"{s.key[0]}@{s.key[1]}"] = lim
+        limits[s.key.label] = lim
     return {"config": config, "reps": int(reps), "seed": seed, "ladder": list(ladder),
             "search": "bisection", "rows": rows, "limits": limits}

@@ -12,13 +12,13 @@ independently, the categorical ones picked for even cross tables) over:
 - sample rate (:data:`RATES`);
 - case kind (no effect one case in four, else one effect, the effects of the configuration
   cycled) and the effect's magnitude factor x the lower end of its realistic range
-  (:data:`model.gap.selfcheck.benchmark.MAGNITUDES`), log-uniform from x0.2 of the lower end (about
+  (:data:`model.gap.selfcheck.cases.MAGNITUDES`), log-uniform from x0.2 of the lower end (about
   the detection limit) to x3 of the upper end.
 
 :func:`run_matrix` emulates each case's four trials and diagnoses them (3 train + 1
 validation), one JSON line per finished case (resumable), whole cases per worker process.
 An effect counts as above the detection limit against
-:func:`model.gap.selfcheck.detection.detection_limits` when measured, else against the
+:func:`model.gap.selfcheck.limits.detection_limits` when measured, else against the
 lower end of its range (the output says which).
 :func:`summarise_matrix` gives top-1 (effect and location right) on effects above the
 limit, the false-alarm rate on no-effect cases and the median gap closure, overall and per
@@ -44,11 +44,13 @@ from ...core.configs import CONFIGS, INPUTS, MEASURED
 from ...core.errors import ConfigError, SimulationDiverged
 from ...data.bench import NOISE_CHANNELS, SensorModel, emulate
 from ...data.excitation import protocol_set
-from .benchmark import ALL_KEYS, draw_case, size_range
-from .detection import detection_keys, detection_limits, limit_factor
 from ..pipeline.diagnosis import diagnose
-from .runs import run_jobs
+from ..pipeline.key import Key
 from ..pipeline.structural import absorbed, equivalent
+from .cases import ALL_KEYS, draw_case, size_range
+from .detection import detection_keys
+from .limits import detection_limits, limit_factor
+from .runs import run_jobs
 
 __all__ = ["MatrixCase", "draw_matrix", "run_case", "run_matrix", "summarise_matrix",
            "format_matrix", "RATES", "EXCITATIONS", "STRATA"]
@@ -70,7 +72,7 @@ class MatrixCase:
     seed: int
     config: str
     kind: str  # "none" | "single"
-    effect: tuple[str, str] | None
+    effect: Key | None
     magnitude: float | None
     noise: tuple[tuple[str, float], ...]  # (channel, factor) of the channels it records
     duration_s: float
@@ -89,7 +91,7 @@ class MatrixCase:
         """The stratum values as row fields (noise of absent channels: None)."""
         noise = dict(self.noise)
         return {"config": self.config, "kind": self.kind,
-                "effect": "none" if self.effect is None else "@".join(self.effect),
+                "effect": "none" if self.effect is None else self.effect.label,
                 "magnitude": self.magnitude, "duration_s": self.duration_s,
                 "excitation": self.excitation, "level": self.level, "rate_hz": self.rate_hz,
                 **{f"noise_{c}": noise.get(c) for c in NOISE_CHANNELS}}
@@ -173,7 +175,7 @@ def draw_matrix(cases: int, seed: int) -> list[MatrixCase]:
     return out
 
 
-def _emulated(case: MatrixCase, truth) -> tuple[dict, dict]:
+def emulated(case: MatrixCase, truth) -> tuple[dict, dict]:
     """The case's four trials at its rate through its sensor, and the mean level each
     input actually got (the spring limit can lower the generator's)."""
     sets = protocol_set(case.config, kind=case.excitation, level=case.level,
@@ -206,7 +208,7 @@ def run_case(case: MatrixCase, limits: dict | None = None) -> dict:
             # bounds (model.gap.pipeline.structural): no data can show it
             row["absorbed"] = any(absorbed(drawn["truth"], e) is not None
                                   for e in drawn["effects"])
-            trials, levels = _emulated(case, drawn["truth"])
+            trials, levels = emulated(case, drawn["truth"])
             stage, t1 = "diagnosis", time.perf_counter()
             rep = diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
                            [trials["validation"]], seed=case.case).document
@@ -235,7 +237,7 @@ def with_limits(row: dict, limits: dict | None) -> dict:
     of rows run before the limits were measured uses the limits known now."""
     if row.get("effect") in (None, "none"):
         return row
-    lim, source = limit_factor(limits, row["config"], tuple(row["effect"].split("@")))
+    lim, source = limit_factor(limits, row["config"], Key.parse(row["effect"]))
     return {**row, "limit_factor": lim, "limit_source": source,
             "above_limit": _above(row.get("magnitude"), lim)}
 
@@ -243,22 +245,22 @@ def with_limits(row: dict, limits: dict | None) -> dict:
 def _twin(case: MatrixCase, drawn: dict, found) -> bool:
     """Whether the first effect named is one exactly equivalent to the truth, within the
     bounds of the truth's parameters (:func:`model.gap.pipeline.structural.equivalent`)."""
-    if not case.effect or not found or found[0] == tuple(case.effect):
+    if not case.effect or not found or found[0] == case.effect:
         return False
     twin = next((equivalent(drawn["truth"], e) for e in drawn["effects"]
-                 if (e.name, e.location) == tuple(case.effect)), None)
-    return twin is not None and (twin[0].name, twin[0].location) == found[0]
+                 if Key.of(e) == case.effect), None)
+    return twin is not None and Key.of(twin[0]) == found[0]
 
 
 def _scored(rep: dict, case: MatrixCase, drawn: dict) -> dict:
     v = rep["verdict"]
-    found = [(e["effect"], e["location"]) for e in v["effects"]]
+    found = [Key(e["effect"], e["location"]) for e in v["effects"]]
     s = rep["shrink"]
     twin = _twin(case, drawn, found)
-    return {"verdict": [f"{a}@{b}" for a, b in found] or [v["effect"]],
+    return {"verdict": [k.label for k in found] or [v["effect"]],
             "confidence": v["confidence"], "closure_pct": s["closure_pct"],
             # an entry exactly equivalent to the truth (model.gap.pipeline.structural) is the truth
-            "top1_location": bool(case.effect and found and found[0] == tuple(case.effect)
+            "top1_location": bool(case.effect and found and found[0] == case.effect
                                   or twin),
             "top1_equivalent": twin,
             "none_ok": case.effect is None and v["effect"] == "none",
@@ -275,7 +277,7 @@ def _scored(rep: dict, case: MatrixCase, drawn: dict) -> dict:
             "gap_in_training": bool(rep["where"].get("gap_in_training")),
             # whether the blind refits ran (candidates ranked by their profile)
             "blind": any("profiled_ratio" in step for step in rep.get("trail", [])),
-            "leader": next((f"{c['effect']}@{c['location']}" for c in rep["candidates"]
+            "leader": next((Key(c["effect"], c["location"]).label for c in rep["candidates"]
                             if c.get("score") is not None), None)}
 
 

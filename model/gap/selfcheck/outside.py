@@ -10,7 +10,7 @@ coefficient means the same on every design. The case is diagnosed blind; a hit i
 discovery on the right joint whose term set closes at least :data:`HIT_CLOSURE` of the
 validation gap.
 
-Catalogue cases (:func:`model.gap.selfcheck.benchmark.draw_case`) are diagnosed twice, with
+Catalogue cases (:func:`model.gap.selfcheck.cases.draw_case`) are diagnosed twice, with
 discovery forced on (``discover="always"``: it runs even where ``auto`` would not) and off
 (``"never"``), the baseline in the same run: their verdicts must not change.
 """
@@ -29,9 +29,10 @@ from ...core.terms import KINDS, Term
 from ...data.bench import bench_trials
 from ...data.evaluate import simulate_trial
 from ...sim.term_series import term_series
-from .benchmark import _perturbed_truth, draw_case
 from ..pipeline.diagnosis import diagnose
+from ..pipeline.key import Key
 from ..pipeline.rules import GapRules
+from .cases import draw_case, perturbed_truth
 from .runs import run_jobs
 
 __all__ = ["FORCES", "TORQUE_RMS", "HIT_CLOSURE", "OutsideCase", "draw_outside", "run_outside",
@@ -90,7 +91,7 @@ def hidden_truth(case: OutsideCase):
     """The case's truth (perturbed defaults plus the hidden force) and its Term."""
     assert case.force is not None  # a case with a hidden force
     kind, joint, _, sign = FORCES[case.force]
-    truth = _perturbed_truth(np.random.default_rng(case.seed), case.config)
+    truth = perturbed_truth(np.random.default_rng(case.seed), case.config)
     plain = bench_trials(case.config, truth, seed=case.seed, duration=DURATION)["validation"]
     sim = simulate_trial(plain, case.config, truth)
     basis = term_series(case.config, truth, joint, kind, sim.outputs,
@@ -109,7 +110,7 @@ def _diagnose(config, trials, seed, rules=None):
 
 def _verdict(rep) -> list[str]:
     v = rep["verdict"]
-    return [f"{e['effect']}@{e['location']}" for e in v["effects"]] or [v["effect"]]
+    return [Key(e["effect"], e["location"]).label for e in v["effects"]] or [v["effect"]]
 
 
 def run_case(case: OutsideCase) -> dict:
@@ -154,7 +155,7 @@ def _catalogue_row(case: OutsideCase) -> dict:
     on, t_on = _diagnose(case.config, trials, case.case, GapRules(discover="always"))
     off, t_off = _diagnose(case.config, trials, case.case, GapRules(discover="never"))
     return {"case": case.case, "config": case.config, "force": None,
-            "truth": [f"{e.name}@{e.location}" for e in drawn["effects"]] or ["none"],
+            "truth": [Key.of(e).label for e in drawn["effects"]] or ["none"],
             "verdict": _verdict(on), "verdict_without": _verdict(off),
             "same": _verdict(on) == _verdict(off)
             and on["shrink"]["closure_pct"] == off["shrink"]["closure_pct"],

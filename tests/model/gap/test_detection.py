@@ -1,4 +1,4 @@
-"""Predicted detection limits (model.gap.selfcheck.detection.predict_limits and friends): the power
+"""Predicted detection limits (model.gap.selfcheck.predicted.predict_limits and friends): the power
 calculation, the shape grid value, the table, the refusals; one real prediction (slow).
 The fast tests run no diagnosis."""
 
@@ -10,8 +10,9 @@ from scipy import stats
 
 from model.cli.main import main
 from model.core.errors import ConfigError
-from model.gap.selfcheck import detection as D
-from model.gap.selfcheck.benchmark import size_range
+from model.gap.selfcheck import predicted as P
+from model.gap.selfcheck.detection import detection_keys
+from model.gap.selfcheck.cases import size_range
 
 #: (threshold, df, sd) drawn at random: thresholds like the screen's (10 + k ln n_seg)
 #: and far from it, one and two degrees of freedom, sizes over many decades
@@ -23,36 +24,36 @@ CASES = [(float(RNG.uniform(1.0, 60.0)), int(RNG.integers(1, 4)), float(10 ** RN
 @pytest.mark.parametrize("threshold, df, sd", CASES)
 def test_the_limit_is_where_the_noncentral_chi_square_exceeds_with_probability_90(
         threshold, df, sd):
-    m = D.limit_size(sd, threshold, df)
+    m = P.limit_size(sd, threshold, df)
     assert m > 0 and math.isfinite(m)
     assert stats.ncx2.sf(threshold, df, (m / sd) ** 2) == pytest.approx(0.9, abs=1e-6)
     # the size is proportional to the sd of its estimate
     for scale in (0.01, 3.0, 250.0):
-        assert D.limit_size(scale * sd, threshold, df) == pytest.approx(scale * m, rel=1e-9)
+        assert P.limit_size(scale * sd, threshold, df) == pytest.approx(scale * m, rel=1e-9)
     # and grows with the threshold and with the power asked for
-    assert D.limit_size(sd, threshold * 1.5, df) > m
-    assert D.limit_size(sd, threshold, df, power=0.95) > m > D.limit_size(sd, threshold, df,
+    assert P.limit_size(sd, threshold * 1.5, df) > m
+    assert P.limit_size(sd, threshold, df, power=0.95) > m > P.limit_size(sd, threshold, df,
                                                                           power=0.5)
 
 
 def test_limit_edge_cases():
     # a threshold the central chi-square already exceeds 90 % of the time needs no effect
-    assert D.noncentrality_at(0.01, 1) == 0.0
-    assert D.limit_size(2.0, 0.01, 1) == 0.0
+    assert P.noncentrality_at(0.01, 1) == 0.0
+    assert P.limit_size(2.0, 0.01, 1) == 0.0
     # an effect the screen cannot see (no sd) has no finite limit
     for sd in (0.0, float("nan"), float("inf")):
-        assert D.limit_size(sd, 14.7) == math.inf
+        assert P.limit_size(sd, 14.7) == math.inf
     for bad in ({"power": 1.0}, {"power": 0.0}, {"df": 0}):
         with pytest.raises(ConfigError):
-            D.noncentrality_at(14.7, **{"df": 1, **bad})
+            P.noncentrality_at(14.7, **{"df": 1, **bad})
 
 
 def test_shape_grid_value_is_the_one_nearest_the_middle_of_the_realistic_range():
     # v_s: range 0.02-0.2 (log middle 0.063) on the grid 0.01, 0.03, 0.1, 0.3
-    assert D._mid_shape(("stribeck_friction", "swing")) == {"v_s": 0.1}
+    assert P._mid_shape(("stribeck_friction", "swing")) == {"v_s": 0.1}
     # n: even 6-24 (log middle 12) on the grid 6, 8, ..., 36
-    assert D._mid_shape(("cogging_torque", "pendulum")) == {"n": 12.0}
-    assert D._mid_shape(("backlash", "pendulum")) == {}
+    assert P._mid_shape(("cogging_torque", "pendulum")) == {"n": 12.0}
+    assert P._mid_shape(("backlash", "pendulum")) == {}
 
 
 def _lim(param, unit, size, lower, key, *, shape=None, k=1, **extra):
@@ -65,7 +66,7 @@ def _lim(param, unit, size, lower, key, *, shape=None, k=1, **extra):
 
 def _prediction():
     return {"config": "pendulum", "power": 0.9, "screen_dbic": 10.0, "n_seg": 100,
-            "note": D.PREDICTION_NOTE, "limits": {
+            "note": P.PREDICTION_NOTE, "limits": {
                 "backlash@pendulum": _lim("delta", "rad", 0.0012, 0.006,
                                           ("backlash", "pendulum")),
                 "stribeck_friction@pendulum": _lim(
@@ -81,7 +82,7 @@ def _prediction():
 def test_table_shows_size_factor_range_and_verification():
     ver = {"pendulum": {"verified": {"backlash@pendulum": {
         "factor": 0.2, "reps": 4, "found": 3, "share": 0.75, "errors": 1}}}}
-    text = D.format_predicted([_prediction()], ver)
+    text = P.format_predicted([_prediction()], ver)
     lines = text.splitlines()
     assert "screen's limit" in lines[0] and "linear signature" in lines[0]
     assert "pendulum: 100 screen segments" in text
@@ -100,14 +101,14 @@ def test_table_shows_size_factor_range_and_verification():
     assert "aliased: 2.0e-07 of the signature left" in row["input_gain@tau_gen"]
     assert "not seen by the screen" in row["angle_offset@pendulum"]
     # one prediction alone formats the same
-    assert D.format_predicted(_prediction()).splitlines()[1] == lines[1]
+    assert P.format_predicted(_prediction()).splitlines()[1] == lines[1]
 
 
 def test_default_verification_takes_both_ends_within_the_search_range():
     limits = _prediction()["limits"]
     # backlash x0.2 lowest, stribeck x0.25 highest; input_gain x45 is beyond the search range
-    assert D._default_verify_keys(limits) == ["backlash@pendulum", "stribeck_friction@pendulum"]
-    assert D._default_verify_keys(limits, 1) == ["backlash@pendulum"]
+    assert P._default_verify_keys(limits) == ["backlash@pendulum", "stribeck_friction@pendulum"]
+    assert P._default_verify_keys(limits, 1) == ["backlash@pendulum"]
 
 
 @pytest.mark.parametrize("keys, message", [
@@ -116,9 +117,9 @@ def test_default_verification_takes_both_ends_within_the_search_range():
 ])
 def test_verify_refuses_what_it_cannot_check(keys, message):
     with pytest.raises(ConfigError, match=message):
-        D.verify_limits("pendulum", _prediction(), keys=keys, reps=2)
+        P.verify_limits("pendulum", _prediction(), keys=keys, reps=2)
     with pytest.raises(ConfigError, match="reps"):
-        D.verify_limits("pendulum", _prediction(), keys=["backlash@pendulum"], reps=0)
+        P.verify_limits("pendulum", _prediction(), keys=["backlash@pendulum"], reps=0)
 
 
 @pytest.mark.parametrize("argv, option", [
@@ -134,8 +135,8 @@ def test_cli_predict_refusals_name_the_option(argv, option, capsys):
 
 @pytest.mark.slow
 def test_real_swing_prediction_gives_every_candidate_a_finite_limit():
-    p = D.predict_limits("swing", seed=1)
-    assert set(p["limits"]) == {f"{a}@{b}" for a, b in D.detection_keys("swing")}
+    p = P.predict_limits("swing", seed=1)
+    assert set(p["limits"]) == {f"{a}@{b}" for a, b in detection_keys("swing")}
     assert p["n_seg"] > 10 and "screen" in p["note"]
     for label, lim in p["limits"].items():
         assert lim["size"] is not None and 0 < lim["size"] < math.inf, label

@@ -2,8 +2,6 @@
 selection on signatures, the parsimony rule, and the whole step on emulated trials whose
 hidden force the catalogue does not name."""
 
-from types import SimpleNamespace
-
 import numpy as np
 import pytest
 
@@ -11,9 +9,10 @@ import model
 from model.core.terms import Term
 from model.data.bench import bench_trials
 from model.gap import GapRules, diagnose
-from model.gap.discovery.signatures import (Signatures, alternatives, choose, library,
-                                            select_terms, term_sets)
+from model.gap.discovery.findings import alternatives, choose
+from model.gap.discovery.signatures import Signatures, library, select_terms, term_sets
 from model.gap.pipeline.screen import _Linearised
+from model.gap.pipeline.stages import Score, Scored
 from model.core.terms import kinds_for
 
 #: real library kinds stand in for the synthetic columns
@@ -69,7 +68,9 @@ def test_term_sets_are_the_prefixes_then_the_next_singles():
 
 
 def _scored(closure):
-    return SimpleNamespace(score=lambda by: closure)
+    score = Score({}, closure, 0.0)
+    return Scored(params=None, refit=None, free_run=score, short=score, fit={}, sims={},
+                  channel_closure={})
 
 
 def test_a_larger_set_must_pay_for_itself():

@@ -18,7 +18,7 @@ from model.core.effects import Effect
 from model.core.errors import ConfigError, ParameterError
 from model.gap.pipeline.diagnosis import diagnose
 from model.gap.pipeline.rules import GapRules
-from model.gap.selfcheck.benchmark import draw_case
+from model.gap.selfcheck.cases import draw_case
 from model.reports.gap import write_gap_html
 from model.gap.pipeline.screen import candidate_list, screen
 from model.identification.residuals import ResidualProblem, default_weights, filtered_inputs
@@ -140,7 +140,7 @@ def test_each_channel_is_weighed_by_its_own_noise(drag_result):
 def test_verdict_weights_do_not_let_a_noisy_channel_hide_a_gap():
     """Unit check of the statistic: one channel 7 floors above, three noisy channels at
     their floors; the signal-relative sum would hide it (ratio 1.1), the weighted one not."""
-    from model.gap.pipeline.verdict import weighted
+    from model.gap.pipeline.scores import weighted
     energy = {"theta_rel": (7.0, 1.0, 2500.0), "theta_swing": (1.0, 1.0, 2500.0),
               "omega_rel": (40.0, 40.0, 1000.0), "omega_swing": (40.0, 40.0, 1000.0)}
     e, f = weighted(energy)
@@ -173,7 +173,7 @@ def test_a_candidate_whose_validation_run_diverges_is_left_out_not_fatal(drag_ca
                                                                          monkeypatch):
     """A re-identified model whose rig falls over on the validation trials (seen on a
     x13 cogging torque in system) is dropped with a warning; the diagnosis goes on."""
-    import model.gap.pipeline.diagnosis as gd
+    import model.gap.pipeline.candidates as gd
     from model.core.errors import SimulationDiverged
 
     real = gd.simulate_trial
@@ -297,7 +297,7 @@ def test_a_second_effect_is_judged_on_the_gap_the_first_leaves():
     enough."""
     from types import SimpleNamespace as S
 
-    from model.gap.pipeline.verdict import second_accepted
+    from model.gap.pipeline.rules import second_accepted
 
     rules = GapRules()
     one = S(closure=0.8498, gain=3.0)
@@ -344,22 +344,23 @@ def test_after_failed_leaders_the_next_candidates_are_tried_and_kept_only_if_cho
     one of them is chosen."""
     from types import SimpleNamespace
 
-    import model.gap.pipeline.diagnosis as D
+    import model.gap.pipeline.polish as P
     from model.gap.pipeline.refit import RefitData
     from model.gap.pipeline.screen import Candidate
+    from model.gap.pipeline.stages import Baseline, Choice, Polished, Screened, Selection
     from model.identification.options import IdentifyOptions
 
-    base = D.Baseline(model.default_params("pendulum"), ["J_2"], {"method": "segmented"})
+    base = Baseline(model.default_params("pendulum"), ["J_2"], {"method": "segmented"})
     gap = SimpleNamespace(significant=True)
-    monkeypatch.setattr(D, "_polish_baseline", lambda run, b, train: D.Polished(b, gap))
-    monkeypatch.setattr(D, "_matched", lambda *a: {"matched": "leaders"})
+    monkeypatch.setattr(P, "polish_baseline", lambda run, b, train: Polished(b, gap))
+    monkeypatch.setattr(P, "matched_test", lambda *a: {"matched": "leaders"})
     tried = []
 
     def refit_all(run, data, g, leaders):
         tried.append([c.key for c in leaders])
         return {c.key: object() for c in leaders}
 
-    monkeypatch.setattr(D, "_refit_all", refit_all)
+    monkeypatch.setattr(P, "refit_all", refit_all)
 
     from model.core.effects import CATALOGUE
 
@@ -368,24 +369,24 @@ def test_after_failed_leaders_the_next_candidates_are_tried_and_kept_only_if_cho
         params = {p: 0.5 * (lo + hi) for p, (lo, hi) in zip(spec.params, spec.search)}
         return Candidate(name, "pendulum", params, lm, dbic, explained, True)
 
-    screened = D.Screened(RefitData("pendulum", base.params, ["J_2"], [], {}, IdentifyOptions()),
-                          [cand("spring_stiffness", 19.0, 15.0, 0.02),
-                           cand("quadratic_drag", 18.0, 12.0, 0.019),
-                           cand("backlash", 7.3, 3.5, 0.02), cand("cogging_torque", 2.1, -5, 0.0),
-                           cand("angle_offset", 1.0, -6, 0.0)])
-    failed = D.Choice({("spring_stiffness", "pendulum"): object()}, "free_run", [],
-                      D.Selection([], None), {})
+    screened = Screened(RefitData("pendulum", base.params, ["J_2"], [], {}, IdentifyOptions()),
+                        [cand("spring_stiffness", 19.0, 15.0, 0.02),
+                         cand("quadratic_drag", 18.0, 12.0, 0.019),
+                         cand("backlash", 7.3, 3.5, 0.02), cand("cogging_torque", 2.1, -5, 0.0),
+                         cand("angle_offset", 1.0, -6, 0.0)])
+    failed = Choice({("spring_stiffness", "pendulum"): object()}, "free_run", [],
+                    Selection([], None), {})
     ratios = {"spring_stiffness": 0.01, "quadratic_drag": 0.02, "backlash": 0.2,
               "cogging_torque": 0.6, "angle_offset": 1.1}
-    monkeypatch.setattr(D, "profile_ratio", lambda effect, data, cancel: ratios[effect.name])
+    monkeypatch.setattr(P, "profile_ratio", lambda effect, data, cancel: ratios[effect.name])
     from model.runtime.executor import LocalExecutor
     run = SimpleNamespace(rules=GapRules(), executor=LocalExecutor(), cancel=None)
     for chosen_next, expect in ((["backlash"], "blind"), ([], "leaders")):
-        blind = D.Choice({}, "short", [], D.Selection(chosen_next, None), {"matched": "blind"})
-        monkeypatch.setattr(D, "_choose", lambda *a, b=blind: b)
+        blind = Choice({}, "short", [], Selection(chosen_next, None), {"matched": "blind"})
+        monkeypatch.setattr(P, "choose", lambda *a, b=blind: b)
         tried.clear()
         trail = []
-        _, _, out = D._after_polish(run, base, gap, screened, failed, [], (trail, {}, {}))
+        _, _, out = P.after_polish(run, base, gap, screened, failed, [], (trail, {}, {}))
         assert tried == [[("backlash", "pendulum"), ("cogging_torque", "pendulum")]]
         assert out.matched == {"matched": expect}
         assert len(trail) == 1
@@ -402,12 +403,12 @@ def test_a_baseline_that_had_not_converged_is_not_an_effect():
     closed 99.97 % of it: the refit's joint had found the baseline's own optimum. The
     chosen model with its effect dropped fits within the noise, so the verdict is none
     and the report's baseline is the restarted one."""
-    from model.gap.selfcheck.benchmark import ALL_KEYS, draw_case
-    from model.gap.selfcheck.matrix import _emulated, draw_matrix
+    from model.gap.selfcheck.cases import ALL_KEYS, draw_case
+    from model.gap.selfcheck.matrix import draw_matrix, emulated
 
     case = next(c for c in draw_matrix(204, 29) if c.case == 16)
     drawn = draw_case(case.config, case.seed, case.kind, spread=False, pool=ALL_KEYS)
-    trials, _ = _emulated(case, drawn["truth"])
+    trials, _ = emulated(case, drawn["truth"])
     doc = diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
                    [trials["validation"]], seed=case.case).document
     assert doc["verdict"]["effect"] == "none", doc["verdict"]
@@ -419,13 +420,13 @@ def test_a_baseline_that_had_not_converged_is_not_an_effect():
 
 
 def _matrix_case_doc(seed: int, number: int) -> dict:
-    from model.gap.selfcheck.benchmark import ALL_KEYS, draw_case
-    from model.gap.selfcheck.matrix import _emulated, draw_matrix
+    from model.gap.selfcheck.cases import ALL_KEYS, draw_case
+    from model.gap.selfcheck.matrix import draw_matrix, emulated
 
     case = draw_matrix(204, seed)[number]
     drawn = draw_case(case.config, case.seed, case.kind, magnitude=case.magnitude or 1.0,
                       spread=False, effect=case.effect, pool=ALL_KEYS)
-    trials, _ = _emulated(case, drawn["truth"])
+    trials, _ = emulated(case, drawn["truth"])
     return diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
                     [trials["validation"]], seed=case.case).document
 

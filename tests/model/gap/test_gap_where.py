@@ -213,7 +213,7 @@ def test_auto_floor_takes_the_lower_estimate(truth_runs):
 def swing_truth_runs():
     """Full-length swing protocols of the plain model at their truth, for three hidden
     draws of the parameters (seed 1007 was a false alarm of the single-draw floor)."""
-    from model.gap.selfcheck.benchmark import draw_case
+    from model.gap.selfcheck.cases import draw_case
 
     out = {}
     for seed in (1007, 2101, 2102):
@@ -312,7 +312,7 @@ def test_the_floor_carries_the_free_run_start_from_a_noisy_first_sample():
     rest of the floor plus that part scaled by the actual (first sample / sigma)^2, and
     without it the residual is well above the floor."""
     from model.data.bench import emulate
-    from model.gap.selfcheck.benchmark import draw_case
+    from model.gap.selfcheck.cases import draw_case
     from model.gap.pipeline.floor import white_level
 
     truth = draw_case("swing", 4242, kind="none")["truth"]

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from model.gap.selfcheck.benchmark import read_rows, run_adaptive
+from model.gap.selfcheck.runs import read_rows, run_adaptive
 from model.gap.selfcheck.detection import LADDER, NOT_REACHED
 from model.gap.selfcheck.limit_search import UNDECIDED, Bisection, start_level
 
@@ -122,7 +122,8 @@ def test_pooled_rows_pass_at_ninety_percent_and_a_stopped_search_is_an_upper_bou
 
 
 def test_saved_limits_print_as_a_table_and_count_in_the_matrix(tmp_path):
-    from model.gap.selfcheck.detection import detection_limits, format_limits, limit_factor, save_limits
+    from model.gap.selfcheck.limits import (detection_limits, format_limits, limit_factor,
+                                            save_limits)
     from model.gap.selfcheck.limit_search import limits_from_rows
 
     rows = [{"effect": "backlash", "location": "pendulum", "level": 2, "found": True,

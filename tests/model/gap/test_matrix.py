@@ -1,5 +1,5 @@
-"""The gap matrix (model.gap.selfcheck.matrix), the detection ladder's numbers (model.gap.selfcheck.detection)
-and their command line."""
+"""The gap matrix (model.gap.selfcheck.matrix), the detection ladder's numbers
+(model.gap.selfcheck.detection, model.gap.selfcheck.limits) and their command line."""
 
 import json
 from collections import Counter
@@ -11,10 +11,11 @@ from model.cli.main import main
 from model.core.configs import CONFIGS, INPUTS, MEASURED
 from model.core.errors import ConfigError
 from model.data.bench import NOISE_CHANNELS
+from model.gap.pipeline.key import Key
 from model.gap.selfcheck import matrix as M
-from model.gap.selfcheck.benchmark import draw_case
-from model.gap.selfcheck.detection import (LADDER, detection_limit, detection_limits, limit_factor,
-                                 save_limits)
+from model.gap.selfcheck.cases import draw_case
+from model.gap.selfcheck.detection import LADDER, detection_limit
+from model.gap.selfcheck.limits import detection_limits, limit_factor, save_limits
 
 N = 60
 
@@ -176,7 +177,7 @@ def test_budget_ratio_grows_as_the_design_gets_poorer():
     excitation, x4 torque noise on a 851 s trial: drag's signature ~ level^2 and the
     torque noise enters as input noise), from the cases' trials without the effect."""
     from model.gap.selfcheck.budget import budget_ratios, case_budget
-    from model.gap.selfcheck.detection import predicted_factors
+    from model.gap.selfcheck.limits import predicted_factors
 
     cases = {c.case: c for c in M.draw_matrix(204, 23)}
     paper = predicted_factors()
@@ -296,7 +297,7 @@ def test_cli_refusals_name_the_option(argv, option, capsys):
 @pytest.mark.slow
 def test_one_real_case_end_to_end():
     case = M.MatrixCase(case=0, seed=4242, config="pendulum", kind="single",
-                        effect=("quadratic_drag", "pendulum"), magnitude=1.5,
+                        effect=Key("quadratic_drag", "pendulum"), magnitude=1.5,
                         noise=(("theta_rel", 1.0), ("omega_rel", 2.0), ("tau_gen", 0.5)),
                         duration_s=120.0, excitation="band_noise", level=1.0, rate_hz=1000.0)
     row = M.run_case(case)

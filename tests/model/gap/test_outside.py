@@ -3,8 +3,8 @@
 import numpy as np
 
 from model.core.terms import KINDS
-from model.gap.selfcheck.outside import (FORCES, TORQUE_RMS, draw_outside, format_outside, hidden_truth,
-                               summarise_outside)
+from model.gap.selfcheck.outside import (FORCES, TORQUE_RMS, draw_outside, format_outside,
+                                         hidden_truth, summarise_outside)
 
 
 def test_the_design_covers_every_force_both_joints_and_forces_the_library_lacks():

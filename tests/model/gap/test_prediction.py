@@ -9,7 +9,7 @@ from model.core.effects import Effect
 from model.data.bench import bench_trials
 from model.data.trials import Trial
 from model.gap.pipeline.prediction import ShortSims
-from model.gap.pipeline.verdict import weighted
+from model.gap.pipeline.scores import weighted
 
 
 @pytest.fixture(scope="module")

@@ -73,7 +73,7 @@ def test_blind_refits_rank_by_the_profile_not_the_screen():
     """On a gap the screen is blind to, the candidates re-identified are those whose
     profile lowers the cost most, whatever their screen LM or sign; a candidate whose grid
     lowers nothing (ratio >= 1) and skipped keys stay out."""
-    from model.gap.pipeline.diagnosis import blind_leaders
+    from model.gap.pipeline.candidates import blind_leaders
     from model.gap.pipeline.rules import GapRules
     from model.gap.pipeline.screen import Candidate
 
@@ -123,7 +123,7 @@ def test_the_stribeck_grid_spans_the_realistic_excess_of_each_joint(config, loca
     every joint,
     whatever that joint's level (the swing's is a third of the pendulum's), and scaling the
     level scales the grid."""
-    from model.gap.selfcheck.benchmark import MAGNITUDES, size_range
+    from model.gap.selfcheck.cases import MAGNITUDES, size_range
     from model.gap.selfcheck.matrix import HIGH_FACTOR, LOW_FACTOR
     from model.gap.pipeline.profile import profile_grid
     base = model.default_params(config)

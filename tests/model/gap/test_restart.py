@@ -1,5 +1,5 @@
 """The restart of a baseline from a chosen model with its effect dropped
-(model.gap.pipeline.diagnosis._without): an effect the configuration's own parameters reproduce
+(model.gap.pipeline.baseline._without): an effect the configuration's own parameters reproduce
 exactly is moved into them, so the restarted baseline reads as the chosen model did
 (seed-83 matrix case 111: a swing gain named on a rig without one, because dropping the
 gain alone left the refit's joint 10^4 floors off)."""
@@ -9,7 +9,7 @@ import pytest
 
 from model.core.effects import Effect
 from model.core.params import default_params
-from model.gap.pipeline.diagnosis import _without
+from model.gap.pipeline.baseline import _without
 from model.sim.simulate import simulate
 
 DT = 0.002

@@ -18,7 +18,7 @@ import pytest
 from model.cli.main import main
 from model.core.errors import ConfigError, ExecutorError
 from model.gap.selfcheck import matrix as M
-from model.gap.selfcheck.benchmark import ALL_KEYS, draw_case
+from model.gap.selfcheck.cases import ALL_KEYS, draw_case
 from model.gap.selfcheck.detection import LADDER
 from model.gap.selfcheck.limit_search import Bisection
 from model.gap.selfcheck.runs import read_rows, run_adaptive
@@ -37,7 +37,7 @@ def _emulated_row(case: M.MatrixCase) -> dict:
     t0 = time.perf_counter()
     drawn = draw_case(case.config, case.seed, case.kind, magnitude=case.magnitude or 1.0,
                       spread=False, effect=case.effect, pool=ALL_KEYS)
-    trials, levels = M._emulated(dataclasses.replace(case, duration_s=10.0), drawn["truth"])
+    trials, levels = M.emulated(dataclasses.replace(case, duration_s=10.0), drawn["truth"])
     cols = {f"{name}.{col}": [float(np.sqrt(np.mean(np.square(v)))), float(v[-1])]
             for name, tr in trials.items() for col, v in tr.columns.items()}
     first = M.MEASURED[case.config][0]

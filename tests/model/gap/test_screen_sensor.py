@@ -11,7 +11,7 @@ from model.core.configs import MEASURED
 from model.core.effects import CATALOGUE, Effect, is_sensor
 from model.core.params import default_params
 from model.data.bench import bench_trials
-from model.gap.pipeline.refit import refit_options
+from model.gap.pipeline.candidates import refit_options
 from model.gap.pipeline.rules import GapRules
 from model.gap.pipeline.screen import ALIAS_NOTES, JOINT_PARAMS, SCREEN, candidate_list, screen
 from model.identification.residuals import ResidualProblem, default_weights, filtered_inputs
@@ -22,7 +22,8 @@ DURATION = 60.0
 @pytest.fixture(scope="module")
 def gain_screen():
     """The screen of the given (effect-free) baseline against trials with a 6 % input gain
-    on tau_gen, with the residual problem the diagnosis screens with (_screen_problem)."""
+    on tau_gen, with the residual problem the diagnosis screens with
+    (model.gap.pipeline.candidates.screen_problem)."""
     base = default_params("pendulum")
     truth = base.replace(effects=[Effect("input_gain", "tau_gen", {"g": 0.06})])
     trials = bench_trials("pendulum", truth, seed=4242, duration=DURATION)

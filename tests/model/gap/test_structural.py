@@ -68,13 +68,13 @@ def test_cannot_exclude_needs_every_absorbing_parameter_free():
 @pytest.mark.parametrize("location,theta_0", [("swing", 0.02), ("swing", -0.015),
                                                ("pendulum", 0.01)])
 def test_in_system_the_two_encoder_offsets_are_one(location, theta_0):
+    from model.gap.pipeline.key import Key
     from model.gap.pipeline.structural import equivalent, equivalent_keys
     base = default_params("system")
     effect = Effect("angle_offset", location, {"theta_0": theta_0})
     other, values = equivalent(base, effect)
     assert other.location != location and other.params["theta_0"] == theta_0
-    assert equivalent_keys("system", ("angle_offset", location)) == {(other.name,
-                                                                     other.location)}
+    assert equivalent_keys("system", Key("angle_offset", location)) == {Key.of(other)}
     n = 15000
     u_sw, u_gen = _torque(n), 0.3 * _torque(n)[::-1].copy()
     x0 = {"theta_swing": 0.04, "theta_rel": 0.1, "omega_swing": 0.0, "omega_rel": -0.2}
@@ -110,9 +110,10 @@ def test_the_report_says_what_a_verdict_cannot_tell_apart():
 
 
 def test_equivalent_rows_name_both_entries_and_what_moves():
+    from model.gap.pipeline.key import Key
     from model.gap.pipeline.structural import equivalent_rows
-    (row,) = equivalent_rows("system", ("angle_offset", "swing"))
+    (row,) = equivalent_rows("system", Key("angle_offset", "swing"))
     assert (row["effect"], row["location"], row["of"]) == ("angle_offset", "pendulum",
                                                            "angle_offset@swing")
     assert set(row["with"]) == {"L_y", "L_x", "r_y", "r_x", "theta_s"}
-    assert equivalent_rows("swing", ("angle_offset", "swing")) == []
+    assert equivalent_rows("swing", Key("angle_offset", "swing")) == []

@@ -1,0 +1,158 @@
+"""The model the gap is measured from: given or identified, its residuals, refined, restarted.
+
+:func:`identify_baseline` takes the given baseline or identifies one on the training trials
+(iterations capped: a baseline that lacks an effect converges slowly and no better for it);
+:func:`residuals_of` is the "where" stage, a baseline's residuals against the noise floor
+(:mod:`model.gap.pipeline.where`, :mod:`model.gap.pipeline.floor`,
+:mod:`model.gap.pipeline.stability`) and its validation energies on both bases;
+:func:`polish_baseline` refines a baseline no effect explains before "unexplained" is said;
+:func:`restarted` drops a chosen effect from its model, to see whether the gap was the
+capped identification's rather than the effect's.
+"""
+
+from __future__ import annotations
+
+from ...core.errors import ConfigError, SimulationDiverged
+from ...core.params import ParamSet
+from ...data.evaluate import simulate_trial
+from ...identification.fit import identify
+from ...identification.options import IdentifyOptions
+from .floor import noise_floor
+from .key import Key
+from .prediction import ShortSims
+from .request import Run, timed
+from .rules import CLEARLY_A_GAP, GapRules
+from .scores import energies, fits, weighted
+from .screen import JOINT_PARAMS
+from .stability import stability_test
+from .stages import Baseline, GapEnergy, Polished, Residuals, Selection
+from .structural import absorbed
+from .where import describe, where_splits
+
+__all__ = ["identify_baseline", "residuals_of", "polish_baseline", "restarted"]
+
+
+def identify_baseline(config, train, baseline, rules: GapRules, report, cancel,
+                      initial: ParamSet | None = None) -> Baseline:
+    """The given baseline, or one identified on the training trials (from ``initial``)."""
+    if baseline is not None:
+        if baseline.config != config:
+            raise ConfigError(f"baseline parameters are for {baseline.config!r}, not {config!r}")
+        free = [n for loc in JOINT_PARAMS.values() for n in loc if n in baseline.names]
+        return Baseline(baseline, list(dict.fromkeys(free)),
+                        {"source": "given", "method": None, "warnings": []})
+    # a baseline that lacks an effect converges slowly and no better for it: cap its
+    # iterations (a baseline without a gap converges well within them)
+    options = IdentifyOptions(max_iterations=rules.baseline_iterations,
+                              refine_iterations=rules.baseline_refine,
+                              segment_stride=rules.baseline_stride,
+                              moved_iterations=rules.baseline_moved, final_jacobian=False)
+    res = identify(config, list(train), options, init=initial,
+                   progress=lambda f, m: report(0.4 * f, "baseline: " + m), cancel=cancel)
+    return Baseline(res.params, list(res.free),
+                    {"source": "identified on the training trials", "method": res.method,
+                     "warnings": res.warnings})
+
+
+def residuals_of(run: Run, params: ParamSet) -> Residuals:
+    """The baseline's residuals against the floor: splits, validation energies."""
+    config, named, vtrials = run.config, run.trials.named, run.trials.validation
+    sims = {k: simulate_trial(t, config, params) for k, t in named.items()}
+    floors = {k: noise_floor(t, sims[k], config, params, seed=run.seed + i)
+              for i, (k, t) in enumerate(named.items())}
+    where = where_splits(config, named, sims, floors, role_of=run.trials.role_of,
+                         params=params)
+    where["summary"] = describe(where)
+    where["stability"] = stability_test(config, named, params, role_of=run.trials.role_of,
+                                        cancel=run.cancel)
+    e = energies(vtrials, {k: sims[k] for k in vtrials}, {k: floors[k] for k in vtrials},
+                 run.trials.channels)
+    before, ceiling = fits(e)
+    e0, f = weighted(e)
+    # a gap the training trials do not show (they fit within their noise) is the
+    # baseline's extrapolation from data that do not determine it, not a missing effect
+    # (the rig is the same in every trial): it does not count
+    in_training = any(r["significant"] for r in where["channels"] if r["role"] == "train")
+    where["gap_in_training"] = in_training
+    # per channel: a validation channel significant in Where and above gap_ratio floors
+    # (a mean over channels would let the others' noise dilute it)
+    gap_channels = [r["channel"] for r in where["channels"] if r["role"] == "validation"
+                    and r["significant"] and (r["ratio_to_floor"] or 0.0) > run.rules.gap_ratio]
+    significant = bool(gap_channels) and in_training
+    short = ShortSims(config, list(vtrials.values()), params, seed=run.seed)
+    return Residuals(sims, floors, where, before, ceiling,
+                     free_run=GapEnergy(e, _channel_dof(where)),
+                     short=GapEnergy(short.energies([params])[0], dict(short.dof)),
+                     energy=e0, floor=f, short_sims=short, gap_channels=gap_channels,
+                     significant=significant)
+
+
+def _channel_dof(where) -> dict:
+    """Channel -> effective dof of its validation residual energy, from the threshold of
+    the Where test of that channel (1 + 5 sqrt(2 / nu))."""
+    return {r["channel"]: 50.0 / (r["threshold"] - 1.0) ** 2 for r in where["channels"]
+            if r["role"] == "validation" and (r.get("threshold") or 0.0) > 1.0}
+
+
+def polish_baseline(run: Run, base: Baseline, train) -> Polished:
+    """Refine the identified baseline on full-length simulations and redo "where"."""
+    run.report(0.93, "refining the baseline no chosen effect explains")
+    options = IdentifyOptions(method="full", max_iterations=run.rules.polish_iterations,
+                              final_jacobian=False)
+    res = identify(run.config, list(train), options, init=base.params, cancel=run.cancel)
+    gap = residuals_of(run, res.params)
+    info = {**base.info, "method": base.info["method"] + " + refined on full-length "
+            "simulations (no effect was accepted on the identified one)", "warnings": res.warnings}
+    return Polished(Baseline(res.params, base.free, info), gap)
+
+
+def restarted(run: Run, base: Baseline, gap: Residuals, sel: Selection, trail: list,
+              timings: dict) -> tuple[Baseline, Residuals] | None:
+    """The chosen model with its effects dropped (:func:`_without`), the joint's
+    re-identified parameters kept: a baseline restarted where the candidate's refit left
+    it. A refit frees the joint's parameters and starts from a profile that moves them,
+    so it can find a better optimum of the baseline's own parameters than the capped
+    identification did; if that baseline alone fits within the noise (no significant
+    gap), the gap was the identification's, not an effect's, and it replaces the
+    baseline (returned with its residuals; None otherwise). The cheap look first: the
+    validation free runs against the baseline's floors, a channel above
+    ``CLEARLY_A_GAP`` x ``gap_ratio`` of them clearly still a gap; otherwise the Where
+    test decides, with the restarted model's own floors."""
+    assert sel.best is not None  # restarted only from a chosen model
+    params = _without(sel.best.params, set(sel.chosen))
+    vtrials = run.trials.validation
+    with timed(timings, "restart_s"):
+        try:
+            vs = {k: simulate_trial(vtrials[k], run.config, params) for k in vtrials}
+        except SimulationDiverged:
+            return None
+        e = energies(vtrials, vs, {k: gap.floors[k] for k in vtrials}, run.trials.channels)
+        ratios = {c: v[0] / v[1] for c, v in e.items() if v[1] > 0}
+        step = {"step": "the chosen model with its effect dropped (a baseline restarted "
+                        "from the re-identified joint)",
+                "candidate": "+".join(k.label for k in sel.chosen),
+                "validation_ratio_to_floor": {c: round(r, 3) for c, r in ratios.items()}}
+        if any(r > CLEARLY_A_GAP * run.rules.gap_ratio for r in ratios.values()):
+            trail.append({**step, "still_a_gap": True})
+            return None
+        again = residuals_of(run, params)
+    trail.append({**step, "still_a_gap": bool(again.significant)})
+    if again.significant:
+        return None
+    info = {**base.info, "method": f"{base.info['method']} + restarted from the joint "
+            f"re-identified with {step['candidate']}, the effect dropped (the identified "
+            "baseline had not converged: without the effect it fits within the noise)"}
+    return Baseline(params, base.free, info), again
+
+
+def _without(params: ParamSet, keys: set[Key]) -> ParamSet:
+    """``params`` with the effects ``keys`` dropped; one the configuration's own parameters
+    reproduce exactly (:func:`model.gap.pipeline.structural.absorbed`, within their bounds)
+    is moved into them, so that the restarted baseline has its outputs (seed-83 matrix case
+    111: a swing baseline stopped 10^5 floors off, a swing-torque gain's refit reached the
+    optimum along J_tot, b_1, mu_1 and the gravity torque scaled by 1 + g; dropping the
+    gain alone left 10^4 floors, and the gain was named on a rig without one)."""
+    for e in [e for e in params.effects if Key.of(e) in keys]:
+        values = absorbed(params, e) or {}
+        params = params.replace(effects=[x for x in params.effects if x is not e], **values)
+    return params

@@ -1,0 +1,166 @@
+"""The choice of effects: the deciding basis, a near tie, the first effect and a second.
+
+:func:`choose` runs the steps after the re-identification of the candidates: the leader's
+refinement (:mod:`model.gap.pipeline.leader`), the basis that decides
+(:func:`~model.gap.pipeline.rules.deciding_basis`) and a near tie of the free run
+(:func:`near_tie`), the first effect (:func:`first_effect`), a second beside it
+(:func:`second_effect`), and the acceptance of the chosen model against the held-out tests
+(:func:`~model.gap.pipeline.rules.closes`, :mod:`model.gap.pipeline.matched`).
+"""
+
+from __future__ import annotations
+
+from ...core.effects import CATALOGUE
+from .candidates import evaluate, screen_problem
+from .key import Key
+from .leader import effects_at, refine_leader
+from .matched import matched_test
+from .refit import RefitData, RefitJob
+from .request import Run, timed
+from .rules import GapRules, accepted_leader, closes, deciding_basis, passes, second_accepted
+from .scores import log_odds, ranked, share_of_the_rest
+from .screen import screen
+from .stages import (BASES, FREE_RUN, SHORT, Basis, Choice, Residuals, Scored, SecondLook,
+                     Selection)
+from .structural import equivalent_keys
+
+__all__ = ["choose", "near_tie", "tie_ranked", "first_effect", "second_effect"]
+
+
+def choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict[Key, Scored],
+           trail: list, timings: dict, lm: dict) -> Choice:
+    """Refine the leader, pick the deciding basis, select the first effect and look for a
+    second; accept only on a significant gap (appends to ``trail`` and ``timings``;
+    ``lm``: each candidate's screen statistic on the training trials)."""
+    rules = run.rules
+    by = deciding_basis(rules, evaluated)
+    if accepted_leader(rules, ranked(evaluated, by), by):
+        with timed(timings, "refine_s"):
+            refined = refine_leader(run, data, gap, evaluated, by)
+        evaluated = refined.evaluated
+        trail.extend(refined.step)
+        by = deciding_basis(rules, evaluated)
+    tie = near_tie(rules, evaluated, gap, run.config) if by == FREE_RUN else None
+    if tie is not None:
+        # parsimony keeps the free run's closures: neither score decided
+        by = SHORT if tie["rule"] == "short" else by
+        trail.append(_tie_step(tie))
+    order = tie_ranked(evaluated, tie) if tie else ranked(evaluated, by)
+    sel = first_effect(rules, order, by)
+    # a near tie's pair both pass on the free run: its closure still says what is left
+    if (sel.best is not None and (by == FREE_RUN or tie is not None)
+            and sel.best.free_run.closure < rules.second_below and gap.significant):
+        with timed(timings, "second_s"):
+            look = second_effect(run, data, gap, sel)
+        sel = look.selection
+        trail += [look.step] if look.step else []
+    matched = matched_test(rules, gap, order, lm)
+    if sel.best is not None and not closes(rules, gap, sel.best, by, matched):
+        sel = Selection([], None)
+    return Choice(evaluated, by, order, sel, matched, tie)
+
+
+def _tie_step(tie: dict) -> dict:
+    """The trail entry of a near tie's decision."""
+    return {"step": "decide a near tie of the free run on short simulations"
+            if tie["rule"] == "short" else "decide a near tie of both scores by "
+            "parsimony (fewer parameters)",
+            **{k: tie[k] for k in ("winner", "over", "threshold", "params")},
+            "log_odds_free_run": tie["free_run"], "log_odds_short": tie["short"]}
+
+
+def near_tie(rules: GapRules, evaluated: dict[Key, Scored], gap: Residuals,
+             config: str) -> dict | None:
+    """A near tie of the free run that the short simulations or parsimony decide, or None.
+
+    The pair: the free run's leader and the first candidate after it that is not the same
+    model (:func:`model.gap.pipeline.structural.equivalent_keys`), ordered by their
+    free-run log-odds (each channel weighed by its own dof, which the closure's ranking is
+    not). A near tie when both are accepted on both scores, the free run prefers one by
+    less than ``rules.contender_log_odds`` and the short simulations prefer the other.
+    When they do so by less than that threshold too and one has fewer parameters, that
+    one is taken (parsimony: the two scores conflict and neither has evidence for the
+    extra parameter; a swing drag and the Stribeck hump with the joint's Coulomb level
+    lowered are close to one model there, and in the four such ties of matrix seeds 47,
+    71 and 73, all swing drags, the short simulations' preference of 1.9-3.7 nats pointed
+    either way); otherwise the short simulations decide when they prefer the other by
+    more than the free run prefers the first. Returns {"free_run": that log-odds (>= 0),
+    "short": the short one of the same order (< 0), "threshold", "winner", "over"
+    (effect@location), "rule": "short" or "parsimony", "params": the winner's and the
+    other's parameter counts, "free_run_leader"}; None for no near tie, or one the free
+    run's leader wins on the short simulations' rule."""
+    order = ranked(evaluated, FREE_RUN)
+    rest = [kv for kv in order[1:] if kv[0] not in equivalent_keys(config, order[0][0])]
+    if not rest:
+        return None
+    pair = [order[0], rest[0]]
+
+    def pair_lo(by: Basis) -> float:
+        return log_odds(pair[0][1].on(by).energy, pair[1][1].on(by).energy, gap.on(by).dof)
+
+    if pair_lo(FREE_RUN) < 0:
+        pair.reverse()
+    lo = {by: pair_lo(by) for by in BASES}
+    accepted = all(passes(rules, s.on(by)) for _, s in pair for by in BASES)
+    # the two scores prefer different candidates, the free run by less than the threshold
+    if not (accepted and lo[FREE_RUN] < rules.contender_log_odds and lo[SHORT] < 0):
+        return None
+    counts = [len(CATALOGUE[k.effect].params) for k, _ in pair]
+    if -lo[SHORT] < rules.contender_log_odds and counts[0] != counts[1]:
+        rule, won = "parsimony", int(counts[1] < counts[0])
+    elif -lo[SHORT] > lo[FREE_RUN]:
+        rule, won = "short", 1
+    else:
+        return None
+    return {"free_run": round(lo[FREE_RUN], 3), "short": round(lo[SHORT], 3),
+            "threshold": rules.contender_log_odds, "winner": pair[won][0].label,
+            "over": pair[1 - won][0].label, "rule": rule,
+            "params": [counts[won], counts[1 - won]], "free_run_leader": pair[0][0].label}
+
+
+def tie_ranked(evaluated: dict[Key, Scored], tie: dict) -> list[tuple[Key, Scored]]:
+    """The candidates after a near tie: its winner, the candidate it beat, then the rest
+    in the free run's order."""
+    first = [next(kv for kv in evaluated.items() if kv[0].label == tie[k])
+             for k in ("winner", "over")]
+    return first + [kv for kv in ranked(evaluated, FREE_RUN) if kv not in first]
+
+
+def first_effect(rules: GapRules, order: list[tuple[Key, Scored]],
+                 by: Basis = FREE_RUN) -> Selection:
+    """Greedy forward selection, first step: the best single effect, if it gains enough."""
+    if not accepted_leader(rules, order, by):
+        return Selection([], None)
+    key, best = order[0]
+    return Selection([key], best)
+
+
+def second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection) -> SecondLook:
+    """Screen again with the first effect in the model; re-identify both from the refined
+    first effect and the screen's estimate of the second (straight to full length, every
+    baseline parameter free); keep the pair if
+    :func:`~model.gap.pipeline.rules.second_accepted`. Returns the selection and the trail
+    entry (None when no second candidate)."""
+    rules, (key,), best = run.rules, first.chosen, first.best
+    assert best is not None  # a first effect was chosen
+    run.report(0.9, "looking for a second effect")
+    p1 = best.params
+    second = [c for c in screen(screen_problem(run, data, p1, "screen 2"), p1, run.pairs)
+              if c.sign_ok and c.dbic > rules.screen_dbic and c.key != key
+              and c.key not in equivalent_keys(run.config, key)]
+    if not second:
+        return SecondLook(first, None)
+    c2 = max(second, key=lambda c: c.explained)
+    job = RefitJob(effects_at(p1, key) + [c2.as_effect()], "refit two effects", start=p1,
+                   segmented=False, full_iterations=rules.second_iterations)
+    both = evaluate(run, data, gap, [job], "refit two effects")[0]
+    if both is None:
+        return SecondLook(first, {"step": "second effect", "candidate": c2.key.label,
+                                  "diverged": True})
+    one_c, both_c = best.free_run.closure, both.free_run.closure
+    step = {"step": "second effect", "candidate": c2.key.label,
+            "closure_one": round(float(one_c), 4), "closure_both": round(float(both_c), 4),
+            "share_of_the_rest": round(share_of_the_rest(one_c, both_c), 4)}
+    if second_accepted(best.free_run, both.free_run, rules):
+        return SecondLook(Selection([key, c2.key], both), step)
+    return SecondLook(first, step)
