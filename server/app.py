@@ -15,7 +15,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
-from model import __version__
+from . import bridge
 from .auth import TokenGuard
 from .errors import add_error_handlers
 from .head import HeadAsGet
@@ -33,7 +33,7 @@ def create_app(settings: Settings | None = None, *, start_jobs: bool = True) -> 
     """The app on ``settings`` (default: from the environment); ``start_jobs=False``
     leaves queued jobs queued (no runner), for tests of the API alone."""
     settings = settings or Settings.from_env()
-    app = FastAPI(title="ipwec", version=__version__, lifespan=_lifespan(start_jobs),
+    app = FastAPI(title="ipwec", version=bridge.version(), lifespan=_lifespan(start_jobs),
                   description="Models, identification and gap diagnosis of the "
                   "inverted-pendulum wave energy converter bench.",
                   generate_unique_id_function=operation_id,

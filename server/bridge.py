@@ -28,6 +28,11 @@ __all__ = ["configs_info", "params_info", "make_params", "grid", "read_trial", "
 JOB_KINDS = ("identify", "sweep", "gap", "power")
 
 
+def version() -> str:
+    """ipwec's version (the API's and ``ipwec --version``'s)."""
+    return model.__version__
+
+
 def configs_info() -> dict:
     """The configurations, variants, output channels and inputs, for the dashboard."""
     c = configs

@@ -16,7 +16,6 @@ from fastapi import HTTPException
 
 from model.core import configs
 from model.core.errors import IpwecError, ParameterError
-from model.core.params import default_params, param_specs
 
 from . import bridge
 from .errors import Refused
@@ -68,7 +67,7 @@ def check_params(config: str, values: dict | None, *, initial: bool = False,
     name ``config`` does not have, a value out of its bounds or a bound beyond physical
     sense."""
     loc = _loc(field)
-    known = [s.name for s in param_specs(config)]
+    known = [s.name for s in bridge.param_specs(config)]
     for name in values or {}:
         if name not in known:
             raise Refused(422, (*loc, name), f"unknown parameter {name!r} for {config}; "
@@ -84,8 +83,8 @@ def check_params(config: str, values: dict | None, *, initial: bool = False,
 def check_free_fixed(config: str, free: list[str] | None, fixed: list[str] | None) -> None:
     """``free`` names estimable parameters of ``config``, ``fixed`` known ones, not both
     given, and something is left to estimate."""
-    estimable = list(default_params(config).names)
-    known = {s.name for s in param_specs(config)}
+    estimable = list(bridge.default_params(config).names)
+    known = {s.name for s in bridge.param_specs(config)}
     if free is not None and fixed is not None:
         both = [n for n in free if n in set(fixed)]
         raise Refused(422, ("body", "fixed"), "give free or fixed, not both" + (
