@@ -1,6 +1,6 @@
 """Fixtures for every test, and how the suite spreads over the machine's cores.
 
-The suite runs on pytest-xdist's workers (``-n auto --dist loadgroup`` in pyproject.toml):
+With pytest-xdist (``-n N --dist loadgroup``; the default run is one process):
 each test goes to whichever worker is free, except tests that share a module-wide fixture
 (a live server, a browser, a Dask cluster, a diagnosis several tests read): those of one
 module stay on one worker, so the fixture is made once, as in a single process.

@@ -129,7 +129,10 @@ def _plot_data(page, div_id):
         rows: Array.isArray(t.z) ? t.z.length : 0}))""", div_id)
 
 
-def _wait_job(page, prefix, timeout_s=240):
+def _wait_job(page, prefix, timeout_s=1200):
+    """Wait for a job of the panel to end (the bound only keeps a broken server from
+    hanging the run: the server's job workers run at a lower priority than anything
+    else on the machine, so a busy machine can hold a job back for minutes)."""
     sel = f"#{prefix}-progress[data-status=succeeded], #{prefix}-progress[data-status=failed]"
     page.wait_for_selector(sel, timeout=timeout_s * 1000)
     status = page.get_attribute(f"#{prefix}-progress", "data-status")
