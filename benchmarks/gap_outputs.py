@@ -42,6 +42,8 @@ import numpy as np
 from model.data.bench import bench_trials
 from model.gap import GapRules, diagnose
 
+from outputs import _flat  # benchmarks/outputs.py: a document as (path, value) pairs
+
 try:  # issue 37: the self-check in its own room
     from model.gap.selfcheck.cases import draw_case
     from model.gap.selfcheck.limits import (detection_limits, format_limits, limit_factor,
@@ -133,17 +135,6 @@ def _plain(o):
 
 def _json(doc) -> str:
     return json.dumps(doc, indent=1, allow_nan=True, default=_plain) + "\n"
-
-
-def _flat(doc, prefix=""):
-    if isinstance(doc, dict):
-        for k, v in doc.items():
-            yield from _flat(v, f"{prefix}.{k}" if prefix else str(k))
-    elif isinstance(doc, list):
-        for i, v in enumerate(doc):
-            yield from _flat(v, f"{prefix}[{i}]")
-    else:
-        yield prefix, doc
 
 
 def compare(a_path: str, b_path: str) -> bool:
