@@ -20,11 +20,12 @@ from .request import Run, timed
 from .rules import GapRules, accepted_leader, closes, deciding_basis, passes, second_accepted
 from .scores import log_odds, ranked, share_of_the_rest
 from .screen import screen
-from .stages import (BASES, FREE_RUN, SHORT, Basis, Choice, Residuals, Scored, SecondLook,
-                     Selection)
+from .stages import (BASES, FREE_RUN, SHORT, Basis, Choice, Residuals, Score, Scored,
+                     SecondLook, Selection)
 from .structural import equivalent_keys
 
-__all__ = ["choose", "near_tie", "tie_ranked", "first_effect", "second_effect"]
+__all__ = ["choose", "near_tie", "tie_ranked", "first_effect", "second_effect",
+           "further_effects", "remainder_significant"]
 
 
 def choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict[Key, Scored],
@@ -48,12 +49,9 @@ def choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict[Key, Score
     order = tie_ranked(evaluated, tie) if tie else ranked(evaluated, by)
     sel = first_effect(rules, order, by)
     # a near tie's pair both pass on the free run: its closure still says what is left
-    if (sel.best is not None and (by == FREE_RUN or tie is not None)
-            and sel.best.free_run.closure < rules.second_below and gap.significant):
+    if sel.best is not None and (by == FREE_RUN or tie is not None) and gap.significant:
         with timed(timings, "second_s"):
-            look = second_effect(run, data, gap, sel)
-        sel = look.selection
-        trail += [look.step] if look.step else []
+            sel = further_effects(run, data, gap, sel, trail)
     matched = matched_test(rules, gap, order, lm)
     if sel.best is not None and not closes(rules, gap, sel.best, by, matched):
         sel = Selection([], None)
@@ -135,32 +133,70 @@ def first_effect(rules: GapRules, order: list[tuple[Key, Scored]],
     return Selection([key], best)
 
 
+def remainder_significant(rules: GapRules, gap: Residuals, score: Score) -> bool:
+    """Whether the gap a model leaves is still significant against the floor: a validation
+    channel whose residual energy is above ``rules.gap_ratio`` floors and above the Where
+    test's threshold for that channel's effective degrees of freedom (1 + 5 sqrt(2 / nu),
+    ``gap.free_run.dof``)."""
+    for ch, (e, f, _) in score.energy.items():
+        nu = gap.free_run.dof.get(ch)
+        if f <= 0 or not nu:
+            continue
+        if e / f > max(rules.gap_ratio, 1.0 + 5.0 * (2.0 / nu) ** 0.5):
+            return True
+    return False
+
+
+def further_effects(run: Run, data: RefitData, gap: Residuals, first: Selection,
+                    trail: list) -> Selection:
+    """Forward selection after the first effect: while fewer than ``rules.max_effects``
+    are chosen and the chosen model leaves more than ``1 - rules.second_below`` of the gap
+    or a remainder that is significant against the floor (:func:`remainder_significant`),
+    look for one more (:func:`second_effect`); stop at the first that is not kept."""
+    sel = first
+    while len(sel.chosen) < run.rules.max_effects:
+        assert sel.best is not None
+        score = sel.best.free_run
+        if not (score.closure < run.rules.second_below
+                or remainder_significant(run.rules, gap, score)):
+            break
+        look = second_effect(run, data, gap, sel)
+        trail += [look.step] if look.step else []
+        if look.selection is sel:
+            break
+        sel = look.selection
+    return sel
+
+
 def second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection) -> SecondLook:
-    """Screen again with the first effect in the model; re-identify both from the refined
-    first effect and the screen's estimate of the second (straight to full length, every
-    baseline parameter free); keep the pair if
-    :func:`~model.gap.pipeline.rules.second_accepted`. Returns the selection and the trail
-    entry (None when no second candidate)."""
-    rules, (key,), best = run.rules, first.chosen, first.best
+    """Screen again with the effects chosen so far in the model; re-identify them and the
+    screen's best further candidate together (from the chosen model and the screen's
+    estimate of the new one, straight to full length, every baseline parameter free);
+    keep the new one if :func:`~model.gap.pipeline.rules.second_accepted`. Returns the
+    selection and the trail entry (None when no further candidate)."""
+    rules, keys, best = run.rules, first.chosen, first.best
     assert best is not None  # a first effect was chosen
-    run.report(0.9, "looking for a second effect")
+    n = len(keys) + 1
+    run.report(0.9, f"looking for effect {n}")
     p1 = best.params
-    second = [c for c in screen(screen_problem(run, data, p1, "screen 2"), p1, run.pairs)
-              if c.sign_ok and c.dbic > rules.screen_dbic and c.key != key
-              and c.key not in equivalent_keys(run.config, key)]
+    taken = set(keys) | {k for key in keys for k in equivalent_keys(run.config, key)}
+    second = [c for c in screen(screen_problem(run, data, p1, f"screen {n}"), p1, run.pairs)
+              if c.sign_ok and c.dbic > rules.screen_dbic and c.key not in taken]
     if not second:
         return SecondLook(first, None)
     c2 = max(second, key=lambda c: c.explained)
-    job = RefitJob(effects_at(p1, key) + [c2.as_effect()], "refit two effects", start=p1,
+    kept = [e for key in keys for e in effects_at(p1, key)]
+    job = RefitJob(kept + [c2.as_effect()], f"refit {n} effects", start=p1,
                    segmented=False, full_iterations=rules.second_iterations)
-    both = evaluate(run, data, gap, [job], "refit two effects")[0]
+    both = evaluate(run, data, gap, [job], f"refit {n} effects")[0]
     if both is None:
-        return SecondLook(first, {"step": "second effect", "candidate": c2.key.label,
+        return SecondLook(first, {"step": f"effect {n}", "candidate": c2.key.label,
                                   "diverged": True})
     one_c, both_c = best.free_run.closure, both.free_run.closure
-    step = {"step": "second effect", "candidate": c2.key.label,
+    step = {"step": "second effect" if n == 2 else f"effect {n}", "candidate": c2.key.label,
             "closure_one": round(float(one_c), 4), "closure_both": round(float(both_c), 4),
             "share_of_the_rest": round(share_of_the_rest(one_c, both_c), 4)}
     if second_accepted(best.free_run, both.free_run, rules):
-        return SecondLook(Selection([key, c2.key], both), step)
+        return SecondLook(Selection(keys + [c2.key], both, tuple(first.models()) + (both,)),
+                          step)
     return SecondLook(first, step)

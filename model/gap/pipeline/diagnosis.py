@@ -55,10 +55,12 @@ from .baseline import identify_baseline, residuals_of, restarted
 from .candidates import reidentify_leaders, screen_catalogue
 from .choice import choose
 from .document import candidate_rows, document
+from .held_out import held_out
 from .matched import matched_test
 from .polish import after_polish, matched_leader
 from .request import Run, check_request, reporter, timed, trial_set
 from .rules import GapRules, closes, matched_only, needs_discovery, needs_polish
+from .split import Split, split_validation
 from .stages import Baseline, Choice, GapResult, Residuals, Screened, Selection
 from .verdict import annotated, decided_label, verdict
 
@@ -87,14 +89,15 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     trail: list[dict] = []
     rules = rules or GapRules()
     pairs = check_request(config, train, validation, effects)
+    split = split_validation(validation, rules.report_share)
     report = reporter(progress)
     with timed(timings, "baseline_s"):
         base = identify_baseline(config, train, baseline, rules, report, cancel, initial)
     check_cancel(cancel)
     with timed(timings, "where_s"):
         report(0.42, "residuals and noise floor")
-        run = Run(config, rules, seed, trial_set(config, train, validation), pairs, report,
-                  cancel, executor or LocalExecutor())
+        run = Run(config, rules, seed, trial_set(config, train, split.selection), pairs,
+                  report, cancel, executor or LocalExecutor())
         gap = residuals_of(run, base.params)
     with timed(timings, "screen_s"):
         screened = screen_catalogue(run, base, gap, train)
@@ -105,7 +108,7 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     log = (trail, timings, lm)
     base, gap, chosen = _polished(run, base, gap, screened, chosen, train, log)
     base, gap, chosen = _restart_checked(run, base, gap, chosen, log)
-    return _result(run, base, gap, screened, chosen, (trail, timings, t_start))
+    return _result(run, base, gap, screened, chosen, split, (trail, timings, t_start))
 
 
 def _polished(run: Run, base: Baseline, gap: Residuals, screened: Screened, chosen: Choice,
@@ -145,8 +148,8 @@ def _restart_checked(run: Run, base: Baseline, gap: Residuals, chosen: Choice,
 
 
 def _result(run: Run, base: Baseline, gap: Residuals, screened: Screened, chosen: Choice,
-            log) -> GapResult:
-    """The verdict, discovery when it is needed, and the report."""
+            split: Split, log) -> GapResult:
+    """The verdict, discovery when it is needed, the held-out figure and the report."""
     trail, timings, t_start = log
     by, sel = chosen.by, chosen.selection
     found = None
@@ -163,11 +166,20 @@ def _result(run: Run, base: Baseline, gap: Residuals, screened: Screened, chosen
             found = run_discovery(run, replace(screened.data, baseline=start), start, gap,
                                   screened.candidates, by)
         decided["discovery"] = discovery_line(found)
+    with timed(timings, "held_out_s"):
+        run.report(0.97, "the held-out figure on the report parts")
+        models = [("+".join(k.label for k in sel.chosen[:i + 1]), m.params)
+                  for i, m in enumerate(sel.models())]
+        report_fig = held_out(run.config, split.report, run.trials.channels, base.params,
+                              models, run.seed)
     timings["total_s"] = time.perf_counter() - t_start
     run.report(1.0, "done")
     best = sel.best
     doc = document(run, base, gap, best, candidate_rows(screened.candidates, chosen.evaluated,
                                                         by), decided, trail, timings)
+    doc["shrink"]["part"] = "selection" if split.report else "whole validation trials"
+    doc["split"] = split.info
+    doc["held_out"] = report_fig
     if found is not None:
         doc["discovery"] = found
     return GapResult(doc, run.trials.named, gap.sims, best.sims if best else {}, gap.floors)

@@ -87,8 +87,13 @@ class GapRules:
     polish_iterations: int = 30
     #: full-length iterations of the two-effect refit (it starts from the refined leader)
     second_iterations: int = 3
-    #: a second effect is looked for when the first closes less than this share
+    #: a further effect is looked for when the chosen ones close less than this share or
+    #: leave a remainder significant against the floor, up to ``max_effects`` in all
     second_below: float = 0.9
+    max_effects: int = 3
+    #: the share of each validation trial (its last part) kept for the held-out report:
+    #: no decision looks at it (model.gap.pipeline.split; 0: no report part)
+    report_share: float = 0.4
     #: the validation gap counts as significant when a validation channel is significant
     #: in the Where analysis, its residual energy exceeds its floor's by this factor (the
     #: floor itself is an estimate, good to 10-20 %), and the training trials show a gap

@@ -144,16 +144,25 @@ class Refined:
 
 @dataclass(frozen=True)
 class Selection:
-    """The effects chosen so far (keys in order) and the model with them (None: none)."""
+    """The effects chosen so far (keys in order) and the model with them (None: none);
+    ``nested``: with several effects, the model after each one was added (the last is
+    ``best``), for each effect's share of the closure."""
 
     chosen: list[Key]
     best: Scored | None
+    nested: tuple = ()
+
+    def models(self) -> list[Scored]:
+        """The nested models, the first effect's first (just ``best`` for one effect)."""
+        if self.best is None:
+            return []
+        return list(self.nested) if self.nested else [self.best]
 
 
 @dataclass(frozen=True)
 class SecondLook:
-    """The selection after looking for a second effect, and its trail entry (None when
-    the second screen found no candidate)."""
+    """The selection after looking for one more effect, and its trail entry (None when
+    the screen found no further candidate)."""
 
     selection: Selection
     step: dict | None
