@@ -37,7 +37,8 @@ from ..core.errors import TrialError, TrialTooLarge
 from .formats import binary_table, sniff
 
 __all__ = ["Trial", "read_trial", "read_trial_parts", "write_trial", "ROLES", "UNITS",
-           "trial_from_arrays", "MIN_PART_ROWS", "SEPARATORS", "csv_options"]
+           "trial_from_arrays", "MIN_PART_ROWS", "SEPARATORS", "csv_options", "Sensors",
+           "parse_sensors", "JOINTS"]
 
 #: role -> physical quantity
 ROLES = {
@@ -71,9 +72,131 @@ _IRREGULAR_TOL = 0.01  # relative deviation of a time step from the median
 _HEADER = re.compile(r"^\s*([^\[\]]+?)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
 
 
+#: the joints a sensor key names (``encoder_counts_<joint>``, ``velocity_<joint>``), with
+#: each joint's angle and velocity columns; ``rel`` is read as ``pendulum``
+JOINTS = {"swing": ("theta_swing", "omega_swing"), "pendulum": ("theta_rel", "omega_rel")}
+_JOINT_ALIASES = {"swing": "swing", "pendulum": "pendulum", "rel": "pendulum"}
+_SENSOR_PREFIXES = ("encoder_counts_", "velocity_", "noise_")
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """What a trial's metadata states of its sensors (docs/trials.md, "Sensor metadata");
+    what it leaves out the noise floor estimates from the data.
+
+    ``encoder_counts``: joint -> counts per revolution; ``velocity``: joint ->
+    ``("tachometer", None)`` or ``("derivative", cutoff Hz)`` (a first-order filter of the
+    encoder's derivative); ``noise``: column -> (sd in SI, 1/f corner Hz or None);
+    ``mains_hz``: the mains frequency, or None."""
+
+    encoder_counts: Mapping[str, int] = field(default_factory=dict)
+    velocity: Mapping[str, tuple[str, float | None]] = field(default_factory=dict)
+    noise: Mapping[str, tuple[float, float | None]] = field(default_factory=dict)
+    mains_hz: float | None = None
+
+    def __bool__(self) -> bool:
+        return bool(self.encoder_counts or self.velocity or self.noise
+                    or self.mains_hz is not None)
+
+    def quantum(self, column: str) -> float | None:
+        """The encoder count (rad) behind angle or velocity ``column``, if stated."""
+        for joint, cols in JOINTS.items():
+            if column in cols and joint in self.encoder_counts:
+                return 2.0 * math.pi / self.encoder_counts[joint]
+        return None
+
+    def velocity_of(self, column: str) -> tuple[str, float | None] | None:
+        """How velocity ``column`` is measured, if stated."""
+        for joint, (_, vel) in JOINTS.items():
+            if column == vel and joint in self.velocity:
+                return self.velocity[joint]
+        return None
+
+    def to_metadata(self) -> dict[str, str]:
+        """The ``# key: value`` lines that state these sensors (read back as they are)."""
+        out = {f"encoder_counts_{j}": str(int(n)) for j, n in self.encoder_counts.items()}
+        for j, (kind, fc) in self.velocity.items():
+            out[f"velocity_{j}"] = kind if fc is None else f"{kind} {fc:g}"
+        for c, (sd, corner) in self.noise.items():
+            out[f"noise_{c}"] = f"{sd:.12g}"
+            if corner is not None:
+                out[f"noise_{c}_corner_hz"] = f"{corner:.12g}"
+        if self.mains_hz is not None:
+            out["mains_hz"] = f"{self.mains_hz:g}"
+        return out
+
+
+def _positive(key: str, value: str, what: str) -> float:
+    try:
+        v = float(value)
+    except ValueError:
+        v = float("nan")
+    if not (math.isfinite(v) and v > 0):
+        raise TrialError(f"metadata '{key}: {value}': {what} must be a positive number",
+                         column=key)
+    return v
+
+
+def _sensor_joint(key: str, value: str, prefix: str) -> str:
+    name = key[len(prefix):]
+    if name not in _JOINT_ALIASES:
+        raise TrialError(f"metadata '{key}: {value}': unknown joint {name!r}; write "
+                         f"{prefix}swing or {prefix}pendulum", column=key)
+    return _JOINT_ALIASES[name]
+
+
+def parse_sensors(meta: Mapping[str, str]) -> Sensors:
+    """The sensor keys of ``meta`` (``encoder_counts_<joint>``, ``velocity_<joint>``,
+    ``noise_<column>`` with ``noise_<column>_corner_hz``, ``mains_hz``) checked and
+    converted; a bad one raises :class:`TrialError` naming the key."""
+    counts, vel, noise, corners = {}, {}, {}, {}
+    mains = None
+    for key, raw in meta.items():
+        value = str(raw).strip()
+        if key == "mains_hz":
+            mains = _positive(key, value, "the mains frequency (Hz)")
+        elif key.startswith("encoder_counts_"):
+            joint = _sensor_joint(key, value, "encoder_counts_")
+            n = _positive(key, value, "the counts per revolution")
+            if n != int(n) or n < 2:
+                raise TrialError(f"metadata '{key}: {value}': the counts per revolution "
+                                 f"must be a whole number of at least 2", column=key)
+            counts[joint] = int(n)
+        elif key.startswith("velocity_"):
+            joint = _sensor_joint(key, value, "velocity_")
+            words = value.lower().split()
+            if words == ["tachometer"]:
+                vel[joint] = ("tachometer", None)
+            elif len(words) == 2 and words[0] == "derivative":
+                fc = _positive(key, words[1], "the derivative filter's cutoff (Hz)")
+                vel[joint] = ("derivative", fc)
+            else:
+                raise TrialError(f"metadata '{key}: {value}': write 'tachometer' or "
+                                 f"'derivative <cutoff Hz>'", column=key)
+        elif key.startswith("noise_") and key.endswith("_corner_hz"):
+            corners[key[len("noise_"):-len("_corner_hz")]] = (
+                key, _positive(key, value, "the 1/f corner (Hz)"))
+        elif key.startswith("noise_"):
+            col = key[len("noise_"):]
+            if col not in ROLES or col == "t":
+                raise TrialError(f"metadata '{key}: {value}': unknown column {col!r}; "
+                                 f"noise_ takes one of {', '.join(r for r in ROLES if r != 't')}",
+                                 column=key)
+            noise[col] = _positive(key, value, f"the noise sd of {col} (SI units)")
+    for col, (key, _) in corners.items():
+        if col not in noise:
+            raise TrialError(f"metadata '{key}': a 1/f corner needs the noise level too "
+                             f"(noise_{col}: <sd>)", column=key)
+    return Sensors(counts, vel, {c: (sd, corners.get(c, (None, None))[1])
+                                 for c, sd in noise.items()}, mains)
+
+
 @dataclass(frozen=True)
 class Trial:
-    """A validated trial on a uniform time grid, all columns in SI units."""
+    """A validated trial on a uniform time grid, all columns in SI units.
+
+    ``sensors`` is what the metadata states of the sensors (:class:`Sensors`), parsed from
+    ``metadata`` when the trial is made (a bad sensor key raises TrialError naming it)."""
 
     t: np.ndarray
     columns: Mapping[str, np.ndarray]
@@ -81,6 +204,10 @@ class Trial:
     warnings: tuple[str, ...] = ()
     config: str | None = None
     source: str = ""
+    sensors: Sensors = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "sensors", parse_sensors(self.metadata or {}))
 
     @property
     def n(self) -> int:
@@ -763,7 +890,11 @@ def write_trial(path, trial: Trial | None = None, *, t=None, columns=None, metad
     """Write a trial CSV in SI units with ``# key: value`` metadata lines."""
     if trial is not None:
         t, columns = trial.t, trial.columns
-        metadata = {**dict(trial.metadata), **dict(metadata or {})}
+        # the sensor keys as the trial holds them (checked, in their canonical spelling)
+        raw = {k: v for k, v in dict(trial.metadata).items()
+               if k != "mains_hz" and not k.startswith(_SENSOR_PREFIXES)}
+        metadata = {**raw, **trial.sensors.to_metadata(), **dict(metadata or {})}
+    parse_sensors(metadata or {})  # refuse to write what could not be read back
     order = ["t"] + [c for c in ROLES if c != "t" and c in columns]
     arrays = [np.asarray(t if c == "t" else columns[c], dtype=float) for c in order]
     path = Path(path)
