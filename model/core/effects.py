@@ -14,13 +14,17 @@ diagnosis (to name the effect behind a residual). Each effect acts only in the
 | cogging_torque      | pendulum           | A N m, n per rev          | rig    |
 | input_gain          | tau_swing, tau_gen | g (dimensionless, > -1)   | sensor |
 | angle_offset        | swing, pendulum    | theta_0 rad               | sensor |
+| input_offset        | tau_swing, tau_gen | b_0 N m                   | sensor |
+| velocity_lag        | swing, pendulum    | tau_v s (>= 0)            | sensor |
 
 Rig-side effects change the equations of motion (the compiled core reads their slots).
 Sensor-side effects (:func:`is_sensor`) leave the rig as modelled and change what the data
-say about it: the torque column reads (1 + g) x the applied torque, so the model is driven
-by column / (1 + g); the joint's angle column reads the true angle + theta_0, so the
-model's output angle is shifted by theta_0. They are applied around the integrator by
-:mod:`model.sim.simulate`; the compiled core never reads their slots.
+say about it: the torque column reads (1 + g) x the applied torque + b_0, so the model is
+driven by (column - b_0) / (1 + g); the joint's angle column reads the true angle + theta_0,
+so the model's output angle is shifted by theta_0; the joint's velocity column is the true
+velocity through a first-order low-pass of time constant tau_v (a drive's velocity
+estimator), so the model's output velocity passes the same filter. They are applied around
+the integrator by :mod:`model.sim.simulate`; the compiled core never reads their slots.
 """
 
 from __future__ import annotations
@@ -93,6 +97,16 @@ CATALOGUE: dict[str, EffectSpec] = {
         "that joint's angle column reads the true angle + theta_0",
         {"swing": (L.TH0_SW,), "pendulum": (L.TH0_PD,)}, (None,), ((-0.2, 0.2),),
         sensor=True),
+    "input_offset": EffectSpec(
+        "input_offset", ("tau_swing", "tau_gen"), ("b_0",), ("N m",),
+        "that torque column reads the applied torque + b_0",
+        {"tau_swing": (L.B0_SW,), "tau_gen": (L.B0_GEN,)}, (None,), ((-2.0, 2.0),),
+        sensor=True),
+    "velocity_lag": EffectSpec(
+        "velocity_lag", ("swing", "pendulum"), ("tau_v",), ("s",),
+        "that joint's velocity column is the true velocity through a first-order low-pass "
+        "of time constant tau_v", {"swing": (L.TV_SW,), "pendulum": (L.TV_PD,)}, (False,),
+        ((0.0, 0.02),), sensor=True),
 }
 
 #: which locations exist in which configuration

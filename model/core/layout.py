@@ -6,10 +6,13 @@ catalogue) are zero when the effect is absent, which makes the effect vanish exa
 The power take-off slots (:mod:`model.analysis.power`) are likewise zero unless a PTO law
 is closed around the model: the integrator then evaluates the generator torque
 tau_gen = u_gen - c omega_rel - k_pto (theta_rel - theta_rel,eq) at every RK stage.
-The sensor-side slots (``G_*``, ``TH0_*``) are read only by the Python around the integrator:
-the measured torque is divided by 1 + g, the output angle shifted by theta_0. The term slots
-(``TF0``, ``TFR``, ``XJ``, ``XT``, ``XC``) come last; only the integrator's extra-torque copy
-reads them.
+The sensor-side slots (``G_*``, ``TH0_*``, ``B0_*``, ``TV_*``) are read only by the Python
+around the integrator: the measured torque has b_0 taken off and is divided by 1 + g, the
+output angle is shifted by theta_0, the output velocity passes a first-order low-pass of
+time constant tau_v. The term slots (``TF0``, ``TFR``, ``XJ``, ``XT``, ``XC``) follow the
+first sensor slots; only the integrator's extra-torque copy reads them. The input offsets
+and velocity lags came later and are appended after the term slots (slots are never
+renumbered).
 """
 
 from __future__ import annotations
@@ -35,8 +38,12 @@ G_SW, G_GEN, TH0_SW, TH0_PD = range(36, 40)
 # joint code, the term code and the coefficient
 TF0, TFR = 40, 41
 XJ, XT, XC = 42, 46, 50  # each the first of MAX_TERMS (4) slots
+# sensor-side effects appended later (docs/effects.md), zero = absent, read only around the
+# integrator like G_* and TH0_*: torque-transducer zero offsets b_0 (tau_swing, tau_gen) and
+# the time constants tau_v of the drives' velocity low-pass (swing, pendulum velocity)
+B0_SW, B0_GEN, TV_SW, TV_PD = range(54, 58)
 
-NP = 54
+NP = 58
 #: the slots the compiled core (model.core.dynamics, model.sim.integrate) reads
 NP_CORE = 36
 

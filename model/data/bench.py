@@ -17,10 +17,14 @@ Each noise can be scaled per channel (``SensorModel.noise_scale``, :meth:`Sensor
 the encoder quantum of an angle, the velocity sigma of a velocity, the transducer noise of a
 torque (0 turns it off).
 
-Sensor-side effects of the truth (the catalogue's ``input_gain``, ``angle_offset``) are not
-simulated as model corrections: the rig is simulated as modelled (those effects removed) and
-they act on the columns, as on the bench: a torque column reads (1 + g) x the true torque plus
-its noise, an angle column reads quantise(true angle + theta_0).
+Sensor-side effects of the truth (the catalogue's ``input_gain``, ``input_offset``,
+``angle_offset``, ``velocity_lag``) are not simulated as model corrections: the rig is
+simulated as modelled (those effects removed) and they act on the columns, as on the bench: a
+torque column reads (1 + g) x the true torque + b_0 plus its noise, an angle column reads
+quantise(true angle + theta_0), a velocity column the true velocity through the drive's
+first-order low-pass of time constant tau_v (:func:`model.sim.simulate.lag_filter`, the
+model's own discretisation, started at the first sample) plus the velocity noise, which is
+added after the filter so that the column's noise stays the sensor model's.
 
 Trials follow the paper's protocol (docs/model.md): ``swing`` four pink multisines (two
 signals plus copies scaled 5:4 and 3:4), ``pendulum`` four filtered-noise records of zero
@@ -44,7 +48,8 @@ from ..core.effects import is_sensor
 from ..core.errors import ConfigError
 from ..core.params import ParamSet, default_params
 from .signals import filtered_noise, pink_multisine
-from ..sim.simulate import sensor_gains, sensor_offsets, simulate
+from ..sim.simulate import (lag_filter, sensor_biases, sensor_gains, sensor_lags,
+                            sensor_offsets, simulate)
 from .trials import Trial, trial_from_arrays, write_trial
 
 __all__ = ["SensorModel", "emulate", "rig_truth", "protocol_inputs", "bench_trials",
@@ -135,8 +140,8 @@ class SensorModel:
 
 
 def rig_truth(truth: ParamSet) -> ParamSet:
-    """The truth as the rig is: its sensor-side effects (input gains, angle offsets)
-    removed, since they act on the data, not on the motion."""
+    """The truth as the rig is: its sensor-side effects (input gains and offsets, angle
+    offsets, velocity lags) removed, since they act on the data, not on the motion."""
     rig = [e for e in truth.effects if not is_sensor(e.name)]
     return truth if len(rig) == len(truth.effects) else truth.replace(effects=rig)
 
@@ -155,17 +160,20 @@ def emulate(config: str, truth: ParamSet, *, tau_swing=None, tau_gen=None, seed:
                    x0=x0, variant="nonlinear")
     vec = truth.vector()
     gains = dict(zip(("tau_swing", "tau_gen"), sensor_gains(vec, "nonlinear")))
+    biases = dict(zip(("tau_swing", "tau_gen"), sensor_biases(vec, "nonlinear")))
     offsets = sensor_offsets(config, vec, "nonlinear")
+    lags = dict(zip(("omega_swing", "omega_rel"), sensor_lags(config, vec, "nonlinear")))
     rng = np.random.default_rng(seed)
     cols = {}
     for role, u in (("tau_swing", tau_swing), ("tau_gen", tau_gen)):
         if role in INPUTS[config]:
             u = np.zeros(res.t.size) if u is None else np.asarray(u, float)
             noise = rng.normal(0.0, sensor.torque_sigma(role), u.size)
-            cols[role] = (1.0 + gains[role]) * u + noise
+            cols[role] = (1.0 + gains[role]) * u + biases[role] + noise
     for j, ch in enumerate(OUTPUTS):
         if ch in MEASURED[config]:
-            cols[ch] = _read(ch, res.channel(ch) + offsets[j], sensor, rng, truth["N_1"])
+            seen = lag_filter(res.channel(ch), lags[ch], dt) if ch in lags else res.channel(ch)
+            cols[ch] = _read(ch, seen + offsets[j], sensor, rng, truth["N_1"])
     meta = {"config": config, "source": "ipwec bench emulator", **(metadata or {})}
     return trial_from_arrays(res.t, cols, config=config, metadata=meta)
 

@@ -5,9 +5,15 @@ set and many runs (input rows and start states), returning besides the outputs
 d(outputs)/d(parameter) for the parameters asked for, from the compiled sensitivity
 integrator (:mod:`model.sim.sens_integrate`). Sensor-side entries are differentiated as
 :mod:`model.sim.simulate` applies them around the integrator: an input gain and an input
-delay through the inputs the model is driven by (column / (1 + g), the delay's linear
-interpolation), an angle offset through the start state (the measured start less theta_0)
-and the output (+ theta_0).
+delay through the inputs the model is driven by ((column - b_0) / (1 + g), the delay's
+linear interpolation; an input offset b_0 is a shift of the input, d u/d b_0 = -1/(1 + g)),
+an angle offset through the start state (the measured start less theta_0) and the output
+(+ theta_0), a velocity lag through the output: the filter is linear, so the velocity's
+columns are the integrator's columns through the same filter
+(:func:`model.sim.simulate.lag_filter`, started at the first sample as the outputs are),
+and tau_v has a column of its own, the filter's recursion differentiated in tau_v
+(:func:`model.sim.simulate.lag_filter_d`). The filter needs every sample, so with a lag
+(or a tau_v column) the integrator returns every sample and ``stride`` is applied after it.
 
 :func:`sensitivity_columns` says which parameters this covers; the rest (the Coulomb
 regularisation omega_c with extra-torque terms) are left to finite differences by the
@@ -29,13 +35,17 @@ from ..core.params import ParamSet
 from ..core.terms import MAX_TERMS, is_term_name, split_term
 from .equilibrium import to_global
 from .sens_integrate import integrate_sens_batch
-from .simulate import _batch_inputs, _t_frac, delayed_input, sensor_offsets
+from .simulate import (_batch_inputs, _t_frac, delayed_input, lag_filter, lag_filter_d,
+                       sensor_lags, sensor_offsets)
 
 __all__ = ["SensColumns", "sensitivity_columns", "simulate_sens_batch", "parameter_slot"]
 
 #: slots a column may differentiate: read by the compiled core, or applied around it
 _CORE = frozenset(range(0, 15)) | {L.N1, L.N2, L.TPEAK, L.G, L.WC} | frozenset(range(21, 33))
-_AROUND = frozenset({L.D_SW, L.D_GEN, L.G_SW, L.G_GEN, L.TH0_SW, L.TH0_PD})
+_AROUND = frozenset({L.D_SW, L.D_GEN, L.G_SW, L.G_GEN, L.TH0_SW, L.TH0_PD, L.B0_SW, L.B0_GEN,
+                     L.TV_SW, L.TV_PD})
+#: the slots that act on the inputs the model is driven by
+_INPUT_SIDE = frozenset({L.D_SW, L.D_GEN, L.G_SW, L.G_GEN, L.B0_SW, L.B0_GEN})
 
 
 def parameter_slot(params: ParamSet, name: str) -> int:
@@ -95,21 +105,24 @@ def _model_inputs_d(u_sw, u_gen, vec, dt, slots):
     in_map)."""
     n = u_sw.shape[0]
     in_map = np.full(len(slots), -1, dtype=np.int64)
-    side = [(c, s) for c, s in enumerate(slots) if s in (L.D_SW, L.D_GEN, L.G_SW, L.G_GEN)]
+    side = [(c, s) for c, s in enumerate(slots) if s in _INPUT_SIDE]
     du_sw = np.zeros((n, max(1, len(side))))
     du_gen = np.zeros((n, max(1, len(side))))
     out = []
-    for u, d_slot, g_slot, du in ((u_sw, L.D_SW, L.G_SW, du_sw), (u_gen, L.D_GEN, L.G_GEN,
-                                                                   du_gen)):
-        d, g = vec[d_slot], vec[g_slot]
+    for u, d_slot, g_slot, b_slot, du in ((u_sw, L.D_SW, L.G_SW, L.B0_SW, du_sw),
+                                          (u_gen, L.D_GEN, L.G_GEN, L.B0_GEN, du_gen)):
+        d, g, b = vec[d_slot], vec[g_slot], vec[b_slot]
         ud = delayed_input(u, d, dt)
         for i, (c, s) in enumerate(side):
             in_map[c] = i
             if s == d_slot:
                 du[:, i] = _delay_d(u, d, dt) / (1.0 + g)
             elif s == g_slot:
-                du[:, i] = -ud / (1.0 + g) ** 2
-        out.append(np.ascontiguousarray(ud / (1.0 + g)) if g != 0 else np.ascontiguousarray(ud))
+                du[:, i] = -(ud - b) / (1.0 + g) ** 2
+            elif s == b_slot:
+                du[:, i] = -1.0 / (1.0 + g)
+        out.append(np.ascontiguousarray((ud - b) / (1.0 + g)) if (g != 0 or b != 0)
+                   else np.ascontiguousarray(ud))
     return out[0], out[1], du_sw, du_gen, in_map
 
 
@@ -168,6 +181,9 @@ def simulate_sens_batch(config: str, params: ParamSet, names, *, tau_swing=None,
     else:
         TF[:, 0], TF[:, 1] = t_frac
     nc = len(slots)
+    lags = sensor_lags(config, vec, "nonlinear")
+    lagged = any(lags) or any(s in (L.TV_SW, L.TV_PD) for s in slots)
+    final_stride, stride = stride, (1 if lagged else stride)  # the filter sees every sample
     nout = (n - 1) // stride + 1
     out = np.empty((m, nout, 4))
     sens = np.empty((m, nout, 4, nc))
@@ -183,8 +199,34 @@ def simulate_sens_batch(config: str, params: ParamSet, names, *, tau_swing=None,
     for (run, _, _), st in zip(jobs, status):
         if st >= 0:
             run_status[run] = st if run_status[run] < 0 else min(run_status[run], st)
+    if lagged:
+        _lag_outputs_d(config, slots, lags, float(dt), out, sens)
+        if final_stride != 1:
+            out = np.ascontiguousarray(out[:, ::final_stride])
+            sens = np.ascontiguousarray(sens[:, ::final_stride])
     _sensor_outputs(config, slots, off, out, sens)
     return out, sens, run_status
+
+
+def _lag_outputs_d(config: str, slots, lags, dt: float, out, sens) -> None:
+    """The velocity lags on the outputs (m, n, 4) and their sensitivities (m, n, 4, nc), in
+    place: every column of a lagged velocity filtered as the velocity is, and the tau_v
+    columns (zero from the integrator, which never reads the slot) the filter's
+    derivative in tau_v of the unfiltered velocity."""
+    chans = MEASURED[config]
+    for j, tv_slot, ch, tau in ((2, L.TV_SW, "omega_swing", lags[0]),
+                                (3, L.TV_PD, "omega_rel", lags[1])):
+        if ch not in chans:
+            continue
+        v = out[:, :, j].copy()
+        for c, s in enumerate(slots):
+            if s == tv_slot:
+                sens[:, :, j, c] = lag_filter_d(v, tau, dt, axis=1)
+        if tau != 0:
+            others = [c for c, s in enumerate(slots) if s != tv_slot]
+            if others:
+                sens[:, :, j, others] = lag_filter(sens[:, :, j, others], tau, dt, axis=1)
+            out[:, :, j] = lag_filter(v, tau, dt, axis=1)
 
 
 def _start_sens(config: str, slots, m: int) -> np.ndarray:

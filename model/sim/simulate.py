@@ -7,16 +7,33 @@ channels in SI. Integration is fixed-step RK4 with ``substeps`` steps per sample
 
 Effects that act on the data rather than the rig (the effect catalogue's sensor-side entries,
 ``nonlinear`` variant only, as input delays) are applied here, around the integrator:
-- ``input_gain`` (g): the input column reads (1 + g) x the applied torque, so the model is
-  driven by column / (1 + g) (after any input delay);
+- ``input_gain`` (g) and ``input_offset`` (b_0): the input column reads (1 + g) x the
+  applied torque + b_0, so the model is driven by (column - b_0) / (1 + g) (after any input
+  delay; a constant offset is the same delayed or not). An absent input is a column of
+  zeros, so with an offset the model is driven by -b_0 / (1 + g) there;
 - ``angle_offset`` (theta_0): the joint's angle column reads the true angle + theta_0, so a
   given x0 (measured layout: measured coordinates, e.g. a trial's first sample) has theta_0
   subtracted before integration and the output angles have it added. x0 = None starts from
-  the model's own equilibrium, which is in true coordinates already.
+  the model's own equilibrium, which is in true coordinates already;
+- ``velocity_lag`` (tau_v): the joint's velocity column is the true velocity through a
+  first-order low-pass tau_v y' = v - y (a drive's velocity estimator), so the model's output
+  velocity passes the same filter (:func:`lag_filter`). Its discretisation is exact for a
+  velocity that is linear between samples (the first-order hold): with a = exp(-dt/tau_v)
+  and r = tau_v/dt, y[k] = a y[k-1] + b_0 v[k] + b_1 v[k-1], b_0 = 1 - r (1 - a),
+  b_1 = r (1 - a) - a (DC gain 1). The velocity is a state of the model, continuous between
+  the samples, not a held signal; this form reproduces the continuous filter's lag tau_v at
+  any sample rate, and tau_v -> 0 is the identity with d y/d tau_v = -(v[k] - v[k-1])/dt,
+  so a lag much shorter than a sample is seen to first order and the absent slot (0) is
+  exactly no filter. (The exact discretisation for a held input, y[k] = a y[k-1] +
+  (1 - a) v[k-1], would delay by a whole sample as tau_v -> 0 and make the lag it models
+  depend on the sample rate.) The filter's initial state is the first model velocity,
+  y[0] = v[0]: a model started from the measured state has no start transient, and a given
+  x0's velocities are taken as the true ones.
 """
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -31,7 +48,8 @@ from .integrate import (integrate, integrate_batch, integrate_batch_extra, integ
 from ..core.params import ParamSet
 
 __all__ = ["SimulationResult", "PTOLaw", "simulate", "simulate_batch", "stability_step",
-           "delayed_input", "sensor_offsets", "sensor_gains"]
+           "delayed_input", "sensor_offsets", "sensor_gains", "sensor_biases", "sensor_lags",
+           "lag_coefficients", "lag_filter", "lag_filter_d"]
 
 
 @dataclass(frozen=True)
@@ -124,6 +142,79 @@ def sensor_gains(vec: np.ndarray, variant: str) -> tuple[float, float]:
     return float(vec[L.G_SW]), float(vec[L.G_GEN])
 
 
+def sensor_biases(vec: np.ndarray, variant: str) -> tuple[float, float]:
+    """(b_0 swing, b_0 gen): the input offsets (N m) of a parameter vector (0 in the linear
+    variant)."""
+    if variant != "nonlinear":
+        return 0.0, 0.0
+    return float(vec[L.B0_SW]), float(vec[L.B0_GEN])
+
+
+def sensor_lags(config: str, vec: np.ndarray, variant: str) -> tuple[float, float]:
+    """(tau_v swing, tau_v pendulum): the velocity lags (s) of the omega_swing and omega_rel
+    outputs; 0 in the linear variant and for channels ``config`` does not measure."""
+    if variant != "nonlinear":
+        return 0.0, 0.0
+    chans = MEASURED[config]
+    return (float(vec[L.TV_SW]) if "omega_swing" in chans else 0.0,
+            float(vec[L.TV_PD]) if "omega_rel" in chans else 0.0)
+
+
+def lag_coefficients(tau: float, dt: float):
+    """((a, b_0, b_1), (da, db_0, db_1)): the velocity low-pass y[k] = a y[k-1] + b_0 v[k] +
+    b_1 v[k-1] of time constant ``tau`` at sample interval ``dt`` (module docstring) and
+    the coefficients' derivatives in tau. tau = 0 is the identity (its derivative the
+    limit from above)."""
+    if tau < 0:
+        raise ConfigError(f"a velocity lag must be >= 0 s, got {tau!r}")
+    if tau == 0:
+        return (0.0, 1.0, 0.0), (0.0, -1.0 / dt, 1.0 / dt)
+    x = dt / tau
+    a = math.exp(-x)
+    e = -math.expm1(-x)  # 1 - a
+    r = tau / dt
+    da = a * x / tau
+    dre = e / dt - a / tau  # d(r (1 - a))/d tau
+    return (a, 1.0 - r * e, r * e - a), (da, -dre, dre - da)
+
+
+def lag_filter(v: np.ndarray, tau: float, dt: float, axis: int = 0) -> np.ndarray:
+    """``v`` (samples along ``axis``) through the velocity low-pass of time constant ``tau``
+    (module docstring), started in its steady state at the first sample (y[0] = v[0]).
+    tau = 0 returns ``v`` itself."""
+    if tau == 0:
+        return v
+    from scipy.signal import lfilter
+
+    (a, b0, b1), _ = lag_coefficients(tau, dt)
+    zi = (b1 + a) * np.take(v, [0], axis=axis)  # the state of a constant input v[0]
+    y, _ = lfilter([b0, b1], [1.0, -a], v, axis=axis, zi=zi)
+    return y
+
+
+def lag_filter_d(v: np.ndarray, tau: float, dt: float, axis: int = 0) -> np.ndarray:
+    """d/d tau of :func:`lag_filter` (``v`` held): the recursion differentiated,
+    dy[k] = a dy[k-1] + da y[k-1] + db_0 v[k] + db_1 v[k-1], dy[0] = 0."""
+    from scipy.signal import lfilter
+
+    (a, _, _), (da, db0, db1) = lag_coefficients(tau, dt)
+    y = lag_filter(v, tau, dt, axis)
+    v = np.moveaxis(v, axis, 0)
+    y = np.moveaxis(y, axis, 0)
+    w = np.zeros_like(v)
+    w[1:] = da * y[:-1] + db0 * v[1:] + db1 * v[:-1]
+    d = lfilter([1.0], [1.0, -a], w, axis=0) if a != 0 else w
+    return np.moveaxis(d, 0, axis)
+
+
+def _lag_outputs(config: str, vec: np.ndarray, variant: str, out: np.ndarray, dt: float,
+                 axis: int = 0) -> None:
+    """The velocity lags on the outputs (..., 4) with time along ``axis``, in place."""
+    for j, tau in zip((2, 3), sensor_lags(config, vec, variant)):
+        if tau != 0:
+            out[..., j] = lag_filter(out[..., j], tau, dt, axis)
+
+
 def sensor_offsets(config: str, vec: np.ndarray, variant: str) -> np.ndarray:
     """The angle offsets theta_0 as a measured-layout row (rad): what the columns read minus
     the true state. Zero in the linear variant and for joints ``config`` does not have."""
@@ -138,17 +229,18 @@ def sensor_offsets(config: str, vec: np.ndarray, variant: str) -> np.ndarray:
 
 
 def _model_inputs(u_sw, u_gen, vec, dt, variant):
-    """The torques the model is driven by: the columns delayed, then divided by 1 + g
-    (nonlinear variant only; the linear one takes the columns as they are)."""
+    """The torques the model is driven by: the columns delayed, less the offset b_0, divided
+    by 1 + g (nonlinear variant only; the linear one takes the columns as they are)."""
     if variant != "nonlinear":
         return u_sw, u_gen
     g_sw, g_gen = sensor_gains(vec, variant)
+    b_sw, b_gen = sensor_biases(vec, variant)
     u_sw = delayed_input(u_sw, vec[L.D_SW], dt)
     u_gen = delayed_input(u_gen, vec[L.D_GEN], dt)
-    if g_sw != 0:
-        u_sw = np.ascontiguousarray(u_sw / (1.0 + g_sw))
-    if g_gen != 0:
-        u_gen = np.ascontiguousarray(u_gen / (1.0 + g_gen))
+    if g_sw != 0 or b_sw != 0:
+        u_sw = np.ascontiguousarray((u_sw - b_sw) / (1.0 + g_sw))
+    if g_gen != 0 or b_gen != 0:
+        u_gen = np.ascontiguousarray((u_gen - b_gen) / (1.0 + g_gen))
     return u_sw, u_gen
 
 
@@ -210,7 +302,8 @@ def simulate(config: str, params: ParamSet, *, tau_swing=None, tau_gen=None, dt:
     ``x0``: None (the variant's zero-input equilibrium), 4 values in measured layout
     (theta_swing, theta_rel, omega_swing, omega_rel; rad, rad/s), the configuration's own
     channels, or a dict by channel name; a given x0 is in measured coordinates (what the
-    columns read: any ``angle_offset`` is taken off it). Absent inputs are zero; ``n`` sets
+    columns read: any ``angle_offset`` is taken off it; its velocities start any
+    ``velocity_lag`` filter, y[0] = v[0]). Absent inputs are zero; ``n`` sets
     the length when no input is given. ``pto``: a :class:`PTOLaw` evaluated at every RK
     stage (the closed loop of :func:`model.sim.integrate.integrate_closed_loop`).
     ``t_frac``: (value at the first sample, increment per sample) of the time fraction the
@@ -247,6 +340,7 @@ def simulate(config: str, params: ParamSet, *, tau_swing=None, tau_gen=None, dt:
             f"at t = {t[status]:.4g} s (sample {status}): the state became non-finite; check "
             f"parameters, input scale, or use more substeps", t=float(t[status]),
             index=int(status))
+    _lag_outputs(config, vec, variant, out, dt)  # what the drives report
     if off.any():
         out += off  # what the encoders read
     return SimulationResult(config, variant, t, out[:, 0], out[:, 1], out[:, 2], out[:, 3],
@@ -299,7 +393,7 @@ def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: flo
     of r input sets (or (n,) for one). ``input_index``: length-m row of input set per run
     (default: run i uses set i, or set 0 when r == 1). ``x0``: None (equilibrium of each
     run's parameters) or an (m, 4) measured-layout array (measured coordinates, as in
-    :func:`simulate`; each run's angle offsets and input gains are its own). Returns
+    :func:`simulate`; each run's sensor-side effects are its own). Returns
     ``(outputs, status)``: outputs (m, n, 4) in OUTPUTS order and status (m,) with -1 for a
     finite run, else the first non-finite sample (that run's rows are NaN from there).
     ``t_frac``: as :func:`simulate`'s, (start, step) scalars or length-m arrays.
@@ -320,6 +414,8 @@ def simulate_batch(config: str, params, *, tau_swing=None, tau_gen=None, dt: flo
     run = integrate_batch_extra if _has_terms(P, variant) else integrate_batch
     run(config_code(config), variant_code(variant), P, kind, knots, coefs, U_sw, U_gen,
         np.ascontiguousarray(idx), float(dt), int(substeps), X0, out, status)
+    for k, row in enumerate(P):  # what the drives report, each run's own lags
+        _lag_outputs(config, row, variant, out[k], dt)
     if off.any():
         out += off[:, None, :]  # what the encoders read
     if raise_on_diverge and (status >= 0).any():
@@ -345,9 +441,9 @@ def _batch_x0(config: str, plist: list, variant: str, x0, off: np.ndarray) -> np
 
 def _batch_model_inputs(U_sw, U_gen, P, idx, dt, variant):
     """simulate_batch's input rows as the model sees them, with the input row per run: the
-    shared rows when no run has an input delay or gain, else one row per run (each run's
-    own delay and gain, nonlinear variant only)."""
-    sens = P[:, [L.D_SW, L.D_GEN, L.G_SW, L.G_GEN]]
+    shared rows when no run has an input delay, gain or offset, else one row per run (each
+    run's own, nonlinear variant only)."""
+    sens = P[:, [L.D_SW, L.D_GEN, L.G_SW, L.G_GEN, L.B0_SW, L.B0_GEN]]
     if variant != "nonlinear" or not np.any(sens != 0):
         return U_sw, U_gen, idx
     rows = [_model_inputs(U_sw[j], U_gen[j], p, dt, variant) for j, p in zip(idx, P)]

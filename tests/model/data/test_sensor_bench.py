@@ -8,6 +8,7 @@ import pytest
 
 import model
 from model import default_params, simulate
+from model.core.configs import MEASURED
 from model.core.effects import Effect
 from model.core.errors import ConfigError
 from model.data.bench import SensorModel, emulate, rig_truth, write_bench
@@ -143,3 +144,70 @@ def test_write_bench_records_sensor_and_sensor_effects(tmp_path):
     assert model.ParamSet.from_dict(doc["params"]) == truth
     tr = model.read_trial(tmp_path / "validation.csv", config="pendulum")
     assert tr.n == 10_000
+
+
+def _velocity_round_trip(config, effect):
+    """(largest |model - data| over the velocities with the effect in the model, without)."""
+    base = default_params(config)
+    trial = emulate(config, base.replace(effects=[effect]), sensor=CLEAN, seed=2,
+                    **_inputs(config))
+    errs = []
+    for params in (base.replace(effects=[effect]), base):
+        res = simulate_trial(trial, config, params)
+        errs.append(max(np.max(np.abs(res.channel(ch) - trial.get(ch)))
+                        for ch in ("omega_swing", "omega_rel") if trial.has(ch)))
+    return trial, errs
+
+
+@pytest.mark.parametrize("config, role, b_0", [("pendulum", "tau_gen", 0.05),
+                                               ("swing", "tau_swing", 0.3),
+                                               ("system", "tau_gen", -0.04),
+                                               ("system", "tau_swing", -0.2)])
+def test_input_offset_round_trip(config, role, b_0):
+    trial, (with_it, without) = _round_trip(config, Effect("input_offset", role, {"b_0": b_0}))
+    np.testing.assert_allclose(trial.get(role), _inputs(config)[role] + b_0, rtol=0,
+                               atol=1e-14)  # what it reads
+    assert with_it < 5 * FINE_Q
+    assert without > 1e3 * FINE_Q  # a constant torque moves the rest angle
+
+
+@pytest.mark.parametrize("config, joint", [("swing", "swing"), ("pendulum", "pendulum"),
+                                           ("system", "swing"), ("system", "pendulum")])
+def test_velocity_lag_round_trip(config, joint):
+    effect = Effect("velocity_lag", joint, {"tau_v": 0.002})
+    trial, (with_it, without) = _velocity_round_trip(config, effect)
+    lagged = "omega_swing" if joint == "swing" else "omega_rel"
+    assert with_it < 1e-6  # the start's angle quantum (1e-3 of the bench's) and no more
+    assert without > 2 * SensorModel().velocity_sigma(lagged)  # above the bench's noise
+    # the angles are the rig's own, the other joint's velocity too
+    plain = emulate(config, default_params(config), sensor=CLEAN, seed=2, **_inputs(config))
+    for ch in MEASURED[config]:
+        if ch != lagged:
+            np.testing.assert_array_equal(trial.get(ch), plain.get(ch))
+
+
+def test_velocity_lag_residual_is_the_velocity_noise_only_with_the_lag():
+    """With the drive's noise on: the model with the lag leaves the velocity noise (its
+    sigma, as SensorModel states it: the noise is added after the filter), without it a
+    residual more than twice that (a 2 ms lag of the pendulum's velocity is about twice the
+    drive's noise on this excitation)."""
+    base = default_params("pendulum")
+    truth = base.replace(effects=[Effect("velocity_lag", "pendulum", {"tau_v": 0.002})])
+    sensor = SensorModel(noise_scale={**dict(CLEAN.noise_scale), "omega_rel": 1.0})
+    u = _inputs("pendulum")["tau_gen"]
+    trial = emulate("pendulum", truth, tau_gen=u, sensor=sensor, seed=5)
+    sigma = sensor.velocity_sigma("omega_rel")
+    rms = {}
+    for name, params in (("with", truth), ("without", base)):
+        res = simulate("pendulum", params, tau_gen=trial.get("tau_gen"), dt=trial.dt)
+        rms[name] = float(np.sqrt(np.mean((trial.get("omega_rel") - res.omega_rel) ** 2)))
+    assert rms["with"] == pytest.approx(sigma, rel=0.03)
+    assert rms["without"] > 2 * sigma
+
+
+def test_rig_truth_removes_the_offset_and_the_lag():
+    truth = default_params("system").replace(effects=[
+        Effect("input_offset", "tau_gen", {"b_0": 0.05}),
+        Effect("velocity_lag", "swing", {"tau_v": 0.001}),
+        Effect("quadratic_drag", "swing", {"c_q": 0.2})])
+    assert [e.name for e in rig_truth(truth).effects] == ["quadratic_drag"]

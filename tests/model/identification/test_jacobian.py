@@ -33,10 +33,13 @@ def test_sensitivity_jacobian_matches_finite_differences_column_by_column(segmen
         effects=[Effect("quadratic_drag", "pendulum", {"c_q": 0.1}),
                  Effect("input_delay", "tau_gen", {"d": 0.011}),
                  Effect("input_gain", "tau_swing", {"g": 0.02}),
-                 Effect("angle_offset", "swing", {"theta_0": 0.002})],
+                 Effect("angle_offset", "swing", {"theta_0": 0.002}),
+                 Effect("input_offset", "tau_gen", {"b_0": 0.03}),
+                 Effect("velocity_lag", "pendulum", {"tau_v": 0.0015})],
         terms=[Term("pendulum", "theta2_omega", 0.05)])
     free = ["J_1", "m_2", "r_2", "b_rel", "mu_1", "k_backlash", "quadratic_drag:pendulum:c_q",
             "input_delay:tau_gen:d", "input_gain:tau_swing:g", "angle_offset:swing:theta_0",
+            "input_offset:tau_gen:b_0", "velocity_lag:pendulum:tau_v",
             "term:pendulum:theta2_omega", "omega_c"]
     fd = _problem("system", ps, free, trials, "fd", segment_s)
     se = _problem("system", ps, free, trials, "sensitivity", segment_s)

@@ -25,6 +25,7 @@ _EFFECTS = {
     "backlash": {"delta": 0.003}, "spring_stiffness": {"k_3": 8.0},
     "input_delay": {"d": 0.0123}, "cogging_torque": {"A": 0.05, "n": 20.0},
     "input_gain": {"g": 0.05}, "angle_offset": {"theta_0": 0.015},
+    "input_offset": {"b_0": -0.08}, "velocity_lag": {"tau_v": 0.002},
 }
 
 
@@ -197,3 +198,45 @@ def test_a_measured_spring_table_is_differentiated_through_its_interpolant(confi
     names = ["k_backlash", "theta_s", "N_2", "spring_stiffness:pendulum:k_3",
              "backlash:pendulum:delta", "b_rel"]
     _check(ps, names, seed=6)
+
+
+@pytest.mark.parametrize("config", ["swing", "pendulum", "system"])
+def test_sensor_offset_and_lag_columns_match_central_differences(config):
+    """The input offsets and velocity lags alone (with an input gain beside the offset, whose
+    derivative sees it), and the stride applied after the lag's filter (stride 1 and 13)."""
+    from model.core.effects import locations_in
+
+    locs = locations_in(config)
+    effects = [Effect("input_offset", loc, {"b_0": 0.05 if loc == "tau_gen" else 0.3})
+               for loc in ("tau_swing", "tau_gen") if loc in locs]
+    effects += [Effect("velocity_lag", loc, {"tau_v": 0.0015 if loc == "swing" else 0.0025})
+                for loc in ("swing", "pendulum") if loc in locs]
+    gain = "tau_gen" if config == "pendulum" else "tau_swing"
+    ps = default_params(config).replace(effects=[*effects, Effect("input_gain", gain,
+                                                                  {"g": -0.04})])
+    names = [qualified(e.name, e.location, p) for e in ps.effects for p in e.params]
+    names += [n for n in ("b_1", "b_rel", "J_2", "J_tot", "mu_1") if n in ps.names]
+    _check(ps, names, seed=7, stride=1)
+    _check(ps, names, seed=8, stride=13)
+
+
+def test_a_velocity_lag_column_at_zero_is_the_derivative_from_above():
+    """tau_v = 0 (the effect absent) has a non-zero derivative, -(v[k] - v[k-1])/dt: the
+    screen's step from zero sees a lag shorter than a sample to first order."""
+    ps = default_params("pendulum").replace(
+        effects=[Effect("velocity_lag", "pendulum", {"tau_v": 0.0})])
+    name = "velocity_lag:pendulum:tau_v"
+    U_sw, U_gen = _inputs("pendulum", 2, 9)
+    X0 = _x0("pendulum", 2, 9)
+    out, sens, status = simulate_sens_batch("pendulum", ps, [name], tau_swing=U_sw,
+                                            tau_gen=U_gen, dt=DT, x0=X0)
+    assert (status < 0).all()
+    col = sens[..., 0]
+    assert not col[:, :, :3].any()  # only the lagged velocity moves
+    np.testing.assert_allclose(col[:, 1:, 3], -np.diff(out[:, :, 3], axis=1) / DT, rtol=1e-12,
+                               atol=1e-9)
+    h = 1e-7
+    up = simulate_batch("pendulum", ps.replace(**{name: h}), tau_swing=U_sw, tau_gen=U_gen,
+                        dt=DT, x0=X0)[0]
+    fwd = (up - out) / h
+    assert np.abs(fwd - col).max() < 1e-3 * np.abs(col).max()

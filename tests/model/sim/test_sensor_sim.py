@@ -30,10 +30,14 @@ def _sensor_sets(config):
             p.replace(effects=[Effect("input_gain", gain, {"g": -0.03}),
                                Effect("angle_offset", joint, {"theta_0": -0.02}),
                                Effect("input_delay", gain, {"d": 0.0025})])]
+    sets.append(p.replace(effects=[Effect("input_offset", gain, {"b_0": 0.05}),
+                                   Effect("velocity_lag", joint, {"tau_v": 0.002})]))
     if config == "system":
         sets.append(p.replace(effects=[Effect("input_gain", "tau_gen", {"g": 0.08}),
                                        Effect("angle_offset", "pendulum", {"theta_0": 0.015}),
-                                       Effect("angle_offset", "swing", {"theta_0": 0.005})]))
+                                       Effect("angle_offset", "swing", {"theta_0": 0.005}),
+                                       Effect("input_offset", "tau_gen", {"b_0": -0.02}),
+                                       Effect("velocity_lag", "pendulum", {"tau_v": 0.001})]))
     return sets
 
 
@@ -44,6 +48,65 @@ def test_input_gain_drives_the_model_with_column_over_one_plus_g():
     a = simulate("pendulum", pe, tau_gen=u, dt=DT)
     b = simulate("pendulum", p, tau_gen=u / 1.06, dt=DT)
     np.testing.assert_allclose(a.outputs, b.outputs, rtol=0, atol=1e-14)
+
+
+def test_input_offset_drives_the_model_with_column_less_b_0():
+    p = default_params("pendulum")
+    u = _inputs("pendulum")["tau_gen"]
+    pe = p.replace(effects=[Effect("input_offset", "tau_gen", {"b_0": 0.04}),
+                            Effect("input_gain", "tau_gen", {"g": 0.06})])
+    a = simulate("pendulum", pe, tau_gen=u, dt=DT)
+    b = simulate("pendulum", p, tau_gen=(u - 0.04) / 1.06, dt=DT)
+    np.testing.assert_allclose(a.outputs, b.outputs, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("config, joint, col", [("swing", "swing", 2),
+                                                ("pendulum", "pendulum", 3),
+                                                ("system", "pendulum", 3),
+                                                ("system", "swing", 2)])
+def test_velocity_lag_filters_the_output_velocity_from_its_first_sample(config, joint, col):
+    from model.sim.simulate import lag_coefficients, lag_filter
+
+    p = default_params(config)
+    tau = 0.0017
+    pe = p.replace(effects=[Effect("velocity_lag", joint, {"tau_v": tau})])
+    u = _inputs(config)
+    kick = np.array([0.02, 0.05, 0.3, -0.4])
+    x0 = equilibrium(config, p) + [k if ch in MEASURED[config] else 0.0
+                                   for k, ch in zip(kick, OUTPUTS)]
+    a, b = simulate(config, pe, dt=DT, x0=x0, **u), simulate(config, p, dt=DT, x0=x0, **u)
+    # the filter starts at the first model velocity: no start transient, the first row is x0
+    np.testing.assert_array_equal(a.outputs[0], x0)
+    others = [j for j in range(4) if j != col]
+    np.testing.assert_array_equal(a.outputs[:, others], b.outputs[:, others])
+    v, y = b.outputs[:, col], a.outputs[:, col]
+    (c, b0, b1), _ = lag_coefficients(tau, DT)
+    np.testing.assert_allclose(y[1:], c * y[:-1] + b0 * v[1:] + b1 * v[:-1], rtol=0,
+                               atol=1e-12)
+    np.testing.assert_allclose(y, lag_filter(v, tau, DT), rtol=0, atol=1e-13)
+    assert np.abs(y - v).max() > 1e-3
+
+
+def test_the_lag_discretisation_is_the_continuous_filter_for_a_velocity_linear_in_time():
+    """Exact on a ramp (after the start), the identity at tau_v = 0, DC gain 1, and the
+    continuous first-order filter's response to a sine to O(dt^2)."""
+    from model.sim.simulate import lag_coefficients, lag_filter
+
+    dt, tau = 1e-3, 0.002
+    t = dt * np.arange(4000)
+    ramp = 3.0 * t
+    y = lag_filter(ramp, tau, dt)
+    # the continuous filter of a ramp started at rest at 0: 3 (t - tau (1 - exp(-t/tau)))
+    np.testing.assert_allclose(y, 3.0 * (t - tau * (1 - np.exp(-t / tau))), rtol=0, atol=1e-12)
+    (a, b0, b1), _ = lag_coefficients(tau, dt)
+    assert b0 + b1 == pytest.approx(1 - a, rel=1e-14)
+    assert lag_coefficients(0.0, dt)[0] == (0.0, 1.0, 0.0)
+    v = np.sin(2 * np.pi * 10 * t)
+    assert lag_filter(v, 0.0, dt) is v
+    w = 2 * np.pi * 10
+    H = 1 / (1 + 1j * w * tau)
+    cont = np.abs(H) * np.sin(w * t + np.angle(H))
+    assert np.abs(lag_filter(v, tau, dt) - cont)[1000:].max() < 2e-3
 
 
 @pytest.mark.parametrize("config, joint, col", [("swing", "swing", 0),
@@ -97,8 +160,9 @@ def test_batch_with_shared_input_rows_and_an_input_index():
     sets = _sensor_sets("pendulum")
     u = _inputs("pendulum")["tau_gen"]
     U = np.stack([u, 0.5 * u])
-    out, _ = simulate_batch("pendulum", sets, tau_gen=U, dt=DT, input_index=[1, 0, 1, 0])
-    for i, (ps, j) in enumerate(zip(sets, [1, 0, 1, 0])):
+    index = [1, 0, 1, 0, 1]
+    out, _ = simulate_batch("pendulum", sets, tau_gen=U, dt=DT, input_index=index)
+    for i, (ps, j) in enumerate(zip(sets, index)):
         np.testing.assert_allclose(out[i], simulate("pendulum", ps, tau_gen=U[j], dt=DT).outputs,
                                    rtol=0, atol=1e-12)
 
