@@ -51,7 +51,7 @@ def choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict[Key, Score
     # a near tie's pair both pass on the free run: its closure still says what is left
     if sel.best is not None and (by == FREE_RUN or tie is not None) and gap.significant:
         with timed(timings, "second_s"):
-            sel = further_effects(run, data, gap, sel, trail)
+            sel = further_effects(run, data, gap, sel, trail, order)
     matched = matched_test(rules, gap, order, lm)
     if sel.best is not None and not closes(rules, gap, sel.best, by, matched):
         sel = Selection([], None)
@@ -148,11 +148,13 @@ def remainder_significant(rules: GapRules, gap: Residuals, score: Score) -> bool
 
 
 def further_effects(run: Run, data: RefitData, gap: Residuals, first: Selection,
-                    trail: list) -> Selection:
+                    trail: list, order: list[tuple[Key, Scored]]) -> Selection:
     """Forward selection after the first effect: while fewer than ``rules.max_effects``
     are chosen and the chosen model leaves more than ``1 - rules.second_below`` of the gap
     or a remainder that is significant against the floor (:func:`remainder_significant`),
-    look for one more (:func:`second_effect`); stop at the first that is not kept."""
+    look for one more (:func:`second_effect`; ``order``: the re-identified candidates,
+    best first, whose own estimates are tried beside the new screen's); stop at the first
+    that is not kept."""
     sel = first
     while len(sel.chosen) < run.rules.max_effects:
         assert sel.best is not None
@@ -160,7 +162,7 @@ def further_effects(run: Run, data: RefitData, gap: Residuals, first: Selection,
         if not (score.closure < run.rules.second_below
                 or remainder_significant(run.rules, gap, score)):
             break
-        look = second_effect(run, data, gap, sel)
+        look = second_effect(run, data, gap, sel, order)
         trail += [look.step] if look.step else []
         if look.selection is sel:
             break
@@ -168,35 +170,55 @@ def further_effects(run: Run, data: RefitData, gap: Residuals, first: Selection,
     return sel
 
 
-def second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection) -> SecondLook:
-    """Screen again with the effects chosen so far in the model; re-identify them and the
-    screen's best further candidate together (from the chosen model and the screen's
-    estimate of the new one, straight to full length, every baseline parameter free);
-    keep the new one if :func:`~model.gap.pipeline.rules.second_accepted`. Returns the
-    selection and the trail entry (None when no further candidate)."""
+def second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection,
+                  order: list[tuple[Key, Scored]] = ()) -> SecondLook:
+    """Screen again with the effects chosen so far in the model; re-identify them with
+    each of the screen's leaders (up to ``rules.refit_top``, those explaining
+    ``rules.refit_share`` of the first's; from the chosen model and the screen's estimate,
+    straight to full length, every baseline parameter free), and the candidates
+    re-identified alone that passed (``order``: a second effect's signature at the first's
+    model can be mostly in the span of the baseline's parameters, which the screen
+    discounts, while alone it was refitted and scored); keep the one that closes most
+    if :func:`~model.gap.pipeline.rules.second_accepted`. Returns the selection and the
+    trail entry (None when no further candidate)."""
     rules, keys, best = run.rules, first.chosen, first.best
     assert best is not None  # a first effect was chosen
     n = len(keys) + 1
     run.report(0.9, f"looking for effect {n}")
     p1 = best.params
     taken = set(keys) | {k for key in keys for k in equivalent_keys(run.config, key)}
-    second = [c for c in screen(screen_problem(run, data, p1, f"screen {n}"), p1, run.pairs)
-              if c.sign_ok and c.dbic > rules.screen_dbic and c.key not in taken]
-    if not second:
+    looked = [c for c in screen(screen_problem(run, data, p1, f"screen {n}"), p1, run.pairs)
+              if c.key not in taken]
+    second = [c for c in looked if c.sign_ok and c.dbic > rules.screen_dbic]
+    screened = {c.key.label: {"dbic": round(float(c.dbic), 1), "sign_ok": bool(c.sign_ok),
+                              "explained": round(float(c.explained), 4)}
+                for c in sorted(looked, key=lambda c: -c.dbic)[:6]}
+    # the screen ranks them linearised at the chosen model: refit the few it cannot part
+    top = sorted(second, key=lambda c: -c.explained)
+    top = [(c.key, [c.as_effect()]) for c in top[:rules.refit_top]
+           if c.explained >= rules.refit_share * top[0].explained]
+    alone = [(k, effects_at(s.params, k)) for k, s in order
+             if k not in taken and passes(rules, s.free_run)]
+    tries = list(dict(alone[:rules.refit_top] + top).items())[:rules.refit_top + 1]
+    if not tries:
         return SecondLook(first, None)
-    c2 = max(second, key=lambda c: c.explained)
     kept = [e for key in keys for e in effects_at(p1, key)]
-    job = RefitJob(kept + [c2.as_effect()], f"refit {n} effects", start=p1,
-                   segmented=False, full_iterations=rules.second_iterations)
-    both = evaluate(run, data, gap, [job], f"refit {n} effects")[0]
-    if both is None:
-        return SecondLook(first, {"step": f"effect {n}", "candidate": c2.key.label,
+    jobs = [RefitJob(kept + new, f"refit {n} effects", start=p1, segmented=False,
+                     full_iterations=rules.second_iterations) for _, new in tries]
+    fits = [(k, s) for (k, _), s in zip(tries, evaluate(run, data, gap, jobs,
+                                                        f"refit {n} effects"))
+            if s is not None]
+    if not fits:
+        return SecondLook(first, {"step": f"effect {n}", "candidate": tries[0][0].label,
                                   "diverged": True})
+    k2, both = max(fits, key=lambda cs: cs[1].free_run.closure)
     one_c, both_c = best.free_run.closure, both.free_run.closure
-    step = {"step": "second effect" if n == 2 else f"effect {n}", "candidate": c2.key.label,
+    step = {"step": "second effect" if n == 2 else f"effect {n}", "candidate": k2.label,
+            "screened": screened,
+            "tried": {k.label: round(float(sc.free_run.closure), 4) for k, sc in fits},
             "closure_one": round(float(one_c), 4), "closure_both": round(float(both_c), 4),
             "share_of_the_rest": round(share_of_the_rest(one_c, both_c), 4)}
     if second_accepted(best.free_run, both.free_run, rules):
-        return SecondLook(Selection(keys + [c2.key], both, tuple(first.models()) + (both,)),
+        return SecondLook(Selection(keys + [k2], both, tuple(first.models()) + (both,)),
                           step)
     return SecondLook(first, step)
