@@ -60,6 +60,8 @@ GRIDS = {
     "cogging_torque": {"A": _geom(0.01, 1.0, 6), "n": tuple(float(n) for n in range(6, 37, 2))},
     "input_gain": {"g": _signed(0.005, 0.3, 7)},
     "angle_offset": {"theta_0": _signed(0.001, 0.1, 8)},
+    "input_offset": {"b_0": _signed(0.002, 1.5, 9)},
+    "velocity_lag": {"tau_v": _geom(1e-4, 0.01, 8)},
 }
 
 #: grids in units of a baseline parameter of the effect's joint: a Stribeck excess in units

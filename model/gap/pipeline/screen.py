@@ -18,7 +18,7 @@ Each candidate also carries how far the baseline could mimic it, from the same d
 sensitivities absorb (near 1: the effect is nearly one of the baseline's parameters), and
 ``aliased_with``, the free parameter whose sensitivity is most nearly parallel to s.
 :data:`ALIAS_NOTES` states, per sensor-side effect, what the equations say about it.
-Signed parameters (k_3, g, theta_0) keep their sign in the screen estimate.
+Signed parameters (k_3, g, theta_0, b_0) keep their sign in the screen estimate.
 
 The leading candidates are then re-identified (:mod:`model.gap.pipeline.refit`): the effect's
 parameters together with the baseline parameters of the joint it acts on (``JOINT_PARAMS``),
@@ -50,6 +50,8 @@ SCREEN: dict[str, tuple[str, float, dict[str, tuple[float, ...]]]] = {
     "cogging_torque": ("A", 0.01, {"n": tuple(float(n) for n in range(6, 37, 2))}),
     "input_gain": ("g", 0.02, {}),
     "angle_offset": ("theta_0", 0.002, {}),
+    "input_offset": ("b_0", 0.01, {}),
+    "velocity_lag": ("tau_v", 0.001, {}),
 }
 
 #: the baseline parameters re-fitted with an effect, by the joint the effect acts on: its
@@ -115,6 +117,33 @@ ALIAS_NOTES = {
         "range of spring angles: on trials within that range the gain and spring_stiffness "
         "are nearly one model (matrix seed 79, cases 54 and 124: the validation trials "
         "preferred the spring by log-odds 0.06 and 0.4, the gain the rival)."),
+    ("input_offset", "tau_gen"): (
+        "A zero offset of the generator-torque transducer drives the model with a constant "
+        "torque -N_1 b_0 on the pendulum joint (in system with its reaction on the swing, as "
+        "the spring torque has), which shifts the pendulum's static equilibrium as theta_s "
+        "does: a shift of theta_s changes the spring torque by N_2 k_s dtheta_s, constant "
+        "where the spring curve is linear, so the offset is nearly theta_s, told apart only "
+        "by the spring curve's and the gravity torque's nonlinearity over the motion (and "
+        "nearly the same as angle_offset at pendulum, which is also nearly theta_s). A gain "
+        "on the same column scales the zero-mean drive, the offset is constant: the two are "
+        "separable."),
+    ("input_offset", "tau_swing"): (
+        "A zero offset of the swing-torque transducer drives the model with a constant "
+        "torque -b_0 on the swing, which shifts its static equilibrium as the rest angle term "
+        "of the gravity torque m g L_x cos(theta_1) does (dL_x = -b_0 / (m g), in system "
+        "with m_1 and also through r_x): the same to first order in the swing angle, told "
+        "apart only by 1 - cos(theta_1) over the swing's motion, so nearly L_x."),
+    ("velocity_lag", "pendulum"): (
+        "A velocity lag changes only the pendulum's velocity channel, by about -tau_v times "
+        "its acceleration (the filter's first-order term), and leaves the angle as it is; "
+        "every baseline parameter that changes a velocity changes its angle too, so with the "
+        "angle measured the lag is separable from them (and from an input delay, which "
+        "delays the angle as well)."),
+    ("velocity_lag", "swing"): (
+        "A velocity lag changes only the swing's velocity channel, by about -tau_v times its "
+        "acceleration, and leaves the angle as it is; every baseline parameter that changes "
+        "a velocity changes its angle too, so with the angle measured the lag is separable "
+        "from them (and from an input delay, which delays the angle as well)."),
 }
 
 

@@ -12,6 +12,29 @@ equivalent among the baseline's own parameters (the equations of :mod:`model.cor
   1 + g, the model driven by the column with J_tot, b_1, mu_1 and the gravity torque
   (L_y, L_x, m_tot only entering through m_tot L) scaled by 1 + g.
 
+The other two sensor-side entries have no exact equivalent; :data:`CONFOUNDED` says which
+baseline parameters each is nearly the same as, per configuration (nearly: the screen
+reports the share it finds aliased, ``aliased_share``; the refit of the entry frees those
+parameters, :data:`model.gap.pipeline.screen.JOINT_PARAMS`):
+
+- ``input_offset@tau_gen`` (pendulum, system): a constant generator-torque offset drives
+  the model with a constant torque -N_1 b_0 on the pendulum joint (in ``system`` with its
+  reaction on the swing, as the spring's), which shifts the pendulum's static equilibrium
+  as theta_s does: a shift of theta_s changes the spring torque N_2 T_s(N_2 theta_rel -
+  theta_s) by N_2 k_s dtheta_s, a constant only where the spring curve is linear. The two
+  differ through the spring curve's and the gravity torque's nonlinearity over the motion.
+  (``angle_offset@pendulum`` is nearly theta_s too, so the three are nearly one model.)
+- ``input_offset@tau_swing`` (swing, system): a constant swing-torque offset -b_0 shifts
+  the swing's static equilibrium as the rest angle term m g L_x cos(theta_1) of its
+  gravity torque does (dL_x = -b_0 / (m g), m = m_tot in swing, m_1 in system): the same to
+  first order in the swing angle, different through 1 - cos(theta_1).
+- ``velocity_lag`` (swing, pendulum): the filter acts on the velocity channel of its joint
+  only and leaves the angle as it is, while every baseline parameter that changes a
+  velocity changes the angle with it (the angle is the integral of the true velocity). So
+  no baseline parameter is confounded with it where the angle is measured, which every
+  configuration does (:data:`model.core.configs.MEASURED`): it is separable, an empty
+  entry. (An input delay lags the velocity too, but it delays the angle with it.)
+
 In ``system`` the two encoder offsets are one (:data:`EQUIVALENT`, :func:`equivalent`): an
 offset on the swing angle is an offset on the relative angle with the swing's centre-of-mass
 pairs rotated and theta_s moved, so a verdict naming either names both.
@@ -31,7 +54,7 @@ from ...core.effects import Effect
 from ...core.params import ParamSet
 from .key import Key
 
-__all__ = ["EXACT", "EQUIVALENT", "absorbed", "cannot_exclude", "equivalent",
+__all__ = ["EXACT", "EQUIVALENT", "CONFOUNDED", "confounded", "absorbed", "cannot_exclude", "equivalent",
            "equivalent_keys", "equivalent_rows"]
 
 #: (config, effect, location) -> the baseline parameters that absorb it exactly
@@ -39,6 +62,28 @@ EXACT = {
     ("swing", "angle_offset", "swing"): ("L_y", "L_x"),
     ("swing", "input_gain", "tau_swing"): ("J_tot", "b_1", "mu_1", "L_y", "L_x"),
 }
+
+
+#: (config, effect, location) -> the baseline parameters the entry is nearly the same as,
+#: with no exact equivalent (module docstring); () where the entry is separable from all
+CONFOUNDED = {
+    ("pendulum", "input_offset", "tau_gen"): ("theta_s",),
+    ("system", "input_offset", "tau_gen"): ("theta_s",),
+    ("swing", "input_offset", "tau_swing"): ("L_x",),
+    ("system", "input_offset", "tau_swing"): ("L_x",),
+    ("swing", "velocity_lag", "swing"): (),
+    ("system", "velocity_lag", "swing"): (),
+    ("pendulum", "velocity_lag", "pendulum"): (),
+    ("system", "velocity_lag", "pendulum"): (),
+}
+
+
+def confounded(config: str, key) -> tuple[str, ...]:
+    """The baseline parameters :data:`CONFOUNDED` names for ``key`` (effect, location) in
+    ``config`` (the exactly absorbing ones of :data:`EXACT` where there are such), () for
+    none."""
+    k = (config, *key)
+    return EXACT.get(k) or CONFOUNDED.get(k, ())
 
 
 #: (config, effect, location) -> the other entry that, with some of the baseline's own

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ...core.effects import CATALOGUE, Effect, locations_in
+from ...core.effects import CATALOGUE, Effect, is_sensor, locations_in
 from ...core.errors import ConfigError
 from ...core.params import default_params, param_specs
 from ..pipeline.key import Key
@@ -47,10 +47,17 @@ MAGNITUDES: dict[Key, dict[str, Any]] = {
     Key("input_gain", "tau_gen"): {"g": (0.02, 0.08)},
     Key("angle_offset", "swing"): {"theta_0": (0.005, 0.03)},
     Key("angle_offset", "pendulum"): {"theta_0": (0.005, 0.03)},
+    # a transducer's zero drift: a few hundredths of the generator's RMS torque, a tenth of
+    # an N m on the swing's
+    Key("input_offset", "tau_swing"): {"b_0": (0.05, 0.5)},
+    Key("input_offset", "tau_gen"): {"b_0": (0.01, 0.1)},
+    # a drive's velocity estimator filtered at 50-300 Hz
+    Key("velocity_lag", "swing"): {"tau_v": (0.0005, 0.003)},
+    Key("velocity_lag", "pendulum"): {"tau_v": (0.0005, 0.003)},
 }
 #: parameters that set an effect's shape, not its size: ``magnitude`` leaves them alone
 SHAPE_PARAMS = frozenset({"v_s", "n"})
-_SENSOR_SIDE = frozenset({"input_gain", "angle_offset"})
+_SENSOR_SIDE = frozenset(n for n in CATALOGUE if is_sensor(n))
 #: draw_case's default pool: the rig-side entries, the pool of the recorded benchmarks
 RIG_KEYS = tuple(k for k in MAGNITUDES if k.effect not in _SENSOR_SIDE)
 #: every entry, the sensor-side ones included

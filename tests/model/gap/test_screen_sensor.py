@@ -67,3 +67,52 @@ def test_sensor_entries_are_screened_with_notes():
     assert all(isinstance(s, str) and s.endswith(".") for s in ALIAS_NOTES.values())
     assert "theta_s" in ALIAS_NOTES[("angle_offset", "pendulum")]
     assert "L_x" in ALIAS_NOTES[("angle_offset", "swing")]
+
+
+def _screen_of(config, effect, seed, duration):
+    """The screen of the given (effect-free) baseline of ``config`` against trials with
+    ``effect`` (the fixture's problem, for any configuration)."""
+    base = default_params(config)
+    trials = bench_trials(config, base.replace(effects=[effect]), seed=seed,
+                          duration=duration)
+    options = refit_options(GapRules())
+    train = [filtered_inputs(trials[k], options.input_filter_hz)
+             for k in ("train_1", "train_2", "train_3")]
+    w = default_weights(train, list(MEASURED[config]))
+    free = list(dict.fromkeys(n for loc in JOINT_PARAMS.values() for n in loc
+                              if n in base.names))
+    prob = ResidualProblem.from_options(config, base, free, train, w, options,
+                                        regularised=False, label="screen")
+    return screen(prob, base, candidate_list(config))
+
+
+def test_the_screen_names_a_generator_torque_offset():
+    """A 0.05 N m zero offset of the generator-torque transducer (the middle of its range):
+    among the leaders, signed as it is, nearly theta_s (ALIAS_NOTES)."""
+    ranked = _screen_of("pendulum", Effect("input_offset", "tau_gen", {"b_0": 0.05}), 4243,
+                        DURATION)
+    keys = [c.key for c in ranked]
+    assert ("input_offset", "tau_gen") in keys[:3], [(c.key.label, c.dbic) for c in ranked[:5]]
+    off = ranked[keys.index(("input_offset", "tau_gen"))]
+    assert off.sign_ok and off.coef > 0 and off.dbic > 0
+    assert off.aliased_with == "theta_s"
+
+
+def test_the_screen_names_a_pendulum_velocity_lag_in_system():
+    """A 2 ms lag of the pendulum's velocity column, on short system trials: among the
+    leaders, and not aliased with the baseline (the angles are measured)."""
+    ranked = _screen_of("system", Effect("velocity_lag", "pendulum", {"tau_v": 0.002}), 4244,
+                        30.0)
+    keys = [c.key for c in ranked]
+    assert ("velocity_lag", "pendulum") in keys[:3], [(c.key.label, c.dbic) for c in ranked[:5]]
+    lag = ranked[keys.index(("velocity_lag", "pendulum"))]
+    assert lag.sign_ok and lag.dbic > 0 and 0.001 < lag.params["tau_v"] < 0.004
+    assert lag.aliased_share < 0.5
+
+
+def test_new_sensor_entries_have_screen_steps_and_notes():
+    assert SCREEN["input_offset"] == ("b_0", 0.01, {})
+    assert SCREEN["velocity_lag"] == ("tau_v", 0.001, {})
+    assert "theta_s" in ALIAS_NOTES[("input_offset", "tau_gen")]
+    assert "L_x" in ALIAS_NOTES[("input_offset", "tau_swing")]
+    assert "separable" in ALIAS_NOTES[("velocity_lag", "pendulum")]

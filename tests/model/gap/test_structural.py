@@ -117,3 +117,65 @@ def test_equivalent_rows_name_both_entries_and_what_moves():
                                                            "angle_offset@swing")
     assert set(row["with"]) == {"L_y", "L_x", "r_y", "r_x", "theta_s"}
     assert equivalent_rows("swing", Key("angle_offset", "swing")) == []
+
+
+def _best_fit_rms(config, with_effect, free_param, inputs, span):
+    """RMS over the angles of the model without the effect, with ``free_param`` fitted
+    (bounded scalar search), against the model with it; and the RMS before the fit."""
+    from scipy.optimize import minimize_scalar
+
+    from model.core.configs import MEASURED
+
+    base = default_params(config)
+    ref = simulate(config, with_effect, dt=DT, **inputs)
+    chans = [c for c in MEASURED[config] if c.startswith("theta")]
+
+    def rms(v):
+        r = simulate(config, base.replace(**{free_param: v}), dt=DT, x0=ref.x0, **inputs)
+        return float(np.sqrt(np.mean([(r.channel(c) - ref.channel(c)) ** 2 for c in chans])))
+
+    v0 = base[free_param]
+    best = minimize_scalar(rms, bounds=(v0 - span, v0 + span), method="bounded",
+                           options={"xatol": 1e-9})
+    return best.fun, rms(v0), best.x - v0
+
+
+@pytest.mark.parametrize("config, role, b_0, param, span, left", [
+    ("pendulum", "tau_gen", 0.05, "theta_s", 0.02, 0.2),
+    ("system", "tau_gen", 0.05, "theta_s", 0.02, 0.25),
+    ("swing", "tau_swing", 0.3, "L_x", 0.009, 0.05),
+    ("system", "tau_swing", 0.3, "L_x", 0.02, 0.05),
+])
+def test_an_input_offset_is_nearly_its_confounded_parameter(config, role, b_0, param, span,
+                                                            left):
+    """CONFOUNDED: a torque offset is nearly a shift of the rest angle term it names, the one
+    parameter alone taking up all but ``left`` of the angles' RMS difference (the rest is the
+    spring curve's and gravity's nonlinearity over the motion; 1 - cos on the swing), and,
+    being no exact equivalent, it is not in EXACT."""
+    from model.gap.pipeline.structural import CONFOUNDED, confounded
+
+    assert CONFOUNDED[(config, "input_offset", role)] == (param,)
+    assert confounded(config, ("input_offset", role)) == (param,)
+    assert (config, "input_offset", role) not in EXACT
+    n = 5000
+    inputs = {r: (_torque(n) if r == "tau_swing" else 0.2 * _torque(n)[::-1].copy())
+              for r in ({"swing": ["tau_swing"], "pendulum": ["tau_gen"]}.get(
+                  config, ["tau_swing", "tau_gen"]))}
+    p = default_params(config)
+    # the model driven by column - b_0 from the start the offset-free model rests in
+    eff = p.replace(effects=[Effect("input_offset", role, {"b_0": b_0})])
+    fitted, before, moved = _best_fit_rms(config, eff, param, inputs, span)
+    assert before > 1e-3
+    assert fitted < left * before, (fitted, before, moved)
+
+
+def test_a_velocity_lag_is_confounded_with_nothing():
+    from model.gap.pipeline.structural import CONFOUNDED, confounded
+
+    for config, loc in (("swing", "swing"), ("pendulum", "pendulum"), ("system", "swing"),
+                        ("system", "pendulum")):
+        assert CONFOUNDED[(config, "velocity_lag", loc)] == ()
+        assert confounded(config, ("velocity_lag", loc)) == ()
+    # exact equivalents come first
+    assert confounded("swing", ("input_gain", "tau_swing")) == EXACT[
+        ("swing", "input_gain", "tau_swing")]
