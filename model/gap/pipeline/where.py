@@ -4,6 +4,14 @@ The residual r = y - y_sim of each measured channel is compared with a noise flo
 (:func:`model.gap.pipeline.floor.noise_floor`) and split (:func:`where_splits`) by channel,
 frequency band, operating regime (joint speed, velocity reversals, spring angle, input
 level) and time window. :func:`describe` says in one line where the gap lies.
+
+Every test here counts effective degrees of freedom, never one per sample: the channel and
+regime tests take the residual energy's from the floor's spectrum (the equivalent dof
+2 T (int S)^2 / int S^2 of a Gaussian record with the floor's PSD, at most the floor's own
+``energy_dof``, which adds the narrow-band response parts' few), the band tests Welch's
+(2 K per bin, adjacent Hann bins counted as half), and each adds the floor estimate's own
+scatter. The bins about a mains line of the floor (``lines_hz``) are left out of the band
+tests: a line at mains frequency is floor, never a gap.
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ from scipy import stats
 from ...core.configs import CHANNEL_LABELS, INPUTS, MEASURED
 from ...core.params import default_params
 from .floor import welch
+from .noise import line_mask
 
 __all__ = ["BAND_EDGES", "describe", "where_splits"]
 
@@ -27,6 +36,7 @@ REVERSAL_S = 0.1
 P_BAND = 1e-3  # band test level
 DOF_CAP = 1000.0  # bins and segments are not independent, nor is the floor exactly known
 _HANN_BINS = 2.0  # contiguous Hann bins carry about half the naive 2 K n_bins dof
+LINE_EXCLUDE_HZ = 0.5  # Hz either side of a floor's mains line left out of the band tests
 
 
 def _num(x):
@@ -61,12 +71,15 @@ def _reversal_mask(w, dt):
 def _pool(res, floors, keys, c, dt):
     """Residual and floor PSDs of channel c averaged over trials (weights: segments).
 
-    Returns f, residual PSD, floor PSD, variance of the floor PSD estimate, segments.
+    Returns f, residual PSD, floor PSD, variance of the floor PSD estimate, segments and
+    the bins of the floors' mains lines (:data:`LINE_EXCLUDE_HZ` about each).
     """
     f = None
     acc_r = acc_f = acc_v = 0.0
     k_tot = 0
+    lines: set = set()
     for k in keys:
+        lines.update(floors[k][c].get("lines_hz") or ())
         f_k, p_k, n_seg = welch(res[k][c], dt)
         f = f_k if f is None else f
         fl = floors[k][c]
@@ -76,7 +89,9 @@ def _pool(res, floors, keys, c, dt):
         acc_f = acc_f + n_seg * flo
         acc_v = acc_v + n_seg**2 * flo**2 * 2.0 / dof
         k_tot += n_seg
-    return f, acc_r / k_tot, acc_f / k_tot, acc_v / k_tot**2, k_tot
+    df = float(f[1] - f[0]) if f.size > 1 else 0.0
+    mask = line_mask(f, sorted(lines), max(LINE_EXCLUDE_HZ, 3.0 * df))
+    return f, acc_r / k_tot, acc_f / k_tot, acc_v / k_tot**2, k_tot, mask
 
 
 def _floor_dof(p_f, v_f, sel=slice(None)):
@@ -105,10 +120,12 @@ def _energy_dof(floors, keys, c, sizes):
 
 
 def _threshold(duration, bandwidth, floor_dof, energy_dof=None):
-    """1 + 5 sigma of the variance ratio under the floor: the residual's n_eff =
-    duration * min(10, 2 * bandwidth), at most the floor's ``energy_dof`` (a narrow-band
-    residual has fewer than its Welch bandwidth suggests), plus the floor estimate's own
-    scatter."""
+    """1 + 5 sigma of the variance ratio under the floor: the residual's effective dof
+    n_eff = duration * min(10, 2 * bandwidth), the equivalent dof 2 T (int S)^2 / int S^2 of
+    a record with the floor's spectrum S (``bandwidth``: :func:`_bandwidth`; one per sample
+    only for white noise, and never more than ten a second), at most the floor's
+    ``energy_dof`` (a narrow-band residual has fewer than its Welch bandwidth suggests),
+    plus the floor estimate's own scatter."""
     n_r = max(1.0, duration * min(10.0, 2.0 * bandwidth))
     if energy_dof is not None:
         n_r = max(1.0, min(n_r, energy_dof))
@@ -170,9 +187,9 @@ def where_splits(config, trials, sims, floors, *, role_of, params=None) -> dict:
     edges = [e for e in BAND_EDGES if e < nyq] + [nyq]
     for c in chans:
         kc = [k for k in names if c in res[k]]
-        f, p_r, p_f, v_f, k_tot = _pool(res, floors, kc, c, dt)
+        f, p_r, p_f, v_f, k_tot, lines = _pool(res, floors, kc, c, dt)
         bw, nu_f = _bandwidth(p_f, v_f, f[1]), _floor_dof(p_f, v_f)
-        bands += _band_rows(c, edges, f, p_r, p_f, v_f, k_tot)
+        bands += _band_rows(c, edges, f, p_r, p_f, v_f, k_tot, lines)
         regimes += _regime_rows(config, c, kc, trials, sims, res, floors, params, dt, bw, nu_f)
         windows += _window_rows(c, kc, trials, res, floors, dt)
     primary = "validation" if "validation" in roles else "train"
@@ -195,7 +212,7 @@ def _channel_rows(trials, res, floors, ks, chans, role, dt) -> list[dict]:
         mse = sum(float(np.sum(res[k][c] ** 2)) for k in kc) / nn
         msy = sum(float(np.sum(trials[k].get(c) ** 2)) for k in kc) / nn
         fv = sum(floors[k][c]["variance"] * res[k][c].size for k in kc) / nn
-        f, _, p_f, v_f, _ = _pool(res, floors, kc, c, dt)
+        f, _, p_f, v_f, _, _ = _pool(res, floors, kc, c, dt)
         ratio = _ratio(mse, fv)
         thr = _threshold(nn * dt, _bandwidth(p_f, v_f, f[1]), _floor_dof(p_f, v_f),
                          _energy_dof(floors, kc, c, {k: res[k][c].size for k in kc}))
@@ -210,20 +227,24 @@ def _channel_rows(trials, res, floors, ks, chans, role, dt) -> list[dict]:
     return rows
 
 
-def _band_rows(c, edges, f, p_r, p_f, v_f, k_tot) -> list[dict]:
+def _band_rows(c, edges, f, p_r, p_f, v_f, k_tot, lines=None) -> list[dict]:
     """Channel ``c``'s residual energy per frequency band (Hz) against the floor's, with
-    an F test of their ratio at level ``P_BAND``."""
+    an F test of their ratio at level ``P_BAND`` on Welch's dof (2 K a bin, adjacent Hann
+    bins as half); the bins about a mains line (``lines``, a mask) are left out of the
+    test, so a line is never a gap (the energy share counts every bin)."""
     rows = []
     total = float(np.sum(p_r))
+    off = np.ones(f.size, bool) if lines is None else ~np.asarray(lines, bool)
     for j, (lo, hi) in enumerate(itertools.pairwise(edges)):
-        sel = (f >= lo) & ((f < hi) if j < len(edges) - 2 else (f <= hi))
+        band = (f >= lo) & ((f < hi) if j < len(edges) - 2 else (f <= hi))
+        sel = band & off
         excess = _ratio(float(p_r[sel].sum()), float(p_f[sel].sum()))
         dof_r = min(DOF_CAP, max(2.0 * k_tot, 2.0 * k_tot * sel.sum() / _HANN_BINS))
         dof_f = min(DOF_CAP, _floor_dof(p_f, v_f, sel)) if sel.any() else DOF_CAP
         sig = bool(excess is not None and sel.any()
                    and stats.f.sf(excess, dof_r, dof_f) < P_BAND)
         rows.append({"channel": c, "lo": float(lo), "hi": float(hi),
-                     "energy_share": float(p_r[sel].sum()) / total if total > 0 else 0.0,
+                     "energy_share": float(p_r[band].sum()) / total if total > 0 else 0.0,
                      "excess": excess, "significant": sig})
     return rows
 

@@ -296,10 +296,12 @@ def test_the_stated_floor_reuses_the_baseline_run_only_when_it_started_there(mon
     starts = 2 * len(model.MEASURED["pendulum"])
     assert rows == [gf.FLOOR_DRAWS + starts, gf.FLOOR_DRAWS + 1]
     for c in a:
-        white_a = gf.white_level(tr.get(c) - here.channel(c), tr.dt)
-        white_b = gf.white_level(tr.get(c) - elsewhere.channel(c), tr.dt)
-        np.testing.assert_allclose(a[c]["psd"] - white_a - a[c]["start_psd"],
-                                   b[c]["psd"] - white_b, rtol=1e-9, atol=1e-12 * white_a)
+        # the channel's own noise is fitted on each residual (with the draws' response as
+        # a known part of it): the rest of the floor is the same either way
+        sensor_a, sensor_b = a[c]["sensor_psd"], b[c]["sensor_psd"]
+        np.testing.assert_allclose(a[c]["psd"] - sensor_a - a[c]["start_psd"],
+                                   b[c]["psd"] - sensor_b, rtol=1e-9,
+                                   atol=1e-12 * float(sensor_a.max()))
         assert a[c]["start_variance"] > 0 and b[c]["start_variance"] == 0
         assert a[c]["draws"] == b[c]["draws"] == gf.FLOOR_DRAWS
 
