@@ -41,6 +41,13 @@ def _sensor_sets(config):
     return sets
 
 
+def _kicked(config, p, kick):
+    """The rest state of ``p`` with ``kick`` (measured layout) on the channels ``config``
+    measures."""
+    return equilibrium(config, p) + [k if ch in MEASURED[config] else 0.0
+                                     for k, ch in zip(kick, OUTPUTS)]
+
+
 def test_input_gain_drives_the_model_with_column_over_one_plus_g():
     p = default_params("pendulum")
     u = _inputs("pendulum")["tau_gen"]
@@ -60,21 +67,18 @@ def test_input_offset_drives_the_model_with_column_less_b_0():
     np.testing.assert_allclose(a.outputs, b.outputs, rtol=0, atol=1e-14)
 
 
-@pytest.mark.parametrize("config, joint, col", [("swing", "swing", 2),
-                                                ("pendulum", "pendulum", 3),
-                                                ("system", "pendulum", 3),
-                                                ("system", "swing", 2)])
-def test_velocity_lag_filters_the_output_velocity_from_its_first_sample(config, joint, col):
+@pytest.mark.parametrize("where", ["swing@swing", "pendulum@pendulum", "swing@system",
+                                   "pendulum@system"])
+def test_velocity_lag_filters_the_output_velocity_from_its_first_sample(where):
     from model.sim.simulate import lag_coefficients, lag_filter
 
+    joint, config = where.split("@")
+    col, tau = (2 if joint == "swing" else 3), 0.0017
     p = default_params(config)
-    tau = 0.0017
-    pe = p.replace(effects=[Effect("velocity_lag", joint, {"tau_v": tau})])
-    u = _inputs(config)
-    kick = np.array([0.02, 0.05, 0.3, -0.4])
-    x0 = equilibrium(config, p) + [k if ch in MEASURED[config] else 0.0
-                                   for k, ch in zip(kick, OUTPUTS)]
-    a, b = simulate(config, pe, dt=DT, x0=x0, **u), simulate(config, p, dt=DT, x0=x0, **u)
+    x0 = _kicked(config, p, [0.02, 0.05, 0.3, -0.4])
+    a = simulate(config, p.replace(effects=[Effect("velocity_lag", joint, {"tau_v": tau})]),
+                 dt=DT, x0=x0, **_inputs(config))
+    b = simulate(config, p, dt=DT, x0=x0, **_inputs(config))
     # the filter starts at the first model velocity: no start transient, the first row is x0
     np.testing.assert_array_equal(a.outputs[0], x0)
     others = [j for j in range(4) if j != col]
@@ -125,9 +129,7 @@ def test_angle_offset_shifts_the_outputs_and_a_given_x0(config, joint, col):
     np.testing.assert_allclose(a.outputs, b.outputs + shift, rtol=0, atol=1e-13)
     np.testing.assert_allclose(a.x0, equilibrium(config, p) + shift, rtol=0, atol=1e-15)
     # a given x0 is what the encoders read: the true start is x0 - theta_0
-    kick = np.array([0.02, 0.05, 0.0, 0.1])
-    x0 = equilibrium(config, p) + [k if ch in MEASURED[config] else 0.0
-                                   for k, ch in zip(kick, OUTPUTS)]
+    x0 = _kicked(config, p, [0.02, 0.05, 0.0, 0.1])
     a = simulate(config, pe, dt=DT, x0=x0, **u)
     b = simulate(config, p, dt=DT, x0=x0 - shift, **u)
     np.testing.assert_allclose(a.outputs, b.outputs + shift, rtol=0, atol=1e-13)
