@@ -26,7 +26,7 @@ signals), sensors (sensor chain), record (recordings, CSV, trial sets).
 from .effects import KNOWN as EFFECTS, plan_effects
 from .equilibrium import equilibrium
 from .excitation import BandNoise, Multisine, Sine, band_filter
-from .integrate import RTOL, Trajectory, integrate
+from .integrate import RTOL, Trajectory
 from .record import Recording, record, trial_set
 from .rig import BOUNDS, CONSTANTS, DEFAULTS, default_rig, draw_rig, outside_bounds
 from .sensors import JointSensor, SensorChain, TorqueSensor, draw_sensors
@@ -34,6 +34,6 @@ from .sensors import JointSensor, SensorChain, TorqueSensor, draw_sensors
 __all__ = [
     "BOUNDS", "CONSTANTS", "DEFAULTS", "EFFECTS", "RTOL", "BandNoise", "JointSensor",
     "Multisine", "Recording", "SensorChain", "Sine", "TorqueSensor", "Trajectory",
-    "band_filter", "default_rig", "draw_rig", "draw_sensors", "equilibrium", "integrate",
+    "band_filter", "default_rig", "draw_rig", "draw_sensors", "equilibrium",
     "outside_bounds", "plan_effects", "record", "trial_set",
 ]

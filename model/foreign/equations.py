@@ -9,7 +9,7 @@ configuration stores m_tot, J_tot in the m_1, J_1 slots). The force hook is the 
 table ``E`` (codes.py): ``spring_torque`` reads spring and backlash rows, ``joint_torque``
 adds friction and joint-torque rows to the SPEC friction of a joint, ``effect_rates``
 gives the derivatives of the effect states. The applied inputs come from
-``input_torque`` (inputs.py describes the reconstruction of the held command).
+``input_torque``, the reconstruction of the held command that inputs.py describes.
 """
 
 from __future__ import annotations
@@ -22,12 +22,38 @@ from numba import njit
 from .codes import (BACKLASH, COGGING, CONTACT_RAMP_RAD, DAMPING_DRIFT, DEFLECTION_DAMPING,
                     DRAG, HYSTERETIC, LOAD_COULOMB, LOC_PENDULUM, LOC_SWING,
                     LOCALISED_FRICTION, SPRING_STIFFNESS, STRIBECK, VELOCITY_LAG)
-from .inputs import input_torque
+from .inputs import MODE_STAIRCASE
 
 (I_N_1, I_N_2, I_T_PEAK, I_G, I_OMEGA_C, I_M_1, I_J_1, I_L_Y, I_L_X, I_R_Y, I_R_X,
  I_B_1, I_MU_1, I_M_2, I_J_2, I_R_2, I_B_REL, I_MU_2, I_K_BACKLASH, I_THETA_S,
  I_DURATION) = range(21)
 N_PARAMS = 21
+
+
+@njit(cache=True)
+def input_torque(t, held, dt, delay, mode):
+    """Applied torque (N m) at time t (s) from the held values ``held`` (one per tick).
+
+    The impulse-preserving reconstruction described in inputs.py (``mode`` 0), or the
+    literal staircase (``mode`` 1).
+    """
+    n = held.shape[0]
+    if n == 0:
+        return 0.0
+    x = (t - delay) / dt
+    if x < 0.0:
+        return 0.0
+    k = int(math.floor(x))
+    if k >= n:
+        return held[n - 1]
+    if mode == MODE_STAIRCASE:
+        return held[k]
+    s = x - k
+    a_k = held[k]
+    start = a_k if k == 0 else 0.5 * (held[k - 1] + a_k)
+    end = a_k if k == n - 1 else 0.5 * (a_k + held[k + 1])
+    bump = 6.0 * (a_k - 0.5 * (start + end))
+    return start + (end - start) * s + bump * s * (1.0 - s)
 
 
 @njit(cache=True)
