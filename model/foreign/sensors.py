@@ -129,14 +129,18 @@ class SensorChain:
 
 def read_angle(sensor: JointSensor, angle: np.ndarray, rng) -> np.ndarray:
     """Angle column, rad: nearest encoder count, then white noise."""
-    counts = np.round(angle / sensor.quantum)
-    return counts * sensor.quantum + sensor.angle_noise_sd * rng.standard_normal(angle.size)
+    column = np.round(angle / sensor.quantum) * sensor.quantum
+    if sensor.angle_noise_sd > 0:
+        column += sensor.angle_noise_sd * rng.standard_normal(angle.size)
+    return column
 
 
 def read_velocity(sensor: JointSensor, velocity: np.ndarray, angle_column: np.ndarray,
                   sample_hz: float, rng) -> np.ndarray:
     """Velocity column, rad/s, from the true velocity or the quantised angle column."""
     if sensor.velocity == "tachometer":
+        if sensor.velocity_noise_sd == 0:
+            return velocity.copy()
         return velocity + sensor.velocity_noise_sd * rng.standard_normal(velocity.size)
     raw = np.empty_like(angle_column)
     raw[1:] = np.diff(angle_column) * sample_hz
