@@ -23,7 +23,10 @@ def matched_test(rules: GapRules, gap: Residuals, ranked: list[tuple[Key, Scored
     baseline on the validation trials (:func:`model.gap.pipeline.scores.log_odds`): one on
     the free-run simulations (the Where test's dof), one on the short simulations from
     measured states (their own dof, :class:`model.gap.pipeline.prediction.ShortSims`; the
-    free run of a lightly damped joint has about one dof). Threshold
+    free run of a lightly damped joint has about one dof). Both weigh each channel by the
+    effective degrees of freedom of its residual, from the noise floor's spectrum (an
+    equivalent-dof or batch-means count: coloured noise has far fewer than one a sample),
+    never by its number of samples. Threshold
     ``rules.matched_log_odds`` + ln(candidates) + ln 2 (Bonferroni over the candidates and
     the two tests); ``rules.matched_log_odds`` None turns them off (reported, never
     decides).

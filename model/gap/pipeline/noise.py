@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, signal, stats
 
-__all__ = ["NoiseSpectrum", "estimate", "welch", "equivalent_dof", "FIT_BAND", "MAINS",
+__all__ = ["NoiseSpectrum", "estimate", "welch", "equivalent_dof", "lr_dof", "FIT_BAND", "MAINS",
            "P_COLOUR", "LINE_HALF_HZ", "line_mask"]
 
 FIT_BAND = (20.0, 400.0)  # Hz, where a column's noise is seen directly
@@ -93,6 +93,21 @@ def equivalent_dof(f, psd, duration: float) -> float:
     f, psd = np.asarray(f, float), np.maximum(np.asarray(psd, float), 0.0)
     s1, s2 = float(np.trapezoid(psd, f)), float(np.trapezoid(psd**2, f))
     return 2.0 * duration * s1**2 / s2 if s2 > 0 else math.inf
+
+
+def lr_dof(f, psd, duration: float, weight=None) -> float:
+    """The effective dof of a likelihood ratio's noise term (a residual difference that
+    lies where ``weight`` has its energy, against noise of this one-sided spectrum):
+    2 T int S df / S_w,
+    S_w the spectrum's ``weight``-weighted mean (``weight`` None: S itself). White noise
+    gives one per sample; an AR(1) of coefficient rho, against a difference at low
+    frequency, n (1 - rho) / (1 + rho), the batch-means count."""
+    f, psd = np.asarray(f, float), np.maximum(np.asarray(psd, float), 0.0)
+    w = psd if weight is None else np.maximum(np.asarray(weight, float), 0.0)
+    if float(np.sum(w)) <= 0:
+        w = psd
+    s_w = float(np.sum(w * psd) / np.sum(w)) if np.sum(w) > 0 else 0.0
+    return 2.0 * duration * float(np.trapezoid(psd, f)) / s_w if s_w > 0 else math.inf
 
 
 def line_mask(f, lines_hz, half_hz: float) -> np.ndarray:
@@ -188,6 +203,25 @@ class NoiseSpectrum:
         s1 = float(np.trapezoid(s, g)) + sum(p for _, p in self.lines)
         s2 = float(np.trapezoid(s**2, g))
         return float(min(2.0 * t * s1**2 / s2, n)) if s2 > 0 else float(n)
+
+    def dof_fraction(self, step: int, m: int, *, linear: bool = False) -> float:
+        """Equivalent dof per sample of m samples taken every ``step`` samples of this
+        noise: for their energy 1 / (1 + 2 sum_k (1 - k / m) rho(k step)^2), for a linear
+        statistic (a likelihood ratio's noise term, ``linear``) the same with rho, not
+        rho^2 (the batch-means count: (1 - rho) / (1 + rho) for an AR(1)); rho the
+        broadband part's autocorrelation (1 for white noise, or for samples further apart
+        than its correlation time)."""
+        if m < 2:
+            return 1.0
+        n_fft = 1 << int(math.ceil(math.log2(2 * step * m)))
+        f = np.fft.rfftfreq(n_fft, self.dt)
+        r = np.fft.irfft(self.broadband(f), n_fft)
+        if r[0] <= 0:
+            return 1.0
+        k = np.arange(1, m)
+        rho = r[k * step] / r[0]
+        tail = np.sum((1.0 - k / m) * (rho if linear else rho**2))
+        return float(min(1.0, 1.0 / max(1.0 + 2.0 * tail, 1.0 / m)))
 
     def log_sd(self, f) -> np.ndarray:
         """Relative standard deviation of the broadband PSD at ``f`` from the fitted

@@ -11,9 +11,12 @@ residual energy per channel against that residual's own noise floor.
 The floor of a short simulation is not the free-run one: what a right model leaves is the
 sensor noise of each sample plus its response to the noise of the measured start state and
 of the measured torques over one segment. :class:`ShortSims` simulates that response with
-``DRAWS`` draws of white noise at each column's own level (read off the column above 50 Hz,
-as :func:`model.gap.pipeline.floor.white_level` does), so each channel is weighed by its own noise
-here too (:func:`model.gap.pipeline.scores.weighted`).
+``DRAWS`` draws of each column's own noise (its spectrum as
+:func:`model.gap.pipeline.noise.estimate` finds it: stated, or fitted above the excitation
+and extrapolated with its shape, coloured where it is), so each channel is weighed by its
+own noise here too (:func:`model.gap.pipeline.scores.weighted`), and the sensor noise's
+share of the likelihood ratio's dof is its effective count on the decimated samples
+(:meth:`~model.gap.pipeline.noise.NoiseSpectrum.dof_fraction`), not one a sample.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import numpy as np
 from ...core.configs import MEASURED, OUTPUTS
 from ...identification.residuals import ResidualProblem
 from ...sim.simulate import simulate_batch
-from .floor import white_level
+from .noise import estimate
 
 __all__ = ["ShortSims", "SEGMENT_S", "DRAWS", "RESPONSE_DOF"]
 
@@ -61,16 +64,24 @@ class ShortSims:
                     out[ch] += float(((y - y.mean()) ** 2).sum())
         return out
 
-    def _levels(self, trial) -> dict:
-        """White noise sigma of every column of ``trial`` (outputs and inputs); a start
-        velocity the trial does not measure is the angle differenced over one sample,
-        whose noise is sqrt(2) sigma_angle / dt."""
-        sd = {c: float(np.sqrt(white_level(trial.get(c), trial.dt) / (2.0 * trial.dt)))
-              for c in (*OUTPUTS, "tau_swing", "tau_gen") if trial.has(c)}
+    def _levels(self, trial) -> tuple[dict, dict]:
+        """(noise sigma, noise spectrum) of every column of ``trial`` (outputs and inputs);
+        a start velocity the trial does not measure is the angle differenced over one
+        sample, whose noise is sqrt(2) sigma_angle / dt."""
+        spec = {c: estimate(trial.get(c), trial.dt, column=c, sensors=trial.sensors)
+                for c in (*OUTPUTS, "tau_swing", "tau_gen") if trial.has(c)}
+        sd = {c: m.sd() for c, m in spec.items()}
         for ang, vel in (("theta_swing", "omega_swing"), ("theta_rel", "omega_rel")):
             if ang in sd and vel not in sd:
                 sd[vel] = float(np.sqrt(2.0) * sd[ang] / trial.dt)
-        return sd
+        return sd, spec
+
+    @staticmethod
+    def _input_draw(spec: dict, u: str, shape, rng) -> np.ndarray:
+        """A draw of input column ``u``'s noise, one record cut into the segments."""
+        if u not in spec:
+            return np.zeros(shape)
+        return spec[u].draw(int(np.prod(shape)), rng).reshape(shape)
 
     def _floor_energy(self, params, rng) -> tuple[dict, dict]:
         """Per channel: the expected residual energy of a right model (see the module),
@@ -80,17 +91,17 @@ class ShortSims:
         smooth = {c: [0.0, 0] for c in self.channels}  # energy, segments
         for pr, g in ((p, g) for p in self.problems for g in p.groups):
             tr = pr.trials[g["trial"]]
-            sd = self._levels(tr)
+            sd, spec = self._levels(tr)
             clean = self._run(tr, params, g["X0"], g["U_sw"], g["U_gen"])
             resp = {ch: 0.0 for ch, _ in g["ys"]}
             for _ in range(DRAWS):
                 X0 = g["X0"] + np.column_stack([rng.normal(0.0, sd.get(c, 0.0), len(g["X0"]))
                                                 for c in OUTPUTS])
                 noisy = self._run(tr, params, X0,
-                                  g["U_sw"] + rng.normal(0.0, sd.get("tau_swing", 0.0),
-                                                         g["U_sw"].shape),
-                                  g["U_gen"] + rng.normal(0.0, sd.get("tau_gen", 0.0),
-                                                          g["U_gen"].shape))
+                                  g["U_sw"] + self._input_draw(spec, "tau_swing",
+                                                               g["U_sw"].shape, rng),
+                                  g["U_gen"] + self._input_draw(spec, "tau_gen",
+                                                                g["U_gen"].shape, rng))
                 for ch in resp:
                     d = noisy[:, :, OUTPUTS.index(ch)] - clean[:, :, OUTPUTS.index(ch)]
                     d = d[np.all(np.isfinite(d), axis=1)]
@@ -101,7 +112,10 @@ class ShortSims:
                 w = sd.get(ch, 0.0) ** 2 * (y.size - y.shape[0])
                 out[ch] += resp[ch] + w
                 white[ch][0] += w
-                white[ch][1] += y.size - y.shape[0]
+                # the sensor noise's effective count on these decimated samples
+                frac = (spec[ch].dof_fraction(DECIMATE, y.shape[1] - 1, linear=True)
+                        if ch in spec else 1.0)
+                white[ch][1] += (y.size - y.shape[0]) * frac
                 smooth[ch][0] += resp[ch]
                 smooth[ch][1] += y.shape[0]
         return out, {c: self._dof(white[c], smooth[c]) for c in self.channels}
@@ -109,8 +123,8 @@ class ShortSims:
     @staticmethod
     def _dof(white, smooth) -> float:
         """The dof that weighs this channel's residual differences in a likelihood ratio
-        (:func:`model.gap.pipeline.scores.log_odds`): the white part has one a sample, the
-        response to the noise of the start state and of the torques is smooth over a
+        (:func:`model.gap.pipeline.scores.log_odds`): the sensor noise part has its
+        effective count (one a decimated sample when it is white), the response to the noise of the start state and of the torques is smooth over a
         segment (``RESPONSE_DOF`` a segment, a low count: in ``system`` the state has four
         components). A difference along the response's directions has the variance of
         both parts, so the weight is the conservative (e_w + e_r) / (e_w / n_w + e_r / n_r),

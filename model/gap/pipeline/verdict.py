@@ -83,7 +83,9 @@ def effect_verdict(chosen: list[Key], best: Scored, ranked: list[tuple[Key, Scor
     """The verdict naming the chosen effects. Its confidence is the deciding closure
     (``by``) times how surely the data prefer it to the best model without it: 2 p - 1,
     p = 1 / (1 + exp(-L)) with L the :func:`~model.gap.pipeline.scores.log_odds` of the two
-    on the deciding basis (1 with no rival; 0 when the data cannot tell them apart).
+    on the deciding basis (1 with no rival; 0 when the data cannot tell them apart), each
+    channel weighed by ``dof``, its residual's effective degrees of freedom (from the noise
+    floor's spectrum, not one a sample: :mod:`model.gap.pipeline.where`).
     ``small_gap``: the gap is too small for its closure to mean much (only the matched test
     found it); the model reaching the noise counts as closing it. ``not_rivals``: entries
     exactly equivalent to the chosen ones (:mod:`model.gap.pipeline.structural`): the same
@@ -132,8 +134,8 @@ def no_gap_verdict(where, e0, f, rules: GapRules) -> dict:
 def none_confidence(where, e0, f, rules: GapRules) -> float:
     """How clearly the gap is within noise, channel by channel: for each validation
     channel the larger of two margins, either of which makes it so (below its Where
-    threshold: 1 at the floor, 0 at the threshold; below ``gap_ratio`` floors), and the
-    smallest of those over the channels. (``e0``, ``f``: kept for the callers; the test is
+    threshold: 1 at the floor, 0 at the threshold, which counts the residual's effective
+    dof; below ``gap_ratio`` floors), and the smallest of those over the channels. (``e0``, ``f``: kept for the callers; the test is
     per channel.)"""
     rows = [r for r in where["channels"] if r["role"] == "validation"
             and r["ratio_to_floor"] is not None]

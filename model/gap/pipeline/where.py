@@ -10,13 +10,17 @@ regime tests take the residual energy's from the floor's spectrum (the equivalen
 2 T (int S)^2 / int S^2 of a Gaussian record with the floor's PSD, at most the floor's own
 ``energy_dof``, which adds the narrow-band response parts' few), the band tests Welch's
 (2 K per bin, adjacent Hann bins counted as half), and each adds the floor estimate's own
-scatter. The bins about a mains line of the floor (``lines_hz``) are left out of the band
+scatter. Each channel row also gives ``lr_dof``, the effective dof of a likelihood ratio
+on that channel (:func:`model.gap.pipeline.noise.lr_dof`: 2 T int S / S at the residual's
+excess, the batch-means count; at most the energy test's), the weight the held-out tests
+of :mod:`model.gap.pipeline.matched` should give it. The bins about a mains line of the floor (``lines_hz``) are left out of the band
 tests: a line at mains frequency is floor, never a gap.
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +29,7 @@ from scipy import stats
 from ...core.configs import CHANNEL_LABELS, INPUTS, MEASURED
 from ...core.params import default_params
 from .floor import welch
-from .noise import line_mask
+from .noise import line_mask, lr_dof
 
 __all__ = ["BAND_EDGES", "describe", "where_splits"]
 
@@ -212,14 +216,18 @@ def _channel_rows(trials, res, floors, ks, chans, role, dt) -> list[dict]:
         mse = sum(float(np.sum(res[k][c] ** 2)) for k in kc) / nn
         msy = sum(float(np.sum(trials[k].get(c) ** 2)) for k in kc) / nn
         fv = sum(floors[k][c]["variance"] * res[k][c].size for k in kc) / nn
-        f, _, p_f, v_f, _, _ = _pool(res, floors, kc, c, dt)
+        f, p_r, p_f, v_f, _, _ = _pool(res, floors, kc, c, dt)
         ratio = _ratio(mse, fv)
         thr = _threshold(nn * dt, _bandwidth(p_f, v_f, f[1]), _floor_dof(p_f, v_f),
                          _energy_dof(floors, kc, c, {k: res[k][c].size for k in kc}))
+        # a likelihood ratio's dof: the residual's excess over the floor is where a model
+        # difference lies; no more than the energy test's own (floor scatter, start part)
+        nu_lr = min(lr_dof(f, p_f, nn * dt, weight=p_r - p_f),
+                    50.0 / (thr - 1.0) ** 2 if thr > 1.0 else math.inf, float(nn))
         norm[c] = mse / msy if msy > 0 else 0.0
         rows.append({"channel": c, "role": role, "rms": _num(np.sqrt(mse)),
                      "floor_rms": _num(np.sqrt(fv)), "ratio_to_floor": ratio,
-                     "threshold": _num(thr),
+                     "threshold": _num(thr), "lr_dof": _num(nu_lr),
                      "significant": bool(ratio is not None and ratio > thr)})
     tot = sum(norm.values())
     for row in rows:
