@@ -3,7 +3,9 @@
 Found by a root solve of the right-hand side's accelerations at zero velocity and zero
 input, from a few starting guesses; a root counts only if it is stable (the static
 stiffness matrix, by central differences, is positive definite). With a backlash dead
-zone the centre is unstable and the rest is at one edge of the zone.
+zone the centre is unstable and the rest is at one edge of the zone; with gravity
+stronger than the spring's small-angle stiffness the rest is off to one side. Guesses
+go outwards from the spring's neutral angle, and the first stable root is taken.
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ def _guesses(config, P, table):
     rel = P[I_THETA_S] / P[I_N_2] if P[I_N_2] else 0.0
     offsets = [0.0] + [s * (table[i, 2] + 1e-3) / max(P[I_N_2], 1e-9)
                        for i in range(table.shape[0]) if table[i, 0] == BACKLASH for s in (1, -1)]
-    offsets += [0.01, -0.01, 0.05, -0.05]
+    offsets += [s * o for o in (0.01, 0.05, 0.2, 0.4, 0.7, 1.0) for s in (1, -1)]
     if config == "swing":
         return [np.array([swing + o]) for o in (0.0, 0.01, -0.01)]
     if config == "pendulum":

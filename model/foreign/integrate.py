@@ -5,8 +5,9 @@ effect states (N m or rad/s). Measured on a 30 s default system trial against DO
 rtol 1e-13: global deviation about 1e-9 rad (swing), 1e-8 rad (pendulum), 4e-8 rad/s.
 RK45 is chosen over DOP853 by measurement: on this right-hand side (tanh Coulomb
 transitions, a C0 input) DOP853 at rtol 1e-9 took 8x the evaluations for a larger error.
-The input is the continuous reconstruction of the held DAQ command (inputs.py); states are read at arbitrary, possibly jittered, times from
-the solver's dense output (``t_eval``). A trial is integrated in chunks of
+The input is the continuous reconstruction of the held DAQ command (inputs.py); states
+are read at arbitrary, possibly jittered, times from the solver's dense output
+(``t_eval``). A trial is integrated in chunks of
 ``CHUNK_S`` seconds so the solver's per-step history stays small.
 """
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,6 +33,7 @@ from .sensors import (SensorChain, first_order_lowpass, read_angle, read_velocit
                       torque_noise)
 
 DAQ_HZ = 5000.0
+SPRING_QUASI_LINEAR_DEG = 45.0   # the paper's quasi-linear range of the spring
 INPUTS = {"swing": ("tau_swing",), "pendulum": ("tau_gen",),
           "system": ("tau_swing", "tau_gen")}
 JOINTS = {"swing": ("swing",), "pendulum": ("rel",), "system": ("swing", "rel")}
@@ -162,6 +164,10 @@ def record(config, rig, effects, sensors: SensorChain, inputs, duration, seed, x
                             "atol_velocity": ATOL_VELOCITY},
              "nfev": trajectory.nfev, "wall_s": trajectory.wall_s,
              "spring_max_deg": spring_max}
+    if spring_max is not None and spring_max > SPRING_QUASI_LINEAR_DEG:
+        warnings.warn(f"trial {name}: the magnetic spring reaches {spring_max:.1f} deg, "
+                      f"beyond its quasi-linear +-{SPRING_QUASI_LINEAR_DEG:g} deg; lower "
+                      "the tau_gen RMS to stay inside it", stacklevel=2)
     sensor_meta = sensors.metadata(config)
     metadata = {"config": config,
                 "description": description or f"foreign emulator trial {name}"}

@@ -37,5 +37,5 @@ def test_every_module_imports_only_allowed_packages():
 
 def test_no_relative_import_leaves_the_package():
     for path in PACKAGE.glob("*.py"):
-        for line, name, level in imported_roots(path):
+        for line, _name, level in imported_roots(path):
             assert level <= 1, f"{path.name}:{line} reaches above model.foreign"

@@ -155,3 +155,22 @@ def test_reconstructed_input_matches_the_literal_staircase():
         exact.append(y)
     error = np.abs(fast - np.array(exact)).max(axis=0)
     assert error[:2].max() < 1e-8 and error[2:].max() < 1e-7, error
+
+
+def test_default_tolerance_against_a_tight_reference():
+    """RK45 at the package tolerances against DOP853 at rtol 1e-12 over 2 s."""
+    import sys
+    solver = sys.modules["model.foreign.integrate"]
+    rig, daq, duration = default_rig("system"), 5000.0, 2.0
+    P, plan = parameter_vector(rig, duration), plan_effects("system", [], 4)
+    n = int(duration * daq) + 2
+    held = np.vstack([Multisine(1, 2.0).sample(daq, n), Multisine(2, 0.4).sample(daq, n)])
+    t = np.arange(int(duration * 1000) + 1) / 1000.0
+    y0 = rest("system", rig)
+    fast = integrate("system", P, plan, held, daq, t, y0).y
+    fun = lambda s, x: RHS["system"](s, x, P, plan.table, held, 1 / daq, np.zeros(2), 0)  # noqa
+    tight = solve_ivp(fun, (0, duration), y0, method="DOP853", rtol=1e-12,
+                      atol=1e-14, t_eval=t).y.T
+    error = np.abs(fast - tight).max(axis=0)
+    assert solver.RTOL == 1e-10
+    assert error[:2].max() < 1e-8 and error[2:].max() < 1e-7, error
