@@ -2,6 +2,9 @@
 
 :func:`identify_baseline` takes the given baseline or identifies one on the training trials
 (iterations capped: a baseline that lacks an effect converges slowly and no better for it);
+a parameter that ends on a bound of its search range has that bound widened
+(:func:`widen`) and the baseline identified again, so that an effect never fills what a
+bound held back (a rig outside the prior);
 :func:`residuals_of` is the "where" stage, a baseline's residuals against the noise floor
 (:mod:`model.gap.pipeline.where`, :mod:`model.gap.pipeline.floor`,
 :mod:`model.gap.pipeline.stability`) and its validation energies on both bases;
@@ -12,8 +15,10 @@ capped identification's rather than the effect's.
 
 from __future__ import annotations
 
+import numpy as np
+
 from ...core.errors import ConfigError, SimulationDiverged
-from ...core.params import ParamSet
+from ...core.params import ParamSet, param_specs
 from ...data.evaluate import simulate_trial
 from ...identification.fit import identify
 from ...identification.options import IdentifyOptions
@@ -29,7 +34,8 @@ from .stages import Baseline, GapEnergy, Polished, Residuals, Selection
 from .structural import absorbed
 from .where import describe, where_splits
 
-__all__ = ["identify_baseline", "residuals_of", "polish_baseline", "restarted"]
+__all__ = ["identify_baseline", "residuals_of", "polish_baseline", "restarted", "at_bound",
+           "widen", "AT_BOUND"]
 
 
 def identify_baseline(config, train, baseline, rules: GapRules, report, cancel,
@@ -49,9 +55,68 @@ def identify_baseline(config, train, baseline, rules: GapRules, report, cancel,
                               moved_iterations=rules.baseline_moved, final_jacobian=False)
     res = identify(config, list(train), options, init=initial,
                    progress=lambda f, m: report(0.4 * f, "baseline: " + m), cancel=cancel)
-    return Baseline(res.params, list(res.free),
-                    {"source": "identified on the training trials", "method": res.method,
-                     "warnings": res.warnings})
+    widened = []
+    for _ in range(rules.widen_rounds):
+        pinned = at_bound(res.params, res.free)
+        if not pinned:
+            break
+        report(0.4, "baseline: " + ", ".join(pinned) + " at a bound; widened, identified again")
+        wider, rows = widen(res.params, pinned)
+        again = identify(config, list(train), options, init=wider, cancel=cancel)
+        for r in rows:
+            r["value_after"] = again.params[r["parameter"]]
+        widened += rows
+        res = again
+    info = {"source": "identified on the training trials", "method": res.method,
+            "warnings": res.warnings, "bounds_widened": widened,
+            "at_bound": at_bound(res.params, res.free)}
+    if info["at_bound"]:
+        info["warnings"] = list(res.warnings) + [
+            f"{', '.join(info['at_bound'])} still at a bound after {len(widened)} widening(s): "
+            "the rig may be outside the model's physical range; effects are named on a "
+            "baseline held there"]
+    return Baseline(res.params, list(res.free), info)
+
+
+#: a value within this share of its bounds' width from a bound is on it
+AT_BOUND = 1e-3
+
+
+def at_bound(params: ParamSet, free) -> list[str]:
+    """The free parameters whose identified value sits on (within :data:`AT_BOUND` of the
+    width) a bound of their search range."""
+    out = []
+    for n in free:
+        lo, hi = params.bounds[n]
+        w = hi - lo
+        if np.isfinite(w) and w > 0 and min(params[n] - lo, hi - params[n]) <= AT_BOUND * w:
+            out.append(n)
+    return out
+
+
+def widen(params: ParamSet, names) -> tuple[ParamSet, list[dict]]:
+    """``params`` with the bound each of ``names`` sits on moved out by the range's width
+    (a lower bound of a parameter that must stay positive halved, of one that must stay
+    non-negative not below 0), and the report's rows."""
+    specs = {sp.name: sp for sp in param_specs(params.config)}
+    new, rows = {}, []
+    for n in names:
+        lo, hi = params.bounds[n]
+        w, v = hi - lo, params[n]
+        limit = specs[n].limit if n in specs else "any"
+        if v - lo <= hi - v:
+            side = "lower"
+            nlo = lo / 2 if limit == "positive" else (max(0.0, lo - w) if limit == "nonneg"
+                                                     else lo - w)
+            if nlo == lo:
+                continue
+            new[n] = (nlo, hi)
+        else:
+            side = "upper"
+            new[n] = (lo, hi + w)
+        rows.append({"parameter": n, "at": side, "bounds_before": [lo, hi],
+                     "bounds_after": list(new[n]), "value_before": v})
+    return params.replace(bounds=new), rows
 
 
 def residuals_of(run: Run, params: ParamSet) -> Residuals:

@@ -10,6 +10,8 @@ refinement (:mod:`model.gap.pipeline.leader`), the basis that decides
 
 from __future__ import annotations
 
+import numpy as np
+
 from ...core.effects import CATALOGUE
 from .candidates import evaluate, screen_problem
 from .key import Key
@@ -175,7 +177,8 @@ def second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection,
     """Screen again with the effects chosen so far in the model; re-identify them with
     each of the screen's leaders (up to ``rules.refit_top``, those explaining
     ``rules.refit_share`` of the first's; from the chosen model and the screen's estimate,
-    straight to full length, every baseline parameter free), and the candidates
+    the new effect's parameters profiled over their range, a segmented stage, then full
+    length with every baseline parameter free), and the candidates
     re-identified alone that passed (``order``: a second effect's signature at the first's
     model can be mostly in the span of the baseline's parameters, which the screen
     discounts, while alone it was refitted and scored); keep the one that closes most
@@ -189,22 +192,29 @@ def second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection,
     taken = set(keys) | {k for key in keys for k in equivalent_keys(run.config, key)}
     looked = [c for c in screen(screen_problem(run, data, p1, f"screen {n}"), p1, run.pairs)
               if c.key not in taken]
-    second = [c for c in looked if c.sign_ok and c.dbic > rules.screen_dbic]
+    passing = [c for c in looked if c.sign_ok and c.dbic > rules.screen_dbic]
+    # beside those the screen passes, any that explains as much of the residual as they do
+    # (its dBIC can be low when most of its signature is in the span of the joint's own
+    # parameters, which the refit frees anyway)
+    bar = rules.refit_share * max((c.explained for c in passing), default=np.inf)
+    second = passing + [c for c in looked if c.sign_ok and c not in passing
+                        and c.explained >= bar]
     screened = {c.key.label: {"dbic": round(float(c.dbic), 1), "sign_ok": bool(c.sign_ok),
                               "explained": round(float(c.explained), 4)}
                 for c in sorted(looked, key=lambda c: -c.dbic)[:6]}
     # the screen ranks them linearised at the chosen model: refit the few it cannot part
     top = sorted(second, key=lambda c: -c.explained)
     top = [(c.key, [c.as_effect()]) for c in top[:rules.refit_top]
-           if c.explained >= rules.refit_share * top[0].explained]
+           if c.explained >= rules.refit_share * top[0].explained] if top else []
     alone = [(k, effects_at(s.params, k)) for k, s in order
              if k not in taken and passes(rules, s.free_run)]
     tries = list(dict(alone[:rules.refit_top] + top).items())[:rules.refit_top + 1]
     if not tries:
         return SecondLook(first, None)
     kept = [e for key in keys for e in effects_at(p1, key)]
-    jobs = [RefitJob(kept + new, f"refit {n} effects", start=p1, segmented=False,
-                     full_iterations=rules.second_iterations) for _, new in tries]
+    jobs = [RefitJob(kept + new, f"refit {n} effects", start=p1, segmented=True,
+                     full_iterations=rules.second_iterations, profile=True)
+            for _, new in tries]
     fits = [(k, s) for (k, _), s in zip(tries, evaluate(run, data, gap, jobs,
                                                         f"refit {n} effects"))
             if s is not None]

@@ -70,6 +70,9 @@ class GapRules:
     baseline_stride: int = 3
     #: and a segmented stage rerun after a held mass was moved (same model, products kept)
     baseline_moved: int = 5
+    #: an identified baseline parameter on a bound of its range has that bound widened and
+    #: the baseline identified again, at most this many times (0: never)
+    widen_rounds: int = 2
     refit_iterations: int = 8
     #: full-length iterations of the leader's refinement (all baseline parameters free)
     refine_iterations: int = 4
