@@ -96,6 +96,10 @@ def _cmd_gap_benchmark(args) -> int:
         raise IpwecError("--json is an option of --matrix and --outside")
     if args.budget and not args.matrix:
         raise IpwecError("--budget is an option of --matrix")
+    if args.bench != "own" and not args.matrix:
+        raise IpwecError("--bench is an option of --matrix")
+    if args.bench == "foreign" and args.budget:
+        raise IpwecError("--budget is an option of the matrix on the own bench")
     if args.save_limits and not args.detection:
         raise IpwecError("--save-limits is an option of --detection")
     if args.search and not args.detection:
@@ -161,9 +165,38 @@ def _detection_line(r) -> None:
           file=sys.stderr, flush=True)
 
 
+def _foreign_matrix(args) -> int:
+    """The matrix on the foreign bench (model.gap.selfcheck.foreign_matrix)."""
+    from ..gap.selfcheck.foreign_matrix import format_foreign, run_foreign_matrix
+
+    cases = 240 if args.cases is None else args.cases
+    if cases < 1:
+        raise IpwecError(f"--cases must be at least 1, got {cases}")
+    _check_out(args.out)
+
+    def show(r):
+        print(f"  case {r['case']:4d} {r['config']:8s} {r['kind']:8s} {r['sensors']:5s} "
+              f"{'+'.join(r['truth']) or 'none':40s} -> {'+'.join(r['verdict']):40s} "
+              f"{r['elapsed_s']:6.1f} s" + (f"  error: {r['error']}" if r.get("error") else ""),
+              file=sys.stderr, flush=True)
+
+    with _engine(args) as ex, _out_named():
+        print(f"gap matrix on the foreign bench: {cases} cases, seed {args.seed}, on "
+              f"{ex.describe()}" + (f", rows -> {args.out} (resumes)" if args.out else ""),
+              file=sys.stderr, flush=True)
+        res = run_foreign_matrix(cases, args.seed, executor=ex, progress=show, out=args.out)
+    if args.json:
+        print(json.dumps(res["summary"], indent=1))
+    else:
+        print(format_foreign(res["summary"]))
+    return 0
+
+
 def _matrix(args) -> int:
     from ..gap.selfcheck.matrix import format_matrix, run_matrix
 
+    if args.bench == "foreign":
+        return _foreign_matrix(args)
     cases = 60 if args.cases is None else args.cases
     if cases < 1:
         raise IpwecError(f"--cases must be at least 1, got {cases}")
@@ -372,6 +405,10 @@ def add_gap_commands(sub) -> None:
     b.add_argument("--out", help="write every case and the summary as JSON (--matrix, "
                    "--detection: one JSON line per finished case; resumes)")
     b.add_argument("--matrix", action="store_true", help="run the stratified matrix")
+    b.add_argument("--bench", choices=("own", "foreign"), default="own",
+                   help="--matrix: the bench emulator the cases come from: ipwec's own, or "
+                   "the foreign one written apart from the model (model.foreign: its own "
+                   "integrator, effect forms and a bench's sensor chain; default own)")
     b.add_argument("--detection", action="store_true",
                    help="measure the detection limit of every effect")
     b.add_argument("--reps", type=int, help="--detection: cases per ladder level (default 3 "
