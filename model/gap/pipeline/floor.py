@@ -220,8 +220,7 @@ def _floor_runs(trial, sim, config, params, x0, start_sd: dict, rng, inputs: dic
         return None, []
     batch = {u: np.tile(v, (rows, 1)) for u, v in clean.items()}
     for u, v in batch.items():
-        for i in range(lead, lead + n_draw):
-            v[i] += inputs[u].draw(n, rng)
+        v[lead:lead + n_draw] += inputs[u].draws((n_draw, n), rng)
     X0 = np.tile(x0, (rows, 1))
     for i, (j, sd) in enumerate(start_sd.items()):
         X0[lead + n_draw + 2 * i, j] += sd

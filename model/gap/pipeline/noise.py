@@ -42,10 +42,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, signal, stats
 
-__all__ = ["NoiseSpectrum", "estimate", "welch", "equivalent_dof", "lr_dof", "FIT_BAND", "MAINS",
+__all__ = ["NoiseSpectrum", "estimate", "welch", "equivalent_dof", "lr_dof", "FIT_BAND",
+           "COLUMN_BAND", "MAINS",
            "P_COLOUR", "LINE_HALF_HZ", "line_mask"]
 
 FIT_BAND = (20.0, 400.0)  # Hz, where a column's noise is seen directly
+COLUMN_BAND = (50.0, 400.0)  # Hz, the same for a measured output's raw column (not a residual)
 FIT_SEG_S = 1.0  # s, Welch segments of the fit: 1 Hz bins, many averages
 MAINS = (50.0, 60.0)  # Hz, the mains frequencies looked for when none is stated
 LINE_HALF_HZ = 2.5  # Hz either side of a mains harmonic left out of the broadband fit
@@ -253,6 +255,14 @@ class NoiseSpectrum:
                 x += math.sqrt(2.0 * pw) * np.cos(2 * np.pi * fl * t + rng.uniform(0, 2 * np.pi))
         return x
 
+    def draws(self, shape, rng) -> np.ndarray:
+        """Records of this noise, one a row of ``shape`` (rows, n): :meth:`draw` each, or
+        for white noise plain normal draws (the stream a white floor has always used)."""
+        rows, n = int(np.prod(shape[:-1])), int(shape[-1])
+        if self.power is None and self.deriv is None and not self.lines:
+            return rng.normal(0.0, self.sd(), tuple(shape))
+        return np.stack([self.draw(n, rng) for _ in range(rows)]).reshape(shape)
+
     def to_dict(self) -> dict:
         """JSON form: source, method, the shape's parameters, lines, test p-value."""
         out = {"source": self.source, "method": self.method, "stated": list(self.stated),
@@ -275,7 +285,7 @@ def _pack(m: NoiseSpectrum, names) -> np.ndarray:
         vals.update(a=math.log(max(m.power[0], 1e-300)), fk=math.log(max(m.power[1], m.f_low)),
                     alpha=m.power[2])
     if m.deriv is not None:
-        vals.update(s=math.log(max(m.deriv[0], 1e-300)), fc=math.log(m.deriv[1]))
+        vals.update(s=math.log(max(m.deriv[0], 1e-300)), fc=math.log(max(m.deriv[1], 1e-3)))
     return np.array([vals[k] for k in names], float)
 
 
@@ -292,7 +302,7 @@ def _unpack(m: NoiseSpectrum, names, theta) -> NoiseSpectrum:
     if m.deriv is not None:
         s, fc = m.deriv
         kw["deriv"] = (math.exp(min(v["s"], 700.0)) if "s" in v else s,
-                       math.exp(min(v["fc"], 50.0)) if "fc" in v else fc)
+                       max(math.exp(min(v["fc"], 50.0)), 1e-3) if "fc" in v else fc)
     return _replace(m, **kw)
 
 
@@ -347,21 +357,24 @@ class _Fit:
             return None
 
 
-def _bands(dt):
+def _bands(dt, band=FIT_BAND):
     nyq = 0.5 / dt
-    return min(FIT_BAND[0], 0.4 * nyq), min(FIT_BAND[1], 0.8 * nyq)
+    return min(band[0], 0.4 * nyq), min(band[1], 0.8 * nyq)
 
 
-def estimate(x, dt: float, *, column: str, sensors=None, known=None) -> NoiseSpectrum:
+def estimate(x, dt: float, *, column: str, sensors=None, known=None,
+             band=FIT_BAND) -> NoiseSpectrum:
     """The noise spectrum of ``x`` (a column, or a residual), sampled at ``dt``: stated
     from ``sensors`` (a :class:`model.data.trials.Sensors`) where they say it, else fitted
     in ``FIT_BAND`` (module docstring). ``known``: a callable f -> PSD of a part of ``x``
     already accounted for (the response to the inputs' noise, for a residual), added to
-    the shape in the fit so that it is not read as the column's own noise."""
+    the shape in the fit so that it is not read as the column's own noise. ``band``: the
+    fit band (Hz; clipped to 0.4-0.8 Nyquist); a measured output's raw column, whose
+    motion reaches further up than its residual's, is fitted higher (``COLUMN_BAND``)."""
     x = np.asarray(x, float)
     n = x.size
     f_all, p_all, k = welch(x - x.mean(), dt, seg_s=min(FIT_SEG_S, n * dt))
-    f1, f2 = _bands(dt)
+    f1, f2 = _bands(dt, band)
     mains_stated = getattr(sensors, "mains_hz", None) if sensors is not None else None
     cands = (mains_stated,) if mains_stated else MAINS
     harmonics = [h * m for m in cands for h in range(1, int(0.5 / dt / m) + 1)]

@@ -24,9 +24,11 @@ from __future__ import annotations
 import numpy as np
 
 from ...core.configs import MEASURED, OUTPUTS
+from ...core.errors import SimulationDiverged
+from ...data.evaluate import simulate_trial
 from ...identification.residuals import ResidualProblem
 from ...sim.simulate import simulate_batch
-from .noise import estimate
+from .noise import COLUMN_BAND, FIT_BAND, estimate
 
 __all__ = ["ShortSims", "SEGMENT_S", "DRAWS", "RESPONSE_DOF"]
 
@@ -64,12 +66,26 @@ class ShortSims:
                     out[ch] += float(((y - y.mean()) ** 2).sum())
         return out
 
-    def _levels(self, trial) -> tuple[dict, dict]:
+    def _levels(self, trial, params) -> tuple[dict, dict]:
         """(noise sigma, noise spectrum) of every column of ``trial`` (outputs and inputs);
-        a start velocity the trial does not measure is the angle differenced over one
-        sample, whose noise is sqrt(2) sigma_angle / dt."""
-        spec = {c: estimate(trial.get(c), trial.dt, column=c, sensors=trial.sensors)
-                for c in (*OUTPUTS, "tau_swing", "tau_gen") if trial.has(c)}
+        an output's from its residual against a free run of ``params`` (the motion
+        removed, as the free-run floor has it), or from the column itself above
+        ``COLUMN_BAND``'s lower edge if that run diverges; a start velocity the trial does
+        not measure is the angle differenced over one sample, whose noise is
+        sqrt(2) sigma_angle / dt."""
+        try:
+            sim = simulate_trial(trial, self.config, params)
+        except SimulationDiverged:
+            sim = None
+        spec = {}
+        for c in (*OUTPUTS, "tau_swing", "tau_gen"):
+            if not trial.has(c):
+                continue
+            if c in OUTPUTS and sim is not None:
+                x, band = trial.get(c) - sim.channel(c), FIT_BAND
+            else:
+                x, band = trial.get(c), COLUMN_BAND if c in OUTPUTS else FIT_BAND
+            spec[c] = estimate(x, trial.dt, column=c, sensors=trial.sensors, band=band)
         sd = {c: m.sd() for c, m in spec.items()}
         for ang, vel in (("theta_swing", "omega_swing"), ("theta_rel", "omega_rel")):
             if ang in sd and vel not in sd:
@@ -80,7 +96,9 @@ class ShortSims:
     def _input_draw(spec: dict, u: str, shape, rng) -> np.ndarray:
         """A draw of input column ``u``'s noise, one record cut into the segments."""
         if u not in spec:
-            return np.zeros(shape)
+            return rng.normal(0.0, 0.0, shape)  # zeros, the random stream kept as it was
+        if spec[u].power is None and spec[u].deriv is None and not spec[u].lines:
+            return spec[u].draws(shape, rng)  # white: the segments' draws as ever
         return spec[u].draw(int(np.prod(shape)), rng).reshape(shape)
 
     def _floor_energy(self, params, rng) -> tuple[dict, dict]:
@@ -91,7 +109,7 @@ class ShortSims:
         smooth = {c: [0.0, 0] for c in self.channels}  # energy, segments
         for pr, g in ((p, g) for p in self.problems for g in p.groups):
             tr = pr.trials[g["trial"]]
-            sd, spec = self._levels(tr)
+            sd, spec = self._levels(tr, params)
             clean = self._run(tr, params, g["X0"], g["U_sw"], g["U_gen"])
             resp = {ch: 0.0 for ch, _ in g["ys"]}
             for _ in range(DRAWS):
