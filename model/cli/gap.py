@@ -17,7 +17,7 @@ __all__ = ["add_gap_commands"]
 
 def _cmd_gap(args) -> int:
     from ..gap import GapRules, diagnose
-    from ..reports.gap import write_gap_html
+    from ..reports.gap import effect_shares, held_out_sentence, write_gap_html
     from ..reports.page import dump_json
 
     from ..core.params import check_bounds, initial_params
@@ -73,7 +73,22 @@ def _cmd_gap(args) -> int:
         print(f"  validation {ch:12s} fit {s['fit_before'][ch]:7.3f} % -> "
               f"{s['fit_after'][ch]:7.3f} % (ceiling {s['fit_ceiling'][ch]:7.3f} %)"
               + ("" if r is None else f"; residual {r:.3g} x its floor"))
-    print(f"gap closed: {s['closure_pct']:.1f} %; {doc['timings']['total_s']:.1f} s -> {args.out}")
+    print(f"gap closed: {s['closure_pct']:.1f} % ({s.get('part', 'whole validation trials')} "
+          f"part); {doc['timings']['total_s']:.1f} s -> {args.out}")
+    print(held_out_sentence(doc))
+    for r in effect_shares(doc):
+        print(f"  {r['effect']}: adds {r['share_pct']:.1f} % (held-out closure "
+              f"{r['closure_pct']:.1f} % [{r['closure_interval_pct'][0]:.1f}, "
+              f"{r['closure_interval_pct'][1]:.1f}], residual {r['residual_to_floor']:.3g} x "
+              f"its floor)")
+    for r in doc["baseline"].get("bounds_widened") or []:
+        (a, b), (c, d) = r["bounds_before"], r["bounds_after"]
+        after = r.get("value_after")
+        print(f"  baseline bound widened: {r['parameter']} on its {r['at']} bound "
+              f"{r['value_before']:.4g}; range [{a:g}, {b:g}] -> [{c:g}, {d:g}]"
+              + ("" if after is None else f", identified again at {after:.4g}"))
+    if doc["baseline"].get("at_bound"):
+        print(f"  still on a bound: {', '.join(doc['baseline']['at_bound'])}")
     if args.html:
         write_gap_html(args.html, res)
         print(f"report: {args.html}")

@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 
 from ..core.configs import CHANNEL_LABELS, CHANNEL_UNITS
+from ..gap.pipeline.split import MIN_PART_S
 from .discovery import discovery_figure, discovery_section, discovery_sentence
 from .page import Page, table_html
 
-__all__ = ["write_gap_html"]
+__all__ = ["write_gap_html", "held_out_sentence", "effect_shares"]
 
 def _spectra_figure(res, name):
     import plotly.graph_objects as go
@@ -30,13 +31,19 @@ def _spectra_figure(res, name):
                                  line={"color": "#d62728"}), row=1, col=j)
         ff, fp = np.asarray(floors[ch]["psd_f"]), np.asarray(floors[ch]["psd"])
         k2 = ff > 0
-        fig.add_trace(go.Scatter(x=ff[k2], y=fp[k2], name=f"noise floor {ch}",
+        fig.add_trace(go.Scatter(x=ff[k2], y=fp[k2], name=f"noise floor {ch} "
+                                 f"({_floor_words(floors[ch])})",
                                  line={"color": "#7f7f7f", "dash": "dash"}), row=1, col=j)
         fig.update_xaxes(type="log", title_text="Hz", row=1, col=j)
         fig.update_yaxes(type="log", title_text=f"({CHANNEL_UNITS[ch]})^2/Hz", row=1, col=j)
     fig.update_layout(title=f"Residual spectrum of the baseline against the noise floor ({name})",
                       height=380)
     return fig
+
+
+def _floor_words(fl) -> str:
+    """A floor's method and where its noise came from, in a few words."""
+    return f"{fl.get('method', '?')}, {fl.get('source', '?')}"
 
 
 def _regime_figure(where):
@@ -192,6 +199,128 @@ def _matched_html(v) -> str:
             f"{'significant' if m.get('significant') else 'not significant'}).</p>")
 
 
+def _first_up(text: str) -> str:
+    return text[:1].upper() + text[1:]
+
+
+def _interval(iv, spec=".1f") -> str:
+    return "" if not iv else f"[{iv[0]:{spec}}, {iv[1]:{spec}}]"
+
+
+def held_out_sentence(doc) -> str:
+    """The held-out figure in one line: the closure on the report parts and its interval,
+    or why there is none (shared by the HTML report and ``ipwec gap``)."""
+    ho, split = doc.get("held_out"), doc.get("split") or {}
+    if ho is None:
+        if split and not split.get("has_report_part"):
+            return (f"no held-out closure: the validation trials are too short to cut (each "
+                    f"part needs {MIN_PART_S:g} s); the closure shown is the selection's")
+        return "no held-out closure in this report"
+    if ho.get("error"):
+        return f"no held-out closure: {ho['error']}"
+    share = split.get("report_share", 0.0)
+    where = (f"on the last {100 * share:.0f} % of each validation trial" if share
+             else "on the report parts")
+    if ho.get("closure_pct") is None:
+        return (f"held-out baseline residual {ho['baseline_residual_to_floor']:.3g} x its floor "
+                f"{_interval(ho.get('baseline_residual_to_floor_interval'), '.3g')} {where} "
+                "(no effect chosen), untouched by any choice")
+    return (f"held-out closure {ho['closure_pct']:.1f} % "
+            f"{_interval(ho.get('closure_interval_pct'))} {where}, untouched by any choice")
+
+
+def effect_shares(doc) -> list[dict]:
+    """Each chosen effect with what it adds to the held-out closure of the model before it
+    (``held_out.models`` in the order the effects were added): effect, model, share_pct,
+    closure_pct, closure_interval_pct, residual_to_floor."""
+    ho = doc.get("held_out") or {}
+    return [{"effect": m["model"].split("+")[-1].replace("@", " at "), **m}
+            for m in ho.get("models") or []]
+
+
+def _split_section(doc) -> str:
+    """The selection and report parts, the held-out closure and each effect's share."""
+    split, ho = doc.get("split"), doc.get("held_out")
+    if not split:
+        return ""
+    rows = [{"trial": r["trial"], "sel": r["selection_s"], "rep": r["report_s"]}
+            for r in split.get("parts", [])]
+    out = ["<h3>Selection and report split</h3>",
+           f"<p>{html.escape(split.get('rule', ''))} (report share "
+           f"{100 * split.get('report_share', 0.0):.0f} % of each trial). The closure above "
+           f"and the per-channel table are measured on the "
+           f"{html.escape(doc['shrink'].get('part', 'selection'))} part.</p>",
+           table_html(rows, [("trial", "validation trial"), ("sel", "selection part, s"),
+                             ("rep", "report part, s")]),
+           f"<p id='held-out'><b>{html.escape(_first_up(held_out_sentence(doc)))}</b>.</p>"]
+    if ho and not ho.get("error"):
+        lvl = int(round(100 * ho.get("level", 0.9)))
+        out.append(
+            f"<p>On the report part ({ho['seconds']:g} s, {ho['blocks']} blocks of "
+            f"{ho['block_s']:g} s) the baseline's residual is "
+            f"{ho['baseline_residual_to_floor']:.3g} times its noise floor "
+            f"{_interval(ho.get('baseline_residual_to_floor_interval'), '.3g')}; intervals are "
+            f"{lvl} %: {html.escape(ho.get('method', ''))}. Noise floor there: "
+            f"{html.escape(', '.join(ho.get('floor_methods') or []) or 'n/a')}.</p>")
+        shares = effect_shares(doc)
+        if shares:
+            out.append(table_html(
+                [{**r, "interval": r["closure_interval_pct"]} for r in shares],
+                [("effect", "effect added"), ("model", "model"),
+                 ("share_pct", "its share of the held-out closure %"),
+                 ("closure_pct", "held-out closure of the model %"),
+                 ("interval", f"{lvl} % interval %"),
+                 ("residual_to_floor", "residual / floor")]))
+    return "".join(out)
+
+
+def _floor_section(res) -> str:
+    """Per trial and channel: the noise floor's method, whether its noise is stated by the
+    trial's sensor metadata or estimated from the data, its shape and mains lines."""
+    rows = []
+    for name, fl in res.floors.items():
+        for ch, f in fl.items():
+            lines = f.get("lines_hz") or []
+            rows.append({"trial": name, "channel": ch, "method": f.get("method"),
+                         "source": f.get("source"), "shape": f.get("noise_method"),
+                         "rms": float(np.sqrt(f["variance"])) if "variance" in f else None,
+                         "unit": CHANNEL_UNITS.get(ch, ""),
+                         "lines": ", ".join(f"{x:g}" for x in lines)})
+    return ("<h3>Noise floor</h3><p>Each channel's residual is judged against its own noise "
+            "floor: <i>periodic</i> (the period-to-period variation of a multisine trial) or "
+            "<i>stated</i> (the channel's noise spectrum and the model's response to the "
+            "inputs' noise); its noise is <i>stated</i> when the trial's sensor metadata give "
+            "it, else <i>estimated</i> from the data. The first figure below plots each channel's floor spectrum (its method in the legend) against the residual's.</p>"
+            + table_html(rows, [("trial", "trial"), ("channel", "channel"),
+                                ("method", "floor"), ("source", "noise"),
+                                ("shape", "noise shape"), ("rms", "floor RMS"),
+                                ("unit", "unit"), ("lines", "mains lines, Hz")]))
+
+
+def _baseline_section(b) -> str:
+    """Bounds the baseline's identification widened, parameters still on a bound, and the
+    sensor dynamics the trials state."""
+    out = []
+    if b.get("bounds_widened"):
+        rows = [{**r, "before": r.get("bounds_before"), "after": r.get("bounds_after")}
+                for r in b["bounds_widened"]]
+        out += ["<h3>Bounds widened for the baseline</h3><p>A parameter identified on a bound "
+                "of its range had that bound moved out and the baseline identified again:</p>",
+                table_html(rows, [("parameter", "parameter"), ("at", "on the bound"),
+                                  ("before", "bounds before"), ("after", "bounds after"),
+                                  ("value_before", "value before"),
+                                  ("value_after", "value after")])]
+    if b.get("at_bound"):
+        out.append(f"<p class='warn'>Still on a bound: {html.escape(', '.join(b['at_bound']))}"
+                   f".</p>")
+    if b.get("known_sensors"):
+        items = "".join(f"<li>{html.escape(str(r.get('joint', '')))}: "
+                        f"{html.escape(str(r.get('source', '')))}</li>"
+                        for r in b["known_sensors"])
+        out.append(f"<p>Known sensor dynamics, held on every model:</p><ul>{items}</ul>")
+    return "".join(out)
+
+
 def write_gap_html(path, res) -> Path:
     """Write the gap report of a :class:`model.gap.GapResult`."""
     doc = res.document
@@ -209,9 +338,12 @@ def write_gap_html(path, res) -> Path:
              _cannot_exclude_html(v), _equivalent_html(v), _matched_html(v),
              f"<p>Where: {html.escape(doc['where'].get('summary', ''))}</p>",
              f"<p>Baseline: {html.escape(doc['baseline']['source'])}. Gap closed on the "
-             f"validation trials: {s['closure_pct']:.1f} %.</p>")
-    page.add(_fit_section(s), _candidates_section(doc), discovery_section(doc),
-             _stability_section(doc["where"]))
+             f"validation trials ({html.escape(s.get('part', 'whole validation trials'))} "
+             f"part): {s['closure_pct']:.1f} %. "
+             f"{html.escape(_first_up(held_out_sentence(doc)))}.</p>")
+    page.add(_fit_section(s), _split_section(doc), _baseline_section(doc["baseline"]),
+             _candidates_section(doc), discovery_section(doc), _stability_section(doc["where"]),
+             _floor_section(res))
     figs = [_spectra_figure(res, vname), _regime_figure(doc["where"]), _candidates_figure(doc),
             _trajectory_figure(res, vname), discovery_figure(res, vname)]
     for fig in figs:
