@@ -84,6 +84,55 @@ class SweepResult(_Doc):
     info: dict[str, Any]
 
 
+class SplitPart(_Doc):
+    """One validation trial's two parts, seconds each (report 0: too short to cut)."""
+    trial: str
+    selection_s: Num
+    report_s: Num
+
+
+class GapSplit(_Doc):
+    """How the validation trials were cut in time: the first part of each decides
+    everything, the last (``report_share`` of it) only reports."""
+    report_share: float
+    parts: list[SplitPart]
+    rule: str
+    has_report_part: bool
+
+
+class HeldOutModel(_Doc):
+    """A nested model on the report parts: the first effect, the first two, ..."""
+    model: str = Field(description="its effects, effect@location joined by '+'")
+    closure_pct: Num
+    closure_interval_pct: list[Num] = Field(description="[low, high] at the entry's level")
+    share_pct: Num = Field(description="what its last effect adds to the closure of the "
+                           "model before it")
+    residual_to_floor: Num
+
+
+class HeldOut(_Doc):
+    """The closure on the report parts, which no decision touched, with paired
+    block-bootstrap intervals at ``level``; ``closure_pct`` and its interval are the
+    chosen model's (the last of ``models``), absent when no effect was chosen."""
+    part: str
+    seconds: Num
+    blocks: int
+    block_s: Num
+    level: Num
+    baseline_residual_to_floor: Num
+    baseline_residual_to_floor_interval: list[Num]
+    models: list[HeldOutModel]
+    method: str
+    floor_methods: list[str]
+    closure_pct: Num = None
+    closure_interval_pct: list[Num] | None = None
+
+
+class HeldOutError(_Doc):
+    """No held-out figure: a model diverged on the report part."""
+    error: str
+
+
 class GapResult(_Doc):
     """A sim-to-real gap diagnosis (``model.gap.diagnosis``)."""
     config: str
@@ -99,6 +148,10 @@ class GapResult(_Doc):
     decision: dict[str, Any] = Field(description="the rules used")
     trail: list[Any]
     timings: dict[str, float]
+    split: GapSplit | None = Field(None, description="the validation trials' selection "
+                                   "and report parts")
+    held_out: HeldOut | HeldOutError | None = Field(None, description="the closure on the report parts, "
+                                     "with its interval; null without a report part")
 
 
 class PowerResult(_Doc):

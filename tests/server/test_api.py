@@ -236,3 +236,39 @@ def test_power_job_result(tmp_path, make_settings, wait_job):
     here = bridge.run_job("power", body, None, lambda f, m: None, lambda: False)
     assert job["result"] == json.loads(json.dumps(here))
     assert job["result"]["dampings"] == body["dampings"]
+
+
+def test_gap_job_result_carries_the_split_and_the_held_out_closure(tmp_path, csvs, bench_csvs,
+                                                                    make_settings, upload,
+                                                                    wait_job):
+    """A gap job on a given baseline, one effect to consider (a short job): its typed
+    result keeps ``split`` and ``held_out`` (a 100 s validation trial is cut into 60 s
+    that select and 40 s that only report)."""
+    from server.results import GapResult
+
+    long = bench_csvs("pendulum", seed=5, duration=100.0)
+    with TestClient(create_app(make_settings(tmp_path))) as c:
+        train = [upload(c, csvs[k], name=k).json()["id"] for k in ("train_1", "train_2")]
+        val = upload(c, long["validation"], name="validation").json()["id"]
+        m_2 = model.default_params("pendulum")["m_2"]
+        r = c.post("/api/jobs/gap", json={"config": "pendulum", "train": train,
+                                          "validate": [val], "params": {"m_2": m_2},
+                                          "effects": ["quadratic_drag"], "discover": "never"})
+        assert r.status_code == 202, r.text
+        job = wait_job(c, r.json()["id"])
+        assert job["status"] == "succeeded", job
+    res = job["result"]
+    split = res["split"]
+    assert split["has_report_part"] and split["report_share"] == 0.4
+    assert split["parts"] == [{"trial": "validation_1", "selection_s": 60.0, "report_s": 40.0}]
+    assert res["shrink"]["part"] == "selection"
+    ho = res["held_out"]
+    assert ho["part"] == "report" and ho["seconds"] == pytest.approx(40.0, abs=0.01)
+    assert ho["level"] == 0.9 and ho["blocks"] == 4 and ho["floor_methods"]
+    lo, hi = ho["baseline_residual_to_floor_interval"]
+    assert lo <= ho["baseline_residual_to_floor"] <= hi
+    for row in ho["models"]:  # no effect on these trials: most likely none
+        assert set(row) >= {"model", "closure_pct", "closure_interval_pct", "share_pct"}
+    # the typed result passes the entry through unchanged, and its error form too
+    assert GapResult.model_validate(res).model_dump(mode="json")["held_out"] == ho
+    assert GapResult.model_validate({**res, "held_out": {"error": "diverged"}}).held_out.error
