@@ -37,7 +37,7 @@ fixes the filter (with the encoder counts, or a stated noise sd, its level too),
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import optimize, signal, stats
@@ -307,8 +307,6 @@ def _unpack(m: NoiseSpectrum, names, theta) -> NoiseSpectrum:
 
 
 def _replace(m: NoiseSpectrum, **kw) -> NoiseSpectrum:
-    from dataclasses import replace
-
     return replace(m, **kw)
 
 
@@ -379,6 +377,8 @@ def estimate(x, dt: float, *, column: str, sensors=None, known=None,
     cands = (mains_stated,) if mains_stated else MAINS
     harmonics = [h * m for m in cands for h in range(1, int(0.5 / dt / m) + 1)]
     sel = (f_all >= f1) & (f_all <= f2) & ~line_mask(f_all, harmonics, LINE_HALF_HZ)
+    if sel.sum() < 8:  # a record too short for its band: the upper half of its spectrum
+        sel = f_all >= 0.5 * f_all[-1]
     f, p = f_all[sel], p_all[sel]
     kn = np.zeros(f.size) if known is None else np.maximum(np.asarray(known(f), float), 0.0)
     fit = _Fit(f, p, kn, welch_dof(k))
@@ -499,6 +499,12 @@ def _fitted(base: NoiseSpectrum, column, fit: _Fit) -> NoiseSpectrum:
     return _replace(best, p_white=p_best)
 
 
+def _line_bins(f, fl: float):
+    """(the bins of a line at ``fl`` Hz, the bins just beside them) on a 1 Hz Welch grid."""
+    dist = np.abs(f - fl)
+    return dist <= LINE_HALF_HZ - 1.0, (dist > LINE_HALF_HZ - 1.0) & (dist <= LINE_HALF_HZ)
+
+
 def _with_lines(m: NoiseSpectrum, f, p, k, cands, stated, f2) -> NoiseSpectrum:
     """``m`` with the mains lines the spectrum ``p`` shows over its broadband shape."""
     nu = welch_dof(k)
@@ -508,8 +514,7 @@ def _with_lines(m: NoiseSpectrum, f, p, k, cands, stated, f2) -> NoiseSpectrum:
     for mains in cands:
         lines = []
         for h in range(1, int(0.95 * nyq / mains) + 1):
-            dist = np.abs(f - h * mains)
-            sel, outer = dist <= LINE_HALF_HZ - 1.0, (dist > LINE_HALF_HZ - 1.0) & (dist <= LINE_HALF_HZ)
+            sel, outer = _line_bins(f, h * mains)
             if not sel.any() or not outer.any():
                 continue
             # the shape, scaled to the bins just beside the harmonic (robust to its misfit)
@@ -540,8 +545,7 @@ def line_powers(x, dt: float, lines_hz) -> list[float]:
     df = float(f[1] - f[0])
     out = []
     for fl in lines_hz:
-        dist = np.abs(f - fl)
-        sel, outer = dist <= LINE_HALF_HZ - 1.0, (dist > LINE_HALF_HZ - 1.0) & (dist <= LINE_HALF_HZ)
+        sel, outer = _line_bins(f, fl)
         if not sel.any() or not outer.any():
             out.append(0.0)
             continue

@@ -268,3 +268,26 @@ def test_sensor_metadata_round_trips(tmp_path):
     again = read_trial(write_trial(tmp_path / "b.csv", back))
     assert again.sensors == s and dict(again.metadata) == dict(back.metadata)
     assert not trial_from_arrays(t, {"theta_rel": np.zeros(200)}).sensors
+
+
+def test_a_mains_line_locked_to_the_period_is_floor_on_a_periodic_trial():
+    """50 Hz hum on a velocity column, a whole number of cycles a period (24 s): the last
+    two periods' difference cancels it, the residual keeps it; the periodic floor adds the
+    line back, and no band calls it a gap."""
+    p = model.default_params("system")
+    trials = bench_trials("system", p, seed=3, duration=60.0, names=["validation"])
+    tr = trials["validation"]
+    cols = dict(tr.columns)
+    cols["omega_swing"] = cols["omega_swing"] + 0.01 * np.sin(2 * np.pi * 50.0 * tr.t)
+    hum = Trial(tr.t, cols, tr.metadata, tr.warnings, tr.config, tr.source)
+    sims = {"validation": model.simulate_trial(hum, "system", p)}
+    plain = noise_floor(tr, model.simulate_trial(tr, "system", p), "system", p, method="periodic")
+    fl = noise_floor(hum, sims["validation"], "system", p, method="periodic")
+    assert fl["omega_swing"]["lines_hz"] == [50.0]
+    added = fl["omega_swing"]["variance"] - plain["omega_swing"]["variance"]
+    assert added == pytest.approx(0.01**2 / 2, rel=0.15)
+    where = where_splits("system", {"validation": hum}, sims, {"validation": fl},
+                         role_of={"validation": "validation"}, params=p)
+    row = [r for r in where["channels"] if r["channel"] == "omega_swing" and r["role"] == "all"][0]
+    assert row["ratio_to_floor"] < row["threshold"]
+    assert not any(b["significant"] for b in where["bands"] if b["channel"] == "omega_swing")
