@@ -64,7 +64,7 @@ def test_effect_parameters_by_qualified_name():
 def test_candidates_cover_the_catalogue_per_config():
     assert ("input_delay", "tau_swing") in candidate_list("swing")
     assert all(loc in ("swing", "tau_swing") for _, loc in candidate_list("swing"))
-    assert len(candidate_list("system")) == 13  # 9 rig-side + 4 sensor-side (SPEC 10)
+    assert len(candidate_list("system")) == 17  # 9 rig-side + 8 sensor-side
     assert candidate_list("pendulum", ["backlash"]) == [("backlash", "pendulum")]
     with pytest.raises(ParameterError, match="unknown effect"):
         candidate_list("pendulum", ["friction"])
