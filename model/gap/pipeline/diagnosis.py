@@ -46,7 +46,7 @@ import time
 from dataclasses import replace
 from typing import Callable, Sequence
 
-from ...core.params import ParamSet
+from ...core.params import ParamSet, initial_params
 from ...data.trials import Trial
 from ...runtime.cancel import check_cancel
 from ...runtime.executor import LocalExecutor
@@ -56,6 +56,7 @@ from .candidates import reidentify_leaders, screen_catalogue
 from .choice import choose
 from .document import candidate_rows, document
 from .held_out import held_out
+from .known import known_sensors
 from .matched import matched_test
 from .polish import after_polish, matched_leader
 from .request import Run, check_request, reporter, timed, trial_set
@@ -78,6 +79,11 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     ``baseline``: the model's parameters (default: identified on ``train`` from
     ``initial``, whose values and bounds are the start and search range of that
     identification; default the paper's initial values and bounds).
+    Where every trial states the same derivative filter of a joint's velocity
+    (``velocity_<joint>: derivative <f_c>``), its lag is known sensor dynamics
+    (:mod:`model.gap.pipeline.known`): a ``velocity_lag`` there, held fixed, on the
+    baseline (given, or on ``initial`` before the identification) and so on every candidate,
+    and not screened; the report's ``baseline.known_sensors`` lists it.
     ``rules``: the thresholds and iteration caps (default :class:`GapRules`); ``effects``:
     the catalogue effects to consider (default all); ``seed``: of the noise floors' draws.
     The candidates' re-identifications run as tasks on ``executor``
@@ -89,6 +95,13 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     trail: list[dict] = []
     rules = rules or GapRules()
     pairs = check_request(config, train, validation, effects)
+    # the sensor dynamics every trial states are known: on every model, never a candidate
+    known = known_sensors(config, [*train, *validation])
+    pairs = known.screened(pairs)
+    if baseline is not None and baseline.config == config:
+        baseline = known.applied(baseline)
+    elif baseline is None and known.effects:
+        initial = known.applied(initial if initial is not None else initial_params(config))
     split = split_validation(validation, rules.report_share)
     report = reporter(progress)
     with timed(timings, "baseline_s"):
@@ -108,7 +121,9 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     log = (trail, timings, lm)
     base, gap, chosen = _polished(run, base, gap, screened, chosen, train, log)
     base, gap, chosen = _restart_checked(run, base, gap, chosen, log)
-    return _result(run, base, gap, screened, chosen, split, (trail, timings, t_start))
+    result = _result(run, base, gap, screened, chosen, split, (trail, timings, t_start))
+    known.report(result.document["baseline"])
+    return result
 
 
 def _polished(run: Run, base: Baseline, gap: Residuals, screened: Screened, chosen: Choice,

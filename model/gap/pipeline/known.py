@@ -1,0 +1,131 @@
+"""Sensor dynamics the trial files state: known, carried by every model, never a candidate.
+
+A drive that reports a joint's velocity as the derivative of its encoder (a backward
+difference, then a first-order low-pass at cutoff f_c) lags that velocity column behind the
+true velocity. The trial files may state it (``velocity_<joint>: derivative <f_c>``,
+docs/trials.md, :class:`model.data.trials.Sensors`). Where every trial of a diagnosis (training
+and validation) states the same filter for a joint, the lag is known sensor dynamics, not an
+unmodelled effect: :func:`known_sensors` returns it as the catalogue's ``velocity_lag`` at
+that joint (:func:`lag_of` gives its time constant), which the diagnosis
+(:mod:`model.gap.pipeline.diagnosis`) puts on the baseline, given or identified (on the
+ParamSet the identification starts from: identification estimates only a configuration's
+own parameters and carries the effects of its start as they are), so that every candidate,
+refit and restart starts from it; a refit frees only the parameters of the effects it
+re-identifies (:func:`model.gap.pipeline.refit.refit`), and the screen skips an effect the
+baseline already has and is not offered it (:meth:`KnownSensors.screened`), so the known lag
+is never estimated. Trials that state different filters for a joint, or a filter that some do
+not state, leave the joint as it was, with a warning in the report's baseline warnings.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ...core.effects import CATALOGUE, Effect, locations_in
+from ...core.params import ParamSet
+from ...data.trials import JOINTS, Trial
+from .key import Key
+
+__all__ = ["KnownSensors", "known_sensors", "lag_of", "CUTOFF_TOL"]
+
+#: stated cutoffs (and sample intervals) within this relative spread are the same filter
+CUTOFF_TOL = 0.01
+
+
+def lag_of(cutoff_hz: float, dt: float) -> float:
+    """The time constant (s) of the ``velocity_lag`` that models a drive's filtered
+    derivative: 1 / (2 pi f_c) + dt / 2. The first-order low-pass at f_c lags a slow signal
+    by its time constant 1 / (2 pi f_c); the backward difference before it,
+    (x_k - x_{k-1}) / dt, is the derivative at the middle of the last sample interval, half
+    a sample (dt / 2) behind the sample it is reported at. At the rig's frequencies (far
+    below f_c) the two delays add, and a first-order lag of their sum is the same to first
+    order in frequency."""
+    return 1.0 / (2.0 * math.pi * cutoff_hz) + dt / 2.0
+
+
+def _same(values: Sequence[float]) -> bool:
+    return max(values) <= (1.0 + CUTOFF_TOL) * min(values)
+
+
+@dataclass(frozen=True)
+class KnownSensors:
+    """The known sensor dynamics of a diagnosis: the effects, the report's rows
+    (``baseline.known_sensors``) and the warnings for filters stated inconsistently."""
+
+    effects: tuple[Effect, ...] = ()
+    rows: tuple[dict, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def keys(self) -> set[Key]:
+        return {Key.of(e) for e in self.effects}
+
+    def applied(self, params: ParamSet) -> ParamSet:
+        """``params`` carrying the known effects (an effect of its own at the same place
+        replaced by the known one)."""
+        if not self.effects:
+            return params
+        keys = self.keys
+        return params.replace(effects=[*(e for e in params.effects if Key.of(e) not in keys),
+                                       *self.effects])
+
+    def screened(self, pairs: list[Key]) -> list[Key]:
+        """The catalogue pairs to screen without the known ones."""
+        keys = self.keys
+        return [p for p in pairs if Key(*p) not in keys]
+
+    def report(self, baseline_entry: dict) -> None:
+        """Write the rows (``known_sensors``, only when there are any) and the warnings into
+        the report's ``baseline`` entry."""
+        if self.rows:
+            baseline_entry["known_sensors"] = [dict(r) for r in self.rows]
+        if self.warnings:
+            baseline_entry["warnings"] = [*baseline_entry.get("warnings", []), *self.warnings]
+
+
+def _dt(trial: Trial) -> float:
+    return float(np.median(np.diff(trial.t)))
+
+
+def known_sensors(config: str, trials: Sequence[Trial]) -> KnownSensors:
+    """The velocity lags ``trials`` state for ``config``'s joints (module docstring): for
+    each joint whose velocity column the trials hold, a ``velocity_lag`` of
+    :func:`lag_of` (the mean stated cutoff and sample interval) when every trial holding the
+    column states ``derivative <f_c>`` with cutoffs and sample intervals equal within
+    :data:`CUTOFF_TOL`; a warning instead when some state a derivative filter and the
+    trials disagree or some state none."""
+    effects, rows, warns = [], [], []
+    for joint in [j for j in locations_in(config) if j in CATALOGUE["velocity_lag"].locations]:
+        column = JOINTS[joint][1]
+        holding = [t for t in trials if t.has(column)]
+        stated = [t.sensors.velocity.get(joint) for t in holding]
+        derivs = [s for s in stated if s is not None and s[0] == "derivative"]
+        if not derivs:  # nothing stated, or tachometers: no known lag
+            continue
+        cutoffs = [float(s[1]) for s in derivs]
+        dts = [_dt(t) for t in holding]
+        if len(derivs) < len(holding):
+            n = len(holding) - len(derivs)
+            warns.append(f"velocity_{joint}: {len(derivs)} of {len(holding)} trials state a "
+                         f"derivative filter, {n} do not (or state another sensor); the "
+                         "filter is not applied as known sensor dynamics")
+        elif not _same(cutoffs):
+            warns.append(f"velocity_{joint}: the trials state different derivative filters "
+                         f"({', '.join(f'{c:g}' for c in sorted(set(cutoffs)))} Hz); none is "
+                         "applied as known sensor dynamics")
+        elif not _same(dts):
+            warns.append(f"velocity_{joint}: the trials state one derivative filter but are "
+                         "sampled at different intervals (the lag's half-sample part "
+                         "differs); the filter is not applied as known sensor dynamics")
+        else:
+            fc, dt = float(np.mean(cutoffs)), float(np.mean(dts))
+            tau = lag_of(fc, dt)
+            effects.append(Effect("velocity_lag", joint, {"tau_v": tau}))
+            rows.append({"joint": joint,
+                         "source": f"trial metadata (velocity_{joint}: derivative {fc:g})",
+                         "cutoff_hz": fc, "tau_v": tau})
+    return KnownSensors(tuple(effects), tuple(rows), tuple(warns))
