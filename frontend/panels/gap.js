@@ -142,7 +142,8 @@ function verdictSentence(v, shrink) {
   }
   const name = (v.effect || "").replaceAll("_", " ");
   return [el("strong", {}, `${name[0].toUpperCase()}${name.slice(1)} ${placeWords(v.location)}`),
-    " closes ", el("strong", {}, closed), " of the validation gap."];
+    " closes ", el("strong", {}, closed), " of the validation gap",
+    shrink.part === "selection" ? " (on the selection part)." : "."];
 }
 
 /** Confidence in words, beside the number, so that a low one on a full closure reads right. */
@@ -197,6 +198,119 @@ function shrinkSection(shrink, channels) {
     el("p", {}, `Share of the noise-weighted gap closed: ${fmt(shrink.closure_pct, 3)} %; gap `,
       shrink.gap_significant ? "significant" : "not significant",
       shrink.residual_to_floor != null ? ` (residual / noise floor ${fmt(shrink.residual_to_floor, 3)})` : ""));
+}
+
+const upFirst = (text) => text.slice(0, 1).toUpperCase() + text.slice(1);
+
+const interval = (iv, digits = 3) => (iv && iv.length === 2
+  ? `[${fmt(iv[0], digits)}, ${fmt(iv[1], digits)}]` : "");
+
+/** The held-out figure in one line, as the report and `ipwec gap` print it: the closure on
+ * the report parts (which no decision touched) and its interval, or why there is none. */
+function heldOutLine(result) {
+  const ho = result.held_out;
+  const split = result.split || {};
+  if (!ho) {
+    return split.parts && !split.has_report_part
+      ? "No held-out closure: the validation trials are too short to cut into a selection "
+        + "and a report part; the closure above is measured on the whole trials."
+      : "No held-out closure in this result.";
+  }
+  if (ho.error) return `No held-out closure: ${ho.error}.`;
+  const where = split.report_share
+    ? `on the last ${fmt(100 * split.report_share, 3)} % of each validation trial`
+    : "on the report parts";
+  if (ho.closure_pct == null) {
+    return `Held-out: the baseline's residual is ${fmt(ho.baseline_residual_to_floor, 3)} times `
+      + `its noise floor ${interval(ho.baseline_residual_to_floor_interval)} ${where} (no `
+      + "effect chosen), untouched by any choice.";
+  }
+  const [lo, hi] = ho.closure_interval_pct || [];
+  const iv = lo != null && hi != null ? ` [${lo.toFixed(1)}, ${hi.toFixed(1)}]` : "";
+  return `Held-out closure ${ho.closure_pct.toFixed(1)} %${iv} ${where}, untouched by any `
+    + "choice.";
+}
+
+/** What each chosen effect adds to the held-out closure of the model before it. */
+function shareRows(ho) {
+  return (ho?.models || []).map((m) => ({ ...m,
+    effect: m.model.split("+").at(-1).replace("@", " at ") }));
+}
+
+/** The selection/report split, the held-out closure with its interval, each effect's share
+ * and the noise floor the report part was judged against. */
+function splitSection(result) {
+  const split = result.split;
+  if (!split) return null;
+  const ho = result.held_out && !result.held_out.error ? result.held_out : null;
+  const level = ho ? `${fmt(100 * (ho.level ?? 0.9), 3)} %` : "";
+  const shares = shareRows(ho);
+  return el("div", { id: "gap-split", "data-testid": "gap-split" },
+    el("h3", {}, "Selection and report split"),
+    el("p", { class: "small" }, `${upFirst(split.rule || "")}; the report part is the last `
+      + `${fmt(100 * (split.report_share ?? 0), 3)} % of each trial. The closure and the `
+      + `table above are measured on: ${result.shrink?.part || "the selection part"}.`),
+    el("div", { class: "table-wrap" }, table([
+      { key: "trial", label: "validation trial" },
+      { key: "selection_s", label: "selection part, s", format: (x) => fmt(x, 4) },
+      { key: "report_s", label: "report part, s", format: (x) => fmt(x, 4) },
+    ], split.parts || [], { id: "gap-parts", "data-testid": "gap-parts" })),
+    ho ? el("p", { class: "small", id: "gap-held-out-detail" },
+      `On the report part (${fmt(ho.seconds, 4)} s, ${ho.blocks} blocks of ${fmt(ho.block_s)} s) `
+      + `the baseline's residual is ${fmt(ho.baseline_residual_to_floor, 3)} times its noise `
+      + `floor ${interval(ho.baseline_residual_to_floor_interval)}. Intervals are ${level}: `
+      + `${ho.method || ""}.`) : null,
+    shares.length ? el("div", { class: "table-wrap" }, table([
+      { key: "effect", label: "effect added" },
+      { key: "share_pct", label: "its share of the held-out closure, %", format: (x) => fmt(x, 3) },
+      { key: "closure_pct", label: "held-out closure of the model, %", format: (x) => fmt(x, 3) },
+      { key: "closure_interval_pct", label: `${level} interval, %`, format: (x) => interval(x) },
+      { key: "residual_to_floor", label: "residual / floor", format: (x) => fmt(x, 3) },
+    ], shares, { id: "gap-shares", "data-testid": "gap-shares" })) : null);
+}
+
+/** The noise floor each validation channel is judged against: its RMS and the residual's
+ * ratio to it, and the floor's method (the document names the methods used on the report
+ * part, not each channel's). */
+function floorSection(result) {
+  const rows = (result.where?.channels || []).filter((r) => r.role === "validation");
+  if (!rows.length) return null;
+  const methods = result.held_out?.floor_methods || [];
+  const cols = [
+    { key: "channel", label: "output", format: (x) => channelInfo(x).label || x },
+    { key: "floor_rms", label: "floor RMS", format: (x, r) => {
+      const c = channelInfo(r.channel);
+      return `${fmt(x * c.scale, 3)} ${c.unit}`;
+    } },
+    { key: "ratio_to_floor", label: "residual / floor", format: (x) => fmt(x, 3) },
+  ];
+  return el("div", { id: "gap-floor", "data-testid": "gap-floor" },
+    el("h3", {}, "Noise floor"),
+    el("p", { class: "small", id: "gap-floor-method" }, "Each channel is judged against its "
+      + "own noise floor: periodic (the period-to-period variation of a multisine trial) or "
+      + "stated (the channel's noise spectrum and the model's response to the inputs' "
+      + "noise), its noise stated by the trial's sensor metadata or estimated from the data. ",
+    methods.length ? `Floor on the report part: ${methods.join(", ")}.` : ""),
+    el("div", { class: "table-wrap" }, table(cols, rows, { id: "gap-floors" })));
+}
+
+/** Bounds the baseline's identification widened, and parameters still on a bound. */
+function boundsSection(b) {
+  const rows = b?.widened || [];
+  const still = b?.at_bound || [];
+  if (!rows.length && !still.length) return null;
+  const range = (x) => (x ? `[${fmt(x[0])}, ${fmt(x[1])}]` : "—");
+  return el("div", { id: "gap-bounds", "data-testid": "gap-bounds" },
+    el("h3", {}, "Bounds widened for the baseline"),
+    rows.length ? el("div", { class: "table-wrap" }, table([
+      { key: "parameter", label: "parameter" },
+      { key: "at", label: "on the bound" },
+      { key: "bounds_before", label: "range before", format: range },
+      { key: "bounds_after", label: "range after", format: range },
+      { key: "value_before", label: "value before" },
+      { key: "value_after", label: "identified again" },
+    ], rows, { id: "gap-bounds-widened" })) : null,
+    still.length ? el("p", { class: "warnings" }, `Still on a bound: ${still.join(", ")}.`) : null);
 }
 
 function stabilitySection(st) {
@@ -281,6 +395,7 @@ async function showResult(result, job) {
     el("div", { class: "verdict", id: "gap-verdict", "data-testid": "gap-verdict" },
       el("p", { id: "gap-verdict-sentence", "data-testid": "gap-verdict-sentence" },
         "Verdict: ", ...verdictSentence(v, shrink)),
+      el("p", { id: "gap-held-out", "data-testid": "gap-held-out" }, heldOutLine(result)),
       el("p", { class: "small", id: "gap-confidence", "data-testid": "gap-confidence" },
         confidenceWords(v))),
     (v.effects || []).length ? el("ul", {}, v.effects.map((e) => el("li", {},
@@ -301,6 +416,9 @@ async function showResult(result, job) {
       v.cannot_exclude.map((r) => `${r.effect} at ${r.location} (by ${r.absorbed_by.join(", ")})`)
         .join("; ")) : null,
     shrinkSection(shrink, channels),
+    splitSection(result),
+    floorSection(result),
+    boundsSection({ widened: result.baseline?.bounds_widened, at_bound: result.baseline?.at_bound }),
     discoverySection(result.discovery, discPlot),
     el("h3", {}, "Candidate effects, ranked"),
     el("div", { class: "table-wrap" }, table([

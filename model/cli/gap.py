@@ -73,8 +73,9 @@ def _cmd_gap(args) -> int:
         print(f"  validation {ch:12s} fit {s['fit_before'][ch]:7.3f} % -> "
               f"{s['fit_after'][ch]:7.3f} % (ceiling {s['fit_ceiling'][ch]:7.3f} %)"
               + ("" if r is None else f"; residual {r:.3g} x its floor"))
-    print(f"gap closed: {s['closure_pct']:.1f} % ({s.get('part', 'whole validation trials')} "
-          f"part); {doc['timings']['total_s']:.1f} s -> {args.out}")
+    part = " on the selection part" if s.get("part") == "selection" else ""
+    print(f"gap closed: {s['closure_pct']:.1f} %{part}; {doc['timings']['total_s']:.1f} s -> "
+          f"{args.out}")
     print(held_out_sentence(doc))
     for r in effect_shares(doc):
         print(f"  {r['effect']}: adds {r['share_pct']:.1f} % (held-out closure "

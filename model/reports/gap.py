@@ -214,7 +214,7 @@ def held_out_sentence(doc) -> str:
     if ho is None:
         if split and not split.get("has_report_part"):
             return (f"no held-out closure: the validation trials are too short to cut (each "
-                    f"part needs {MIN_PART_S:g} s); the closure shown is the selection's")
+                    f"part needs {MIN_PART_S:g} s); the closure shown is the whole trials'")
         return "no held-out closure in this report"
     if ho.get("error"):
         return f"no held-out closure: {ho['error']}"
@@ -246,10 +246,10 @@ def _split_section(doc) -> str:
     rows = [{"trial": r["trial"], "sel": r["selection_s"], "rep": r["report_s"]}
             for r in split.get("parts", [])]
     out = ["<h3>Selection and report split</h3>",
-           f"<p>{html.escape(split.get('rule', ''))} (report share "
+           f"<p>{html.escape(_first_up(split.get('rule', '')))} (report share "
            f"{100 * split.get('report_share', 0.0):.0f} % of each trial). The closure above "
-           f"and the per-channel table are measured on the "
-           f"{html.escape(doc['shrink'].get('part', 'selection'))} part.</p>",
+           f"and the per-channel table are measured on: "
+           f"{html.escape(doc['shrink'].get('part', 'the selection part'))}.</p>",
            table_html(rows, [("trial", "validation trial"), ("sel", "selection part, s"),
                              ("rep", "report part, s")]),
            f"<p id='held-out'><b>{html.escape(_first_up(held_out_sentence(doc)))}</b>.</p>"]
@@ -338,8 +338,8 @@ def write_gap_html(path, res) -> Path:
              _cannot_exclude_html(v), _equivalent_html(v), _matched_html(v),
              f"<p>Where: {html.escape(doc['where'].get('summary', ''))}</p>",
              f"<p>Baseline: {html.escape(doc['baseline']['source'])}. Gap closed on the "
-             f"validation trials ({html.escape(s.get('part', 'whole validation trials'))} "
-             f"part): {s['closure_pct']:.1f} %. "
+             f"validation trials{' (selection part)' if s.get('part') == 'selection' else ''}"
+             f": {s['closure_pct']:.1f} %. "
              f"{html.escape(_first_up(held_out_sentence(doc)))}.</p>")
     page.add(_fit_section(s), _split_section(doc), _baseline_section(doc["baseline"]),
              _candidates_section(doc), discovery_section(doc), _stability_section(doc["where"]),

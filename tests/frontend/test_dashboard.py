@@ -327,6 +327,14 @@ def test_gap_diagnosis(server, stored, watched):
     assert "Evidence carried by" in page.inner_text("#gap-evidence")
     assert page.locator("#gap-shrink tbody tr").count() == 2  # theta_rel, omega_rel
     assert "Decided by:" in page.inner_text("#gap-decided")
+    # 40 s validation trials are too short to cut into a selection and a report part: the
+    # held-out line says so, and the split's table shows the whole trial selecting
+    assert page.inner_text("#gap-held-out").startswith("No held-out closure: the validation "
+                                                       "trials are too short to cut")
+    assert "Selection and report split" in page.inner_text("#gap-split")
+    assert page.locator("#gap-parts tbody tr").count() == 1
+    assert page.inner_text("#gap-parts td[data-col=report_s]") == "0"
+    assert page.locator("#gap-floors tbody tr").count() == 2  # the floor per channel
     # 40 s trials are too short for the stability test's windows: it says so per trial
     stability = page.inner_text("#gap-stability-section")
     assert "Parameter stability" in stability and "too short" in stability
@@ -361,9 +369,32 @@ def _found_force():
                             "residual": res.tolist(), "slope": 1.0, "correlation": 0.99}}
 
 
+def _held_out():
+    """A split and a held-out entry of two effects as the model writes them (shape of
+    model.gap.pipeline.split's and held_out's)."""
+    split = {"report_share": 0.4, "rule": "each validation trial cut in time: the first part "
+             "decides everything (effect, acceptance, ties, further effects), the last part "
+             "only reports", "has_report_part": True,
+             "parts": [{"trial": "validation_1", "selection_s": 450.0, "report_s": 300.0}]}
+    models = [{"model": "quadratic_drag@pendulum", "closure_pct": 80.0,
+               "closure_interval_pct": [75.0, 84.5], "share_pct": 80.0,
+               "residual_to_floor": 4.1},
+              {"model": "quadratic_drag@pendulum+input_delay@pendulum", "closure_pct": 95.9,
+               "closure_interval_pct": [95.3, 96.6], "share_pct": 15.9,
+               "residual_to_floor": 1.2}]
+    held = {"part": "report", "seconds": 300.0, "blocks": 30, "block_s": 10.0, "level": 0.9,
+            "baseline_residual_to_floor": 21.0,
+            "baseline_residual_to_floor_interval": [18.2, 24.9], "models": models,
+            "method": "paired block bootstrap over 10 s blocks of the report parts, 2000 "
+                      "draws, 90 % percentile interval", "floor_methods": ["stated"],
+            "closure_pct": 95.9, "closure_interval_pct": [95.3, 96.6]}
+    return split, held
+
+
 def test_gap_panel_shows_a_found_force(server, stored, watched):
     """The panel draws a discovery entry: the formula, its closure, the terms and the
-    residual force against the found one (the entry is put into a real job's result on its
+    residual force against the found one; and a held-out closure of two effects with each
+    one's share, and a widened bound (the entries are put into a real job's result on its
     way to the page)."""
     page = watched.open(server, "gap")
 
@@ -377,6 +408,10 @@ def test_gap_panel_shows_a_found_force(server, stored, watched):
                 and "verdict" in body["result"]:
             body["result"]["discovery"] = _found_force()
             body["result"]["verdict"]["discovery"] = {"found": True}
+            body["result"]["split"], body["result"]["held_out"] = _held_out()
+            body["result"]["baseline"]["bounds_widened"] = [
+                {"parameter": "m_2", "at": "upper", "bounds_before": [0.5, 15.0],
+                 "bounds_after": [0.5, 29.5], "value_before": 15.0, "value_after": 19.8}]
         route.fulfill(response=response, json=body)
 
     page.route("**/api/jobs/*", patch)
@@ -397,6 +432,18 @@ def test_gap_panel_shows_a_found_force(server, stored, watched):
     page.wait_for_function("document.getElementById('gap-discovery-plot').data?.length === 2")
     traces = _plot_data(page, "gap-discovery-plot")
     assert traces[0]["n"] == 400 and traces[1]["name"] == "equal"
+    # the held-out closure with its interval, the split and each effect's share
+    assert page.inner_text("#gap-held-out") == (
+        "Held-out closure 95.9 % [95.3, 96.6] on the last 40 % of each validation trial, "
+        "untouched by any choice.")
+    assert page.inner_text("#gap-parts td[data-col=report_s]") == "300"
+    assert "21 times its noise floor [18.2, 24.9]" in page.inner_text("#gap-held-out-detail")
+    shares = page.locator("#gap-shares tbody tr")
+    assert shares.count() == 2
+    assert shares.nth(1).inner_text().split("\t")[:4] == [
+        "input_delay at pendulum", "15.9", "95.9", "[95.3, 96.6]"]
+    assert "Floor on the report part: stated." in page.inner_text("#gap-floor-method")
+    assert page.inner_text("#gap-bounds-widened td[data-col=parameter]") == "m_2"
 
 
 _CURSOR = """id => { const s = (document.getElementById(id).layout?.shapes || [])

@@ -99,6 +99,7 @@ def test_html_report_without_a_report_part_says_so(small, tmp_path):
     doc["split"]["parts"] = [{"trial": "validation_1", "selection_s": 100.0, "report_s": 0.0}]
     text = write_gap_html(tmp_path / "g.html", dataclasses.replace(res, document=doc)).read_text()
     assert "No held-out closure: the validation trials are too short to cut" in text
+    assert "the closure shown is the whole trials" in text
     assert "Bounds widened" not in text
 
 
@@ -119,6 +120,6 @@ def test_gap_cli_prints_the_held_out_line_and_each_share(small, tmp_path, capsys
     assert "  quadratic_drag at pendulum: adds 80.0 % (held-out closure 80.0 % [75.0, 84.5]" \
         in out
     assert "  input_delay at pendulum: adds 15.9 % (held-out closure 95.9 % [95.3, 96.6]" in out
-    assert "(selection part)" in out
+    assert "% on the selection part;" in out
     assert "baseline bound widened: m_2 on its upper bound 15; range [0.5, 15] -> " \
         "[0.5, 29.5], identified again at 19.8" in out
