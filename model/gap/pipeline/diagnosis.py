@@ -53,7 +53,7 @@ from ...runtime.executor import LocalExecutor
 from ..discovery.stage import discovery_line, run_discovery
 from .baseline import identify_baseline, residuals_of, restarted
 from .candidates import reidentify_leaders, screen_catalogue
-from .choice import choose
+from .choice import choose, remainder_significant
 from .document import candidate_rows, document
 from .held_out import held_out
 from .known import known_sensors
@@ -171,15 +171,13 @@ def _result(run: Run, base: Baseline, gap: Residuals, screened: Screened, chosen
     decided = annotated({**verdict(run.rules, sel, chosen.ranked, gap, by),
                          "decided_by": decided_label(by, chosen.tie),
                          "matched_test": chosen.matched}, run.config, base)
-    if needs_discovery(run.rules, gap, sel, by):
+    rival = competing(run.rules, gap, sel, by)
+    if rival or needs_discovery(run.rules, gap, sel, by):
         with timed(timings, "discovery_s"):
-            # on top of an accepted effect that leaves more than a third: the rest of the gap
-            start = base.params
-            if sel.chosen:
-                assert sel.best is not None  # chosen effects come with their model
-                start = sel.best.params
-            found = run_discovery(run, replace(screened.data, baseline=start), start, gap,
-                                  screened.candidates, by)
+            # from the baseline, beside any accepted effect: a rival to it, and the two
+            # judged on the report part, which neither was chosen on
+            found = run_discovery(run, screened.data, base.params, gap, screened.candidates,
+                                  by)
         decided["discovery"] = discovery_line(found)
     with timed(timings, "held_out_s"):
         run.report(0.97, "the held-out figure on the report parts")
@@ -187,6 +185,15 @@ def _result(run: Run, base: Baseline, gap: Residuals, screened: Screened, chosen
                   for i, m in enumerate(sel.models())]
         report_fig = held_out(run.config, split.report, run.trials.channels, base.params,
                               models, run.seed)
+        if sel.chosen and found is not None and found.get("found"):
+            duel = rival_on_report(run, split, base, found, report_fig)
+            decided["rival_found_force"] = duel
+            if duel["beats_catalogue"]:
+                decided = {**decided, "effect": "unexplained", "location": None, "effects": [],
+                           "closest": [k.label for k in sel.chosen],
+                           "reason": "a force found beyond the catalogue closes clearly more "
+                                     "of the gap on the report part than the catalogue's "
+                                     "best (their intervals do not overlap)"}
     timings["total_s"] = time.perf_counter() - t_start
     run.report(1.0, "done")
     best = sel.best
@@ -198,3 +205,30 @@ def _result(run: Run, base: Baseline, gap: Residuals, screened: Screened, chosen
     if found is not None:
         doc["discovery"] = found
     return GapResult(doc, run.trials.named, gap.sims, best.sims if best else {}, gap.floors)
+
+
+def competing(rules: GapRules, gap: Residuals, sel: Selection, by) -> bool:
+    """Whether discovery runs as a rival to the accepted effects because they leave a
+    remainder significant against the floor (``rules.discover`` "auto"; it runs anyway
+    when they close less than ``rules.discover_below``, :func:`~model.gap.pipeline.rules.
+    needs_discovery`)."""
+    if rules.discover != "auto" or not sel.chosen or not gap.significant:
+        return False
+    assert sel.best is not None
+    return remainder_significant(rules, gap, sel.best.free_run)
+
+
+def rival_on_report(run: Run, split: Split, base: Baseline, found: dict, report_fig) -> dict:
+    """The found force against the catalogue's best on the report part: each one's
+    closure and interval; the force beats the catalogue when its interval lies wholly
+    above the catalogue model's."""
+    model = ParamSet.from_dict(found["params"])
+    fig = held_out(run.config, split.report, run.trials.channels, base.params,
+                   [("found force", model)], run.seed)
+    cat = (report_fig or {}).get("closure_interval_pct")
+    own = (fig or {}).get("closure_interval_pct")
+    beats = bool(cat and own and own[0] > cat[1])
+    return {"formula": found.get("formula"), "joint": found.get("joint"),
+            "closure_pct": (fig or {}).get("closure_pct"), "closure_interval_pct": own,
+            "catalogue_closure_pct": (report_fig or {}).get("closure_pct"),
+            "catalogue_closure_interval_pct": cat, "beats_catalogue": beats}

@@ -211,13 +211,17 @@ def _scored(doc: dict, keys: list[Key]) -> dict:
     found = [Key(e["effect"], e["location"]) for e in v["effects"]]
     held = doc.get("held_out") or {}
     label = [k.label for k in found] or [v["effect"]]
+    # a found force that beat the catalogue on the report part names its closest entry
+    closest = [Key.parse(x) for x in v.get("closest") or []]
     if not keys:
         correct = v["effect"] == "none"
     elif len(keys) == 1:
-        correct = bool(found) and found[0] == keys[0]
+        correct = bool(found) and found[0] == keys[0] or closest[:1] == keys
     else:
         correct = set(keys) <= set(found)
     return {"verdict": label, "confidence": v.get("confidence"), "correct": bool(correct),
+            "closest": [k.label for k in closest],
+            "found_force": (v.get("discovery") or {}).get("formula"),
             "first_right": bool(keys and found and found[0] in keys),
             "named": sum(k in found for k in keys),
             "closure_pct": held.get("closure_pct", doc["shrink"]["closure_pct"]),
