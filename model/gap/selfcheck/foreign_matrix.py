@@ -4,7 +4,10 @@ Each case is emulated by :mod:`model.foreign` (an emulator written from the mode
 alone: its own equations, ``solve_ivp`` on the DAQ's held output, its own effect forms and
 a sensor chain as benches have it), written as trial files (CSV with their sensor metadata)
 and read back through :func:`model.data.trials.read_trial`, as a user's files would be,
-then diagnosed from scratch (baseline identified on the three training trials).
+then diagnosed from scratch (baseline identified on the three training trials). The
+rig's constants are drawn off nominal by the foreign bench (the spring's peak torque
++-10 %, the belt's stiffness +-30 %): the peak torque is given to the diagnosis as a user
+gives the measured curve of their spring; the rest it must identify or live with.
 
 :func:`draw_foreign` lays out the strata, each configuration's cases in equal shares:
 
@@ -40,6 +43,7 @@ import numpy as np
 
 from ...core.configs import CONFIGS
 from ...core.effects import CATALOGUE
+from ...core.params import initial_params
 from ...data.trials import read_trial
 from ... import foreign
 from ..pipeline.diagnosis import diagnose
@@ -195,10 +199,13 @@ def run_foreign_case(case: ForeignCase, limits: dict | None = None) -> dict:
             trials, truth = _trials(case, Path(tmp))
         row["out_of_bounds"] = truth["rig"].get("out_of_bounds", [])
         t1 = time.perf_counter()
+        # the rig's spring is measured on its own test stand: its peak torque is the
+        # user's to set (a constant of the model, never estimated), as the rig has it
+        initial = initial_params(case.config).replace(T_peak=truth["rig"]["T_peak"])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             doc = diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
-                           [trials["validation"]], seed=case.case).document
+                           [trials["validation"]], seed=case.case, initial=initial).document
         row.update(_scored(doc, keys), diagnose_s=time.perf_counter() - t1, error=None)
     except Exception as exc:  # a long run records a failed case and goes on
         row.update(verdict=["error"], correct=False, error=f"{type(exc).__name__}: {exc}")
