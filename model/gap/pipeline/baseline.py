@@ -153,10 +153,18 @@ def residuals_of(run: Run, params: ParamSet) -> Residuals:
 
 
 def _channel_dof(where) -> dict:
-    """Channel -> effective dof of its validation residual energy, from the threshold of
-    the Where test of that channel (1 + 5 sqrt(2 / nu))."""
-    return {r["channel"]: 50.0 / (r["threshold"] - 1.0) ** 2 for r in where["channels"]
-            if r["role"] == "validation" and (r.get("threshold") or 0.0) > 1.0}
+    """Channel -> effective dof of its validation residual energy as a likelihood ratio
+    weighs it: the Where row's ``lr_dof`` (a batch-means count from the floor's spectrum),
+    else from the threshold of the Where test of that channel (1 + 5 sqrt(2 / nu))."""
+    out = {}
+    for r in where["channels"]:
+        if r["role"] != "validation":
+            continue
+        if r.get("lr_dof"):
+            out[r["channel"]] = float(r["lr_dof"])
+        elif (r.get("threshold") or 0.0) > 1.0:
+            out[r["channel"]] = 50.0 / (r["threshold"] - 1.0) ** 2
+    return out
 
 
 def polish_baseline(run: Run, base: Baseline, train) -> Polished:

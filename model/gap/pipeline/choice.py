@@ -137,14 +137,13 @@ def first_effect(rules: GapRules, order: list[tuple[Key, Scored]],
 
 def remainder_significant(rules: GapRules, gap: Residuals, score: Score) -> bool:
     """Whether the gap a model leaves is still significant against the floor: a validation
-    channel whose residual energy is above ``rules.gap_ratio`` floors and above the Where
-    test's threshold for that channel's effective degrees of freedom (1 + 5 sqrt(2 / nu),
-    ``gap.free_run.dof``)."""
+    channel whose residual energy is above ``rules.gap_ratio`` floors and above the
+    threshold of the Where test of that channel (its energy test on the channel's
+    effective degrees of freedom, :mod:`model.gap.pipeline.where`)."""
+    thresholds = {r["channel"]: r.get("threshold") or 0.0 for r in gap.where["channels"]
+                  if r["role"] == "validation"}
     for ch, (e, f, _) in score.energy.items():
-        nu = gap.free_run.dof.get(ch)
-        if f <= 0 or not nu:
-            continue
-        if e / f > max(rules.gap_ratio, 1.0 + 5.0 * (2.0 / nu) ** 0.5):
+        if f > 0 and ch in thresholds and e / f > max(rules.gap_ratio, thresholds[ch]):
             return True
     return False
 
