@@ -207,7 +207,7 @@ def second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection,
            if c.explained >= rules.refit_share * top[0].explained] if top else []
     alone = [(k, effects_at(s.params, k)) for k, s in order
              if k not in taken and passes(rules, s.free_run)]
-    tries = list(dict(alone[:rules.refit_top] + top).items())[:rules.refit_top + 1]
+    tries = list(dict(alone[:rules.refit_top] + top).items())[:rules.refit_top]
     if not tries:
         return SecondLook(first, None)
     kept = [e for key in keys for e in effects_at(p1, key)]

@@ -237,7 +237,9 @@ def _scored(doc: dict, keys: list[Key]) -> dict:
             "bounds_widened": [r["parameter"] for r in doc["baseline"].get("bounds_widened", [])],
             "floor_methods": held.get("floor_methods"),
             "residual_to_floor": doc["shrink"]["residual_to_floor"],
-            "discovery": bool(doc.get("discovery"))}
+            "discovery": bool(doc.get("discovery")),
+            "timings": doc.get("timings"),
+            "trail": [t.get("step") for t in doc.get("trail", [])]}
 
 
 def run_foreign_matrix(cases: int, seed: int, *, workers: int = 1, executor=None,
