@@ -3,10 +3,10 @@
 An effect is ``{"effect": name, "location": loc, "params": {...}, "form": {...}}``
 (``form`` optional, for off-grid shapes). Dynamic effects become rows of the effect
 table (codes.py); input effects shape or delay the applied torque; sensor effects change
-only the recorded columns. Forms beyond SPEC section 10:
+only the recorded columns. Forms beyond the effect catalogue (docs/effects.md):
 
-    quadratic_drag      form p (1.5..2.5): torque -c_q |omega|^p sign(omega); SPEC p = 2
-    stribeck_friction   form p (0.5..2): mu -> mu + d_mu exp(-|omega/v_s|^p); SPEC p = 2
+    quadratic_drag      form p (1.5..2.5): torque -c_q |omega|^p sign(omega); catalogue p = 2
+    stribeck_friction   form p (0.5..2): mu -> mu + d_mu exp(-|omega/v_s|^p); catalogue p = 2
     cogging_torque      any integer n 1..48 (odd orders are off the usual grid)
     backlash            form k_contact N m/rad, c_contact N m s/rad: the dead zone with a
                         finite-stiffness damped contact (k_contact replaces k_backlash in

@@ -1,13 +1,13 @@
-"""Right-hand sides of SPEC section 3, compiled with numba.
+"""Right-hand sides of the equations of docs/model.md, compiled with numba.
 
-State layouts (SPEC section 1), then the effect states in table order:
+State layouts (docs/model.md), then the effect states in table order:
     swing     y = [theta_1, omega_1, ...]
     pendulum  y = [theta_rel, omega_rel, ...]
     system    y = [theta_1, theta_2, omega_1, omega_2, ...]     (global angles)
 The parameter vector ``P`` is indexed by the ``I_*`` constants (SI units; the swing
 configuration stores m_tot, J_tot in the m_1, J_1 slots). The force hook is the effect
 table ``E`` (codes.py): ``spring_torque`` reads spring and backlash rows, ``joint_torque``
-adds friction and joint-torque rows to the SPEC friction of a joint, ``effect_rates``
+adds friction and joint-torque rows to the model's friction of a joint, ``effect_rates``
 gives the derivatives of the effect states. The applied inputs come from
 ``input_torque``, the reconstruction of the held command that inputs.py describes.
 """
@@ -58,7 +58,7 @@ def input_torque(t, held, dt, delay, mode):
 
 @njit(cache=True)
 def spring_torque(theta_rel, omega_rel, P, E):
-    """tau_s on the pendulum joint, N m (SPEC 3.1 with backlash/spring effects)."""
+    """tau_s on the pendulum joint, N m (docs/model.md, 3.1 with backlash/spring effects)."""
     n2 = P[I_N_2]
     theta_mag = n2 * theta_rel - P[I_THETA_S]
     k_series = P[I_K_BACKLASH]
@@ -144,7 +144,7 @@ def effect_rates(dy, y, omega_swing, omega_rel, E):
 
 @njit(cache=True)
 def rhs_swing(t, y, P, E, held, dt, delay, mode):
-    """dy/dt of the swing with the pendulum locked (SPEC 3.4)."""
+    """dy/dt of the swing with the pendulum locked (docs/model.md, 3.4)."""
     theta, omega = y[0], y[1]
     tau_swing = input_torque(t, held[0], dt, delay[0], mode)
     gravity = -P[I_M_1] * P[I_G] * (P[I_L_Y] * math.sin(theta) - P[I_L_X] * math.cos(theta))
@@ -159,7 +159,7 @@ def rhs_swing(t, y, P, E, held, dt, delay, mode):
 
 @njit(cache=True)
 def rhs_pendulum(t, y, P, E, held, dt, delay, mode):
-    """dy/dt of the pendulum with the swing locked at theta_1 = 0 (SPEC 3.5)."""
+    """dy/dt of the pendulum with the swing locked at theta_1 = 0 (docs/model.md, 3.5)."""
     theta, omega = y[0], y[1]
     tau_gen = input_torque(t, held[1], dt, delay[1], mode)
     tau_s = spring_torque(theta, omega, P, E)
@@ -175,7 +175,7 @@ def rhs_pendulum(t, y, P, E, held, dt, delay, mode):
 
 @njit(cache=True)
 def rhs_system(t, y, P, E, held, dt, delay, mode):
-    """dy/dt of the 2-DOF system (SPEC 3.2); the 2x2 mass matrix solved by Cramer's rule."""
+    """dy/dt of the 2-DOF system (docs/model.md, 3.2); the 2x2 mass matrix solved by Cramer's rule."""
     th1, th2, w1, w2 = y[0], y[1], y[2], y[3]
     phi, w_rel = th2 - th1, w2 - w1
     tau_swing = input_torque(t, held[0], dt, delay[0], mode)

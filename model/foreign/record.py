@@ -1,8 +1,8 @@
 """Recordings: a simulated trial read through a sensor chain, and the paper's trial sets.
 
 ``record`` drives the rig with DAQ commands (held at ``daq_hz``), integrates from the
-zero-input equilibrium (or x0, in the configuration's SPEC state order), samples the
-states at the chain's jittered instants and writes the columns of SPEC section 8:
+zero-input equilibrium (or x0, in the configuration's state order (docs/model.md)), samples the
+states at the chain's jittered instants and writes the columns of the trial file format (docs/trials.md):
 ``t`` (nominal stamps), torque columns (what the transducers read: the held command at
 the sample instant, times 1 + g of ``input_gain``, plus b_0 of ``input_offset`` and the
 transducer's noise; they stand before any input delay, saturation or dead zone), angle
@@ -51,11 +51,11 @@ class Recording:
     sensor_metadata: dict = field(default_factory=dict)
 
     def frame(self) -> pd.DataFrame:
-        """The columns as a DataFrame in SPEC section 8 order."""
+        """The columns as a DataFrame in the trial file format (docs/trials.md) order."""
         return pd.DataFrame(self.columns)
 
     def to_csv(self, path, state_sensors: bool = True) -> Path:
-        """Write the SPEC section 8 CSV (``# key: value`` lines, header, rows); the
+        """Write the the trial file format (docs/trials.md) CSV (``# key: value`` lines, header, rows); the
         sensor metadata lines only when ``state_sensors``. Returns the path."""
         path = Path(path)
         meta = {k: v for k, v in self.metadata.items() if k not in self.sensor_metadata}
@@ -125,7 +125,7 @@ def _initial_state(config, P, plan, x0):
     x0 = np.asarray(x0, dtype=float)
     if x0.size != N_MECHANICAL[config]:
         raise ValueError(f"x0 of the {config} rig has {N_MECHANICAL[config]} entries "
-                         f"(SPEC section 1 state order), got {x0.size}")
+                         f"(the state order of docs/model.md), got {x0.size}")
     return np.concatenate([x0, np.zeros(plan.n_states)])
 
 
@@ -209,7 +209,7 @@ def _trial_signals(config, seed, kind, duration, period_s):
 
 def trial_set(config, rig, effects, sensors, seed, duration=None, kind="multisine", *,
               period_s=None, **record_options) -> dict:
-    """The paper's four trials (SPEC section 7): train_1..3 and validation Recordings.
+    """The paper's four trials (the paper protocol (docs/trials.md)): train_1..3 and validation Recordings.
 
     multisine: two pink multisines and copies of them scaled 5:4 and 3:4 (period 300 s
     or the duration if shorter; 2.5 periods by default); band_noise: four independent

@@ -1,6 +1,6 @@
 """Rig parameters of the bench, per configuration, and random draws of a rig.
 
-Names and defaults are SPEC section 2 (SI units; ``theta_s`` in rad). Bounds are the
+Names and defaults are docs/parameters.md (SI units; ``theta_s`` in rad). Bounds are the
 Min/Max columns of the paper's Table A.1 for the matching model (degrees converted to
 rad). A rig is a plain ``dict``: ``config``, every parameter of that configuration, the
 rig constants ``N_1``, ``N_2``, ``T_peak``, ``g``, ``omega_c`` and ``out_of_bounds`` (the
@@ -17,7 +17,7 @@ import numpy as np
 
 CONFIGS = ("swing", "pendulum", "system")
 
-# rig constants (SPEC section 2): gearbox 3:1, belt 28:40, spring peak torque N m,
+# rig constants (docs/parameters.md): gearbox 3:1, belt 28:40, spring peak torque N m,
 # gravity m/s^2, Coulomb regularisation rad/s
 CONSTANTS = {"N_1": 3.0, "N_2": 0.7, "T_peak": 37.0, "g": 9.81, "omega_c": 1e-3}
 
@@ -77,7 +77,7 @@ def _check_config(config: str) -> None:
 
 
 def default_rig(config: str) -> dict:
-    """The rig of ``config`` at SPEC defaults (SI units, rad); raises ValueError."""
+    """The rig of ``config`` at the defaults (SI units, rad); raises ValueError."""
     _check_config(config)
     rig = {"config": config, **DEFAULTS[config], **CONSTANTS, "out_of_bounds": []}
     return rig
@@ -107,7 +107,7 @@ def _push_outside(name, bounds, rng) -> float:
 
 def draw_rig(config: str, rng: np.random.Generator, *, within_bounds: bool = True,
              spread: float = 0.15) -> dict:
-    """A random rig of ``config`` drawn around the SPEC defaults.
+    """A random rig of ``config`` drawn around the defaults.
 
     Estimated parameters are log-normal with relative ``spread`` (``theta_s``
     additive), clipped inside the Table A.1 bounds; ``k_backlash`` is uniform within

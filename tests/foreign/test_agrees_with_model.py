@@ -1,6 +1,6 @@
 """The foreign bench agrees with ipwec's simulator on clean data: same physics, other code.
 
-The only test of the foreign package that imports the model. Both simulate the SPEC
+The only test of the foreign package that imports the model. Both simulate the
 default rig (no effect) from their own zero-input equilibrium, driven by the same torque
 commands: the foreign bench's DAQ holds them at 2 kHz (its continuous reconstruction of a
 held output), the model holds the same samples over its 0.5 ms step (RK4, 4 substeps); the

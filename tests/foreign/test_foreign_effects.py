@@ -11,7 +11,7 @@ from test_foreign_physics import energy
 
 
 def decay_energy(config, effects):
-    """Energy of a free decay without the SPEC Coulomb terms (which, by stopping the
+    """Energy of a free decay without the Coulomb terms (which, by stopping the
     joint, make a slower joint lose less), so only viscous friction and the effect act."""
     rig = {**default_rig(config), "mu_1": 0.0, "mu_2": 0.0}
     x0 = rest(config, rig, effects).copy()

@@ -14,7 +14,7 @@ from model.foreign.rig import default_rig
 
 
 def spring_torque_spec(rig, theta_rel):
-    """SPEC 3.1 written out again (no backlash effect): tau_s on the pendulum, N m."""
+    """The spring torque (docs/model.md) written out again (no backlash effect): tau_s on the pendulum, N m."""
     m = rig["N_2"] * np.asarray(theta_rel) - rig["theta_s"]
     curve = rig["T_peak"] * np.sin(m)
     k_rel = np.where(m == 0, rig["T_peak"], curve / np.where(m == 0, 1, m))
