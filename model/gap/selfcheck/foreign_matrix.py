@@ -48,6 +48,7 @@ from ...data.trials import read_trial
 from ... import foreign
 from ..pipeline.diagnosis import diagnose
 from ..pipeline.key import Key
+from ..pipeline.structural import EXACT, equivalent_keys
 from .cases import MAGNITUDES, SHAPE_PARAMS, size_range
 from .limits import detection_limits, limit_factor
 from .runs import run_jobs
@@ -206,27 +207,39 @@ def run_foreign_case(case: ForeignCase, limits: dict | None = None) -> dict:
             warnings.simplefilter("ignore")
             doc = diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
                            [trials["validation"]], seed=case.case, initial=initial).document
-        row.update(_scored(doc, keys), diagnose_s=time.perf_counter() - t1, error=None)
+        row.update(_scored(doc, keys, case.config), diagnose_s=time.perf_counter() - t1,
+                   error=None)
     except Exception as exc:  # a long run records a failed case and goes on
         row.update(verdict=["error"], correct=False, error=f"{type(exc).__name__}: {exc}")
     row["elapsed_s"] = time.perf_counter() - t0
     return row
 
 
-def _scored(doc: dict, keys: list[Key]) -> dict:
+def _same(config: str, found: Key, truth: Key) -> bool:
+    """The entry named is the truth or one exactly equivalent to it in this configuration
+    (:func:`model.gap.pipeline.structural.equivalent_keys`)."""
+    return found == truth or found in equivalent_keys(config, truth)
+
+
+def _scored(doc: dict, keys: list[Key], config: str) -> dict:
     v = doc["verdict"]
     found = [Key(e["effect"], e["location"]) for e in v["effects"]]
     held = doc.get("held_out") or {}
     label = [k.label for k in found] or [v["effect"]]
     # a found force that beat the catalogue on the report part names its closest entry
     closest = [Key.parse(x) for x in v.get("closest") or []]
-    if not keys:
-        correct = v["effect"] == "none"
-    elif len(keys) == 1:
-        correct = bool(found) and found[0] == keys[0] or closest[:1] == keys
+    # an entry the baseline's own parameters reproduce exactly: no data can show it
+    absorbed = [k for k in keys if (config, k.effect, k.location) in EXACT]
+    shown = [k for k in keys if k not in absorbed]
+    if not shown:
+        correct = v["effect"] == "none" or any(_same(config, f, k) for f in found for k in keys)
+    elif len(shown) == 1:
+        first = found[:1] or closest[:1]
+        correct = bool(first) and _same(config, first[0], shown[0])
     else:
-        correct = set(keys) <= set(found)
+        correct = all(any(_same(config, f, k) for f in found) for k in shown)
     return {"verdict": label, "confidence": v.get("confidence"), "correct": bool(correct),
+            "absorbed": [k.label for k in absorbed],
             "closest": [k.label for k in closest],
             "found_force": (v.get("discovery") or {}).get("formula"),
             "first_right": bool(keys and found and found[0] in keys),
@@ -267,7 +280,7 @@ def summarise_foreign(rows: list[dict]) -> dict:
     sensor entries, off-grid forms, rigs outside the prior, closure coverage; times."""
     ok = [r for r in rows if not r.get("error")]
     above = [r for r in ok if r["kind"] in ("single", "offgrid", "sensor")
-             and all(a is not False for a in r["above_limit"])]
+             and all(a is not False for a in r["above_limit"]) and not r.get("absorbed")]
     none = [r for r in ok if r["kind"] in ("none", "outside")]
     out = {
         "top1_above_limit": _share(above, lambda r: r["correct"]),
@@ -282,6 +295,8 @@ def summarise_foreign(rows: list[dict]) -> dict:
         "false_alarms_outside_prior": _share([r for r in none if r["kind"] == "outside"],
                                              lambda r: not r["correct"]),
         "both_named_two_effects": _share([r for r in ok if r["kind"] == "two"],
+                                         lambda r: r["correct"]),
+        "absorbed_named_or_none": _share([r for r in ok if r.get("absorbed")],
                                          lambda r: r["correct"]),
         "errors": _share(rows, lambda r: bool(r.get("error"))),
     }
