@@ -2,7 +2,9 @@
 
 :func:`held_out` scores the baseline and the chosen model (and, with several effects, each
 nested model: the first effect, the first two, ...) on the report parts of the validation
-trials (:mod:`model.gap.pipeline.split`), which nothing in the diagnosis has looked at.
+trials (:mod:`model.gap.pipeline.split`), which nothing in the diagnosis has looked at:
+each model's free run of the whole validation trial from its start, scored from the first
+sample of the report part on, against the noise floor of the whole trial.
 The residual of every channel is summed in blocks of :data:`BLOCK_S` seconds against the
 baseline's noise floor on that part; the closure is the noise-weighted one of
 :mod:`model.gap.pipeline.scores` (each channel's energy in units of its floor's, summed),
@@ -29,14 +31,14 @@ DRAWS = 2000
 LEVEL = 0.90
 
 
-def block_energies(trials, sims: list[dict], floors, channels) -> np.ndarray:
-    """(models, blocks, channels, 2) array: per block and channel, each model's residual
-    energy and the floor's energy (variance x samples) there."""
+def block_energies(trials, sims: list[list], floors, channels) -> np.ndarray:
+    """(models, blocks, channels, 2) array: per block of the report parts and channel, each
+    model's residual energy and the floor's energy (variance x samples) there.
+    ``trials``: (whole trial, first sample of its report part) pairs."""
     rows = []
-    for i, tr in enumerate(trials):
+    for i, (tr, start) in enumerate(trials):
         n_b = max(1, int(round(BLOCK_S / tr.dt)))
-        edges = list(range(0, tr.n - n_b // 2, n_b)) + [tr.n]
-        edges = sorted(set(edges))
+        edges = sorted(set(list(range(start, tr.n - n_b // 2, n_b)) + [tr.n]))
         for a, b in zip(edges[:-1], edges[1:]):
             row = np.zeros((len(sims), len(channels), 2))
             for c, ch in enumerate(channels):
@@ -83,7 +85,8 @@ def bootstrap_closure(blocks: np.ndarray, seed: int) -> dict:
 
 def held_out(config: str, trials: list, channels: list[str], baseline: ParamSet,
              models: list[tuple[str, ParamSet]], seed: int) -> dict | None:
-    """The report's ``held_out`` entry (None without report parts): the baseline's
+    """The report's ``held_out`` entry (None without report parts; ``trials``: (whole
+    validation trial, first sample of its report part) pairs): the baseline's
     residual against the floor and each model's closure on the report parts, with their
     intervals; ``models`` the nested models in the order their effects were added
     (label, parameters), the last the chosen one; each model's ``share_pct`` is what it
@@ -91,12 +94,12 @@ def held_out(config: str, trials: list, channels: list[str], baseline: ParamSet,
     if not trials:
         return None
     try:
-        sims = [[simulate_trial(t, config, p) for t in trials]
+        sims = [[simulate_trial(t, config, p) for t, _ in trials]
                 for p in [baseline] + [p for _, p in models]]
     except SimulationDiverged as exc:
-        return {"error": f"a model diverged on the report part: {exc}"}
+        return {"error": f"a model diverged on the validation trial: {exc}"}
     floors = [noise_floor(t, sims[0][i], config, baseline, seed=seed + 7000 + i)
-              for i, t in enumerate(trials)]
+              for i, (t, _) in enumerate(trials)]
     blocks = block_energies(trials, sims, floors, channels)
     b = bootstrap_closure(blocks, seed)
     pct = lambda x: round(100.0 * float(x), 2)  # noqa: E731
@@ -109,7 +112,7 @@ def held_out(config: str, trials: list, channels: list[str], baseline: ParamSet,
                      "residual_to_floor": round(float(b["ratio"][m]), 4)})
         before = c
     out = {
-        "part": "report", "seconds": round(sum(t.duration for t in trials), 3),
+        "part": "report", "seconds": round(sum((t.n - a) * t.dt for t, a in trials), 3),
         "blocks": int(blocks.shape[1]), "block_s": BLOCK_S, "level": LEVEL,
         "baseline_residual_to_floor": round(float(b["ratio"][0]), 4),
         "baseline_residual_to_floor_interval": [round(float(v), 4) for v in b["ratio_q"][:, 0]],

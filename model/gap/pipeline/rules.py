@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 from ...core.errors import ConfigError
 from .key import Key
-from .scores import weighted, share_of_the_rest
+from .scores import log_odds, share_of_the_rest, weighted
 from .stages import FREE_RUN, SHORT, Basis, Baseline, Choice, Residuals, Score, Scored, Selection
 
 __all__ = ["GapRules", "DISCOVER", "CLEARLY_A_GAP", "deciding_basis", "passes",
@@ -163,7 +163,12 @@ def closes(rules: GapRules, gap: Residuals, best: Scored, by: Basis, matched: di
     ``accept_closure`` of it; on a gap only a matched test finds (too small for the
     free-run closure to mean much), when it brings the free-run residual within the gap
     test's margin or, found on the short simulations, closes ``accept_closure`` of
-    their gap."""
+    their gap. A model chosen on the short simulations is refused when the free run
+    prefers the baseline to it by more than ``contender_log_odds`` (the short simulations
+    judge a model from measured states; one whose free run the data reject, by the
+    likelihood ratio on each channel's effective dof, is not the rig)."""
+    if by == SHORT and free_run_rejects(rules, gap, best):
+        return False
     if gap.significant:
         return best.on(by).closure >= rules.accept_closure
     if matched["significant"]:
@@ -171,6 +176,13 @@ def closes(rules: GapRules, gap: Residuals, best: Scored, by: Basis, matched: di
                 or (SHORT in matched["passing"]
                     and best.short.closure >= rules.accept_closure))
     return False
+
+
+def free_run_rejects(rules: GapRules, gap: Residuals, best: Scored) -> bool:
+    """Whether the validation free runs prefer the baseline to ``best`` by more than
+    ``rules.contender_log_odds`` (log-likelihood ratio on each channel's dof)."""
+    return log_odds(gap.free_run.energy, best.free_run.energy,
+                    gap.free_run.dof) > rules.contender_log_odds
 
 
 def second_accepted(one: Score, both: Score, rules: GapRules) -> bool:

@@ -4,9 +4,13 @@ Every decision of the diagnosis (which effect, whether it is accepted, a near ti
 second effect) is made on the *selection* part of the validation trials; the closure the
 report calls held-out is measured on the *report* part, which no decision touched
 (:mod:`model.gap.pipeline.held_out`). Each validation trial is cut in two at
-``1 - rules.report_share`` of its length: the first part selects, the last reports. Both
-parts are trials of their own: a model is simulated on each from its first measured
-sample, as on any trial (the free run of the paper's validation, on a shorter record).
+``1 - rules.report_share`` of its length: the first part selects, the last reports. The
+selection part is a trial of its own, the start of the validation trial, so a free run on
+it is the first part of the free run on the whole trial. The report part is scored on the
+free run of the whole trial from its start (:attr:`Split.report` holds the whole trial and
+the first sample of its report part): started at the cut instead, a model would inherit
+the measured state there, and a velocity read through a drive's filter or a swing that
+takes minutes to forget its start would make the report part's figure the start's.
 
 A trial too short to cut (either part under :data:`MIN_PART_S`) is kept whole for the
 selection and gives no report part; with no report part at all the report says so and
@@ -30,9 +34,10 @@ MIN_PART_S = 40.0
 
 
 class Split:
-    """The validation trials' selection parts, their report parts, and how they were cut."""
+    """The validation trials' selection parts, their report parts ((whole trial, first
+    sample of the report part) pairs), and how they were cut."""
 
-    def __init__(self, selection: list[Trial], report: list[Trial], info: dict):
+    def __init__(self, selection: list[Trial], report: list[tuple[Trial, int]], info: dict):
         self.selection = selection
         self.report = report
         self.info = info
@@ -61,7 +66,7 @@ def split_validation(validation: Sequence[Trial], report_share: float) -> Split:
                           "report_s": 0.0})
             continue
         selection.append(cut(tr, 0, n_sel, "selection"))
-        report.append(cut(tr, n_sel, tr.n, "report"))
+        report.append((tr, n_sel))
         parts.append({"trial": f"validation_{i + 1}",
                       "selection_s": round(n_sel * tr.dt, 3), "report_s": round(n_rep * tr.dt, 3)})
     info = {"report_share": report_share, "parts": parts,

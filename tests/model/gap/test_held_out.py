@@ -21,9 +21,10 @@ def test_each_validation_trial_is_cut_in_time_and_a_short_one_kept_whole():
     split = split_validation([long, short], 0.4)
     sel, rep = split.selection, split.report
     assert len(sel) == 2 and len(rep) == 1
-    assert sel[0].n + rep[0].n == long.n and rep[0].n == round(0.4 * long.n)
-    assert sel[0].t[-1] < rep[0].t[0]  # disjoint, in time order
-    assert np.array_equal(rep[0].get("theta_rel"), long.get("theta_rel")[sel[0].n:])
+    whole, start = rep[0]
+    assert whole is long and start == sel[0].n  # the report part is the rest of the trial
+    assert long.n - start == round(0.4 * long.n)
+    assert np.array_equal(sel[0].get("theta_rel"), long.get("theta_rel")[:start])
     assert sel[1] is short  # too short to cut: kept whole for the selection
     assert split.info["parts"][1]["report_s"] == 0.0 and split.info["has_report_part"]
     assert split_validation([long], 0.0).report == []
@@ -56,7 +57,8 @@ def test_the_bootstrap_closure_is_the_noise_weighted_one_and_its_interval_holds_
 
 def test_the_held_out_figure_of_a_drag_on_its_report_part():
     """The true effect closes the gap on the report part, the baseline none of it; the
-    interval holds the point estimate and is narrow."""
+    interval holds the point estimate and is narrow; the report part is scored on the free
+    run of the whole trial (a model started at the cut would not match it)."""
     truth = model.default_params("pendulum").replace(
         effects=[Effect("quadratic_drag", "pendulum", {"c_q": 0.12})])
     trial = bench_trials("pendulum", truth, seed=4, duration=120.0)["validation"]
