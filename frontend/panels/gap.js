@@ -272,12 +272,15 @@ function splitSection(result) {
 /** The noise floor each validation channel is judged against: its RMS and the residual's
  * ratio to it, and the floor's method (the document names the methods used on the report
  * part, not each channel's). */
-function floorSection(result) {
+function floorSection(result, spectraDiv) {
   const rows = (result.where?.channels || []).filter((r) => r.role === "validation");
   if (!rows.length) return null;
   const methods = result.held_out?.floor_methods || [];
   const cols = [
     { key: "channel", label: "output", format: (x) => channelInfo(x).label || x },
+    { key: "floor_method", label: "floor", format: (x) => x || "" },
+    { key: "floor_source", label: "noise", format: (x) => x || "" },
+    { key: "noise_shape", label: "noise shape", format: (x) => x || "" },
     { key: "floor_rms", label: "floor RMS", format: (x, r) => {
       const c = channelInfo(r.channel);
       return `${fmt(x * c.scale, 3)} ${c.unit}`;
@@ -291,7 +294,28 @@ function floorSection(result) {
       + "stated (the channel's noise spectrum and the model's response to the inputs' "
       + "noise), its noise stated by the trial's sensor metadata or estimated from the data. ",
     methods.length ? `Floor on the report part: ${methods.join(", ")}.` : ""),
-    el("div", { class: "table-wrap" }, table(cols, rows, { id: "gap-floors" })));
+    el("div", { class: "table-wrap" }, table(cols, rows, { id: "gap-floors" })),
+    spectraDiv);
+}
+
+/** The validation residual's spectrum against its noise floor, per channel (log-log),
+ * into ``div`` (left empty when the rows carry no spectra). */
+function floorSpectra(div, result) {
+  const rows = (result.where?.channels || []).filter((r) => r.role === "validation");
+  const withSpec = rows.filter((r) => r.spectrum && r.spectrum.f_hz.length);
+  if (!withSpec.length) return Promise.resolve(div);
+  const traces = [];
+  for (const r of withSpec) {
+    const name = channelInfo(r.channel).label || r.channel;
+    traces.push({ x: r.spectrum.f_hz, y: r.spectrum.residual_psd, mode: "lines",
+      name: `${name} residual` });
+    traces.push({ x: r.spectrum.f_hz, y: r.spectrum.floor_psd, mode: "lines",
+      line: { dash: "dot" }, name: `${name} floor (${r.floor_method || "?"}, ${r.floor_source || "?"})` });
+  }
+  return plot(div, traces, {
+    title: { text: "Validation residual against the noise floor (SI units²/Hz)" },
+    xaxis: { title: { text: "frequency (Hz)" }, type: "log" },
+    yaxis: { title: { text: "PSD" }, type: "log" } });
 }
 
 /** Bounds the baseline's identification widened, and parameters still on a bound. */
@@ -388,6 +412,8 @@ async function showResult(result, job) {
   const shrink = result.shrink || {};
   const bands = el("div", { class: "plot", id: "gap-bands", "data-testid": "gap-bands" });
   const regimes = el("div", { class: "plot", id: "gap-regimes", "data-testid": "gap-regimes" });
+  const spectraDiv = el("div", { class: "plot", id: "gap-floor-spectra",
+    "data-testid": "gap-floor-spectra" });
   const discPlot = el("div", { class: "plot", id: "gap-discovery-plot",
     "data-testid": "gap-discovery-plot" });
   const channels = Object.keys(shrink.fit_before || {});
@@ -417,7 +443,7 @@ async function showResult(result, job) {
         .join("; ")) : null,
     shrinkSection(shrink, channels),
     splitSection(result),
-    floorSection(result),
+    floorSection(result, spectraDiv),
     boundsSection({ widened: result.baseline?.bounds_widened, at_bound: result.baseline?.at_bound }),
     discoverySection(result.discovery, discPlot),
     el("h3", {}, "Candidate effects, ranked"),
@@ -442,6 +468,7 @@ async function showResult(result, job) {
     barChart(bands, where.bands || [], bandLabel, "Residual by frequency band"),
     regimeChart(regimes, where.regimes || []),
     discoveryPlot(discPlot, result.discovery),
+    floorSpectra(spectraDiv, result),
   ]);
 }
 

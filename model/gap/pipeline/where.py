@@ -203,6 +203,34 @@ def where_splits(config, trials, sims, floors, *, role_of, params=None) -> dict:
             "significant": bool(sig_rows)}
 
 
+#: points of the compact spectra a channel row carries (log-spaced to Nyquist)
+SPECTRUM_POINTS = 48
+
+
+def floor_summary(floors: list[dict], f, p_floor, p_resid) -> dict:
+    """What a channel row says of its floor: the method(s) and whether the noise was
+    stated or estimated (over the trials pooled), the noise's shape and mains lines, and
+    the floor's and the residual's spectra on :data:`SPECTRUM_POINTS` log-spaced bins
+    (Hz, unit^2/Hz; each the mean of the pooled PSD over the bin) for plotting."""
+    def joined(key):
+        vals = sorted({str(fl[key]) for fl in floors if fl.get(key) is not None})
+        return "+".join(vals) if vals else None
+
+    f = np.asarray(f, dtype=float)
+    ok = f > 0
+    out = {"floor_method": joined("method"), "floor_source": joined("source"),
+           "noise_shape": joined("noise_method"),
+           "mains_lines_hz": sorted({float(x) for fl in floors for x in fl.get("lines_hz") or []})}
+    if ok.sum() >= 2:
+        edges = np.geomspace(f[ok][0], f[ok][-1] * (1 + 1e-9), SPECTRUM_POINTS + 1)
+        idx = np.digitize(f[ok], edges) - 1
+        pts = [i for i in range(SPECTRUM_POINTS) if np.any(idx == i)]
+        mean = lambda p: [float(np.mean(np.asarray(p)[ok][idx == i])) for i in pts]  # noqa: E731
+        out["spectrum"] = {"f_hz": [float(np.sqrt(edges[i] * edges[i + 1])) for i in pts],
+                           "floor_psd": mean(p_floor), "residual_psd": mean(p_resid)}
+    return out
+
+
 def _channel_rows(trials, res, floors, ks, chans, role, dt) -> list[dict]:
     """Per channel, over the trials ``ks`` (of ``role``): residual RMS against the floor's,
     the significance threshold of their ratio, and the channel's share of the residual
@@ -228,7 +256,8 @@ def _channel_rows(trials, res, floors, ks, chans, role, dt) -> list[dict]:
         rows.append({"channel": c, "role": role, "rms": _num(np.sqrt(mse)),
                      "floor_rms": _num(np.sqrt(fv)), "ratio_to_floor": ratio,
                      "threshold": _num(thr), "lr_dof": _num(nu_lr),
-                     "significant": bool(ratio is not None and ratio > thr)})
+                     "significant": bool(ratio is not None and ratio > thr),
+                     **floor_summary([floors[k][c] for k in kc], f, p_f, p_r)})
     tot = sum(norm.values())
     for row in rows:
         row["energy_share"] = norm[row["channel"]] / tot if tot > 0 else 0.0
