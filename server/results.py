@@ -150,8 +150,9 @@ class GapResult(_Doc):
     timings: dict[str, float]
     split: GapSplit | None = Field(None, description="the validation trials' selection "
                                    "and report parts")
-    held_out: HeldOut | HeldOutError | None = Field(None, description="the closure on the report parts, "
-                                     "with its interval; null without a report part")
+    held_out: HeldOut | HeldOutError | None = Field(
+        None, description="the closure on the report parts, with its interval; null without "
+                          "a report part")
 
 
 class PowerResult(_Doc):

@@ -149,7 +149,10 @@ def parse_sensors(meta: Mapping[str, str]) -> Sensors:
     """The sensor keys of ``meta`` (``encoder_counts_<joint>``, ``velocity_<joint>``,
     ``noise_<column>`` with ``noise_<column>_corner_hz``, ``mains_hz``) checked and
     converted; a bad one raises :class:`TrialError` naming the key."""
-    counts, vel, noise, corners = {}, {}, {}, {}
+    counts: dict = {}
+    vel: dict[str, tuple[str, float | None]] = {}
+    noise: dict = {}
+    corners: dict = {}
     mains = None
     for key, raw in meta.items():
         value = str(raw).strip()

@@ -1,7 +1,9 @@
 """An independent bench emulator of the inverted-pendulum WEC, written from the contract.
 
 This package is the ground truth the project's gap diagnosis is tested against. It was
-written from the model contract (its equations, file format and effect catalogue, docs/model.md, docs/trials.md, docs/effects.md) and the original study alone and shares no code with the project's own
+written from the model contract (its equations, file format and effect catalogue, docs/model.md,
+docs/trials.md, docs/effects.md) and the original study alone and shares no code with the project's
+own
 simulator (it imports nothing from ``model`` outside ``model.foreign``). What it does
 differently, on purpose:
 
@@ -10,7 +12,8 @@ differently, on purpose:
 - input: a continuous torque, the DAQ command held at the DAQ's own rate (5 kHz by
   default, independent of the log rate), reconstructed so that every tick delivers the
   held impulse exactly; input delays shift that continuous signal;
-- effects: the effect catalogue (docs/effects.md) plus off-grid shapes (Stribeck exponent, drag exponent,
+- effects: the effect catalogue (docs/effects.md) plus off-grid shapes (Stribeck exponent, drag
+exponent,
   cogging order, damped finite-stiffness backlash contact) and forces outside the
   catalogue (deflection damping, localised friction, load-dependent Coulomb, damping
   drift, input saturation and dead zone, Dahl hysteretic friction);
@@ -19,7 +22,8 @@ differently, on purpose:
 
 Modules: rig (parameters, bounds, random rigs), equations (right-hand sides, numba),
 inputs (held-command reconstruction), effects (effect dicts to the force hook),
-equilibrium (zero-input rest), integrate (solve_ivp driver), excitation (the paper protocol (docs/trials.md)
+equilibrium (zero-input rest), integrate (solve_ivp driver), excitation (the paper's protocol,
+docs/trials.md
 signals), sensors (sensor chain), record (recordings, CSV, trial sets).
 """
 

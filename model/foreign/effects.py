@@ -113,7 +113,8 @@ def _dynamic_row(name, location, params, form, state_index):
 
 def plan_effects(config: str, effects: list[dict] | None, n_mechanical: int) -> EffectPlan:
     """Sort ``effects`` (list of effect dicts) for ``config``; raises ValueError."""
-    rows, plan_parts = [], {k: {} for k in ("delay", "saturation", "deadzone", "gain",
+    rows: list = []
+    plan_parts: dict[str, dict] = {k: {} for k in ("delay", "saturation", "deadzone", "gain",
                                              "offset", "angle_offset", "velocity_lag")}
     n_states = 0
     input_keys = {"input_delay": "delay", "input_saturation": "saturation",

@@ -175,7 +175,8 @@ def rhs_pendulum(t, y, P, E, held, dt, delay, mode):
 
 @njit(cache=True)
 def rhs_system(t, y, P, E, held, dt, delay, mode):
-    """dy/dt of the 2-DOF system (docs/model.md, 3.2); the 2x2 mass matrix solved by Cramer's rule."""
+    """dy/dt of the 2-DOF system (docs/model.md, 3.2); the 2x2 mass matrix solved by Cramer's
+    rule."""
     th1, th2, w1, w2 = y[0], y[1], y[2], y[3]
     phi, w_rel = th2 - th1, w2 - w1
     tau_swing = input_torque(t, held[0], dt, delay[0], mode)

@@ -1,4 +1,5 @@
-"""Excitation commands of the paper protocol (docs/trials.md), as objects the DAQ samples at its own rate.
+"""Excitation commands of the paper's protocol (docs/trials.md), as objects the DAQ samples at its
+own rate.
 
 Every excitation has ``sample(fs, n) -> ndarray`` (the command, N m, at t = k / fs for
 k < n) and ``__call__(t)`` (the command at arbitrary times, N m).
@@ -82,7 +83,8 @@ class Multisine:
 
 
 def band_filter(fs: float) -> np.ndarray:
-    """Butterworth band-pass meeting the the paper protocol (docs/trials.md) attenuation (sos, at ``fs``)."""
+    """Butterworth band-pass meeting the paper's protocol (docs/trials.md) attenuation (sos, at
+    ``fs``)."""
     order, edges = buttord(BAND_EDGES_HZ, STOP_EDGES_HZ, PASS_RIPPLE_DB,
                            STOP_ATTENUATION_DB, fs=fs)
     return butter(order, edges, btype="bandpass", output="sos", fs=fs)

@@ -2,7 +2,8 @@
 
 ``record`` drives the rig with DAQ commands (held at ``daq_hz``), integrates from the
 zero-input equilibrium (or x0, in the configuration's state order (docs/model.md)), samples the
-states at the chain's jittered instants and writes the columns of the trial file format (docs/trials.md):
+states at the chain's jittered instants and writes the columns of the trial file format
+(docs/trials.md):
 ``t`` (nominal stamps), torque columns (what the transducers read: the held command at
 the sample instant, times 1 + g of ``input_gain``, plus b_0 of ``input_offset`` and the
 transducer's noise; they stand before any input delay, saturation or dead zone), angle
@@ -55,7 +56,8 @@ class Recording:
         return pd.DataFrame(self.columns)
 
     def to_csv(self, path, state_sensors: bool = True) -> Path:
-        """Write the the trial file format (docs/trials.md) CSV (``# key: value`` lines, header, rows); the
+        """Write the trial file format (docs/trials.md) CSV (``# key: value`` lines, header, rows);
+        the
         sensor metadata lines only when ``state_sensors``. Returns the path."""
         path = Path(path)
         meta = {k: v for k, v in self.metadata.items() if k not in self.sensor_metadata}
@@ -209,7 +211,8 @@ def _trial_signals(config, seed, kind, duration, period_s):
 
 def trial_set(config, rig, effects, sensors, seed, duration=None, kind="multisine", *,
               period_s=None, **record_options) -> dict:
-    """The paper's four trials (the paper protocol (docs/trials.md)): train_1..3 and validation Recordings.
+    """The paper's four trials (the paper's protocol, docs/trials.md): train_1..3 and validation
+    Recordings.
 
     multisine: two pink multisines and copies of them scaled 5:4 and 3:4 (period 300 s
     or the duration if shorter; 2.5 periods by default); band_noise: four independent

@@ -93,7 +93,8 @@ class SensorChain:
         return asdict(self)
 
     def metadata(self, config: str = "system") -> dict:
-        """the trial file format (docs/trials.md) sensor metadata (key -> value string) for ``config``'s columns."""
+        """the trial file format (docs/trials.md) sensor metadata (key -> value string) for
+        ``config``'s columns."""
         joints = {"swing": ("swing",), "pendulum": ("rel",), "system": ("swing", "rel")}
         torques = {"swing": ("tau_swing",), "pendulum": ("tau_gen",),
                    "system": ("tau_swing", "tau_gen")}

@@ -290,7 +290,8 @@ def _floor_section(res) -> str:
             "floor: <i>periodic</i> (the period-to-period variation of a multisine trial) or "
             "<i>stated</i> (the channel's noise spectrum and the model's response to the "
             "inputs' noise); its noise is <i>stated</i> when the trial's sensor metadata give "
-            "it, else <i>estimated</i> from the data. The first figure below plots each channel's floor spectrum (its method in the legend) against the residual's.</p>"
+            "it, else <i>estimated</i> from the data. The first figure below plots each "
+            "channel's floor spectrum (its method in the legend) against the residual's.</p>"
             + table_html(rows, [("trial", "trial"), ("channel", "channel"),
                                 ("method", "floor"), ("source", "noise"),
                                 ("shape", "noise shape"), ("rms", "floor RMS"),

@@ -67,12 +67,12 @@ def identify_baseline(config, train, baseline, rules: GapRules, report, cancel,
             r["value_after"] = again.params[r["parameter"]]
         widened += rows
         res = again
+    pinned = at_bound(res.params, res.free)
     info = {"source": "identified on the training trials", "method": res.method,
-            "warnings": res.warnings, "bounds_widened": widened,
-            "at_bound": at_bound(res.params, res.free)}
-    if info["at_bound"]:
+            "warnings": res.warnings, "bounds_widened": widened, "at_bound": pinned}
+    if pinned:
         info["warnings"] = list(res.warnings) + [
-            f"{', '.join(info['at_bound'])} still at a bound after {len(widened)} widening(s): "
+            f"{', '.join(pinned)} still at a bound after {len(widened)} widening(s): "
             "the rig may be outside the model's physical range; effects are named on a "
             "baseline held there"]
     return Baseline(res.params, list(res.free), info)

@@ -10,6 +10,8 @@ refinement (:mod:`model.gap.pipeline.leader`), the basis that decides
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
 from ...core.effects import CATALOGUE
@@ -172,7 +174,7 @@ def further_effects(run: Run, data: RefitData, gap: Residuals, first: Selection,
 
 
 def second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection,
-                  order: list[tuple[Key, Scored]] = ()) -> SecondLook:
+                  order: Sequence[tuple[Key, Scored]] = ()) -> SecondLook:
     """Screen again with the effects chosen so far in the model; re-identify them with
     each of the screen's leaders (up to ``rules.refit_top``, those explaining
     ``rules.refit_share`` of the first's; from the chosen model and the screen's estimate,
@@ -203,11 +205,12 @@ def second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection,
                 for c in sorted(looked, key=lambda c: -c.dbic)[:6]}
     # the screen ranks them linearised at the chosen model: refit the few it cannot part
     top = sorted(second, key=lambda c: -c.explained)
-    top = [(c.key, [c.as_effect()]) for c in top[:rules.refit_top]
-           if c.explained >= rules.refit_share * top[0].explained] if top else []
-    alone = [(k, effects_at(s.params, k)) for k, s in order
+    leaders: list[tuple[Key, list]] = [
+        (c.key, [c.as_effect()]) for c in top[:rules.refit_top]
+        if c.explained >= rules.refit_share * top[0].explained] if top else []
+    alone: list[tuple[Key, list]] = [(k, effects_at(s.params, k)) for k, s in order
              if k not in taken and passes(rules, s.free_run)]
-    tries = list(dict(alone[:rules.refit_top] + top).items())[:rules.refit_top]
+    tries = list(dict(alone[:rules.refit_top] + leaders).items())[:rules.refit_top]
     if not tries:
         return SecondLook(first, None)
     kept = [e for key in keys for e in effects_at(p1, key)]

@@ -25,9 +25,10 @@ energy under the floor (each part's equivalent dof from its spectrum, not one pe
 from __future__ import annotations
 
 import warnings
+from functools import partial
 
 import numpy as np
-from scipy import signal, stats
+from scipy import stats
 
 from ...core.configs import INPUTS, MEASURED, OUTPUTS
 from ...core.errors import SimulationDiverged
@@ -84,6 +85,7 @@ def noise_floor(trial, sim, config, params, *, seed=0, method="auto") -> dict:
     stated = (None if method == "periodic" else
               _stated_floor(trial, sim, config, params, res, chans, seed, m if is_periodic else 0))
     if not is_periodic:
+        assert stated is not None  # a non-periodic trial's floor is the stated one
         return stated
     periodic = {}
     for c in chans:
@@ -92,6 +94,7 @@ def noise_floor(trial, sim, config, params, *, seed=0, method="auto") -> dict:
         periodic[c] = _periodic_floor(res[c], n, m, dt, [ln["f_hz"] for ln in lines])
     if method == "periodic":
         return periodic
+    assert stated is not None  # computed for every method but "periodic"
     return {c: min(_with_start(periodic[c], stated[c], n), stated[c],
                    key=lambda fl: fl["variance"]) for c in chans}
 
@@ -186,7 +189,7 @@ def _stated_floor(trial, sim, config, params, res, chans, seed, period: int = 0)
         if draws is not None:
             f_d, p_d, _ = welch(draws[:, :, OUTPUTS.index(c)], dt, seg_s=FIT_SEG_S)
             p_m = p_d.mean(axis=0)
-            known = (lambda f, f_d=f_d, p_m=p_m: np.interp(f, f_d, p_m))
+            known = partial(np.interp, xp=f_d, fp=p_m)
         sensor[c] = estimate(res[c], dt, column=c, sensors=trial.sensors, known=known)
     scale = {OUTPUTS.index(c): sensor[c].sd() / nominal[c] for c in chans}
     starts = [s * scale[j] for j, s in starts]

@@ -106,7 +106,7 @@ def known_sensors(config: str, trials: Sequence[Trial]) -> KnownSensors:
         derivs = [s for s in stated if s is not None and s[0] == "derivative"]
         if not derivs:  # nothing stated, or tachometers: no known lag
             continue
-        cutoffs = [float(s[1]) for s in derivs]
+        cutoffs = [float(s[1] or 0.0) for s in derivs]
         dts = [_dt(t) for t in holding]
         if len(derivs) < len(holding):
             n = len(holding) - len(derivs)

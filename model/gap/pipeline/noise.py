@@ -15,7 +15,8 @@ carries it flat to DC unless the data say the noise is white:
   lower edge, since what rises there in a residual is the rig's motion (a model error,
   the response to the inputs' noise) more likely than its sensor;
 - ``filtered derivative`` (velocity columns only): w + s D(f), D = (2 sin(pi f dt) / dt)^2
-  / (1 + (tan(pi f dt) / tan(pi f_c dt))^2), the spectrum of a drive's derivative of a quantised encoder through a
+  / (1 + (tan(pi f dt) / tan(pi f_c dt))^2), the spectrum of a drive's derivative of a quantised
+  encoder through a
   first-order low-pass: it rises with f and rolls off at the cutoff.
 
 A coloured shape replaces ``white`` only when a likelihood-ratio test against white rejects
@@ -23,7 +24,8 @@ it at ``P_COLOUR`` (the statistic halved for the correlation of adjacent Hann bi
 hum is a set of spectral lines, not broadband noise: the bins within ``LINE_HALF_HZ`` of
 every harmonic of 50 and 60 Hz (or of the stated ``mains_hz``) are left out of the fit,
 and each harmonic whose excess over the fitted shape is ``LINE_Z`` sigma (and a
-``LINE_SHARE`` of the shape's power about it) is kept as a line of that power. The fitted parameters' covariance (the Whittle information) gives the
+``LINE_SHARE`` of the shape's power about it) is kept as a line of that power. The fitted
+parameters' covariance (the Whittle information) gives the
 relative uncertainty of the shape at any frequency (:meth:`NoiseSpectrum.log_sd`), which
 grows where the shape is extrapolated.
 
@@ -291,7 +293,7 @@ def _pack(m: NoiseSpectrum, names) -> np.ndarray:
 
 def _unpack(m: NoiseSpectrum, names, theta) -> NoiseSpectrum:
     v = dict(zip(names, theta))
-    kw = {}
+    kw: dict = {}
     if "w" in v:
         kw["white"] = math.exp(min(v["w"], 700.0))
     if m.power is not None:
@@ -461,11 +463,12 @@ def _fitted(base: NoiseSpectrum, column, fit: _Fit) -> NoiseSpectrum:
     pw, c = fit.fit(_replace(base, white=0.5 * w0, power=(0.5 * w0, max(base.f_low, fk_min), 1.0),
                              method="white + power law", fk_min=fk_min),
                     ("w", "a", "fk", "alpha"), starts)
-    names = ("w", "a", "fk", "alpha")
+    names: tuple[str, ...] = ("w", "a", "fk", "alpha")
     if fk_min == 0.0:
         # below the band a knee and a pure power law (1/f^alpha down to 1 / duration) can
         # fit the band alike and differ by orders of magnitude: the data do not say which,
         # so the floor takes the pure power law (the higher) unless the band rejects it
+        assert pw.power is not None  # the power-law fit gives one
         pure, c_p = fit.fit(_replace(pw, power=(pw.power[0], base.f_low, pw.power[2])),
                             ("w", "a", "alpha"),
                             [np.array([np.log(max(pw.white, 1e-3 * w0)),
@@ -510,9 +513,9 @@ def _with_lines(m: NoiseSpectrum, f, p, k, cands, stated, f2) -> NoiseSpectrum:
     nu = welch_dof(k)
     df = float(f[1] - f[0])
     nyq = float(f[-1])
-    found = {}
+    found: dict[float, list[tuple[float, float]]] = {}
     for mains in cands:
-        lines = []
+        lines: list[tuple[float, float]] = []
         for h in range(1, int(0.95 * nyq / mains) + 1):
             sel, outer = _line_bins(f, h * mains)
             if not sel.any() or not outer.any():
@@ -530,9 +533,9 @@ def _with_lines(m: NoiseSpectrum, f, p, k, cands, stated, f2) -> NoiseSpectrum:
             return m
     else:
         mains = stated
-    lines = tuple(found.get(mains, ()))
-    method = m.method + (f" + mains lines ({mains:g} Hz)" if lines else "")
-    return _replace(m, lines=lines, mains_hz=mains, method=method)
+    kept = tuple(found.get(mains, ()))
+    method = m.method + (f" + mains lines ({mains:g} Hz)" if kept else "")
+    return _replace(m, lines=kept, mains_hz=mains, method=method)
 
 
 def line_powers(x, dt: float, lines_hz) -> list[float]:

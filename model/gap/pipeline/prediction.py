@@ -142,7 +142,8 @@ class ShortSims:
     def _dof(white, smooth) -> float:
         """The dof that weighs this channel's residual differences in a likelihood ratio
         (:func:`model.gap.pipeline.scores.log_odds`): the sensor noise part has its
-        effective count (one a decimated sample when it is white), the response to the noise of the start state and of the torques is smooth over a
+        effective count (one a decimated sample when it is white), the response to the noise of the
+        start state and of the torques is smooth over a
         segment (``RESPONSE_DOF`` a segment, a low count: in ``system`` the state has four
         components). A difference along the response's directions has the variance of
         both parts, so the weight is the conservative (e_w + e_r) / (e_w / n_w + e_r / n_r),

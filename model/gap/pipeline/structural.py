@@ -54,8 +54,8 @@ from ...core.effects import Effect
 from ...core.params import ParamSet
 from .key import Key
 
-__all__ = ["EXACT", "EQUIVALENT", "CONFOUNDED", "confounded", "absorbed", "cannot_exclude", "equivalent",
-           "equivalent_keys", "equivalent_rows"]
+__all__ = ["EXACT", "EQUIVALENT", "CONFOUNDED", "confounded", "absorbed", "cannot_exclude",
+           "equivalent", "equivalent_keys", "equivalent_rows"]
 
 #: (config, effect, location) -> the baseline parameters that absorb it exactly
 EXACT = {

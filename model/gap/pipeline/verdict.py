@@ -135,7 +135,8 @@ def none_confidence(where, e0, f, rules: GapRules) -> float:
     """How clearly the gap is within noise, channel by channel: for each validation
     channel the larger of two margins, either of which makes it so (below its Where
     threshold: 1 at the floor, 0 at the threshold, which counts the residual's effective
-    dof; below ``gap_ratio`` floors), and the smallest of those over the channels. (``e0``, ``f``: kept for the callers; the test is
+    dof; below ``gap_ratio`` floors), and the smallest of those over the channels. (``e0``, ``f``:
+    kept for the callers; the test is
     per channel.)"""
     rows = [r for r in where["channels"] if r["role"] == "validation"
             and r["ratio_to_floor"] is not None]

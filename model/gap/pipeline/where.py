@@ -13,7 +13,8 @@ regime tests take the residual energy's from the floor's spectrum (the equivalen
 scatter. Each channel row also gives ``lr_dof``, the effective dof of a likelihood ratio
 on that channel (:func:`model.gap.pipeline.noise.lr_dof`: 2 T int S / S at the residual's
 excess, the batch-means count; at most the energy test's), the weight the held-out tests
-of :mod:`model.gap.pipeline.matched` should give it. The bins about a mains line of the floor (``lines_hz``) are left out of the band
+of :mod:`model.gap.pipeline.matched` should give it. The bins about a mains line of the floor
+(``lines_hz``) are left out of the band
 tests: a line at mains frequency is floor, never a gap.
 """
 

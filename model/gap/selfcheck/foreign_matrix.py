@@ -36,7 +36,7 @@ from __future__ import annotations
 import tempfile
 import time
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -146,12 +146,13 @@ def draw_foreign(cases: int, seed: int) -> list[ForeignCase]:
             case_seed = int(seed) * 100_000 + i
             crng = np.random.default_rng(case_seed)
             rig = foreign.draw_rig(config, crng, within_bounds=kind != "outside")
-            pool = {"single": [k for k in MAGNITUDES if k.effect not in _SENSOR_KEYS],
-                    "two": [k for k in MAGNITUDES if k.effect not in _SENSOR_KEYS],
-                    "offgrid": list(_OFFGRID), "sensor": list(_SENSOR_KEYS)}.get(kind)
+            rig_side = {k.effect for k in MAGNITUDES if k.effect not in _SENSOR_KEYS}
+            pool: set[str] | None = {"single": rig_side, "two": rig_side,
+                                     "offgrid": set(_OFFGRID),
+                                     "sensor": set(_SENSOR_KEYS)}.get(kind)
             effects, mags = [], []
             if pool:
-                keys = _keys_of(config, {k.effect if isinstance(k, Key) else k for k in pool})
+                keys = _keys_of(config, pool)
                 chosen = [keys[int(crng.integers(len(keys)))]] if keys else []
                 if kind == "two" and len(keys) > 1:
                     rest = [k for k in keys if k != chosen[0]]
@@ -165,12 +166,26 @@ def draw_foreign(cases: int, seed: int) -> list[ForeignCase]:
     return sorted(out, key=lambda c: c.case)
 
 
+def _small_zero_drift(sensors):
+    """The sensor chain with each torque column's zero offset kept under a tenth of the
+    lower end of ``input_offset``'s realistic range there: a transducer's zero offset is
+    that catalogue entry, which a case has only when its truth says so (a bench's sensors
+    drew offsets of up to 3 x the white noise's sd, squarely inside the range, and every
+    no-effect case with them had an input offset to find)."""
+    cols = {}
+    for col in ("tau_swing", "tau_gen"):
+        cap = 0.1 * size_range(Key("input_offset", col))[0]
+        ts = getattr(sensors, col)
+        cols[col] = replace(ts, offset=float(np.clip(ts.offset, -cap, cap)))
+    return replace(sensors, **cols)
+
+
 def _trials(case: ForeignCase, folder: Path) -> tuple[dict, dict]:
     """The case's four trials, written as files and read back; and the truth (rig, sensors)."""
     rng = np.random.default_rng(case.seed + 1)
     rig = foreign.draw_rig(case.config, np.random.default_rng(case.seed),
                            within_bounds=case.kind != "outside")
-    sensors = foreign.draw_sensors(case.sensors, rng)
+    sensors = _small_zero_drift(foreign.draw_sensors(case.sensors, rng))
     kind = "band_noise" if case.config == "pendulum" and case.case % 2 else "multisine"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -282,10 +297,11 @@ def summarise_foreign(rows: list[dict]) -> dict:
     above = [r for r in ok if r["kind"] in ("single", "offgrid", "sensor")
              and all(a is not False for a in r["above_limit"]) and not r.get("absorbed")]
     none = [r for r in ok if r["kind"] in ("none", "outside")]
-    out = {
+    out: dict[str, object] = {
         "top1_above_limit": _share(above, lambda r: r["correct"]),
         "top1_single": _share([r for r in above if r["kind"] == "single"], lambda r: r["correct"]),
-        "top1_offgrid": _share([r for r in above if r["kind"] == "offgrid"], lambda r: r["correct"]),
+        "top1_offgrid": _share([r for r in above if r["kind"] == "offgrid"],
+                               lambda r: r["correct"]),
         "top1_new_sensor_entries": _share(
             [r for r in above if r["truth"] and r["truth"][0].split("@")[0]
              in ("input_offset", "velocity_lag")], lambda r: r["correct"]),
