@@ -320,6 +320,7 @@ def summarise_foreign(rows: list[dict]) -> dict:
         t = sorted(r["diagnose_s"] for r in ok if r["config"] == config and r.get("diagnose_s"))
         out[f"median_s_{config}"] = float(np.median(t)) if t else None
         out[f"max_s_{config}"] = float(max(t)) if t else None
+        out[f"max_over_median_{config}"] = float(max(t) / np.median(t)) if t else None
     return out
 
 
@@ -333,5 +334,6 @@ def format_foreign(summary: dict) -> str:
             lines.append(f"{k:34s} {hits:6d} {n:5d} {share:>7s}")
     for k, v in summary.items():
         if not isinstance(v, (tuple, list)):
-            lines.append(f"{k:34s} {'-' if v is None else f'{v:.1f} s':>20s}")
+            unit = "x" if k.startswith("max_over") else "s"
+            lines.append(f"{k:34s} {'-' if v is None else f'{v:.1f} {unit}':>20s}")
     return "\n".join(lines)
