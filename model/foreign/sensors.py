@@ -110,6 +110,11 @@ class SensorChain:
                 meta[f"noise_omega_{joint}"] = f"{sensor.velocity_noise_sd:g}"
         for column in torques[config]:
             sensor = getattr(self, column)
+            # the metadata describe white noise with an optional 1/f corner; an AR(1)
+            # colour is neither, and stating its white part alone would understate the
+            # column's in-band noise: such a column's noise is left to be estimated
+            if sensor.colour == "ar1":
+                continue
             meta[f"noise_{column}"] = f"{sensor.white_sd:g}"
             if sensor.colour == "pink":
                 meta[f"noise_{column}_corner_hz"] = f"{sensor.corner_hz:g}"
