@@ -17,6 +17,7 @@ from model.cli.main import main
 from model.core.effects import Effect
 from model.core.errors import ConfigError, ParameterError
 from model.gap.pipeline.diagnosis import diagnose
+from model.gap.pipeline.key import Key
 from model.gap.pipeline.rules import GapRules
 from model.gap.selfcheck.cases import draw_case
 from model.reports.gap import write_gap_html
@@ -419,11 +420,16 @@ def test_a_baseline_that_had_not_converged_is_not_an_effect():
     assert "restarted from the joint" in doc["baseline"]["method"]
 
 
-def _matrix_case_doc(seed: int, number: int) -> dict:
+def _matrix_case_doc(seed: int, number: int, **fixed) -> dict:
+    """A case of a recorded matrix design diagnosed again; ``fixed`` (effect, magnitude)
+    pins what the design then drew (the designs draw from the whole catalogue, and new
+    entries move which effect a cell gets)."""
+    from dataclasses import replace
+
     from model.gap.selfcheck.cases import ALL_KEYS, draw_case
     from model.gap.selfcheck.matrix import draw_matrix, emulated
 
-    case = draw_matrix(204, seed)[number]
+    case = replace(draw_matrix(204, seed)[number], **fixed)
     drawn = draw_case(case.config, case.seed, case.kind, magnitude=case.magnitude or 1.0,
                       spread=False, effect=case.effect, pool=ALL_KEYS)
     trials, _ = emulated(case, drawn["truth"])
@@ -439,7 +445,7 @@ def test_a_torque_gain_the_baseline_absorbs_is_profiled_not_screened_out():
     what it could, the gain's screen statistic fell under its threshold and the cubic term
     explained the rest. Its signature lies 99 % in the baseline's span, so it is profiled
     instead, joins the refits and the validation trials prefer it."""
-    doc = _matrix_case_doc(67, 88)
+    doc = _matrix_case_doc(67, 88, effect=Key("input_gain", "tau_gen"), magnitude=9.525)
     gain = next(c for c in doc["candidates"] if c["effect"] == "input_gain")
     assert gain["screen_dbic"] < GapRules().screen_dbic and gain["aliased_share"] > 0.99, gain
     step = next(s for s in doc["trail"] if "cannot judge" in s["step"])
@@ -470,20 +476,26 @@ def test_a_dead_zone_the_chord_profile_misranks_is_followed_down_its_valley():
     stopped at 0.031 (`unexplained`). Walking the grid outwards with warm-started joints
     reaches the valley: the dead zone is named and sized, decided on the short
     simulations (its free run is chaotic)."""
-    doc = _matrix_case_doc(71, 15)
+    doc = _matrix_case_doc(71, 15, effect=Key("backlash", "pendulum"), magnitude=8.6667)
     found = [(e["effect"], e["location"]) for e in doc["verdict"]["effects"]]
     assert found[:1] == [("backlash", "pendulum")], doc["verdict"]
     assert doc["verdict"]["effects"][0]["params"]["delta"] == pytest.approx(0.0524, rel=0.15)
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 38: the held-out test now sees only the selection part (the first 60 % of the "
+    "validation trial): log-odds 5.87 against its threshold 8.29 (18.66 on the whole "
+    "trial), so this cogging torque near its detection limit is none; the split raises "
+    "the limits the matrix measured on whole trials"))
 def test_a_leader_only_the_held_out_test_sees_is_named_after_the_baseline_is_refined():
     """Matrix seed 79, case 156: a cogging torque (A 0.016 N m, n 6) in pendulum, 209 s
     multisines at 200 Hz. The energy test saw no gap (1.15 floors) and the leader, the
     cogging torque, lowered the validation energy by under accept_gain floors, so the
     verdict was none, while the held-out likelihood-ratio test preferred it at log-odds
     18 against 8.3. Against the refined baseline the test still prefers it: named."""
-    doc = _matrix_case_doc(79, 156)
+    doc = _matrix_case_doc(79, 156, effect=Key("cogging_torque", "pendulum"),
+                           magnitude=0.5333)
     assert not doc["shrink"]["gap_significant"]
     found = [(e["effect"], e["location"]) for e in doc["verdict"]["effects"]]
     assert found[:1] == [("cogging_torque", "pendulum")], doc["verdict"]
@@ -494,7 +506,10 @@ def test_a_leader_only_the_held_out_test_sees_is_named_after_the_baseline_is_ref
 
 @pytest.mark.slow
 @pytest.mark.parametrize("jacobian", [
-    "fd",
+    pytest.param("fd", marks=pytest.mark.xfail(strict=True, reason=(
+        "issue 38: chosen on the selection part (60 % of the validation trial), the exact "
+        "twin angle_offset@pendulum (theta_0 -0.0733, confidence 0.996) is named, as with "
+        "sensitivity Jacobians"))),
     pytest.param("auto", marks=pytest.mark.xfail(strict=True, reason=(
         "issue 36: with sensitivity Jacobians the swing offset's capped refits end on "
         "another path (segmented closure 0.80, refined 0.89, against 0.85 and 0.998 with "
@@ -512,7 +527,7 @@ def test_an_encoder_offset_beyond_its_twins_bounds_is_named_where_it_is(jacobian
     from model.identification import residuals
 
     monkeypatch.setattr(residuals, "DEFAULT_JACOBIAN", jacobian)
-    doc = _matrix_case_doc(79, 93)
+    doc = _matrix_case_doc(79, 93, effect=Key("angle_offset", "swing"), magnitude=15.0)
     found = [(e["effect"], e["location"]) for e in doc["verdict"]["effects"]]
     assert found[:1] == [("angle_offset", "swing")], doc["verdict"]
     assert doc["shrink"]["closure_pct"] > 99.0
@@ -527,7 +542,7 @@ def test_a_gain_that_only_rescales_the_swing_is_not_named_on_a_rig_without_one()
     (J_tot, b_1, mu_1 and the gravity torque scaled by 1 + g, an exact equivalent), and
     dropping the gain alone left it 10^4 floors off, so the gain was named with confidence
     1.0. The restart moves the gain into the joint's parameters: the verdict is none."""
-    doc = _matrix_case_doc(83, 111)
+    doc = _matrix_case_doc(83, 111, duration_s=568.0)
     assert doc["verdict"]["effect"] == "none", doc["verdict"]
     assert "restarted from the joint re-identified with input_gain@tau_swing" in \
         doc["baseline"]["method"]
