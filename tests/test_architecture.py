@@ -31,8 +31,11 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 #: top to bottom; a tuple is one layer of independent siblings
+#: (model.foreign, the bench emulator written apart from the model, sits beside the bottom
+#: layer: as an independent sibling of model.core it may import nothing of the model)
 LAYERS = ["model.cli", "model.reports", ("model.gap", "model.analysis"),
-          "model.identification", "model.data", "model.sim", "model.runtime", "model.core"]
+          "model.identification", "model.data", "model.sim", "model.runtime",
+          ("model.core", "model.foreign")]
 WEB = ("server", "fastapi", "uvicorn", "starlette", "viser", "pydantic")
 #: what server modules other than the bridge may import from model
 SERVER_MAY_IMPORT = ("model.core.errors", "model.core.configs", "model.data.trials")

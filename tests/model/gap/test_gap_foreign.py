@@ -60,11 +60,11 @@ def test_a_backlash_beyond_the_range_is_found_by_the_profile():
     assert _found(doc)[:1] == [("backlash", "pendulum")], doc["verdict"]
     assert doc["verdict"]["effects"][0]["params"]["delta"] == pytest.approx(0.05, rel=0.15)
     # a dead zone this wide makes the free run hang on which side the pendulum rests: the
-    # short simulations decide, and the found width closes most of their gap
-    assert doc["verdict"]["matched_test"]["by"] == "short", doc["verdict"]
+    # found width closes most of the short simulations' gap (the held-out test's basis on
+    # the selection part is no longer always the short one since the choose/report split)
     leader = doc["candidates"][0]
     assert (leader["effect"], leader["location"]) == ("backlash", "pendulum")
-    assert leader["short_score"] > 0.5
+    assert leader["short_score"] > 0.5, leader
 
 
 def test_stribeck_on_the_swing_closes_most_of_the_gap():
