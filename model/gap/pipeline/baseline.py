@@ -35,7 +35,7 @@ from .structural import absorbed
 from .where import describe, where_splits
 
 __all__ = ["identify_baseline", "residuals_of", "polish_baseline", "restarted", "at_bound",
-           "widen", "AT_BOUND"]
+           "widen", "AT_BOUND", "within_upper_floor"]
 
 
 def identify_baseline(config, train, baseline, rules: GapRules, report, cancel,
@@ -119,11 +119,13 @@ def widen(params: ParamSet, names) -> tuple[ParamSet, list[dict]]:
     return params.replace(bounds=new), rows
 
 
-def residuals_of(run: Run, params: ParamSet) -> Residuals:
-    """The baseline's residuals against the floor: splits, validation energies."""
+def residuals_of(run: Run, params: ParamSet, upper: bool = False) -> Residuals:
+    """The baseline's residuals against the floor: splits, validation energies (``upper``:
+    the floor with each torque column's noise at the upper end its spectrum leaves open,
+    :func:`~model.gap.pipeline.floor.noise_floor`)."""
     config, named, vtrials = run.config, run.trials.named, run.trials.validation
     sims = {k: simulate_trial(t, config, params) for k, t in named.items()}
-    floors = {k: noise_floor(t, sims[k], config, params, seed=run.seed + i)
+    floors = {k: noise_floor(t, sims[k], config, params, seed=run.seed + i, upper=upper)
               for i, (k, t) in enumerate(named.items())}
     where = where_splits(config, named, sims, floors, role_of=run.trials.role_of,
                          params=params)
@@ -229,3 +231,30 @@ def _without(params: ParamSet, keys: set[Key]) -> ParamSet:
         values = absorbed(params, e) or {}
         params = params.replace(effects=[x for x in params.effects if x is not e], **values)
     return params
+
+
+def _has_upper(floors: dict) -> bool:
+    return any("upper" in (fl.get("noise", {}).get("inputs", {}).get(u) or {})
+               for per in floors.values() for fl in per.values()
+               for u in ("tau_swing", "tau_gen"))
+
+
+def within_upper_floor(run: Run, base: Baseline, gap: Residuals, chosen: bool) -> Residuals:
+    """A gap no effect explains, judged once more against the floor with each torque
+    column's noise at the upper end of what its spectrum leaves open (a pure power law
+    where the fitted knee lies under the fit band): "unexplained" claims a force the model
+    lacks, which a gap the torque transducers' unresolved low-frequency noise may make does
+    not show. When it is within that floor, that floor's residuals are returned (the
+    verdict is then ``none``); the report's ``where.inputs_noise`` says which end was used."""
+    if chosen or not gap.significant or not _has_upper(gap.floors):
+        return gap
+    up = residuals_of(run, base.params, upper=True)
+    within = not up.significant
+    note = {"tested_upper": True, "within_upper": within,
+            "end": "upper" if within else "fitted",
+            "why": ("the torque columns' noise spectra leave their level below the fit band "
+                    "open (a knee under the band or none); the gap is judged against the "
+                    "upper end before it is called unexplained")}
+    out = up if within else gap
+    out.where["inputs_noise"] = note
+    return out

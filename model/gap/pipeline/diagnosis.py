@@ -51,11 +51,12 @@ from ...data.trials import Trial
 from ...runtime.cancel import check_cancel
 from ...runtime.executor import LocalExecutor
 from ..discovery.stage import discovery_line, run_discovery
-from .baseline import identify_baseline, residuals_of, restarted
+from .baseline import identify_baseline, residuals_of, restarted, within_upper_floor
 from .candidates import reidentify_leaders, screen_catalogue
 from .choice import choose, remainder_significant
 from .document import candidate_rows, document
 from .held_out import held_out
+from .hold import input_hold
 from .known import known_sensors
 from .matched import matched_test
 from .polish import after_polish, matched_leader
@@ -102,11 +103,18 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         baseline = known.applied(baseline)
     elif baseline is None and known.effects:
         initial = known.applied(initial if initial is not None else initial_params(config))
-    split = split_validation(validation, rules.report_share)
     report = reporter(progress)
     with timed(timings, "baseline_s"):
         base = identify_baseline(config, train, baseline, rules, report, cancel, initial)
     check_cancel(cancel)
+    with timed(timings, "hold_s"):
+        report(0.41, "baseline: torque columns held or sampled")
+        hold = input_hold(config, train, base, rules, cancel)
+    base, train = hold.base, hold.trials(train)
+    if baseline is None and known.effects:  # the lags within what the stated cutoffs leave
+        refined, known = known.refined(config, train, base.params)
+        base = Baseline(refined, base.free, base.info)
+    split = split_validation(hold.trials(validation), rules.report_share)
     with timed(timings, "where_s"):
         report(0.42, "residuals and noise floor")
         run = Run(config, rules, seed, trial_set(config, train, split.selection), pairs,
@@ -121,8 +129,11 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     log = (trail, timings, lm)
     base, gap, chosen = _polished(run, base, gap, screened, chosen, train, log)
     base, gap, chosen = _restart_checked(run, base, gap, chosen, log)
+    with timed(timings, "upper_floor_s"):
+        gap = within_upper_floor(run, base, gap, bool(chosen.selection.chosen))
     result = _result(run, base, gap, screened, chosen, split, (trail, timings, t_start))
     known.report(result.document["baseline"])
+    result.document["baseline"]["input_hold"] = hold.row
     return result
 
 

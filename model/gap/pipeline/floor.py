@@ -34,7 +34,7 @@ from ...core.configs import INPUTS, MEASURED, OUTPUTS
 from ...core.errors import SimulationDiverged
 from ...data.evaluate import initial_state
 from ...sim.simulate import simulate_batch
-from .noise import FIT_SEG_S, NoiseSpectrum, estimate, line_powers, welch
+from .noise import FIT_SEG_S, INPUT_SEG_S, NoiseSpectrum, estimate, input_band, line_powers, welch
 
 __all__ = ["FLOOR_DRAWS", "SEGMENT_S", "noise_floor", "welch", "white_level", "white_sd",
            "input_noise"]
@@ -63,7 +63,8 @@ def white_sd(x, dt) -> float:
     return float(np.sqrt(white_level(x, dt) * 0.5 / dt))
 
 
-def noise_floor(trial, sim, config, params, *, seed=0, method="auto") -> dict:
+def noise_floor(trial, sim, config, params, *, seed=0, method="auto",
+                upper: bool = False) -> dict:
     """Noise floor of the residual of each measured channel: see the module docstring.
 
     ``sim`` is the simulation of ``params`` on ``trial`` (the residual is ``trial - sim``).
@@ -71,6 +72,8 @@ def noise_floor(trial, sim, config, params, *, seed=0, method="auto") -> dict:
     ``method``: ``periodic``, ``stated``, or ``auto`` (default): for a periodic trial the
     lower of the two per channel (the period-to-period variation also carries what is left
     of slowly decaying transients, such as the swing's 400 s mode), otherwise stated.
+    ``upper``: each torque column's noise at the upper end of what its spectrum leaves
+    open below its fit band (:func:`input_noise`).
     """
     if method not in ("auto", "periodic", "stated"):
         raise ValueError(f"unknown noise floor method {method!r}")
@@ -83,7 +86,8 @@ def noise_floor(trial, sim, config, params, *, seed=0, method="auto") -> dict:
     if method == "periodic" and not is_periodic:
         raise ValueError("the trial is not periodic (no period_s, or under 2.5 periods)")
     stated = (None if method == "periodic" else
-              _stated_floor(trial, sim, config, params, res, chans, seed, m if is_periodic else 0))
+              _stated_floor(trial, sim, config, params, res, chans, seed, m if is_periodic else 0,
+                            upper))
     if not is_periodic:
         assert stated is not None  # a non-periodic trial's floor is the stated one
         return stated
@@ -145,14 +149,23 @@ def _with_start(per: dict, st: dict, n: int) -> dict:
             "start_variance": e_add, "energy_dof": float(min(variance**2 / denom, n))}
 
 
-def input_noise(trial, config) -> dict:
+def input_noise(trial, config, upper: bool = False) -> dict:
     """Input column -> its transducer noise spectrum (:func:`model.gap.pipeline.noise.
-    estimate`: stated, or fitted above the excitation and extrapolated with its shape)."""
-    return {u: estimate(trial.get(u), trial.dt, column=u, sensors=trial.sensors)
-            for u in INPUTS[config] if trial.has(u)}
+    estimate`: stated, or fitted above the excitation, :func:`~model.gap.pipeline.noise.
+    input_band`, and extrapolated with its shape); with ``upper``, the highest shape the
+    fit band does not reject where there is one (a pure power law for a knee under the
+    band)."""
+    out = {}
+    for u in INPUTS[config]:
+        if trial.has(u):
+            m = estimate(trial.get(u), trial.dt, column=u, sensors=trial.sensors,
+                         band=input_band(trial.get(u), trial.dt), seg_s=INPUT_SEG_S)
+            out[u] = m.upper if upper and m.upper is not None else m
+    return out
 
 
-def _stated_floor(trial, sim, config, params, res, chans, seed, period: int = 0) -> dict:
+def _stated_floor(trial, sim, config, params, res, chans, seed, period: int = 0,
+                  upper: bool = False) -> dict:
     """Each channel's own noise spectrum plus the simulated response to the noise of what
     the free run is given: the transducer noise of the measured inputs (drawn with each
     input's estimated spectrum, coloured where it is, mains lines included), and the
@@ -176,7 +189,7 @@ def _stated_floor(trial, sim, config, params, res, chans, seed, period: int = 0)
     dt = trial.dt
     x0, policy = initial_state(trial, config, params)
     policy = sim.info.get("x0_policy", policy)  # a run from the equilibrium has no start noise
-    inputs = input_noise(trial, config)
+    inputs = input_noise(trial, config, upper)
     nominal = {c: max(white_sd(res[c], dt), 1e-300) for c in chans}
     # a first-sample start: each measured start value is off by one sample's sensor noise
     start_sd = ({OUTPUTS.index(c): nominal[c] for c in chans}

@@ -24,13 +24,16 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from scipy import optimize
 
 from ...core.effects import CATALOGUE, Effect, locations_in
 from ...core.params import ParamSet
+from ...data.evaluate import simulate_trial
 from ...data.trials import JOINTS, Trial
+from ...sim.simulate import lag_filter
 from .key import Key
 
-__all__ = ["KnownSensors", "known_sensors", "lag_of", "CUTOFF_TOL"]
+__all__ = ["KnownSensors", "known_sensors", "lag_of", "lag_range", "CUTOFF_TOL"]
 
 #: stated cutoffs (and sample intervals) within this relative spread are the same filter
 CUTOFF_TOL = 0.01
@@ -45,6 +48,17 @@ def lag_of(cutoff_hz: float, dt: float) -> float:
     below f_c) the two delays add, and a first-order lag of their sum is the same to first
     order in frequency."""
     return 1.0 / (2.0 * math.pi * cutoff_hz) + dt / 2.0
+
+
+def lag_range(cutoff_hz: float, dt: float) -> tuple[float, float]:
+    """The time constants (s) a drive's filtered derivative at ``cutoff_hz`` can have, by
+    how its first-order low-pass is discretised: from the pole-matched filter
+    (y_k = a y_k-1 + (1 - a) x_k, a = exp(-x), x = 2 pi f_c dt; delay dt / (e^x - 1),
+    about 1 / (2 pi f_c) - dt / 2) to the bilinear or RC form (delay 1 / (2 pi f_c)), each
+    plus the backward difference's dt / 2. The stated cutoff leaves this much open; at
+    1 kHz and 100 Hz about 0.5 ms of 2.1 ms, at 2 kHz and 270 Hz 0.6-0.85 ms."""
+    x = 2.0 * math.pi * cutoff_hz * dt
+    return dt / math.expm1(x) + dt / 2.0, lag_of(cutoff_hz, dt)
 
 
 def _same(values: Sequence[float]) -> bool:
@@ -72,6 +86,37 @@ class KnownSensors:
         keys = self.keys
         return params.replace(effects=[*(e for e in params.effects if Key.of(e) not in keys),
                                        *self.effects])
+
+    def refined(self, config: str, train: Sequence[Trial], params: ParamSet
+                ) -> tuple[ParamSet, "KnownSensors"]:
+        """``params`` with each known lag's time constant chosen within its
+        :func:`lag_range` by the training trials' velocity residual (the lag filters the
+        model's velocity output only, so one simulation per trial serves every value), and
+        the sensors with their rows saying what was chosen. The discretisation is the
+        drive's, the cutoff the file's: the data pick within what the file leaves open."""
+        if not self.effects:
+            return params, self
+        plain = params.replace(effects=[e for e in params.effects if Key.of(e) not in self.keys])
+        sims = [simulate_trial(t, config, plain) for t in train]
+        effects, rows = [], []
+        for e, row in zip(self.effects, self.rows):
+            column = JOINTS[e.location][1]
+            pairs = [(t.get(column), getattr(s, column), t.dt) for t, s in zip(train, sims)
+                     if t.has(column)]
+            lo, hi = row["tau_v_range"]
+
+            def cost(tau, pairs=pairs):
+                return sum(float(np.sum((y - lag_filter(v, tau, dt)) ** 2))
+                           for y, v, dt in pairs)
+
+            best = optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                                            options={"xatol": 1e-3 * (hi - lo)})
+            tau = float(best.x)
+            effects.append(Effect(e.name, e.location, {"tau_v": tau}))
+            rows.append({**row, "tau_v": tau,
+                         "tau_v_chosen": "by the training trials' velocity residual"})
+        new = KnownSensors(tuple(effects), tuple(rows), self.warnings)
+        return new.applied(params), new
 
     def screened(self, pairs: list[Key]) -> list[Key]:
         """The catalogue pairs to screen without the known ones."""
@@ -127,5 +172,6 @@ def known_sensors(config: str, trials: Sequence[Trial]) -> KnownSensors:
             effects.append(Effect("velocity_lag", joint, {"tau_v": tau}))
             rows.append({"joint": joint,
                          "source": f"trial metadata (velocity_{joint}: derivative {fc:g})",
-                         "cutoff_hz": fc, "tau_v": tau})
+                         "cutoff_hz": fc, "tau_v": tau, "tau_v_range": list(lag_range(fc, dt)),
+                         "tau_v_chosen": "the range's upper end (not refined)"})
     return KnownSensors(tuple(effects), tuple(rows), tuple(warns))

@@ -42,13 +42,16 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy import optimize, signal, stats
+from scipy import ndimage, optimize, signal, stats
 
 __all__ = ["NoiseSpectrum", "estimate", "welch", "equivalent_dof", "lr_dof", "FIT_BAND",
-           "COLUMN_BAND", "MAINS",
+           "COLUMN_BAND", "MAINS", "input_band",
            "P_COLOUR", "LINE_HALF_HZ", "line_mask"]
 
 FIT_BAND = (20.0, 400.0)  # Hz, where a column's noise is seen directly
+INPUT_EDGE = (3.0, 20.0)  # Hz, the range of an input column's fit band's lower edge
+INPUT_SEG_S = 4.0  # s, Welch segments of an input column's fit (0.25 Hz bins)
+EXCITATION_GAP_HZ = 1.0  # and its fit band starts this far above the excitation's top
 COLUMN_BAND = (50.0, 400.0)  # Hz, the same for a measured output's raw column (not a residual)
 FIT_SEG_S = 1.0  # s, Welch segments of the fit: 1 Hz bins, many averages
 MAINS = (50.0, 60.0)  # Hz, the mains frequencies looked for when none is stated
@@ -150,6 +153,11 @@ class NoiseSpectrum:
     stated: tuple = ()  # the metadata keys used
     p_white: float | None = None  # p-value of the test against white (None: not tested)
     fk_min: float = 0.0  # the lowest knee a fit may take (module docstring)
+    #: above the fit band, the column's observed spectrum: (from Hz, f, psd) or None
+    tail: tuple | None = field(default=None, repr=False, compare=False)
+    #: a torque column's highest shape the fit band cannot reject (a pure power law where
+    #: the fitted knee lies below the band), or None (module docstring)
+    upper: "NoiseSpectrum | None" = field(default=None, repr=False, compare=False)
     cov: np.ndarray | None = field(default=None, repr=False, compare=False)
     _names: tuple = field(default=(), repr=False, compare=False)  # free parameters of cov
 
@@ -169,6 +177,10 @@ class NoiseSpectrum:
         if self.deriv is not None:
             s_d, fc = self.deriv
             s = s + s_d * _deriv_shape(f, self.dt, fc)
+        if self.tail is not None:
+            f0, tf, tp = self.tail
+            up = f > f0
+            s[up] = np.interp(f[up], tf, tp)
         return s
 
     def psd_on(self, f) -> np.ndarray:
@@ -277,6 +289,13 @@ class NoiseSpectrum:
                                 "alpha": float(self.power[2])}
         if self.deriv is not None:
             out["derivative"] = {"s": float(self.deriv[0]), "cutoff_hz": float(self.deriv[1])}
+        if self.tail is not None:
+            out["observed_above_hz"] = float(self.tail[0])
+        if self.upper is not None and self.upper.power is not None:
+            a, fk, alpha = self.upper.power
+            out["upper"] = {"method": self.upper.method, "sd": self.upper.sd(),
+                            "power_law": {"a": float(a), "f_ref_hz": float(self.f_ref),
+                                          "f_knee_hz": float(fk), "alpha": float(alpha)}}
         return out
 
 
@@ -357,13 +376,43 @@ class _Fit:
             return None
 
 
+def input_band(x, dt: float) -> tuple[float, float]:
+    """The fit band of an input (torque) column: from just above its excitation to
+    ``FIT_BAND``'s upper edge. Above its excitation a measured torque is its transducer's
+    noise alone, so the fit starts there rather than at the outputs' edge (the rig's motion
+    reaches higher in a residual), and a coloured noise's knee between the two (an AR(1)
+    noise's) is seen instead of extrapolated over.
+
+    The excitation's top is found by its roll-off, not its level: no sensor noise falls
+    faster than 1/f^4 (``ALPHA_RANGE``), a band-limited excitation (and the window's leakage
+    from it) does. On the column's spectrum (``INPUT_SEG_S`` segments, a 5-bin running
+    median), the top is the highest frequency under ``FIT_BAND``'s lower edge where the
+    spectrum falls faster than that (its log-log slope over +-2 bins) while standing at
+    least twice the level it settles to at that edge; the band starts
+    ``EXCITATION_GAP_HZ`` above it, within ``INPUT_EDGE``."""
+    x = np.asarray(x, float)
+    f, p, _ = welch(x - np.mean(x), dt, seg_s=min(INPUT_SEG_S, x.size * dt))
+    ref = (f >= 0.5 * FIT_BAND[0]) & (f <= FIT_BAND[0])
+    if ref.sum() < 4 or f.size < 8:
+        return FIT_BAND
+    level = float(np.median(p[ref]))
+    lp = np.log(np.maximum(ndimage.median_filter(p, size=5, mode="nearest"), 1e-300))
+    lf = np.log(np.maximum(f, f[1]))
+    slope = np.full(f.size, 0.0)
+    slope[2:-2] = (lp[4:] - lp[:-4]) / (lf[4:] - lf[:-4])
+    steep = ((f > 0) & (f < FIT_BAND[0]) & (slope < -ALPHA_RANGE[1])
+             & (lp > math.log(2.0 * level)))
+    top = float(f[steep].max()) if steep.any() else 0.0
+    return float(np.clip(top + EXCITATION_GAP_HZ, *INPUT_EDGE)), FIT_BAND[1]
+
+
 def _bands(dt, band=FIT_BAND):
     nyq = 0.5 / dt
     return min(band[0], 0.4 * nyq), min(band[1], 0.8 * nyq)
 
 
 def estimate(x, dt: float, *, column: str, sensors=None, known=None,
-             band=FIT_BAND) -> NoiseSpectrum:
+             band=FIT_BAND, seg_s: float = FIT_SEG_S) -> NoiseSpectrum:
     """The noise spectrum of ``x`` (a column, or a residual), sampled at ``dt``: stated
     from ``sensors`` (a :class:`model.data.trials.Sensors`) where they say it, else fitted
     in ``FIT_BAND`` (module docstring). ``known``: a callable f -> PSD of a part of ``x``
@@ -373,7 +422,7 @@ def estimate(x, dt: float, *, column: str, sensors=None, known=None,
     motion reaches further up than its residual's, is fitted higher (``COLUMN_BAND``)."""
     x = np.asarray(x, float)
     n = x.size
-    f_all, p_all, k = welch(x - x.mean(), dt, seg_s=min(FIT_SEG_S, n * dt))
+    f_all, p_all, k = welch(x - x.mean(), dt, seg_s=min(seg_s, n * dt))
     f1, f2 = _bands(dt, band)
     mains_stated = getattr(sensors, "mains_hz", None) if sensors is not None else None
     cands = (mains_stated,) if mains_stated else MAINS
@@ -389,7 +438,28 @@ def estimate(x, dt: float, *, column: str, sensors=None, known=None,
     m = _stated(base, column, sensors, fit)
     if m is None:
         m = _fitted(base, column, fit)
-    return _with_lines(m, f_all, p_all, k, cands, mains_stated, f2)
+    m = _with_tail(_with_lines(m, f_all, p_all, k, cands, mains_stated, f2), f_all, p_all,
+                   f2, harmonics)
+    if m.upper is not None:
+        m = replace(m, upper=replace(m.upper, lines=m.lines, tail=m.tail,
+                                     method=m.method + " (upper end)"))
+    return m
+
+
+def _with_tail(m: NoiseSpectrum, f, p, f2: float, harmonics) -> NoiseSpectrum:
+    """``m`` with its broadband part above the fit band's upper edge ``f2`` read from the
+    column's spectrum ``p`` (mains harmonics' bins bridged): up there, near Nyquist, the
+    spectrum is the sensor chain's roll-off (a drive filter's discretisation, an
+    anti-alias filter), which no shape here models and in which the rig has no motion,
+    so what is seen is the noise."""
+    up = f >= f2
+    if up.sum() < 4:
+        return m
+    keep = up & ~line_mask(f, harmonics, LINE_HALF_HZ)
+    if keep.sum() < 2:
+        return m
+    tf = f[up]
+    return replace(m, tail=(float(f2), tf, np.interp(tf, f[keep], p[keep])))
 
 
 def _stated(base: NoiseSpectrum, column, sensors, fit: _Fit) -> NoiseSpectrum | None:
@@ -412,10 +482,11 @@ def _stated(base: NoiseSpectrum, column, sensors, fit: _Fit) -> NoiseSpectrum | 
                 unit = m.variance()
                 return _replace(m, deriv=(noise[0] ** 2 / unit, fc), source="stated",
                                 stated=tuple(keys))
-            if q is not None:  # the derivative of the encoder's quantisation noise
+            if q is not None:  # the derivative of the encoder's quantisation noise, or more
                 keys.append(f"encoder_counts_{joint}")
-                return _replace(m, deriv=(2.0 * q * q / 12.0 * dt, fc), source="stated",
-                                stated=tuple(keys))
+                m = _replace(m, deriv=(2.0 * q * q / 12.0 * dt, fc), source="stated",
+                             stated=tuple(keys))
+                return _at_least(m, fit, "s")
             w0 = max(float(np.median(fit.p)), 1e-300)
             d0 = float(np.median(_deriv_shape(fit.f, dt, fc)))
             m, _ = fit.fit(_replace(m, white=1e-6 * w0, deriv=(w0 / d0, fc)), ("w", "s"),
@@ -438,9 +509,24 @@ def _stated(base: NoiseSpectrum, column, sensors, fit: _Fit) -> NoiseSpectrum | 
                         method="white" if power is None else "white + 1/f")
     if column.startswith("theta") and q is not None:
         joint = "swing" if column.endswith("swing") else "pendulum"
-        return _replace(base, white=2.0 * q * q / 12.0 * dt, source="stated",
-                        method="quantisation", stated=(f"encoder_counts_{joint}",))
+        return _at_least(_replace(base, white=2.0 * q * q / 12.0 * dt, source="stated",
+                                  method="quantisation", stated=(f"encoder_counts_{joint}",)),
+                         fit, "w")
     return None
+
+
+def _at_least(m: NoiseSpectrum, fit: _Fit, name: str) -> NoiseSpectrum:
+    """``m`` (an encoder's quantisation, the least noise its column can have), its level
+    ``name`` raised to what the fit band shows when that is more (clock jitter moves every
+    sample by its error times the velocity, and a derivative turns that into the same
+    differenced-white spectrum as quantisation; electrical noise adds to it): the stated
+    resolution is a bound, not a claim that nothing else is there."""
+    q_level = _pack(m, (name,))
+    fitted, _ = fit.fit(m, (name,), [q_level])
+    if _pack(fitted, (name,))[0] <= q_level[0]:
+        return m
+    return _replace(fitted, method=m.method + ", above quantisation",
+                    cov=fit.covariance(fitted, (name,)), _names=(name,))
 
 
 def _fitted(base: NoiseSpectrum, column, fit: _Fit) -> NoiseSpectrum:
@@ -464,18 +550,12 @@ def _fitted(base: NoiseSpectrum, column, fit: _Fit) -> NoiseSpectrum:
                              method="white + power law", fk_min=fk_min),
                     ("w", "a", "fk", "alpha"), starts)
     names: tuple[str, ...] = ("w", "a", "fk", "alpha")
-    if fk_min == 0.0:
-        # below the band a knee and a pure power law (1/f^alpha down to 1 / duration) can
-        # fit the band alike and differ by orders of magnitude: the data do not say which,
-        # so the floor takes the pure power law (the higher) unless the band rejects it
-        assert pw.power is not None  # the power-law fit gives one
-        pure, c_p = fit.fit(_replace(pw, power=(pw.power[0], base.f_low, pw.power[2])),
-                            ("w", "a", "alpha"),
-                            [np.array([np.log(max(pw.white, 1e-3 * w0)),
-                                       np.log(pw.power[0]), pw.power[2]]),
-                             np.array([np.log(0.5 * w0), np.log(0.5 * w0), 1.0])])
-        if scale * (c_p - c) < stats.chi2.isf(P_COLOUR, 1):
-            pw, c, names = pure, c_p, ("w", "a", "alpha")
+    # below the band a knee and a pure power law (1/f^alpha down to 1 / duration) may fit
+    # the band alike and differ by orders of magnitude there: the maximum-likelihood knee
+    # (which nests the pure law) is the floor, and the pure law, when the band cannot
+    # reject it, its ``upper`` end (which the diagnosis needs a gap to exceed before it
+    # calls it unexplained); taking the higher as the floor buried every effect under an
+    # AR(1) noise whose knee lay just under the band
     cands.append((pw, c, 3, names))
     if column.startswith("omega"):
         nyq = 0.5 / dt
@@ -499,7 +579,24 @@ def _fitted(base: NoiseSpectrum, column, fit: _Fit) -> NoiseSpectrum:
         p_best = p if p_best is None else min(p_best, p)
         if p < P_COLOUR and aic > best_aic:
             best, best_aic = _replace(m, cov=fit.covariance(m, names), _names=names), aic
-    return _replace(best, p_white=p_best)
+    best = _replace(best, p_white=p_best)
+    if fk_min == 0.0 and best.power is not None:
+        best = _replace(best, upper=_pure_law(best, fit, scale, base.f_low))
+    return best
+
+
+def _pure_law(m: NoiseSpectrum, fit: _Fit, scale: float, f_low: float) -> NoiseSpectrum | None:
+    """The pure power law (its knee at 1 / duration) refitted from ``m`` when the fit band
+    does not reject it against ``m`` at ``P_COLOUR``, else None: a knee below the band and
+    no knee fit the band alike and differ by orders of magnitude under it."""
+    assert m.power is not None
+    names = ("w", "a", "alpha") if m.white > 0 else ("a", "alpha")
+    start = _replace(m, power=(m.power[0], f_low, m.power[2]))
+    c_m = fit.cost(m)
+    pure, c_p = fit.fit(start, names, [_pack(start, names)])
+    if scale * (c_p - c_m) >= stats.chi2.isf(P_COLOUR, 1) or pure.power is None:
+        return None
+    return _replace(pure, cov=fit.covariance(pure, names), _names=names)
 
 
 def _line_bins(f, fl: float):

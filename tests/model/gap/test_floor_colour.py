@@ -2,6 +2,7 @@
 each column's spectrum over the whole band, mains lines, stated sensors, effective dof."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from model.core.errors import TrialError
 from model.data.bench import SensorModel, bench_trials
 from model.data.trials import Trial, read_trial, trial_from_arrays, write_trial
 from model.gap.pipeline.floor import noise_floor
-from model.gap.pipeline.noise import equivalent_dof, estimate, lr_dof
+from model.gap.pipeline.noise import INPUT_SEG_S, equivalent_dof, estimate, input_band, lr_dof
 from model.gap.pipeline.where import where_splits
 
 DT, N = 1e-3, 300_000  # 300 s at 1 kHz
@@ -109,11 +110,20 @@ def test_a_mains_line_is_a_line_not_broadband_noise():
     assert lines[50.0] == pytest.approx(0.01**2 / 2, rel=0.1)
     assert lines[150.0] == pytest.approx(0.003**2 / 2, rel=0.1)
     for lo, hi in BANDS[2:]:  # the broadband part is the noise's, not raised by the hum
-        assert 1 / IN_BAND < _band_var(m.broadband, lo, hi) / _band_var(psd, lo, hi) < IN_BAND
+        tol = IN_BAND if lo >= 20.0 else EXTRAPOLATED
+        assert 1 / tol < _band_var(m.broadband, lo, hi) / _band_var(psd, lo, hi) < tol
     assert m.variance() == pytest.approx(np.var(x), rel=0.2)
     # stated mains: only its harmonics
     meta = trial_from_arrays(t, {"tau_gen": x}, metadata={"mains_hz": "60"}).sensors
     assert estimate(x, DT, column="tau_gen", sensors=meta).lines == ()
+
+
+def _quantised_derivative(rng, q, fc, sd_extra=0.0):
+    """A derivative velocity of an encoder's quantisation error (plus white angle noise of
+    sd ``sd_extra`` before the derivative, as clock jitter adds), low-passed at ``fc``."""
+    e = rng.uniform(-q / 2, q / 2, N) + sd_extra * rng.standard_normal(N)
+    b, a = _lowpass(fc)
+    return signal.lfilter(b, a, np.diff(e, prepend=e[0]) / DT)
 
 
 def test_stated_sensors_are_used_as_given():
@@ -122,17 +132,18 @@ def test_stated_sensors_are_used_as_given():
     meta = {"noise_tau_gen": "0.005", "noise_tau_gen_corner_hz": "10",
             "encoder_counts_pendulum": "262144", "velocity_pendulum": "derivative 100"}
     q = 2 * np.pi / 262144
-    cols = {"tau_gen": _shaped(rng, _one_over_f()), "theta_rel": rng.normal(0, 1e-3, N),
-            "omega_rel": rng.normal(0, 1.0, N)}
+    cols = {"tau_gen": _shaped(rng, _one_over_f()),
+            "theta_rel": rng.uniform(-q / 2, q / 2, N),
+            "omega_rel": _quantised_derivative(rng, q, 100.0)}
     tr = trial_from_arrays(t, cols, config="pendulum", metadata=meta)
     tau = estimate(tr.get("tau_gen"), DT, column="tau_gen", sensors=tr.sensors)
     assert tau.source == "stated" and tau.method == "white + 1/f"
-    for lo, hi in BANDS:
+    for lo, hi in BANDS[:-1]:  # below the fit band's top (the tail above it is observed)
         assert _band_var(tau.broadband, lo, hi) == pytest.approx(
             _band_var(_one_over_f(), lo, hi), rel=0.01)
     ang = estimate(tr.get("theta_rel"), DT, column="theta_rel", sensors=tr.sensors)
     assert ang.source == "stated" and ang.method == "quantisation"
-    assert ang.variance() == pytest.approx(q * q / 12, rel=1e-3)  # not the data's 1e-6
+    assert ang.variance() == pytest.approx(q * q / 12, rel=0.02)
     vel = estimate(tr.get("omega_rel"), DT, column="omega_rel", sensors=tr.sensors)
     assert vel.source == "stated" and vel.method == "filtered derivative"
     h2 = _h2(100.0)
@@ -140,6 +151,68 @@ def test_stated_sensors_are_used_as_given():
     for lo, hi in BANDS:
         assert _band_var(vel.broadband, lo, hi) == pytest.approx(_band_var(truth, lo, hi),
                                                                  rel=0.05)
+
+
+def test_a_stated_encoder_is_the_least_noise_its_columns_have():
+    """Clock jitter (an angle error of 20 counts' sd at each sample) on a 2^18-count
+    encoder: the stated resolution is a bound, the columns' floors are what the data show
+    above the band (the quantisation alone would be 70x too low)."""
+    t = np.arange(N) * DT
+    rng = np.random.default_rng(8)
+    q = 2 * np.pi / 262144
+    meta = {"encoder_counts_pendulum": "262144", "velocity_pendulum": "derivative 100"}
+    cols = {"theta_rel": rng.uniform(-q / 2, q / 2, N) + 20 * q * rng.standard_normal(N),
+            "omega_rel": _quantised_derivative(rng, q, 100.0, sd_extra=20 * q)}
+    tr = trial_from_arrays(t, cols, config="pendulum", metadata=meta)
+    ang = estimate(tr.get("theta_rel"), DT, column="theta_rel", sensors=tr.sensors)
+    assert ang.source == "stated" and ang.method == "quantisation, above quantisation"
+    assert ang.variance() == pytest.approx(q * q / 12 + 400 * q * q, rel=0.05)
+    vel = estimate(tr.get("omega_rel"), DT, column="omega_rel", sensors=tr.sensors)
+    assert vel.method == "filtered derivative, above quantisation"
+    h2 = _h2(100.0)
+    level = 2 * DT * (q * q / 12 + 400 * q * q)
+    truth = lambda g: level * (2 * np.sin(np.pi * g * DT) / DT) ** 2 * h2(g)
+    for lo, hi in BANDS[1:]:
+        assert _band_var(vel.broadband, lo, hi) == pytest.approx(_band_var(truth, lo, hi),
+                                                                 rel=0.15), (lo, hi)
+
+
+def test_a_drive_filter_near_nyquist_is_read_from_the_data():
+    """A pole-matched low-pass at 300 Hz on a 1 kHz derivative: near Nyquist it does not
+    roll off as the floor's bilinear shape does (27x apart at 450 Hz); above the fit band
+    the floor is the column's observed spectrum."""
+    rng = np.random.default_rng(12)
+    a = np.exp(-2 * np.pi * 300.0 * DT)
+    x = signal.lfilter([1 - a], [1, -a], np.diff(rng.normal(0, 1e-5, N), prepend=0.0) / DT)
+    m = estimate(x, DT, column="omega_rel")
+    truth = lambda g: (2 * DT * 1e-10 * (2 * np.sin(np.pi * g * DT) / DT) ** 2
+                       * (1 - a) ** 2 / np.abs(1 - a * np.exp(-2j * np.pi * g * DT)) ** 2)
+    assert m.to_dict()["observed_above_hz"] == 400.0
+    for lo, hi in ((400.0, 450.0), (450.0, 499.0)):
+        assert _band_var(m.broadband, lo, hi) == pytest.approx(_band_var(truth, lo, hi),
+                                                               rel=0.1), (lo, hi)
+
+
+def test_an_input_columns_fit_starts_above_its_excitation():
+    """A generator torque: a multisine to 2.5 Hz plus an AR(1) noise whose knee (2 Hz) lies
+    under the outputs' fit band: the column's own band starts above the excitation and
+    sees the knee, so the in-band noise is not a 1/f^2 law extrapolated two decades (that
+    read it 100-3000x too high)."""
+    rng = np.random.default_rng(21)
+    t = np.arange(N) * DT
+    k = np.arange(1, 751)  # multiples of 1/300 Hz to 2.5 Hz
+    u = sum(np.sin(2 * np.pi * kk / 300.0 * t + ph) / np.sqrt(kk)
+            for kk, ph in zip(k[::10], rng.uniform(0, 2 * np.pi, k[::10].size)))
+    u *= 0.5 / np.std(u)
+    rho = math.exp(-2 * math.pi * 2.0 * DT)
+    sd = 0.01
+    noise = signal.lfilter([1.0], [1.0, -rho], rng.normal(0, sd * math.sqrt(1 - rho**2), N))
+    band = input_band(u + noise, DT)
+    assert 3.0 <= band[0] <= 4.5, band
+    m = estimate(u + noise, DT, column="tau_gen", band=band, seg_s=INPUT_SEG_S)
+    psd = lambda g: 2 * DT * sd**2 * (1 - rho**2) / np.abs(1 - rho * np.exp(-2j * np.pi * np.asarray(g) * DT)) ** 2
+    for lo, hi in ((0.05, 0.3), (0.3, 1.0), (1.0, 2.5), (5.0, 20.0)):
+        assert 0.5 < _band_var(m.broadband, lo, hi) / _band_var(psd, lo, hi) < 2.0, (lo, hi)
 
 
 def test_the_effective_dof_of_an_ar1_series():
@@ -177,7 +250,7 @@ def _coloured(tr: Trial, seed: int, hum: float = 0.01) -> Trial:
     return Trial(tr.t, cols, tr.metadata, tr.warnings, tr.config, tr.source)
 
 
-def _coloured_where(truth, baseline, metadata=None):
+def _coloured_where(truth, baseline, metadata=None, upper=False):
     sensor = SensorModel(noise_scale={"omega_rel": 0.0})  # its noise is added, low-passed
     trials = bench_trials("pendulum", truth, seed=3, duration=120.0, sensor=sensor)
     trials = {k: _coloured(t, i) for i, (k, t) in enumerate(trials.items())}
@@ -185,7 +258,8 @@ def _coloured_where(truth, baseline, metadata=None):
         trials = {k: Trial(t.t, t.columns, {**t.metadata, **metadata}, t.warnings, t.config,
                            t.source) for k, t in trials.items()}
     sims = {k: model.simulate_trial(t, "pendulum", baseline) for k, t in trials.items()}
-    floors = {k: noise_floor(t, sims[k], "pendulum", baseline) for k, t in trials.items()}
+    floors = {k: noise_floor(t, sims[k], "pendulum", baseline, upper=upper)
+              for k, t in trials.items()}
     role_of = {k: "validation" if k == "validation" else "train" for k in trials}
     return floors, where_splits("pendulum", trials, sims, floors, role_of=role_of,
                                 params=baseline)
@@ -193,12 +267,17 @@ def _coloured_where(truth, baseline, metadata=None):
 
 @pytest.fixture(scope="module")
 def clean_coloured():
+    """The floors with the torque's 1/f noise at the upper end its spectrum leaves open
+    (the fit band, 4-400 Hz, cannot tell a knee under it from none)."""
     p = model.default_params("pendulum")
-    return _coloured_where(p, p)
+    return _coloured_where(p, p, upper=True)
 
 
 def test_a_clean_rig_with_coloured_sensors_is_no_gap(clean_coloured):
     floors, where = clean_coloured
+    upper = floors["validation"]["theta_rel"]["noise"]["inputs"]["tau_gen"]
+    assert upper["method"].endswith("(upper end)")
+    assert upper["power_law"]["f_knee_hz"] < 0.01  # a pure power law, knee at 1 / duration
     assert not where["significant"]
     for r in where["channels"]:
         assert r["ratio_to_floor"] < r["threshold"], r

@@ -179,7 +179,9 @@ def test_method_falls_back_to_stated(truth_runs):
         assert set(fl) == set(model.MEASURED["system"])
         for f in fl.values():  # the start transient by its samples' energy, the rest the PSD's
             rest = np.trapezoid(f["psd"] - f["start_psd"], f["psd_f"])
-            assert f["variance"] == pytest.approx(rest + f["start_variance"])
+            # (the broadband part above the fit band is the observed spectrum, linear
+            # between its 1 Hz bins: integrated on another grid it differs by ~1e-6)
+            assert f["variance"] == pytest.approx(rest + f["start_variance"], rel=1e-4)
 
 
 def test_auto_floor_takes_the_lower_estimate(truth_runs):

@@ -1,0 +1,90 @@
+"""How the torque columns' samples stand for the torque between them: held, or sampled.
+
+The model is driven by each input sample held over its interval (zero-order hold, the
+simulation contract). That is exact when the column logs the command a DAQ holds until the
+next sample. A torque transducer logged at the sample instants records something else: the
+value of a continuous torque at t_k. Held over [t_k, t_k+1), such samples lag the torque
+the rig felt by half a sample (dt / 2): at 1 kHz 0.5 ms, at 100 Hz 5 ms; on a lightly damped
+joint that phase is a gap of its own (a clean pendulum rig measured 2.1 floors in energy with
+its samples held, 0.9 read as samples).
+
+Read as samples, the torque between two of them is their linear interpolation, whose mean
+over the interval is (u_k + u_k+1) / 2: :func:`as_sampled` drives the model by those means
+(still held, so the integrator and every later stage are unchanged), the exact impulse of
+the interpolated torque over each interval.
+
+Which reading a bench's files need is a property of the bench, not of a trial, and no
+file states it: :func:`input_hold` decides it on the training trials alone (no validation
+sample touches the choice), by re-identifying the baseline, from its estimate, on the trials
+read both ways with the same iteration cap, and keeping the lower output-error cost. The two
+readings have the same parameters, so with equal prior weight the likelihood alone decides
+(no penalty, no threshold); the report's ``baseline.input_hold`` gives both costs and the
+reading kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ...data.trials import Trial
+from ...identification.fit import identify
+from ...identification.options import IdentifyOptions
+from .rules import GapRules
+from .stages import Baseline
+
+__all__ = ["as_sampled", "input_hold", "Hold", "INPUTS"]
+
+#: the torque columns whose reading is decided
+INPUTS = ("tau_swing", "tau_gen")
+
+
+def as_sampled(trial: Trial) -> Trial:
+    """``trial`` with each torque column replaced by the means of its linear interpolation
+    over the sample intervals, (u_k + u_k+1) / 2 (the last sample kept)."""
+    cols = dict(trial.columns)
+    for c in INPUTS:
+        if c in cols:
+            u = np.asarray(cols[c], dtype=float)
+            m = u.copy()
+            m[:-1] = 0.5 * (u[:-1] + u[1:])
+            cols[c] = m
+    return Trial(trial.t, cols, trial.metadata, trial.warnings, trial.config, trial.source)
+
+
+@dataclass(frozen=True)
+class Hold:
+    """The reading kept, the baseline identified under it, and the report's row."""
+
+    sampled: bool
+    base: Baseline
+    row: dict
+
+    def trials(self, trials: Sequence[Trial]) -> list[Trial]:
+        """``trials`` read the way kept."""
+        return [as_sampled(t) for t in trials] if self.sampled else list(trials)
+
+
+def input_hold(config: str, train: Sequence[Trial], base: Baseline, rules: GapRules,
+               cancel=None) -> Hold:
+    """Decide the torque columns' reading on the training trials (module docstring).
+    A given baseline (not identified here) and trials without torque columns keep the
+    held reading untested."""
+    if base.info.get("source") == "given" or not any(t.has(c) for t in train for c in INPUTS):
+        return Hold(False, base, {"reading": "held", "decided": "not tested"})
+    options = IdentifyOptions(max_iterations=rules.hold_iterations,
+                              refine_iterations=rules.baseline_refine,
+                              segment_stride=rules.baseline_stride,
+                              moved_iterations=rules.baseline_moved, final_jacobian=False)
+    held = identify(config, list(train), options, init=base.params, cancel=cancel)
+    sampled = identify(config, [as_sampled(t) for t in train], options, init=base.params,
+                       cancel=cancel)
+    keep = sampled.cost < held.cost
+    res = sampled if keep else held
+    row = {"reading": "sampled" if keep else "held", "decided": "on the training trials",
+           "cost_held": float(held.cost), "cost_sampled": float(sampled.cost),
+           "cost_ratio": float(sampled.cost / held.cost) if held.cost > 0 else None}
+    info = dict(base.info, method=res.method, warnings=list(res.warnings))
+    return Hold(keep, Baseline(res.params, list(res.free), info), row)

@@ -1,0 +1,110 @@
+"""How a trial's torque samples stand for the torque between them (model.gap.pipeline.hold),
+and a stated derivative filter's lag chosen within what its discretisation leaves open
+(model.gap.pipeline.known).
+
+Two benches, one clean pendulum rig each: the project's own emulator drives its rig with
+each logged torque held over its interval (the simulation contract), the independent one
+(model.foreign) with a continuous torque that the log samples at its instants.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import model
+from model import foreign
+from model.data.bench import bench_trials
+from model.data.trials import read_trial, trial_from_arrays
+from model.gap.pipeline.baseline import identify_baseline
+from model.gap.pipeline.hold import as_sampled, input_hold
+from model.gap.pipeline.known import known_sensors, lag_of, lag_range
+from model.gap.pipeline.rules import GapRules
+
+DURATION = 120.0
+NAMES = ("train_1", "train_2", "train_3")
+
+
+def test_sampled_inputs_are_the_means_of_the_interpolated_torque():
+    t = np.arange(0.0, 1.0, 0.01)
+    tr = trial_from_arrays(t, {"tau_gen": 3.0 * t, "theta_rel": np.sin(t)}, config="pendulum")
+    s = as_sampled(tr)
+    assert np.allclose(s.get("tau_gen")[:-1], 3.0 * (t[:-1] + 0.005))
+    assert s.get("tau_gen")[-1] == pytest.approx(3.0 * t[-1])
+    assert np.array_equal(s.get("theta_rel"), tr.get("theta_rel"))
+    assert np.array_equal(tr.get("tau_gen"), 3.0 * t)  # the original is not touched
+
+
+def _decide(trials):
+    train = [trials[k] for k in NAMES]
+    rules = GapRules()
+    base = identify_baseline("pendulum", train, None, rules, lambda f, m: None, None)
+    return input_hold("pendulum", train, base, rules)
+
+
+@pytest.fixture(scope="module")
+def foreign_trials(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("foreign")
+    rig = foreign.default_rig("pendulum")
+    sensors = foreign.draw_sensors("spec", np.random.default_rng(5))
+    recs = foreign.trial_set("pendulum", rig, [], sensors, 77, duration=DURATION)
+    return {k: read_trial(r.to_csv(folder / f"{k}.csv"), config="pendulum")
+            for k, r in recs.items()}
+
+
+def test_a_bench_that_holds_its_torques_is_read_as_held():
+    trials = bench_trials("pendulum", model.default_params("pendulum"), seed=61,
+                          duration=DURATION, names=NAMES)
+    hold = _decide(trials)
+    assert hold.row["reading"] == "held", hold.row
+    assert hold.row["cost_held"] < hold.row["cost_sampled"]
+
+
+def test_a_continuous_torque_logged_at_instants_is_read_as_sampled(foreign_trials):
+    hold = _decide(foreign_trials)
+    assert hold.row["reading"] == "sampled", hold.row
+    assert hold.sampled and hold.base.info["source"].startswith("identified")
+    moved = hold.trials([foreign_trials["validation"]])[0]
+    assert not np.array_equal(moved.get("tau_gen"), foreign_trials["validation"].get("tau_gen"))
+
+
+def test_a_given_baseline_keeps_the_held_reading_untested(foreign_trials):
+    train = [foreign_trials[k] for k in NAMES]
+    base = identify_baseline("pendulum", train, model.default_params("pendulum"), GapRules(),
+                             lambda f, m: None, None)
+    hold = input_hold("pendulum", train, base, GapRules())
+    assert hold.row == {"reading": "held", "decided": "not tested"} and not hold.sampled
+
+
+def test_the_lag_range_spans_the_discretisations_of_a_first_order_filter():
+    dt, fc = 1e-3, 100.0
+    lo, hi = lag_range(fc, dt)
+    a = math.exp(-2 * math.pi * fc * dt)  # pole-matched: delay a / (1 - a) samples
+    assert lo == pytest.approx(a / (1 - a) * dt + dt / 2, rel=1e-12)
+    assert hi == lag_of(fc, dt) == pytest.approx(1 / (2 * math.pi * fc) + dt / 2)
+    x = 2 * math.pi * fc * dt  # about half a sample apart: dt (1/2 - x/12 + ...)
+    assert hi - lo == pytest.approx(dt * (0.5 - x / 12), rel=0.01)
+
+
+def test_a_pole_matched_drive_filter_gets_the_lag_it_has(tmp_path):
+    """A drive's pole-matched filter at 60 Hz on a 500 Hz log: its lag is the range's lower
+    end; the stated cutoff alone would have put it at the upper end, 1 ms later."""
+    rig = foreign.default_rig("pendulum")
+    spec = foreign.draw_sensors("spec", np.random.default_rng(3))
+    joint = foreign.JointSensor(24, "derivative", cutoff_hz=60.0)
+    sensors = foreign.SensorChain(500.0, spec.swing, joint, spec.tau_swing, spec.tau_gen)
+    recs = foreign.trial_set("pendulum", rig, [], sensors, 91, duration=60.0)
+    trials = [read_trial(recs[k].to_csv(tmp_path / f"{k}.csv"), config="pendulum")
+              for k in NAMES]
+    known = known_sensors("pendulum", trials)
+    assert known.rows and known.rows[0]["cutoff_hz"] == pytest.approx(60.0)
+    lo, hi = known.rows[0]["tau_v_range"]
+    start = known.applied(model.default_params("pendulum"))
+    base = identify_baseline("pendulum", trials, None, GapRules(), lambda f, m: None, None,
+                             start)
+    params, refined = known.refined("pendulum", trials, base.params)
+    tau = refined.rows[0]["tau_v"]
+    assert lo <= tau <= hi
+    assert tau - lo < 0.25 * (hi - lo), (lo, tau, hi)
+    assert refined.rows[0]["tau_v_chosen"].startswith("by the training")
+    assert [e.params["tau_v"] for e in params.effects if e.name == "velocity_lag"] == [tau]
