@@ -100,9 +100,10 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     known = known_sensors(config, [*train, *validation])
     pairs = known.screened(pairs)
     if baseline is not None and baseline.config == config:
-        baseline = known.applied(baseline)
-    elif baseline is None and known.effects:
-        initial = known.applied(initial if initial is not None else initial_params(config))
+        baseline, known = known.refined(train, known.applied(baseline))
+    elif baseline is None and known.effects:  # each lag within what its cutoff leaves open
+        initial, known = known.refined(
+            train, known.applied(initial if initial is not None else initial_params(config)))
     report = reporter(progress)
     with timed(timings, "baseline_s"):
         base = identify_baseline(config, train, baseline, rules, report, cancel, initial)
@@ -111,9 +112,6 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
         report(0.41, "baseline: torque columns held or sampled")
         hold = input_hold(config, train, base, rules, cancel)
     base, train = hold.base, hold.trials(train)
-    if baseline is None and known.effects:  # the lags within what the stated cutoffs leave
-        refined, known = known.refined(config, train, base.params)
-        base = Baseline(refined, base.free, base.info)
     split = split_validation(hold.trials(validation), rules.report_share)
     with timed(timings, "where_s"):
         report(0.42, "residuals and noise floor")

@@ -15,8 +15,9 @@ the interpolated torque over each interval.
 
 Which reading a bench's files need is a property of the bench, not of a trial, and no
 file states it: :func:`input_hold` decides it on the training trials alone (no validation
-sample touches the choice), by re-identifying the baseline, from its estimate, on the trials
-read both ways with the same iteration cap, and keeping the lower output-error cost. The two
+sample touches the choice), by re-identifying the baseline from its estimate on the trials
+held (to convergence: a capped baseline's cost says more of its iterations than of its
+reading), then read as samples from that fit, and keeping the lower output-error cost. The two
 readings have the same parameters, so with equal prior weight the likelihood alone decides
 (no penalty, no threshold); the report's ``baseline.input_hold`` gives both costs and the
 reading kept.
@@ -70,16 +71,20 @@ class Hold:
 def input_hold(config: str, train: Sequence[Trial], base: Baseline, rules: GapRules,
                cancel=None) -> Hold:
     """Decide the torque columns' reading on the training trials (module docstring).
-    A given baseline (not identified here) and trials without torque columns keep the
-    held reading untested."""
-    if base.info.get("source") == "given" or not any(t.has(c) for t in train for c in INPUTS):
+    A given baseline (not identified here), trials without torque columns and
+    ``rules.hold_iterations`` 0 keep the held reading untested."""
+    if (base.info.get("source") == "given" or rules.hold_iterations <= 0
+            or not any(t.has(c) for t in train for c in INPUTS)):
         return Hold(False, base, {"reading": "held", "decided": "not tested"})
     options = IdentifyOptions(max_iterations=rules.hold_iterations,
                               refine_iterations=rules.baseline_refine,
                               segment_stride=rules.baseline_stride,
                               moved_iterations=rules.baseline_moved, final_jacobian=False)
+    # the held reading first, to convergence (a capped baseline's cost is no measure of
+    # its reading), then the sampled one from there: a sampled rig improves on it, a held
+    # one cannot
     held = identify(config, list(train), options, init=base.params, cancel=cancel)
-    sampled = identify(config, [as_sampled(t) for t in train], options, init=base.params,
+    sampled = identify(config, [as_sampled(t) for t in train], options, init=held.params,
                        cancel=cancel)
     keep = sampled.cost < held.cost
     res = sampled if keep else held

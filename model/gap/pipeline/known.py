@@ -28,7 +28,6 @@ from scipy import optimize
 
 from ...core.effects import CATALOGUE, Effect, locations_in
 from ...core.params import ParamSet
-from ...data.evaluate import simulate_trial
 from ...data.trials import JOINTS, Trial
 from ...sim.simulate import lag_filter
 from .key import Key
@@ -87,34 +86,37 @@ class KnownSensors:
         return params.replace(effects=[*(e for e in params.effects if Key.of(e) not in keys),
                                        *self.effects])
 
-    def refined(self, config: str, train: Sequence[Trial], params: ParamSet
+    def refined(self, train: Sequence[Trial], params: ParamSet
                 ) -> tuple[ParamSet, "KnownSensors"]:
         """``params`` with each known lag's time constant chosen within its
-        :func:`lag_range` by the training trials' velocity residual (the lag filters the
-        model's velocity output only, so one simulation per trial serves every value), and
-        the sensors with their rows saying what was chosen. The discretisation is the
-        drive's, the cutoff the file's: the data pick within what the file leaves open."""
+        :func:`lag_range` from the training trials' own columns, and the sensors with their
+        rows saying what was chosen. The drive filters the encoder's derivative, so the
+        lag is the one that maps the angle column's centred derivative onto the velocity
+        column (least squares over every sample): no model is involved, so no missing
+        effect (an input delay delays the angle as much as the velocity) can lean on it.
+        The discretisation is the drive's, the cutoff the file's: the data pick within
+        what the file leaves open."""
         if not self.effects:
             return params, self
-        plain = params.replace(effects=[e for e in params.effects if Key.of(e) not in self.keys])
-        sims = [simulate_trial(t, config, plain) for t in train]
         effects, rows = [], []
         for e, row in zip(self.effects, self.rows):
-            column = JOINTS[e.location][1]
-            pairs = [(t.get(column), getattr(s, column), t.dt) for t, s in zip(train, sims)
-                     if t.has(column)]
+            angle, column = JOINTS[e.location]
+            pairs = [(t.get(column), np.gradient(t.get(angle), t.dt), t.dt) for t in train
+                     if t.has(column) and t.has(angle)]
             lo, hi = row["tau_v_range"]
+            tau = row["tau_v"]
+            if pairs:
+                def cost(tau, pairs=pairs):
+                    return sum(float(np.sum((y - lag_filter(v, tau, dt)) ** 2))
+                               for y, v, dt in pairs)
 
-            def cost(tau, pairs=pairs):
-                return sum(float(np.sum((y - lag_filter(v, tau, dt)) ** 2))
-                           for y, v, dt in pairs)
-
-            best = optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
-                                            options={"xatol": 1e-3 * (hi - lo)})
-            tau = float(best.x)
+                tau = float(optimize.minimize_scalar(
+                    cost, bounds=(lo, hi), method="bounded",
+                    options={"xatol": 1e-3 * (hi - lo)}).x)
             effects.append(Effect(e.name, e.location, {"tau_v": tau}))
-            rows.append({**row, "tau_v": tau,
-                         "tau_v_chosen": "by the training trials' velocity residual"})
+            rows.append({**row, "tau_v": tau, "tau_v_chosen": (
+                "by the training trials' angle and velocity columns" if pairs else
+                "the range's upper end (no trial holds both columns)")})
         new = KnownSensors(tuple(effects), tuple(rows), self.warnings)
         return new.applied(params), new
 

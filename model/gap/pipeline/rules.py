@@ -73,9 +73,10 @@ class GapRules:
     #: an identified baseline parameter on a bound of its range has that bound widened and
     #: the baseline identified again, at most this many times (0: never)
     widen_rounds: int = 2
-    #: segmented iterations of each re-identification that decides whether the torque
-    #: columns are held commands or samples of a continuous torque (:mod:`.hold`)
-    hold_iterations: int = 4
+    #: segmented iterations (at most) of each re-identification that decides whether the
+    #: torque columns are held commands or samples of a continuous torque (:mod:`.hold`;
+    #: 0: not tested, held)
+    hold_iterations: int = 12
     refit_iterations: int = 8
     #: full-length iterations of the leader's refinement (all baseline parameters free)
     refine_iterations: int = 4

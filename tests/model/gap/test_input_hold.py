@@ -86,25 +86,25 @@ def test_the_lag_range_spans_the_discretisations_of_a_first_order_filter():
     assert hi - lo == pytest.approx(dt * (0.5 - x / 12), rel=0.01)
 
 
-def test_a_pole_matched_drive_filter_gets_the_lag_it_has(tmp_path):
+@pytest.mark.parametrize("effects", [[], [{"effect": "input_delay", "location": "tau_gen",
+                                             "params": {"d": 0.02}}]])
+def test_a_pole_matched_drive_filter_gets_the_lag_it_has(effects, tmp_path):
     """A drive's pole-matched filter at 60 Hz on a 500 Hz log: its lag is the range's lower
-    end; the stated cutoff alone would have put it at the upper end, 1 ms later."""
+    end (the stated cutoff alone would have put it at the upper end, 1 ms later), from the
+    columns alone, so a 20 ms input delay the model lacks does not lean on it."""
     rig = foreign.default_rig("pendulum")
     spec = foreign.draw_sensors("spec", np.random.default_rng(3))
     joint = foreign.JointSensor(24, "derivative", cutoff_hz=60.0)
     sensors = foreign.SensorChain(500.0, spec.swing, joint, spec.tau_swing, spec.tau_gen)
-    recs = foreign.trial_set("pendulum", rig, [], sensors, 91, duration=60.0)
+    recs = foreign.trial_set("pendulum", rig, effects, sensors, 91, duration=60.0)
     trials = [read_trial(recs[k].to_csv(tmp_path / f"{k}.csv"), config="pendulum")
               for k in NAMES]
     known = known_sensors("pendulum", trials)
     assert known.rows and known.rows[0]["cutoff_hz"] == pytest.approx(60.0)
     lo, hi = known.rows[0]["tau_v_range"]
-    start = known.applied(model.default_params("pendulum"))
-    base = identify_baseline("pendulum", trials, None, GapRules(), lambda f, m: None, None,
-                             start)
-    params, refined = known.refined("pendulum", trials, base.params)
+    params, refined = known.refined(trials, known.applied(model.default_params("pendulum")))
     tau = refined.rows[0]["tau_v"]
     assert lo <= tau <= hi
-    assert tau - lo < 0.25 * (hi - lo), (lo, tau, hi)
+    assert tau - lo < 0.1 * (hi - lo), (lo, tau, hi)
     assert refined.rows[0]["tau_v_chosen"].startswith("by the training")
     assert [e.params["tau_v"] for e in params.effects if e.name == "velocity_lag"] == [tau]

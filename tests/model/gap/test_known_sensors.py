@@ -69,7 +69,8 @@ def test_the_lag_of_a_filtered_derivative_and_which_statements_count(lagged):
 
 
 def test_a_stated_filter_is_known_sensor_dynamics_not_an_effect(lagged):
-    """The identified baseline carries the stated lag (fixed: its value exact), the screen
+    """The identified baseline carries the stated lag (chosen from the columns within what
+    the cutoff leaves open, then fixed: here the truth is the range's upper end), the screen
     does not offer it, and the verdict is none."""
     train, val = _split({k: _stated(t) for k, t in lagged.items()})
     doc = diagnose("pendulum", train, val).document
@@ -77,7 +78,8 @@ def test_a_stated_filter_is_known_sensor_dynamics_not_an_effect(lagged):
     assert not doc["shrink"]["gap_significant"]
     [row] = doc["baseline"]["known_sensors"]
     assert row["joint"] == "pendulum" and row["cutoff_hz"] == 100.0
-    assert row["tau_v"] == pytest.approx(TAU)
+    assert row["tau_v"] == pytest.approx(TAU, rel=1e-3)
+    assert row["tau_v_range"][0] < row["tau_v"] <= row["tau_v_range"][1] == pytest.approx(TAU)
     [lag] = _lags(doc["baseline"]["params"])
     assert lag["location"] == "pendulum" and lag["params"]["tau_v"] == row["tau_v"]
     assert ("velocity_lag", "pendulum") not in {(c["effect"], c["location"])
@@ -109,7 +111,9 @@ def test_a_known_lag_stays_fixed_on_the_candidates_of_a_real_effect():
     train, val = _split(trials)
     doc = diagnose("pendulum", train, val, baseline=base).document
     assert doc["verdict"]["effect"] == "quadratic_drag", doc["verdict"]
-    assert _lags(doc["baseline"]["params"])[0]["params"]["tau_v"] == pytest.approx(TAU)
-    assert _lags(doc["augmented"])[0]["params"]["tau_v"] == pytest.approx(TAU)
+    tau = doc["baseline"]["known_sensors"][0]["tau_v"]
+    assert tau == pytest.approx(TAU, rel=1e-3)
+    assert _lags(doc["baseline"]["params"])[0]["params"]["tau_v"] == tau
+    assert _lags(doc["augmented"])[0]["params"]["tau_v"] == tau
     refits = [c["refit"] for c in doc["candidates"] if c.get("refit")]
     assert refits and all(LAG not in r["free"] for r in refits)
