@@ -108,3 +108,38 @@ def test_a_pole_matched_drive_filter_gets_the_lag_it_has(effects, tmp_path):
     assert tau - lo < 0.1 * (hi - lo), (lo, tau, hi)
     assert refined.rows[0]["tau_v_chosen"].startswith("by the training")
     assert [e.params["tau_v"] for e in params.effects if e.name == "velocity_lag"] == [tau]
+
+
+class _Gap:
+    """The parts of a Residuals within_upper_floor reads."""
+
+    def __init__(self, significant, upper):
+        noise = {"inputs": {"tau_gen": {"method": "white + power law",
+                                        **({"upper": {"sd": 1.0}} if upper else {})}}}
+        self.significant = significant
+        self.floors = {"train_1": {"theta_rel": {"noise": noise}}}
+        self.where = {}
+
+
+@pytest.mark.parametrize("significant_upper", [False, True])
+def test_an_unexplained_gap_is_judged_against_the_torques_upper_noise(monkeypatch,
+                                                                      significant_upper):
+    from model.gap.pipeline import baseline as bl
+
+    seen = []
+
+    def upper_residuals(run, params, upper=False):
+        seen.append(upper)
+        return _Gap(significant_upper, upper=False)
+
+    monkeypatch.setattr(bl, "residuals_of", upper_residuals)
+    gap = _Gap(True, upper=True)
+    out = bl.within_upper_floor(None, type("B", (), {"params": None})(), gap, chosen=False)
+    assert seen == [True]
+    assert (out is gap) == significant_upper
+    assert out.where["inputs_noise"]["end"] == ("fitted" if significant_upper else "upper")
+    # an effect chosen, no gap, or no torque with an open upper end: not consulted
+    for g, chosen in ((_Gap(True, True), True), (_Gap(False, True), False),
+                      (_Gap(True, False), False)):
+        assert bl.within_upper_floor(None, None, g, chosen=chosen) is g
+    assert seen == [True]
