@@ -210,7 +210,12 @@ def second_effect(run: Run, data: RefitData, gap: Residuals, first: Selection,
         if c.explained >= rules.refit_share * top[0].explained] if top else []
     alone: list[tuple[Key, list]] = [(k, effects_at(s.params, k)) for k, s in order
              if k not in taken and passes(rules, s.free_run)]
-    tries = list(dict(alone[:rules.refit_top] + leaders).items())[:rules.refit_top]
+    # one try per candidate: a refitted-alone estimate before the screen's (the
+    # linearised one is only a start where the refit has not been made)
+    starts: dict[Key, list] = {}
+    for k, effects in alone[:rules.refit_top] + leaders:
+        starts.setdefault(k, effects)
+    tries = list(starts.items())[:rules.refit_top]
     if not tries:
         return SecondLook(first, None)
     kept = [e for key in keys for e in effects_at(p1, key)]
