@@ -42,11 +42,17 @@ from pathlib import Path
 import numpy as np
 
 from ...core.configs import CONFIGS
-from ...core.effects import CATALOGUE
-from ...core.params import initial_params
+from ...core.configs import MEASURED
+from ...core.effects import CATALOGUE, Effect
+from ...core.errors import ParameterError
+from ...core.params import ParamSet, initial_params
 from ...data.trials import read_trial
 from ... import foreign
 from ..pipeline.diagnosis import diagnose
+from ..pipeline.held_out import held_out
+from ..pipeline.hold import as_sampled
+from ..pipeline.rules import GapRules
+from ..pipeline.split import split_validation
 from ..pipeline.key import Key
 from ..pipeline.structural import EXACT, equivalent_keys
 from .cases import MAGNITUDES, SHAPE_PARAMS, size_range
@@ -224,10 +230,47 @@ def run_foreign_case(case: ForeignCase, limits: dict | None = None) -> dict:
                            [trials["validation"]], seed=case.case, initial=initial).document
         row.update(_scored(doc, keys, case.config), diagnose_s=time.perf_counter() - t1,
                    error=None)
+        row.update(_true_closure(case, trials["validation"], truth["rig"], doc))
     except Exception as exc:  # a long run records a failed case and goes on
         row.update(verdict=["error"], correct=False, error=f"{type(exc).__name__}: {exc}")
     row["elapsed_s"] = time.perf_counter() - t0
     return row
+
+
+def _true_closure(case: ForeignCase, validation, rig: dict, doc: dict) -> dict:
+    """The closure the truth itself makes on the case's report part, and whether the
+    reported interval covers it: the rig's own parameters with its effects in the
+    catalogue's forms (and the diagnosis's known sensor lags), scored by the same held-out
+    figure (same split, reading of the torques, floor seed) against the same baseline.
+    Only for rigs inside the prior whose effects all have the catalogue's form and were
+    all named; else ``{}``."""
+    held = doc.get("held_out") or {}
+    interval = held.get("closure_interval_pct")
+    if (case.kind not in ("single", "two", "sensor") or not case.effects or not interval
+            or any(e.get("form") for e in case.effects)):
+        return {}
+    names = {(e["effect"], e["location"]) for e in doc["verdict"]["effects"]}
+    if not all((e["effect"], e["location"]) in names for e in case.effects):
+        return {}
+    base = ParamSet.from_dict(doc["baseline"]["params"], config=case.config)
+    lags = [e for e in base.effects if e.name == "velocity_lag"]
+    true_effects = [Effect(e["effect"], e["location"], dict(e["params"])) for e in case.effects]
+    try:
+        truth = initial_params(case.config).replace(
+            effects=lags + true_effects,
+            **{n: float(rig[n]) for n in base.values if n in rig})
+    except ParameterError:  # a rig value the prior's bounds refuse
+        return {}
+    if (doc["baseline"].get("input_hold") or {}).get("reading") == "sampled":
+        validation = as_sampled(validation)
+    split = split_validation([validation], GapRules().report_share)
+    channels = [c for c in MEASURED[case.config] if validation.has(c)]
+    fig = held_out(case.config, split.report, channels, base, [("truth", truth)], case.case)
+    if not fig or "closure_pct" not in fig:
+        return {}
+    lo, hi = interval
+    return {"true_closure_pct": fig["closure_pct"],
+            "interval_covers_truth": bool(lo <= fig["closure_pct"] <= hi)}
 
 
 def _same(config: str, found: Key, truth: Key) -> bool:
@@ -314,6 +357,9 @@ def summarise_foreign(rows: list[dict]) -> dict:
                                          lambda r: r["correct"]),
         "absorbed_named_or_none": _share([r for r in ok if r.get("absorbed")],
                                          lambda r: r["correct"]),
+        "interval_covers_true_closure": _share(
+            [r for r in ok if r.get("interval_covers_truth") is not None],
+            lambda r: r["interval_covers_truth"]),
         "errors": _share(rows, lambda r: bool(r.get("error"))),
     }
     for config in CONFIGS:

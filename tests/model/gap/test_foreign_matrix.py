@@ -48,11 +48,13 @@ def test_the_summary_counts_what_it_says():
         {"kind": "single", "config": "swing", "error": "boom", "sensors": "spec",
          "above_limit": [True], "truth": ["x@swing"]},
     ]
+    rows[2]["interval_covers_truth"], rows[4]["interval_covers_truth"] = True, False
     s = summarise_foreign(rows)
     assert s["false_alarms"] == (1, 2) and s["false_alarms_bench_sensors"] == (1, 1)
     assert s["top1_above_limit"] == (1, 2) and s["top1_new_sensor_entries"] == (0, 1)
     assert s["both_named_two_effects"] == (1, 1) and s["errors"] == (1, 6)
     assert s["median_s_system"] == 60.0 and s["median_s_swing"] is None
+    assert s["interval_covers_true_closure"] == (1, 2)
     assert "false_alarms" in format_foreign(s)
 
 
@@ -66,3 +68,18 @@ def test_one_case_goes_from_the_foreign_files_to_a_verdict():
     assert row["error"] is None, row
     json.dumps(row)
     assert row["verdict"] == ["none"], row
+
+
+@pytest.mark.slow
+def test_the_truths_own_closure_is_scored_on_the_same_report_part():
+    """A pendulum drag with a bench's sensors (development seed 103, case 4): named, and
+    the rig's own parameters with the drag close most of the report part's gap, a figure
+    the reported interval is then checked against."""
+    case = draw_foreign(36, DEVELOPMENT_SEEDS[2])[4]
+    assert (case.config, case.kind, case.keys()[0].label) == (
+        "pendulum", "single", "quadratic_drag@pendulum")
+    row = run_foreign_case(case)
+    assert row["correct"], row
+    assert row["true_closure_pct"] > 50.0
+    lo, hi = row["closure_interval_pct"]
+    assert row["interval_covers_truth"] == (lo <= row["true_closure_pct"] <= hi)
