@@ -114,8 +114,6 @@ def _cmd_gap_benchmark(args) -> int:
         raise IpwecError("--budget is an option of --matrix")
     if args.bench != "own" and not args.matrix:
         raise IpwecError("--bench is an option of --matrix")
-    if args.bench == "foreign" and args.budget:
-        raise IpwecError("--budget is an option of the matrix on the own bench")
     if args.save_limits and not args.detection:
         raise IpwecError("--save-limits is an option of --detection")
     if args.search and not args.detection:
@@ -200,7 +198,8 @@ def _foreign_matrix(args) -> int:
         print(f"gap matrix on the foreign bench: {cases} cases, seed {args.seed}, on "
               f"{ex.describe()}" + (f", rows -> {args.out} (resumes)" if args.out else ""),
               file=sys.stderr, flush=True)
-        res = run_foreign_matrix(cases, args.seed, executor=ex, progress=show, out=args.out)
+        res = run_foreign_matrix(cases, args.seed, executor=ex, progress=show, out=args.out,
+                                 budget=args.budget)
     if args.json:
         print(json.dumps(res["summary"], indent=1))
     else:

@@ -56,6 +56,7 @@ from ..pipeline.split import split_validation
 from ..pipeline.key import Key
 from ..pipeline.structural import EXACT, equivalent_keys
 from .cases import MAGNITUDES, SHAPE_PARAMS, size_range
+from .foreign_budget import foreign_budget
 from .limits import detection_limits, limit_factor
 from .runs import run_jobs
 
@@ -204,9 +205,11 @@ def _trials(case: ForeignCase, folder: Path) -> tuple[dict, dict]:
     return trials, {"rig": rig, "sensors": sensors.to_dict(), "excitation": kind}
 
 
-def run_foreign_case(case: ForeignCase, limits: dict | None = None) -> dict:
+def run_foreign_case(case: ForeignCase, limits: dict | None = None,
+                     budget: bool = False) -> dict:
     """Emulate, write, read and diagnose one case; its row (an error is recorded, not
-    raised)."""
+    raised). ``budget``: also each effect's own limit, the measured one scaled by the
+    case's design (:func:`~model.gap.selfcheck.foreign_budget.foreign_budget`)."""
     keys = case.keys()
     lims = [limit_factor(limits, case.config, k)[0] for k in keys]
     row = {"case": case.case, "seed": case.seed, "config": case.config, "kind": case.kind,
@@ -231,6 +234,12 @@ def run_foreign_case(case: ForeignCase, limits: dict | None = None) -> dict:
         row.update(_scored(doc, keys, case.config), diagnose_s=time.perf_counter() - t1,
                    error=None)
         row.update(_true_closure(case, trials["validation"], truth["rig"], doc))
+        if budget:
+            ratios = foreign_budget(case, _trials)
+            own = [None if lim is None or r is None else lim * r for lim, r in zip(lims, ratios)]
+            row.update(budget_ratio=ratios, own_limit=own,
+                       above_own_limit=[None if o is None else bool(m >= o)
+                                        for m, o in zip(case.magnitudes, own)])
     except Exception as exc:  # a long run records a failed case and goes on
         row.update(verdict=["error"], correct=False, error=f"{type(exc).__name__}: {exc}")
     row["elapsed_s"] = time.perf_counter() - t0
@@ -314,15 +323,17 @@ def _scored(doc: dict, keys: list[Key], config: str) -> dict:
 
 
 def run_foreign_matrix(cases: int, seed: int, *, workers: int = 1, executor=None,
-                       progress=None, out=None) -> dict:
+                       progress=None, out=None, budget: bool = False) -> dict:
     """Run the design of ``draw_foreign(cases, seed)``: {"cases", "seed", "rows",
     "summary"}; resumable through ``out`` (JSON lines), each case a task of ``executor``
-    (or of ``workers`` local processes), as :func:`model.gap.selfcheck.matrix.run_matrix`."""
+    (or of ``workers`` local processes), as :func:`model.gap.selfcheck.matrix.run_matrix`;
+    ``budget``: each effect case judged against its own limit too (:func:`run_foreign_case`)."""
     from functools import partial
     design = draw_foreign(cases, seed)
-    runner = partial(run_foreign_case, limits=detection_limits())
+    runner = partial(run_foreign_case, limits=detection_limits(), budget=budget)
     rows = run_jobs(design, runner, key=lambda c: c.case,
-                    design={"design": "foreign", "cases": int(cases), "seed": int(seed)},
+                    design={"design": "foreign", "cases": int(cases), "seed": int(seed),
+                            **({"budget": True} if budget else {})},
                     workers=workers, executor=executor, progress=progress, out=out)
     return {"cases": int(cases), "seed": int(seed), "rows": rows,
             "summary": summarise_foreign(rows)}
@@ -340,8 +351,12 @@ def summarise_foreign(rows: list[dict]) -> dict:
     above = [r for r in ok if r["kind"] in ("single", "offgrid", "sensor")
              and all(a is not False for a in r["above_limit"]) and not r.get("absorbed")]
     none = [r for r in ok if r["kind"] in ("none", "outside")]
+    own = [r for r in ok if r["kind"] in ("single", "offgrid", "sensor")
+           and r.get("above_own_limit") and all(a is True for a in r["above_own_limit"])
+           and not r.get("absorbed")]
     out: dict[str, object] = {
         "top1_above_limit": _share(above, lambda r: r["correct"]),
+        "top1_above_own_limit": _share(own, lambda r: r["correct"]),
         "top1_single": _share([r for r in above if r["kind"] == "single"], lambda r: r["correct"]),
         "top1_offgrid": _share([r for r in above if r["kind"] == "offgrid"],
                                lambda r: r["correct"]),

@@ -49,12 +49,14 @@ def test_the_summary_counts_what_it_says():
          "above_limit": [True], "truth": ["x@swing"]},
     ]
     rows[2]["interval_covers_truth"], rows[4]["interval_covers_truth"] = True, False
+    rows[2]["above_own_limit"], rows[3]["above_own_limit"] = [True], [False]
     s = summarise_foreign(rows)
     assert s["false_alarms"] == (1, 2) and s["false_alarms_bench_sensors"] == (1, 1)
     assert s["top1_above_limit"] == (1, 2) and s["top1_new_sensor_entries"] == (0, 1)
     assert s["both_named_two_effects"] == (1, 1) and s["errors"] == (1, 6)
     assert s["median_s_system"] == 60.0 and s["median_s_swing"] is None
     assert s["interval_covers_true_closure"] == (1, 2)
+    assert s["top1_above_own_limit"] == (1, 1)  # the sensor entry is under its own limit
     assert "false_alarms" in format_foreign(s)
 
 
