@@ -6,14 +6,18 @@ true velocity. The trial files may state it (``velocity_<joint>: derivative <f_c
 docs/trials.md, :class:`model.data.trials.Sensors`). Where every trial of a diagnosis (training
 and validation) states the same filter for a joint, the lag is known sensor dynamics, not an
 unmodelled effect: :func:`known_sensors` returns it as the catalogue's ``velocity_lag`` at
-that joint (:func:`lag_of` gives its time constant), which the diagnosis
-(:mod:`model.gap.pipeline.diagnosis`) puts on the baseline, given or identified (on the
+that joint. The cutoff fixes its time constant only to within the filter's discretisation
+(:func:`lag_range`, from the pole-matched filter's delay to :func:`lag_of`'s): before any
+model is fitted :meth:`KnownSensors.refined` chooses it there from the trials' own angle and
+velocity columns (the lag that maps the angle's centred derivative onto the velocity
+column), which no missing effect can lean on. The diagnosis
+(:mod:`model.gap.pipeline.diagnosis`) puts it on the baseline, given or identified (on the
 ParamSet the identification starts from: identification estimates only a configuration's
 own parameters and carries the effects of its start as they are), so that every candidate,
 refit and restart starts from it; a refit frees only the parameters of the effects it
 re-identifies (:func:`model.gap.pipeline.refit.refit`), and the screen skips an effect the
 baseline already has and is not offered it (:meth:`KnownSensors.screened`), so the known lag
-is never estimated. Trials that state different filters for a joint, or a filter that some do
+is never estimated by a model. Trials that state different filters for a joint, or a filter that some do
 not state, leave the joint as it was, with a warning in the report's baseline warnings.
 """
 
