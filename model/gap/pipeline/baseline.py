@@ -21,6 +21,7 @@ from ...core.errors import ConfigError, SimulationDiverged
 from ...core.params import ParamSet, param_specs
 from ...data.evaluate import simulate_trial
 from ...identification.fit import identify
+from ...identification.identifiability import REFERENCE
 from ...identification.options import IdentifyOptions
 from .floor import noise_floor
 from .key import Key
@@ -170,10 +171,17 @@ def _channel_dof(where) -> dict:
 
 
 def polish_baseline(run: Run, base: Baseline, train) -> Polished:
-    """Refine the identified baseline on full-length simulations and redo "where"."""
+    """Refine the identified baseline on full-length simulations and redo "where". The
+    parameters the identification held because the data could not separate them at its
+    start (a belt stiffness beside r_2; not the masses, whose ridges are exact) are freed
+    too: that collinearity was the start's, and a rig constant off its nominal value
+    leaves a gap the others absorb only in part (a k_backlash 15 % off left 6.8 floors)."""
     run.report(0.93, "refining the baseline no chosen effect explains")
+    masses = REFERENCE.get(run.config, ())
+    held = [n for n in base.params.names if n not in base.free and n not in masses]
+    free = [n for n in base.free if n not in masses] + held if held else None
     options = IdentifyOptions(method="full", max_iterations=run.rules.polish_iterations,
-                              final_jacobian=False)
+                              final_jacobian=False, free=free)
     res = identify(run.config, list(train), options, init=base.params, cancel=run.cancel)
     gap = residuals_of(run, res.params)
     info = {**base.info, "method": base.info["method"] + " + refined on full-length "
