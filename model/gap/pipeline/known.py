@@ -17,8 +17,9 @@ own parameters and carries the effects of its start as they are), so that every 
 refit and restart starts from it; a refit frees only the parameters of the effects it
 re-identifies (:func:`model.gap.pipeline.refit.refit`), and the screen skips an effect the
 baseline already has and is not offered it (:meth:`KnownSensors.screened`), so the known lag
-is never estimated by a model. Trials that state different filters for a joint, or a filter that some do
-not state, leave the joint as it was, with a warning in the report's baseline warnings.
+is never estimated by a model. Trials that state different filters for a joint, or a
+filter that some do not state, leave the joint as it was, with a warning in the report's
+baseline warnings.
 """
 
 from __future__ import annotations

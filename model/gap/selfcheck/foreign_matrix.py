@@ -38,6 +38,7 @@ import time
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -264,10 +265,9 @@ def _true_closure(case: ForeignCase, validation, rig: dict, doc: dict) -> dict:
     base = ParamSet.from_dict(doc["baseline"]["params"], config=case.config)
     lags = [e for e in base.effects if e.name == "velocity_lag"]
     true_effects = [Effect(e["effect"], e["location"], dict(e["params"])) for e in case.effects]
+    values: dict[str, Any] = {n: float(rig[n]) for n in base.values if n in rig}
     try:
-        truth = initial_params(case.config).replace(
-            effects=lags + true_effects,
-            **{n: float(rig[n]) for n in base.values if n in rig})
+        truth = initial_params(case.config).replace(effects=lags + true_effects, **values)
     except ParameterError:  # a rig value the prior's bounds refuse
         return {}
     if (doc["baseline"].get("input_hold") or {}).get("reading") == "sampled":
