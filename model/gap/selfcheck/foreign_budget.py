@@ -1,7 +1,7 @@
 """Each foreign-bench case's own detection limit: the paper-budget limit scaled to its data.
 
 The detection limits (:mod:`model.gap.selfcheck.limits`) are measured on ipwec's own bench
-at the paper's data budget (3 x 750 s training trials, the SPEC's white sensors). A foreign
+at the paper's data budget (3 x 750 s training trials, white sensors). A foreign
 case has 120-300 s trials and, half of the time, a bench's sensors (coloured torque noise,
 derivative velocities, coarse encoders), so a magnitude above the paper-budget limit can
 lie below what its own data can show. As on the own bench
