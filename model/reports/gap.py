@@ -316,10 +316,27 @@ def _baseline_section(b) -> str:
                    f".</p>")
     if b.get("known_sensors"):
         items = "".join(f"<li>{html.escape(str(r.get('joint', '')))}: "
-                        f"{html.escape(str(r.get('source', '')))}</li>"
+                        f"{html.escape(str(r.get('source', '')))}{_lag_text(r)}</li>"
                         for r in b["known_sensors"])
         out.append(f"<p>Known sensor dynamics, held on every model:</p><ul>{items}</ul>")
+    hold = b.get("input_hold") or {}
+    if hold.get("reading"):
+        how = (f"decided {html.escape(str(hold.get('decided', '')))}"
+               + (f" (output-error cost held {hold['cost_held']:.4g}, sampled "
+                  f"{hold['cost_sampled']:.4g})" if hold.get("cost_held") is not None else ""))
+        out.append(f"<p>Torque columns read as <b>{html.escape(str(hold['reading']))}</b> "
+                   f"samples: {how}.</p>")
     return "".join(out)
+
+
+def _lag_text(row: dict) -> str:
+    """A known lag's time constant and the range its stated cutoff leaves open."""
+    if row.get("tau_v") is None:
+        return ""
+    rng = row.get("tau_v_range")
+    within = (f" within [{1e3 * rng[0]:.3f}, {1e3 * rng[1]:.3f}] ms" if rng else "")
+    return html.escape(f"; tau_v = {1e3 * row['tau_v']:.3f} ms{within}, "
+                       f"{row.get('tau_v_chosen', '')}")
 
 
 def write_gap_html(path, res) -> Path:

@@ -123,3 +123,18 @@ def test_gap_cli_prints_the_held_out_line_and_each_share(small, tmp_path, capsys
     assert "% on the selection part;" in out
     assert "baseline bound widened: m_2 on its upper bound 15; range [0.5, 15] -> " \
         "[0.5, 29.5], identified again at 19.8" in out
+
+
+def test_the_baseline_section_says_how_the_torques_were_read_and_the_known_lags_value():
+    from model.reports.gap import _baseline_section
+
+    b = {"input_hold": {"reading": "sampled", "decided": "on the training trials",
+                        "cost_held": 5.52, "cost_sampled": 5.48},
+         "known_sensors": [{"joint": "pendulum", "source": "trial metadata (velocity_pendulum:"
+                            " derivative 269.182)", "tau_v": 7.147e-4,
+                            "tau_v_range": [6.274e-4, 8.461e-4],
+                            "tau_v_chosen": "by the training trials' angle and velocity columns"}]}
+    html_text = _baseline_section(b)
+    assert "read as <b>sampled</b>" in html_text and "held 5.52, sampled 5.48" in html_text
+    assert "tau_v = 0.715 ms within [0.627, 0.846] ms" in html_text
+    assert "read as" not in _baseline_section({"known_sensors": []})
