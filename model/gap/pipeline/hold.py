@@ -17,7 +17,9 @@ Which reading a bench's files need is a property of the bench, not of a trial, a
 file states it: :func:`input_hold` decides it on the training trials alone (no validation
 sample touches the choice), by re-identifying the baseline from its estimate on the trials
 held (to convergence: a capped baseline's cost says more of its iterations than of its
-reading), then read as samples from that fit, and keeping the lower output-error cost. The two
+reading), then read as samples from that fit, and keeping the lower output-error cost. Held,
+the baseline stays the one identified (the fits only decided); sampled, it is the sampled
+fit, since its inputs are others. The two
 readings have the same parameters, so with equal prior weight the likelihood alone decides
 (no penalty, no threshold); the report's ``baseline.input_hold`` gives both costs and the
 reading kept.
@@ -87,9 +89,10 @@ def input_hold(config: str, train: Sequence[Trial], base: Baseline, rules: GapRu
     sampled = identify(config, [as_sampled(t) for t in train], options, init=held.params,
                        cancel=cancel)
     keep = sampled.cost < held.cost
-    res = sampled if keep else held
     row = {"reading": "sampled" if keep else "held", "decided": "on the training trials",
            "cost_held": float(held.cost), "cost_sampled": float(sampled.cost),
            "cost_ratio": float(sampled.cost / held.cost) if held.cost > 0 else None}
-    info = dict(base.info, method=res.method, warnings=list(res.warnings))
-    return Hold(keep, Baseline(res.params, list(res.free), info), row)
+    if not keep:  # the baseline stays the one identified: the fits only decided the reading
+        return Hold(False, base, row)
+    info = dict(base.info, method=sampled.method, warnings=list(sampled.warnings))
+    return Hold(True, Baseline(sampled.params, list(sampled.free), info), row)

@@ -61,6 +61,7 @@ LINE_SHARE = 0.2  # and at least this share of the shape's power about it
 P_COLOUR = 1e-3  # level of the test against white
 HANN_BINS = 2.0  # adjacent Hann bins are correlated: about half the naive information
 ALPHA_RANGE = (0.3, 4.0)
+TORQUE_ALPHA_MAX = 2.0  # a torque column's steepest power law (:func:`_alpha_max`)
 
 
 def welch(x, dt, seg_s=20.0):
@@ -310,6 +311,14 @@ def _pack(m: NoiseSpectrum, names) -> np.ndarray:
     return np.array([vals[k] for k in names], float)
 
 
+def _alpha_max(column: str) -> float:
+    """The steepest power law a column's noise may take: a torque transducer's no steeper
+    than a random walk's 1/f^2 (an AR(1) above its knee is exactly that; a steeper rise at
+    the bottom of its fit band is what is left of the excitation there, and read as noise
+    it extrapolated to floors 1e5 too high), an output's up to ``ALPHA_RANGE``'s end."""
+    return TORQUE_ALPHA_MAX if column.startswith("tau") else ALPHA_RANGE[1]
+
+
 def _unpack(m: NoiseSpectrum, names, theta) -> NoiseSpectrum:
     v = dict(zip(names, theta))
     kw: dict = {}
@@ -319,7 +328,8 @@ def _unpack(m: NoiseSpectrum, names, theta) -> NoiseSpectrum:
         a, fk, alpha = m.power
         kw["power"] = (math.exp(min(v["a"], 700.0)) if "a" in v else a,
                        max(math.exp(min(v["fk"], 50.0)), m.fk_min) if "fk" in v else fk,
-                       float(np.clip(v["alpha"], *ALPHA_RANGE)) if "alpha" in v else alpha)
+                       float(np.clip(v["alpha"], ALPHA_RANGE[0], _alpha_max(m.column)))
+                       if "alpha" in v else alpha)
     if m.deriv is not None:
         s, fc = m.deriv
         kw["deriv"] = (math.exp(min(v["s"], 700.0)) if "s" in v else s,

@@ -261,8 +261,7 @@ def test_an_unconverged_baseline_is_refined_before_calling_a_gap_unexplained():
     trials = bench_trials("pendulum", truth, seed=77, duration=DURATION)
     train, val = _split(trials)
     rough_rules = dataclasses.replace(GapRules(), baseline_iterations=1, baseline_refine=1,
-                                      polish_iterations=0,  # the old behaviour
-                                      hold_iterations=0)  # (whose identifications converge)
+                                      polish_iterations=0)  # the old behaviour
     # only an effect the data do not show is on the list, so no effect can absorb the
     # rough baseline's misfit
     only = ["cogging_torque"]
