@@ -19,10 +19,9 @@ sample touches the choice), by re-identifying the baseline from its estimate on 
 held (to convergence: a capped baseline's cost says more of its iterations than of its
 reading), then read as samples from that fit, and keeping the lower output-error cost. Held,
 the baseline stays the one identified (the fits only decided); sampled, it is the sampled
-fit, since its inputs are others. The two
-readings have the same parameters, so with equal prior weight the likelihood alone decides
-(no penalty, no threshold); the report's ``baseline.input_hold`` gives both costs and the
-reading kept.
+fit, since its inputs are others. The two readings have the same parameters, so with equal
+prior weight the likelihood alone decides (no penalty, no threshold); the report's
+``baseline.input_hold`` gives both costs and the reading kept.
 """
 
 from __future__ import annotations

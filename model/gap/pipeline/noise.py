@@ -19,6 +19,13 @@ carries it flat to DC unless the data say the noise is white:
   encoder through a
   first-order low-pass: it rises with f and rolls off at the cutoff.
 
+An input (torque) column is fitted from just above its excitation instead
+(:func:`input_band`), its power law no steeper than 1/f^2 (:data:`TORQUE_ALPHA_MAX`), and
+where its knee lies under the band the pure power law the band cannot reject is kept as its
+``upper`` end. Above the fit band's top the broadband part is the column's observed
+spectrum (a sensor chain's roll-off near Nyquist no shape here has). A stated encoder
+resolution is the least noise its columns have (:func:`_at_least`).
+
 A coloured shape replaces ``white`` only when a likelihood-ratio test against white rejects
 it at ``P_COLOUR`` (the statistic halved for the correlation of adjacent Hann bins). Mains
 hum is a set of spectral lines, not broadband noise: the bins within ``LINE_HALF_HZ`` of
