@@ -324,8 +324,8 @@ def _baseline_section(b) -> str:
         how = (f"decided {html.escape(str(hold.get('decided', '')))}"
                + (f" (output-error cost held {hold['cost_held']:.4g}, sampled "
                   f"{hold['cost_sampled']:.4g})" if hold.get("cost_held") is not None else ""))
-        out.append(f"<p>Torque columns read as <b>{html.escape(str(hold['reading']))}</b> "
-                   f"samples: {how}.</p>")
+        out.append(f"<p>Torque columns read as <b>{html.escape(str(hold['reading']))}</b>"
+                   f": {how}.</p>")
     return "".join(out)
 
 
