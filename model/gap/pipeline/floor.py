@@ -35,6 +35,7 @@ from ...core.errors import SimulationDiverged
 from ...data.evaluate import initial_state
 from ...sim.simulate import simulate_batch
 from .noise import FIT_SEG_S, INPUT_SEG_S, NoiseSpectrum, estimate, input_band, line_powers, welch
+from .reading import as_logged, is_sampled, mean_of_pairs
 
 __all__ = ["FLOOR_DRAWS", "SEGMENT_S", "noise_floor", "welch", "white_level", "white_sd",
            "input_noise"]
@@ -154,12 +155,14 @@ def input_noise(trial, config, upper: bool = False) -> dict:
     estimate`: stated, or fitted above the excitation, :func:`~model.gap.pipeline.noise.
     input_band`, and extrapolated with its shape); with ``upper``, the highest shape the
     fit band does not reject where there is one (a pure power law for a knee under the
-    band)."""
+    band). A trial read as samples (:mod:`.reading`) has its noise estimated on the columns
+    as logged; the floor passes its draws through the same two-tap mean."""
     out = {}
     for u in INPUTS[config]:
         if trial.has(u):
-            m = estimate(trial.get(u), trial.dt, column=u, sensors=trial.sensors,
-                         band=input_band(trial.get(u), trial.dt), seg_s=INPUT_SEG_S)
+            x = as_logged(trial, u)  # a trial read as samples: the noise of the column logged
+            m = estimate(x, trial.dt, column=u, sensors=trial.sensors,
+                         band=input_band(x, trial.dt), seg_s=INPUT_SEG_S)
             out[u] = m.upper if upper and m.upper is not None else m
     return out
 
@@ -236,7 +239,8 @@ def _floor_runs(trial, sim, config, params, x0, start_sd: dict, rng, inputs: dic
         return None, []
     batch = {u: np.tile(v, (rows, 1)) for u, v in clean.items()}
     for u, v in batch.items():
-        v[lead:lead + n_draw] += inputs[u].draws((n_draw, n), rng)
+        d = inputs[u].draws((n_draw, n), rng)
+        v[lead:lead + n_draw] += mean_of_pairs(d) if is_sampled(trial) else d
     X0 = np.tile(x0, (rows, 1))
     for i, (j, sd) in enumerate(start_sd.items()):
         X0[lead + n_draw + 2 * i, j] += sd

@@ -9,9 +9,10 @@ joint that phase is a gap of its own (a clean pendulum rig measured 2.1 floors i
 its samples held, 0.9 read as samples).
 
 Read as samples, the torque between two of them is their linear interpolation, whose mean
-over the interval is (u_k + u_k+1) / 2: :func:`as_sampled` drives the model by those means
-(still held, so the integrator and every later stage are unchanged), the exact impulse of
-the interpolated torque over each interval.
+over the interval is (u_k + u_k+1) / 2: :func:`~.reading.as_sampled` drives the model by
+those means (still held, so the integrator and every later stage are unchanged), the exact
+impulse of the interpolated torque over each interval; the noise floor estimates the
+columns' transducer noise on the columns as logged (:mod:`.reading`).
 
 Which reading a bench's files need is a property of the bench, not of a trial, and no
 file states it: :func:`input_hold` decides it on the training trials alone (no validation
@@ -29,32 +30,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence
 
-import numpy as np
-
 from ...data.trials import Trial
 from ...identification.fit import identify
 from ...identification.options import IdentifyOptions
+from .reading import INPUTS, as_sampled
 from .rules import GapRules
 from .stages import Baseline
 
 __all__ = ["as_sampled", "input_hold", "Hold", "INPUTS"]
-
-#: the torque columns whose reading is decided
-INPUTS = ("tau_swing", "tau_gen")
-
-
-def as_sampled(trial: Trial) -> Trial:
-    """``trial`` with each torque column replaced by the means of its linear interpolation
-    over the sample intervals, (u_k + u_k+1) / 2 (the last sample kept)."""
-    cols = dict(trial.columns)
-    for c in INPUTS:
-        if c in cols:
-            u = np.asarray(cols[c], dtype=float)
-            m = u.copy()
-            m[:-1] = 0.5 * (u[:-1] + u[1:])
-            cols[c] = m
-    return Trial(trial.t, cols, trial.metadata, trial.warnings, trial.config, trial.source)
-
 
 @dataclass(frozen=True)
 class Hold:

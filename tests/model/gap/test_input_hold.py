@@ -17,7 +17,9 @@ from model import foreign
 from model.data.bench import bench_trials
 from model.data.trials import read_trial, trial_from_arrays
 from model.gap.pipeline.baseline import identify_baseline
+from model.gap.pipeline.floor import input_noise, noise_floor
 from model.gap.pipeline.hold import as_sampled, input_hold
+from model.gap.pipeline.reading import as_logged, is_sampled, mean_of_pairs
 from model.gap.pipeline.known import known_sensors, lag_of, lag_range
 from model.gap.pipeline.rules import GapRules
 
@@ -33,6 +35,54 @@ def test_sampled_inputs_are_the_means_of_the_interpolated_torque():
     assert s.get("tau_gen")[-1] == pytest.approx(3.0 * t[-1])
     assert np.array_equal(s.get("theta_rel"), tr.get("theta_rel"))
     assert np.array_equal(tr.get("tau_gen"), 3.0 * t)  # the original is not touched
+
+
+def _ar_torque_trial(n=60_000, dt=0.0025, seed=3):
+    """A pendulum trial whose torque column is a slow excitation plus AR(1) noise with its
+    knee at 0.6 Hz and white noise (a bench's transducer), the rig at rest."""
+    rng = np.random.default_rng(seed)
+    c = math.exp(-2 * math.pi * 0.6 * dt)
+    e = rng.normal(0.0, 0.01 * math.sqrt(1 - c * c), n)
+    ar = np.zeros(n)
+    for k in range(1, n):
+        ar[k] = c * ar[k - 1] + e[k]
+    t = np.arange(n) * dt
+    tau = 0.5 * np.sin(2 * np.pi * 0.2 * t) + ar + rng.normal(0.0, 0.008, n)
+    return trial_from_arrays(t, {"tau_gen": tau, "theta_rel": np.zeros(n),
+                                 "omega_rel": np.zeros(n)}, config="pendulum")
+
+
+def test_a_column_read_as_samples_has_its_noise_estimated_as_logged():
+    """The two-tap mean is a filter (cos^2 at Nyquist) no fitted shape has: the estimate is
+    made on the column as logged, recovered exactly, and the floor's draws pass the mean."""
+    tr = _ar_torque_trial()
+    s = as_sampled(tr)
+    assert is_sampled(s) and not is_sampled(tr) and as_sampled(s) is s
+    assert np.allclose(as_logged(s, "tau_gen"), tr.get("tau_gen"), rtol=0, atol=1e-12)
+    held, sampled = input_noise(tr, "pendulum")["tau_gen"], input_noise(s, "pendulum")["tau_gen"]
+    f = np.array([0.1, 0.5, 2.0, 10.0, 100.0])
+    assert np.allclose(sampled.broadband(f), held.broadband(f), rtol=1e-6)
+    # the means' own spectrum fitted as if logged is another (the fault this guards)
+    from model.gap.pipeline.noise import INPUT_SEG_S, estimate, input_band
+    m = mean_of_pairs(tr.get("tau_gen"))
+    wrong = estimate(m, tr.dt, column="tau_gen", band=input_band(m, tr.dt), seg_s=INPUT_SEG_S)
+    assert not np.allclose(wrong.broadband(f), held.broadband(f), rtol=0.1)
+
+
+def test_the_floor_of_a_trial_read_as_samples_draws_the_means_of_its_noise():
+    tr = _ar_torque_trial(n=20_000)
+    s = as_sampled(tr)
+    params = model.default_params("pendulum")
+    floors = {}
+    for tag, trial in (("held", tr), ("sampled", s)):
+        sim = model.simulate("pendulum", params, tau_gen=trial.get("tau_gen"), dt=trial.dt,
+                             x0=np.zeros(2))
+        floors[tag] = noise_floor(trial, sim, "pendulum", params, seed=4)["theta_rel"]
+    f = np.asarray(floors["held"]["psd_f"])
+    low = (f > 0.05) & (f < 5.0)  # the response to the noise, below the pendulum's modes
+    ratio = (np.asarray(floors["sampled"]["psd"])[low].sum()
+             / np.asarray(floors["held"]["psd"])[low].sum())
+    assert 0.8 < ratio < 1.25, ratio
 
 
 def _decide(trials):
