@@ -13,7 +13,8 @@ sensor noise of each sample plus its response to the noise of the measured start
 of the measured torques over one segment. :class:`ShortSims` simulates that response with
 ``DRAWS`` draws of each column's own noise (its spectrum as
 :func:`model.gap.pipeline.noise.estimate` finds it: stated, or fitted above the excitation
-and extrapolated with its shape, coloured where it is), so each channel is weighed by its
+and extrapolated with its shape, coloured where it is; a torque column's on the column as
+logged, as the free-run floor has it), so each channel is weighed by its
 own noise here too (:func:`model.gap.pipeline.scores.weighted`), and the sensor noise's
 share of the likelihood ratio's dof is its effective count on the decimated samples
 (:meth:`~model.gap.pipeline.noise.NoiseSpectrum.dof_fraction`), not one a sample.
@@ -28,7 +29,8 @@ from ...core.errors import SimulationDiverged
 from ...data.evaluate import simulate_trial
 from ...identification.residuals import ResidualProblem
 from ...sim.simulate import simulate_batch
-from .noise import COLUMN_BAND, FIT_BAND, estimate
+from .noise import COLUMN_BAND, FIT_BAND, INPUT_SEG_S, estimate, input_band
+from .reading import as_logged, is_sampled, mean_of_pairs
 
 __all__ = ["ShortSims", "SEGMENT_S", "DRAWS", "RESPONSE_DOF"]
 
@@ -81,10 +83,15 @@ class ShortSims:
         for c in (*OUTPUTS, "tau_swing", "tau_gen"):
             if not trial.has(c):
                 continue
-            if c in OUTPUTS and sim is not None:
+            if c not in OUTPUTS:  # a torque column: above its excitation, as logged
+                x = as_logged(trial, c)
+                spec[c] = estimate(x, trial.dt, column=c, sensors=trial.sensors,
+                                   band=input_band(x, trial.dt), seg_s=INPUT_SEG_S)
+                continue
+            if sim is not None:
                 x, band = trial.get(c) - sim.channel(c), FIT_BAND
             else:
-                x, band = trial.get(c), COLUMN_BAND if c in OUTPUTS else FIT_BAND
+                x, band = trial.get(c), COLUMN_BAND
             spec[c] = estimate(x, trial.dt, column=c, sensors=trial.sensors, band=band)
         sd = {c: m.sd() for c, m in spec.items()}
         for ang, vel in (("theta_swing", "omega_swing"), ("theta_rel", "omega_rel")):
@@ -93,13 +100,16 @@ class ShortSims:
         return sd, spec
 
     @staticmethod
-    def _input_draw(spec: dict, u: str, shape, rng) -> np.ndarray:
-        """A draw of input column ``u``'s noise, one record cut into the segments."""
+    def _input_draw(spec: dict, u: str, shape, rng, sampled: bool = False) -> np.ndarray:
+        """A draw of input column ``u``'s noise, one record cut into the segments (through
+        the two-tap mean for a trial read as samples, :mod:`.reading`)."""
         if u not in spec:
             return rng.normal(0.0, 0.0, shape)  # zeros, the random stream kept as it was
         if spec[u].power is None and spec[u].deriv is None and not spec[u].lines:
-            return spec[u].draws(shape, rng)  # white: the segments' draws as ever
-        return spec[u].draw(int(np.prod(shape)), rng).reshape(shape)
+            d = spec[u].draws(shape, rng)  # white: the segments' draws as ever
+            return mean_of_pairs(d) if sampled else d
+        d = spec[u].draw(int(np.prod(shape)), rng)
+        return (mean_of_pairs(d) if sampled else d).reshape(shape)
 
     def _floor_energy(self, params, rng) -> tuple[dict, dict]:
         """Per channel: the expected residual energy of a right model (see the module),
@@ -111,15 +121,16 @@ class ShortSims:
             tr = pr.trials[g["trial"]]
             sd, spec = self._levels(tr, params)
             clean = self._run(tr, params, g["X0"], g["U_sw"], g["U_gen"])
+            sampled = is_sampled(tr)  # its draws pass the two-tap mean
             resp = {ch: 0.0 for ch, _ in g["ys"]}
             for _ in range(DRAWS):
                 X0 = g["X0"] + np.column_stack([rng.normal(0.0, sd.get(c, 0.0), len(g["X0"]))
                                                 for c in OUTPUTS])
                 noisy = self._run(tr, params, X0,
                                   g["U_sw"] + self._input_draw(spec, "tau_swing",
-                                                               g["U_sw"].shape, rng),
+                                                               g["U_sw"].shape, rng, sampled),
                                   g["U_gen"] + self._input_draw(spec, "tau_gen",
-                                                                g["U_gen"].shape, rng))
+                                                                g["U_gen"].shape, rng, sampled))
                 for ch in resp:
                     d = noisy[:, :, OUTPUTS.index(ch)] - clean[:, :, OUTPUTS.index(ch)]
                     d = d[np.all(np.isfinite(d), axis=1)]
