@@ -38,11 +38,14 @@ def choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict[Key, Score
     second; accept only on a significant gap (appends to ``trail`` and ``timings``;
     ``lm``: each candidate's screen statistic on the training trials)."""
     rules = run.rules
+    every = dict(evaluated)
+    evaluated = _within_range(evaluated, trail)
     by = deciding_basis(rules, evaluated)
     if accepted_leader(rules, ranked(evaluated, by), by):
         with timed(timings, "refine_s"):
             refined = refine_leader(run, data, gap, evaluated, by)
-        evaluated = refined.evaluated
+        every.update(refined.evaluated)
+        evaluated = _within_range(refined.evaluated, trail)
         trail.extend(refined.step)
         by = deciding_basis(rules, evaluated)
     tie = near_tie(rules, evaluated, gap, run.config) if by == FREE_RUN else None
@@ -59,7 +62,45 @@ def choose(run: Run, data: RefitData, gap: Residuals, evaluated: dict[Key, Score
     matched = matched_test(rules, gap, order, lm)
     if sel.best is not None and not closes(rules, gap, sel.best, by, matched):
         sel = Selection([], None)
-    return Choice(evaluated, by, order, sel, matched, tie)
+    return Choice({**every, **evaluated}, by, order, sel, matched, tie)
+
+
+#: an effect parameter within this share of its search range's width of the range's far
+#: end is on it (the same share as a baseline parameter at a bound)
+AT_END = 1e-3
+
+
+def at_range_end(key: Key, scored: Scored) -> list[str]:
+    """The effect parameters of ``key`` whose re-identified value sits at the far end of the
+    catalogue's search range (the upper end, or a signed parameter's lower one): the data
+    asked for more than the effect's form has, so the estimate is the range's, not the
+    rig's (a swing drag at its largest damps the response to the segments' noisy start
+    velocities and wins the short simulations on a clean rig)."""
+    out = []
+    prefix = f"{key.effect}:{key.location}:"
+    for n in scored.refit.free:
+        if not n.startswith(prefix):
+            continue
+        lo, hi = scored.params.bound(n)
+        v, w = scored.params[n], hi - lo
+        if not (np.isfinite(w) and w > 0):
+            continue
+        if hi - v <= AT_END * w or (lo < 0 and v - lo <= AT_END * w):
+            out.append(n)
+    return out
+
+
+def _within_range(evaluated: dict[Key, Scored], trail: list) -> dict[Key, Scored]:
+    """``evaluated`` without the candidates an effect parameter of which sits at the end of
+    its range (:func:`at_range_end`), noted in ``trail``; they stay in the report."""
+    ends = {k: at_range_end(k, s) for k, s in evaluated.items()}
+    out = {k: s for k, s in evaluated.items() if not ends[k]}
+    if len(out) < len(evaluated):
+        trail.append({"step": "leave out the candidates whose effect parameter sits at the "
+                              "end of its range (the estimate is the range's, not the rig's)",
+                      "candidates": [k.label for k in evaluated if ends[k]],
+                      "parameters": sorted(n for v in ends.values() for n in v)})
+    return out
 
 
 def _tie_step(tie: dict) -> dict:

@@ -165,9 +165,10 @@ def accepted_leader(rules: GapRules, ranked: list[tuple[Key, Scored]],
 def closes(rules: GapRules, gap: Residuals, best: Scored, by: Basis, matched: dict) -> bool:
     """Whether the chosen model is accepted: on a significant gap, when it closes
     ``accept_closure`` of it; on a gap only a matched test finds (too small for the
-    free-run closure to mean much), when it brings the free-run residual within the gap
-    test's margin or, found on the short simulations, closes ``accept_closure`` of
-    their gap. A model chosen on the short simulations is refused when the free run
+    free-run closure to mean much), when, found on the free runs, it brings their residual
+    within the gap test's margin or, found on the short simulations, closes
+    ``accept_closure`` of their gap (a baseline already within the margin does not make a
+    model that only the short simulations prefer pass the first). A model chosen on the short simulations is refused when the free run
     prefers the baseline to it by more than ``contender_log_odds`` (the short simulations
     judge a model from measured states; one whose free run the data reject, by the
     likelihood ratio on each channel's effective dof, is not the rig)."""
@@ -175,8 +176,9 @@ def closes(rules: GapRules, gap: Residuals, best: Scored, by: Basis, matched: di
         return False
     if gap.significant:
         return best.on(by).closure >= rules.accept_closure
-    if matched["significant"]:
-        return (weighted(best.free_run.energy)[0] <= rules.gap_ratio * gap.floor
+    if matched["significant"]:  # each clause on the test that passed
+        return ((FREE_RUN in matched["passing"]
+                 and weighted(best.free_run.energy)[0] <= rules.gap_ratio * gap.floor)
                 or (SHORT in matched["passing"]
                     and best.short.closure >= rules.accept_closure))
     return False
