@@ -36,6 +36,7 @@ from .structural import absorbed
 from .where import describe, where_splits
 
 __all__ = ["identify_baseline", "residuals_of", "polish_baseline", "restarted", "at_bound",
+           "converged",
            "widen", "AT_BOUND", "within_upper_floor"]
 
 
@@ -70,13 +71,21 @@ def identify_baseline(config, train, baseline, rules: GapRules, report, cancel,
         res = again
     pinned = at_bound(res.params, res.free)
     info = {"source": "identified on the training trials", "method": res.method,
-            "warnings": res.warnings, "bounds_widened": widened, "at_bound": pinned}
+            "warnings": res.warnings, "bounds_widened": widened, "at_bound": pinned,
+            "cost": float(res.cost), "converged": converged(res.stages)}
     if pinned:
         info["warnings"] = list(res.warnings) + [
             f"{', '.join(pinned)} still at a bound after {len(widened)} widening(s): "
             "the rig may be outside the model's physical range; effects are named on a "
             "baseline held there"]
     return Baseline(res.params, list(res.free), info)
+
+
+def converged(stages) -> bool:
+    """Whether every stage of an identification stopped on its tolerances (none on its
+    iteration cap, none rejected)."""
+    return bool(stages) and all("satisfied" in str(st.get("status", ""))
+                                and not st.get("rejected") for st in stages)
 
 
 #: a value within this share of its bounds' width from a bound is on it

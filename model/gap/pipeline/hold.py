@@ -18,7 +18,8 @@ Which reading a bench's files need is a property of the bench, not of a trial, a
 file states it: :func:`input_hold` decides it on the training trials alone (no validation
 sample touches the choice), by re-identifying the baseline from its estimate on the trials
 held (to convergence: a capped baseline's cost says more of its iterations than of its
-reading), then read as samples from that fit, and keeping the lower output-error cost. Held,
+reading; a baseline whose every stage met its tolerances is that fit already), then read
+as samples from that fit, and keeping the lower output-error cost. Held,
 the baseline stays the one identified (the fits only decided); sampled, it is the sampled
 fit, since its inputs are others. The two readings have the same parameters, so with equal
 prior weight the likelihood alone decides (no penalty, no threshold); the report's
@@ -67,13 +68,17 @@ def input_hold(config: str, train: Sequence[Trial], base: Baseline, rules: GapRu
     # the held reading first, to convergence (a capped baseline's cost is no measure of
     # its reading), then the sampled one from there: a sampled rig improves on it, a held
     # one cannot
-    held = identify(config, list(train), options, init=base.params, cancel=cancel)
-    sampled = identify(config, [as_sampled(t) for t in train], options, init=held.params,
+    if base.info.get("converged") and base.info.get("cost") is not None:
+        held_params, held_cost = base.params, float(base.info["cost"])  # already there
+    else:
+        held = identify(config, list(train), options, init=base.params, cancel=cancel)
+        held_params, held_cost = held.params, float(held.cost)
+    sampled = identify(config, [as_sampled(t) for t in train], options, init=held_params,
                        cancel=cancel)
-    keep = sampled.cost < held.cost
+    keep = sampled.cost < held_cost
     row = {"reading": "sampled" if keep else "held", "decided": "on the training trials",
-           "cost_held": float(held.cost), "cost_sampled": float(sampled.cost),
-           "cost_ratio": float(sampled.cost / held.cost) if held.cost > 0 else None}
+           "cost_held": held_cost, "cost_sampled": float(sampled.cost),
+           "cost_ratio": float(sampled.cost / held_cost) if held_cost > 0 else None}
     if not keep:  # the baseline stays the one identified: the fits only decided the reading
         return Hold(False, base, row)
     info = dict(base.info, method=sampled.method, warnings=list(sampled.warnings))

@@ -168,10 +168,11 @@ def closes(rules: GapRules, gap: Residuals, best: Scored, by: Basis, matched: di
     free-run closure to mean much), when, found on the free runs, it brings their residual
     within the gap test's margin or, found on the short simulations, closes
     ``accept_closure`` of their gap (a baseline already within the margin does not make a
-    model that only the short simulations prefer pass the first). A model chosen on the short simulations is refused when the free run
-    prefers the baseline to it by more than ``contender_log_odds`` (the short simulations
-    judge a model from measured states; one whose free run the data reject, by the
-    likelihood ratio on each channel's effective dof, is not the rig)."""
+    model that only the short simulations prefer pass the first). A model chosen on the
+    short simulations is refused when the free run prefers the baseline to it by more than
+    ``contender_log_odds`` (the short simulations judge a model from measured states; one
+    whose free run the data reject, by the likelihood ratio on each channel's effective
+    dof, is not the rig)."""
     if by == SHORT and free_run_rejects(rules, gap, best):
         return False
     if gap.significant:

@@ -193,3 +193,13 @@ def test_an_unexplained_gap_is_judged_against_the_torques_upper_noise(monkeypatc
                       (_Gap(True, False), False)):
         assert bl.within_upper_floor(None, None, g, chosen=chosen) is g
     assert seen == [True]
+
+
+def test_a_baseline_is_converged_only_when_every_stage_met_its_tolerances():
+    from model.gap.pipeline.baseline import converged
+    ok = {"status": "`ftol` termination condition is satisfied."}
+    capped = {"status": "The maximum number of function evaluations is exceeded."}
+    assert converged([ok, ok])
+    assert not converged([ok, capped])
+    assert not converged([{**ok, "rejected": True}])
+    assert not converged([])
