@@ -33,6 +33,7 @@ from scipy import stats
 from ...core.configs import INPUTS, MEASURED, OUTPUTS
 from ...core.errors import SimulationDiverged
 from ...data.evaluate import initial_state
+from ...data.starts import half_width, line_weights
 from ...sim.simulate import simulate_batch
 from .noise import FIT_SEG_S, INPUT_SEG_S, NoiseSpectrum, estimate, input_band, line_powers, welch
 from .reading import as_logged, is_sampled, mean_of_pairs
@@ -207,7 +208,11 @@ def _stated_floor(trial, sim, config, params, res, chans, seed, period: int = 0,
             p_m = p_d.mean(axis=0)
             known = partial(np.interp, xp=f_d, fp=p_m)
         sensor[c] = estimate(res[c], dt, column=c, sensors=trial.sensors, known=known)
-    scale = {OUTPUTS.index(c): sensor[c].sd() / nominal[c] for c in chans}
+    # a start velocity is estimated over a few milliseconds (model.data.starts): its noise
+    # is that estimate's, from the edge of the record
+    h = half_width(dt)
+    scale = {OUTPUTS.index(c): (sensor[c].weighted_sd(line_weights(0, h)) if c.startswith("omega")
+                                else sensor[c].sd()) / nominal[c] for c in chans}
     starts = [s * scale[j] for j, s in starts]
     in_sd = _input_log_sd(inputs)
     return {c: _channel_floor(sensor[c], res[c], draws, starts, OUTPUTS.index(c), dt, period,

@@ -217,6 +217,22 @@ class NoiseSpectrum:
     def sd(self) -> float:
         return math.sqrt(max(self.variance(), 0.0))
 
+    def weighted_sd(self, w) -> float:
+        """The sd of sum_k w_k x_k over consecutive samples of this noise (a start velocity's
+        estimate, :mod:`model.data.starts`): sqrt(w' R w), R the autocovariance the spectrum
+        gives, r(k) = int S(f) cos(2 pi f k dt) df plus each line's power times its cosine."""
+        w = np.asarray(w, float)
+        if w.size == 1:
+            return abs(float(w[0])) * self.sd()
+        g = self._grid()
+        s = self.broadband(g)
+        lag = np.arange(w.size)
+        r = np.trapezoid(s[None, :] * np.cos(2 * np.pi * np.outer(lag, g) * self.dt), g, axis=1)
+        for fl, pw in self.lines:
+            r = r + pw * np.cos(2 * np.pi * fl * lag * self.dt)
+        cov = r[np.abs(lag[:, None] - lag[None, :])]
+        return math.sqrt(max(float(w @ cov @ w), 0.0))
+
     def dof(self, n: int) -> float:
         """Equivalent degrees of freedom of this noise's energy over n samples
         (:func:`equivalent_dof`; a line's energy over many of its cycles hardly varies, so

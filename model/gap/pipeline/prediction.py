@@ -27,6 +27,7 @@ import numpy as np
 from ...core.configs import MEASURED, OUTPUTS
 from ...core.errors import SimulationDiverged
 from ...data.evaluate import simulate_trial
+from ...data.starts import half_width, line_weights
 from ...identification.residuals import ResidualProblem
 from ...sim.simulate import simulate_batch
 from .noise import COLUMN_BAND, FIT_BAND, INPUT_SEG_S, estimate, input_band
@@ -120,11 +121,16 @@ class ShortSims:
         for pr, g in ((p, g) for p in self.problems for g in p.groups):
             tr = pr.trials[g["trial"]]
             sd, spec = self._levels(tr, params)
+            # a segment's start velocity is estimated over a few milliseconds around it
+            # (model.data.starts): its noise is that estimate's, not one sample's
+            h = half_width(tr.dt)
+            start = {c: (spec[c].weighted_sd(line_weights(h, h))
+                         if c.startswith("omega") and c in spec else v) for c, v in sd.items()}
             clean = self._run(tr, params, g["X0"], g["U_sw"], g["U_gen"])
             sampled = is_sampled(tr)  # its draws pass the two-tap mean
             resp = {ch: 0.0 for ch, _ in g["ys"]}
             for _ in range(DRAWS):
-                X0 = g["X0"] + np.column_stack([rng.normal(0.0, sd.get(c, 0.0), len(g["X0"]))
+                X0 = g["X0"] + np.column_stack([rng.normal(0.0, start.get(c, 0.0), len(g["X0"]))
                                                 for c in OUTPUTS])
                 noisy = self._run(tr, params, X0,
                                   g["U_sw"] + self._input_draw(spec, "tau_swing",
