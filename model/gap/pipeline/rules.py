@@ -166,7 +166,8 @@ def closes(rules: GapRules, gap: Residuals, best: Scored, by: Basis, matched: di
     """Whether the chosen model is accepted: on a significant gap, when it closes
     ``accept_closure`` of it; on a gap only a matched test finds (too small for the
     free-run closure to mean much), when, found on the free runs, it brings their residual
-    within the gap test's margin or, found on the short simulations, closes
+    within the gap test's margin (or, the baseline's being above that margin, closes
+    ``accept_closure`` of their gap) or, found on the short simulations, closes
     ``accept_closure`` of their gap (a baseline already within the margin does not make a
     model that only the short simulations prefer pass the first). A model chosen on the
     short simulations is refused when the free run prefers the baseline to it by more than
@@ -178,8 +179,11 @@ def closes(rules: GapRules, gap: Residuals, best: Scored, by: Basis, matched: di
     if gap.significant:
         return best.on(by).closure >= rules.accept_closure
     if matched["significant"]:  # each clause on the test that passed
-        return ((FREE_RUN in matched["passing"]
-                 and weighted(best.free_run.energy)[0] <= rules.gap_ratio * gap.floor)
+        margin = rules.gap_ratio * gap.floor
+        # the closure means something once the baseline is above the margin
+        free_ok = (weighted(best.free_run.energy)[0] <= margin
+                   or (gap.energy > margin and best.free_run.closure >= rules.accept_closure))
+        return ((FREE_RUN in matched["passing"] and free_ok)
                 or (SHORT in matched["passing"]
                     and best.short.closure >= rules.accept_closure))
     return False
