@@ -29,7 +29,7 @@ def initial_state(trial: Trial, config: str, params: ParamSet, policy: str = "fi
     if policy not in X0_POLICIES:
         raise ConfigError(f"unknown x0 policy {policy!r}; expected {', '.join(X0_POLICIES)}")
     if policy == "first-sample":
-        x0 = Trial(trial.t, trial.columns, config=config).measured_state0()
+        x0 = Trial(trial.t, trial.columns, trial.metadata, config=config).measured_state0()
         if x0 is not None:
             return x0, "first-sample"
     eq = equilibrium(config, params, variant)

@@ -17,21 +17,44 @@ while the noise falls with the window, fastest for a differentiated encoder whos
 is blue. Angles are read at the start sample: an encoder's noise is its quantisation.
 The noise floors take each start's noise as that of this estimate
 (:func:`line_weights`, applied to the column's noise spectrum).
+
+The window is a property of a trial, its metadata key ``start_window_s`` (the half-width,
+s; absent or 0: the start sample alone, exact on noise-free data): the gap diagnosis sets it
+to :data:`START_HALF_S` on the trials it judges (:func:`with_start_window`), and a trial
+file may state it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["START_HALF_S", "half_width", "line_weights", "velocity_at"]
+__all__ = ["START_HALF_S", "START_KEY", "half_width", "line_weights", "velocity_at",
+           "window_of", "with_start_window"]
 
-#: half-width of the window a start velocity is estimated over, s
+#: half-width of the window the gap diagnosis estimates start velocities over, s
 START_HALF_S = 0.005
+#: the metadata key of a trial's start window (half-width, s)
+START_KEY = "start_window_s"
 
 
-def half_width(dt: float) -> int:
-    """Samples each side of a start within :data:`START_HALF_S` (0 at rates under 200 Hz)."""
-    return max(0, int(round(START_HALF_S / dt))) if np.isfinite(dt) and dt > 0 else 0
+def window_of(trial) -> float:
+    """The trial's start window (half-width, s): its ``start_window_s``, else 0."""
+    try:
+        return max(0.0, float((trial.metadata or {}).get(START_KEY, 0.0)))
+    except (TypeError, ValueError):
+        return 0.0
+
+
+def with_start_window(trial, half_s: float = START_HALF_S):
+    """``trial`` with its start window set (metadata ``start_window_s``)."""
+    from dataclasses import replace
+    return replace(trial, metadata={**dict(trial.metadata or {}), START_KEY: f"{half_s:g}"})
+
+
+def half_width(dt: float, half_s: float = START_HALF_S) -> int:
+    """Samples each side of a start within ``half_s`` seconds (0 when the rate is too low
+    for one)."""
+    return max(0, int(round(half_s / dt))) if np.isfinite(dt) and dt > 0 else 0
 
 
 def line_weights(before: int, after: int) -> np.ndarray:
@@ -45,8 +68,9 @@ def line_weights(before: int, after: int) -> np.ndarray:
     return 1.0 / m + (0.0 - k.mean()) * kc / float(kc @ kc)
 
 
-def velocity_at(column: np.ndarray, s: int, dt: float) -> float:
-    """The start velocity at sample ``s`` of a velocity column (module docstring)."""
-    h = half_width(dt)
+def velocity_at(column: np.ndarray, s: int, dt: float, half_s: float) -> float:
+    """The start velocity at sample ``s`` of a velocity column over a window of half-width
+    ``half_s`` seconds (module docstring; 0: the sample itself)."""
+    h = half_width(dt, half_s)
     lo, hi = max(0, s - h), min(column.size, s + h + 1)
     return float(line_weights(s - lo, hi - s - 1) @ np.asarray(column[lo:hi], float))

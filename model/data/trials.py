@@ -35,7 +35,7 @@ import pyarrow.csv as pa_csv
 from ..core.configs import CONFIGS, INPUTS, MEASURED, OUTPUTS, check_config
 from ..core.errors import TrialError, TrialTooLarge
 from .formats import binary_table, sniff
-from .starts import velocity_at
+from .starts import velocity_at, window_of
 
 __all__ = ["Trial", "read_trial", "read_trial_parts", "write_trial", "ROLES", "UNITS",
            "trial_from_arrays", "MIN_PART_ROWS", "SEPARATORS", "csv_options", "Sensors",
@@ -243,16 +243,18 @@ class Trial:
     def measured_state0(self) -> np.ndarray | None:
         """First-sample state (theta_swing, theta_rel, omega_swing, omega_rel) or None.
 
-        Angles from the first sample; velocities where measured (over the first few
-        milliseconds, :func:`model.data.starts.velocity_at`), else zero. None when the
-        trial measures none of the configuration's angles.
+        Angles from the first sample; velocities where measured (over the trial's start
+        window, :mod:`model.data.starts`: by default the first sample), else zero. None
+        when the trial measures none of the configuration's angles.
         """
         chans = MEASURED[self.config] if self.config else OUTPUTS
         angles = [c for c in chans if c.startswith("theta")]
         if not any(self.has(c) for c in angles):
             return None
-        return np.array([(velocity_at(self.columns[c], 0, self.dt) if c.startswith("omega")
-                          else self.columns[c][0]) if self.has(c) else 0.0 for c in OUTPUTS])
+        half = window_of(self)
+        return np.array([(velocity_at(self.columns[c], 0, self.dt, half)
+                          if c.startswith("omega") else self.columns[c][0])
+                         if self.has(c) else 0.0 for c in OUTPUTS])
 
 
 def _split_header(h: str) -> tuple[str, str | None]:

@@ -36,7 +36,7 @@ from ..core.errors import ConfigError
 from ..core.params import ParamSet
 from ..sim.sensitivity import sensitivity_columns, simulate_sens_batch
 from ..sim.simulate import simulate_batch
-from ..data.starts import velocity_at
+from ..data.starts import velocity_at, window_of
 from ..data.trials import Trial
 from ..runtime.cancel import check_cancel
 from .options import IdentifyOptions
@@ -92,8 +92,8 @@ def _segments(trial: Trial, config: str, seg_n: int, decim: int, channels):
     for s in starts:
         row = np.zeros(4)
         for j, ch in enumerate(("theta_swing", "theta_rel", "omega_swing", "omega_rel")):
-            if trial.has(ch) and ch.startswith("omega"):  # over a few ms (model.data.starts)
-                row[j] = velocity_at(trial.columns[ch], s, trial.dt)
+            if trial.has(ch) and ch.startswith("omega"):  # its start window (data.starts)
+                row[j] = velocity_at(trial.columns[ch], s, trial.dt, window_of(trial))
             elif trial.has(ch):
                 row[j] = trial.columns[ch][s]
             elif ch.startswith("omega"):  # no velocity measured: difference the angle

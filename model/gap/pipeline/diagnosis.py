@@ -47,6 +47,7 @@ from dataclasses import replace
 from typing import Callable, Sequence
 
 from ...core.params import ParamSet, initial_params
+from ...data.starts import START_KEY, with_start_window
 from ...data.trials import Trial
 from ...runtime.cancel import check_cancel
 from ...runtime.executor import LocalExecutor
@@ -96,6 +97,9 @@ def diagnose(config: str, train: Sequence[Trial], validation: Sequence[Trial], *
     trail: list[dict] = []
     rules = rules or GapRules()
     pairs = check_request(config, train, validation, effects)
+    # start velocities over a few milliseconds (model.data.starts), unless a trial says
+    train, validation = ([t if START_KEY in (t.metadata or {}) else with_start_window(t)
+                          for t in ts] for ts in (train, validation))
     # the sensor dynamics every trial states are known: on every model, never a candidate
     known = known_sensors(config, [*train, *validation])
     pairs = known.screened(pairs)

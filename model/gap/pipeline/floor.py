@@ -33,7 +33,7 @@ from scipy import stats
 from ...core.configs import INPUTS, MEASURED, OUTPUTS
 from ...core.errors import SimulationDiverged
 from ...data.evaluate import initial_state
-from ...data.starts import half_width, line_weights
+from ...data.starts import half_width, line_weights, window_of
 from ...sim.simulate import simulate_batch
 from .noise import FIT_SEG_S, INPUT_SEG_S, NoiseSpectrum, estimate, input_band, line_powers, welch
 from .reading import as_logged, is_sampled, mean_of_pairs
@@ -208,9 +208,9 @@ def _stated_floor(trial, sim, config, params, res, chans, seed, period: int = 0,
             p_m = p_d.mean(axis=0)
             known = partial(np.interp, xp=f_d, fp=p_m)
         sensor[c] = estimate(res[c], dt, column=c, sensors=trial.sensors, known=known)
-    # a start velocity is estimated over a few milliseconds (model.data.starts): its noise
-    # is that estimate's, from the edge of the record
-    h = half_width(dt)
+    # a start velocity is estimated over the trial's start window (model.data.starts): its
+    # noise is that estimate's, from the edge of the record
+    h = half_width(dt, window_of(trial))
     scale = {OUTPUTS.index(c): (sensor[c].weighted_sd(line_weights(0, h)) if c.startswith("omega")
                                 else sensor[c].sd()) / nominal[c] for c in chans}
     starts = [s * scale[j] for j, s in starts]

@@ -27,7 +27,7 @@ import numpy as np
 from ...core.configs import MEASURED, OUTPUTS
 from ...core.errors import SimulationDiverged
 from ...data.evaluate import simulate_trial
-from ...data.starts import half_width, line_weights
+from ...data.starts import half_width, line_weights, window_of
 from ...identification.residuals import ResidualProblem
 from ...sim.simulate import simulate_batch
 from .noise import COLUMN_BAND, FIT_BAND, INPUT_SEG_S, estimate, input_band
@@ -121,9 +121,9 @@ class ShortSims:
         for pr, g in ((p, g) for p in self.problems for g in p.groups):
             tr = pr.trials[g["trial"]]
             sd, spec = self._levels(tr, params)
-            # a segment's start velocity is estimated over a few milliseconds around it
+            # a segment's start velocity is estimated over the trial's start window
             # (model.data.starts): its noise is that estimate's, not one sample's
-            h = half_width(tr.dt)
+            h = half_width(tr.dt, window_of(tr))
             start = {c: (spec[c].weighted_sd(line_weights(h, h))
                          if c.startswith("omega") and c in spec else v) for c, v in sd.items()}
             clean = self._run(tr, params, g["X0"], g["U_sw"], g["U_gen"])

@@ -51,6 +51,7 @@ from ...data.trials import read_trial
 from ... import foreign
 from ..pipeline.diagnosis import diagnose
 from ..pipeline.held_out import held_out
+from ...data.starts import with_start_window
 from ..pipeline.hold import as_sampled
 from ..pipeline.rules import GapRules
 from ..pipeline.split import split_validation
@@ -270,6 +271,7 @@ def _true_closure(case: ForeignCase, validation, rig: dict, doc: dict) -> dict:
         truth = initial_params(case.config).replace(effects=lags + true_effects, **values)
     except ParameterError:  # a rig value the prior's bounds refuse
         return {}
+    validation = with_start_window(validation)  # as the diagnosis reads its starts
     if (doc["baseline"].get("input_hold") or {}).get("reading") == "sampled":
         validation = as_sampled(validation)
     split = split_validation([validation], GapRules().report_share)

@@ -4,7 +4,8 @@ that estimate as the floors take it (NoiseSpectrum.weighted_sd)."""
 import numpy as np
 import pytest
 
-from model.data.starts import half_width, line_weights, velocity_at
+from model.data.starts import (START_HALF_S, half_width, line_weights, velocity_at,
+                               window_of, with_start_window)
 from model.data.trials import trial_from_arrays
 from model.gap.pipeline.noise import estimate
 
@@ -22,11 +23,16 @@ def test_a_start_velocity_is_estimated_over_the_window_and_is_exact_on_a_ramp():
     t = np.arange(200) * dt
     v = 0.3 + 2.0 * t
     assert half_width(dt) == 5 and half_width(0.01) == 0
-    assert velocity_at(v, 0, dt) == pytest.approx(0.3)
-    assert velocity_at(v, 100, dt) == pytest.approx(v[100])
-    tr = trial_from_arrays(t, {"theta_rel": np.zeros(t.size), "omega_rel": v},
+    assert velocity_at(v, 0, dt, START_HALF_S) == pytest.approx(0.3)
+    assert velocity_at(v, 100, dt, START_HALF_S) == pytest.approx(v[100])
+    noisy = v + np.random.default_rng(1).normal(0.0, 0.01, v.size)
+    tr = trial_from_arrays(t, {"theta_rel": np.zeros(t.size), "omega_rel": noisy},
                            config="pendulum")
-    assert tr.measured_state0()[3] == pytest.approx(0.3)
+    # a trial starts from its first sample unless its start window says otherwise
+    assert window_of(tr) == 0.0 and tr.measured_state0()[3] == noisy[0]
+    wide = with_start_window(tr)
+    assert window_of(wide) == START_HALF_S
+    assert wide.measured_state0()[3] == pytest.approx(line_weights(0, 5) @ noisy[:6])
 
 
 def test_the_start_estimates_noise_matches_the_spectrum_for_a_differentiated_encoder():

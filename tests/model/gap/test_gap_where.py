@@ -309,8 +309,8 @@ def test_the_stated_floor_reuses_the_baseline_run_only_when_it_started_there(mon
 
 
 def test_the_floor_carries_the_free_run_start_from_a_noisy_first_sample():
-    """A free run starts from the first measured sample (its velocity over the first few
-    ms), whose velocity noise the swing's lightly damped mode carries for minutes (the false alarm of matrix case 89: 25-bit
+    """A free run starts from the first measured sample (here its velocity over the first
+    5 ms, as the diagnosis reads it; trials start at rest), whose velocity noise the swing's lightly damped mode carries for minutes (the false alarm of matrix case 89: 25-bit
     angles, x3.4 velocity noise). The floor's start part is the response to a one-sigma
     start error; on trials that start at rest, the residual energy at the truth is the
     rest of the floor plus that part scaled by the actual (first sample / sigma)^2, and
@@ -318,22 +318,23 @@ def test_the_floor_carries_the_free_run_start_from_a_noisy_first_sample():
     from model.data.bench import emulate
     from model.gap.selfcheck.cases import draw_case
     from model.gap.pipeline.floor import white_level
-    from model.data.starts import half_width, line_weights, velocity_at
+    from model.data.starts import (START_HALF_S, half_width, line_weights, velocity_at,
+                                   with_start_window)
 
     truth = draw_case("swing", 4242, kind="none")["truth"]
     name, u, _ = protocol_inputs("swing", seed=4, duration=120.0, truth=truth)[0]
     sensor = SensorModel(noise_scale={"omega_swing": 3.4, "tau_swing": 0.3})
     res_e, predicted, z2, rest = [], [], [], []
     for k in range(12):
-        tr = emulate("swing", truth, seed=100 + k, sensor=sensor, **u)  # starts at rest
+        tr = with_start_window(emulate("swing", truth, seed=100 + k, sensor=sensor, **u))
         sim = model.simulate_trial(tr, "swing", truth)
         fl = noise_floor(tr, sim, "swing", truth, seed=k, method="stated")["theta_swing"]
         r_omega = tr.get("omega_swing") - sim.channel("omega_swing")
         sigma = np.sqrt(white_level(r_omega, tr.dt) / (2.0 * tr.dt))
         # the start velocity is the line's intercept over the first few ms
         w = line_weights(0, half_width(tr.dt))
-        z2.append((velocity_at(tr.get("omega_swing"), 0, tr.dt) / (sigma * np.linalg.norm(w)))
-                  ** 2)
+        v0 = velocity_at(tr.get("omega_swing"), 0, tr.dt, START_HALF_S)
+        z2.append((v0 / (sigma * np.linalg.norm(w))) ** 2)
         assert fl["start_variance"] > 0 and 1.0 <= fl["start_dof"] <= 2.0
         rest.append(fl["variance"] - fl["start_variance"])
         predicted.append(rest[-1] + z2[-1] * fl["start_variance"])
