@@ -66,7 +66,7 @@ __all__ = ["ForeignCase", "draw_foreign", "run_foreign_case", "run_foreign_matri
            "summarise_foreign", "format_foreign", "KINDS", "DEVELOPMENT_SEEDS", "REPORT_SEED"]
 
 #: seeds the rules may be tuned on (and were: development runs)
-DEVELOPMENT_SEEDS = (101, 102, 103, 104)
+DEVELOPMENT_SEEDS = (101, 102, 103, 104, 105)
 #: the report seed, drawn once (``numpy.random.default_rng(20261224).integers(10**6)``, the
 #: date it was drawn) and never run while the rules changed
 REPORT_SEED = 94030
