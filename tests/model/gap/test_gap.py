@@ -403,7 +403,10 @@ def test_a_baseline_that_had_not_converged_is_not_an_effect():
     validation trial by 450 floors, and a refit with a cubic spring term (k_3 = -0.006)
     closed 99.97 % of it: the refit's joint had found the baseline's own optimum. The
     chosen model with its effect dropped fits within the noise, so the verdict is none
-    and the report's baseline is the restarted one."""
+    and the report's baseline is the restarted one. Since the diagnosis reads start
+    velocities over 5 ms, the capped baseline of this case already fits (1.22 floors, no
+    significant gap), and no effect is refitted at all: then the baseline's gap must be
+    within the noise (the restart itself is tested in test_restart.py)."""
     from model.gap.selfcheck.cases import ALL_KEYS, draw_case
     from model.gap.selfcheck.matrix import draw_matrix, emulated
 
@@ -413,6 +416,9 @@ def test_a_baseline_that_had_not_converged_is_not_an_effect():
     doc = diagnose(case.config, [trials[k] for k in ("train_1", "train_2", "train_3")],
                    [trials["validation"]], seed=case.case).document
     assert doc["verdict"]["effect"] == "none", doc["verdict"]
+    if not doc["trail"]:  # the baseline converged: nothing to restart from
+        assert not doc["shrink"]["gap_significant"], doc["shrink"]
+        return
     step = doc["trail"][-1]
     assert step["step"].startswith("the chosen model with its effect dropped")
     assert step["candidate"] == "spring_stiffness@pendulum" and not step["still_a_gap"]
