@@ -26,6 +26,8 @@ file may state it.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 __all__ = ["START_HALF_S", "START_KEY", "half_width", "line_weights", "velocity_at",
@@ -47,7 +49,6 @@ def window_of(trial) -> float:
 
 def with_start_window(trial, half_s: float = START_HALF_S):
     """``trial`` with its start window set (metadata ``start_window_s``)."""
-    from dataclasses import replace
     return replace(trial, metadata={**dict(trial.metadata or {}), START_KEY: f"{half_s:g}"})
 
 
